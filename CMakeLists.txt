@@ -1,0 +1,75 @@
+cmake_minimum_required(VERSION 3.25)
+project(tdh_vision VERSION 0.1.0 LANGUAGES C CXX)
+
+# TDH Vision: stereo vision box for the top deck handler. See README.md.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
+endif()
+
+option(TDH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(TDH_BUILD_TESTS "Build the GoogleTest suites and integration tests" ON)
+option(TDH_BUILD_BENCH "Build the Google Benchmark programs" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d)
+find_package(spdlog REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+
+# Warnings are errors on our own code; third-party headers come in as SYSTEM.
+add_library(tdh_warnings INTERFACE)
+target_compile_options(tdh_warnings INTERFACE -Wall -Wextra -Werror)
+
+if(TDH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Every component library links tdh_warnings and puts its public headers under
+# <component>/include/tdh/<component>/.
+function(tdh_library name)
+  cmake_parse_arguments(ARG "" "DIR" "SOURCES;DEPS" ${ARGN})
+  add_library(${name} STATIC ${ARG_SOURCES})
+  target_include_directories(${name} PUBLIC ${ARG_DIR}/include)
+  target_link_libraries(${name} PUBLIC ${ARG_DEPS} PRIVATE tdh_warnings)
+endfunction()
+
+# Adds each subdirectory of the list that exists and has a CMakeLists.txt, so
+# that components can land one at a time.
+function(tdh_add_existing_subdirs)
+  foreach(dir IN LISTS ARGN)
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+      add_subdirectory(${dir})
+    endif()
+  endforeach()
+endfunction()
+
+set(TDH_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+
+tdh_add_existing_subdirs(config vision plc_interface drivers sim_plc app)
+
+if(TDH_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(TDH_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

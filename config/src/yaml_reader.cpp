@@ -1,0 +1,171 @@
+#include "tdh/config/yaml_reader.hpp"
+
+#include <algorithm>
+#include <cstdint>
+#include <fstream>
+#include <sstream>
+
+namespace tdh::config {
+
+namespace {
+std::string mark_line(const YAML::Mark& mark) {
+  return mark.line >= 0 ? "line " + std::to_string(mark.line + 1) : std::string{};
+}
+}  // namespace
+
+YamlReader YamlReader::load_file(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw ConfigError(file, "", "cannot open file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return load_string(ss.str(), file);
+}
+
+YamlReader YamlReader::load_string(const std::string& text, const std::string& name) {
+  try {
+    YAML::Node root = YAML::Load(text);
+    if (!root.IsMap()) throw ConfigError(name, "", "expected a YAML mapping at the top level");
+    return YamlReader(root, name);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(name, mark_line(e.mark), "YAML syntax error: " + e.msg);
+  }
+}
+
+bool YamlReader::has(const std::string& key) const {
+  return node_.IsMap() && node_[key].IsDefined() && !node_[key].IsNull();
+}
+
+YAML::Node YamlReader::at(const std::string& key) const {
+  if (!node_.IsMap()) fail("", "expected a mapping");
+  YAML::Node n = node_[key];
+  if (!n.IsDefined() || n.IsNull()) fail(key, "missing required key");
+  return n;
+}
+
+void YamlReader::fail(const std::string& key, const std::string& what) const {
+  throw ConfigError(file_, key.empty() ? path_ : key_path(key), what);
+}
+
+YamlReader YamlReader::child(const std::string& key) const { return YamlReader(at(key), file_, key_path(key)); }
+
+std::optional<YamlReader> YamlReader::optional_child(const std::string& key) const {
+  if (!has(key)) return std::nullopt;
+  return child(key);
+}
+
+std::vector<YamlReader> YamlReader::sequence(const std::string& key) const {
+  YAML::Node n = at(key);
+  if (!n.IsSequence()) fail(key, "expected a sequence");
+  std::vector<YamlReader> out;
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    out.emplace_back(n[i], file_, key_path(key) + "[" + std::to_string(i) + "]");
+  }
+  return out;
+}
+
+std::vector<std::string> YamlReader::keys() const {
+  std::vector<std::string> out;
+  if (!node_.IsMap()) return out;
+  for (const auto& kv : node_) out.push_back(kv.first.as<std::string>());
+  return out;
+}
+
+template <>
+std::string YamlReader::get<std::string>(const std::string& key, Range) const {
+  YAML::Node n = at(key);
+  if (!n.IsScalar()) fail(key, "expected a string");
+  return n.Scalar();
+}
+
+template <>
+bool YamlReader::get<bool>(const std::string& key, Range) const {
+  YAML::Node n = at(key);
+  try {
+    if (!n.IsScalar()) throw YAML::Exception(n.Mark(), "not a scalar");
+    return n.as<bool>();
+  } catch (const YAML::Exception&) {
+    fail(key, "expected true or false, got '" + (n.IsScalar() ? n.Scalar() : std::string("a non-scalar")) + "'");
+  }
+}
+
+template <>
+double YamlReader::get<double>(const std::string& key, Range range) const {
+  YAML::Node n = at(key);
+  double v = 0.0;
+  try {
+    if (!n.IsScalar()) throw YAML::Exception(n.Mark(), "not a scalar");
+    v = n.as<double>();
+  } catch (const YAML::Exception&) {
+    fail(key, "expected a number, got '" + (n.IsScalar() ? n.Scalar() : std::string("a non-scalar")) + "'");
+  }
+  if (!std::isfinite(v)) fail(key, "expected a finite number");
+  if (v < range.min || v > range.max) {
+    std::ostringstream os;
+    os << "value " << v << " out of range [" << range.min << ", " << range.max << "]";
+    fail(key, os.str());
+  }
+  return v;
+}
+
+template <>
+float YamlReader::get<float>(const std::string& key, Range range) const {
+  return static_cast<float>(get<double>(key, range));
+}
+
+namespace {
+template <typename I>
+I get_integer(const YamlReader& r, const std::string& key, Range range) {
+  double v = r.get<double>(key, range);
+  if (v != std::floor(v)) r.fail(key, "expected an integer");
+  if (v < static_cast<double>(std::numeric_limits<I>::min()) || v > static_cast<double>(std::numeric_limits<I>::max())) {
+    r.fail(key, "integer out of range for its type");
+  }
+  return static_cast<I>(v);
+}
+}  // namespace
+
+template <>
+int YamlReader::get<int>(const std::string& key, Range range) const { return get_integer<int>(*this, key, range); }
+template <>
+long YamlReader::get<long>(const std::string& key, Range range) const { return get_integer<long>(*this, key, range); }
+template <>
+unsigned YamlReader::get<unsigned>(const std::string& key, Range range) const {
+  return get_integer<unsigned>(*this, key, range);
+}
+template <>
+unsigned long YamlReader::get<unsigned long>(const std::string& key, Range range) const {
+  return get_integer<unsigned long>(*this, key, range);
+}
+
+std::vector<double> YamlReader::get_doubles(const std::string& key, std::size_t expected_size) const {
+  YAML::Node n = at(key);
+  if (!n.IsSequence() || n.size() != expected_size) {
+    fail(key, "expected a list of " + std::to_string(expected_size) + " numbers");
+  }
+  std::vector<double> out;
+  YamlReader seq(n, file_, key_path(key));
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    YAML::Node wrapper;
+    wrapper["v"] = n[i];
+    out.push_back(YamlReader(wrapper, file_, key_path(key) + "[" + std::to_string(i) + "]").get<double>("v"));
+  }
+  return out;
+}
+
+std::string YamlReader::get_enum(const std::string& key, const std::vector<std::string>& allowed) const {
+  std::string v = get<std::string>(key);
+  if (std::find(allowed.begin(), allowed.end(), v) == allowed.end()) {
+    std::string list;
+    for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+    fail(key, "'" + v + "' is not one of: " + list);
+  }
+  return v;
+}
+
+void YamlReader::reject_unknown_keys(const std::vector<std::string>& known) const {
+  for (const auto& k : keys()) {
+    if (std::find(known.begin(), known.end(), k) == known.end()) fail(k, "unknown key");
+  }
+}
+
+}  // namespace tdh::config

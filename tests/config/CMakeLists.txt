@@ -1,0 +1,1 @@
+tdh_gtest_dir(config DEPS tdh_config)

@@ -1,0 +1,68 @@
+#include "tdh/config/atomic_file.hpp"
+#include "tdh/config/yaml_reader.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+namespace tdh::config {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(AtomicFile, ReplacesContentAndLeavesNoTemporaryFile) {
+  fs::path dir = fs::temp_directory_path() / "tdh_atomic_test";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string path = (dir / "model.yaml").string();
+  write_file_atomic(path, "format: 1\n");
+  write_file_atomic(path, "format: 2\n");
+  EXPECT_EQ(read_file(path), "format: 2\n");
+  int entries = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++entries;
+  EXPECT_EQ(entries, 1);
+  fs::remove_all(dir);
+}
+
+TEST(AtomicFile, FailureNamesThePathAndLeavesTargetAlone) {
+  EXPECT_THROW(
+      {
+        try {
+          write_file_atomic("/nonexistent-dir/x.yaml", "a");
+        } catch (const std::runtime_error& e) {
+          EXPECT_NE(std::string(e.what()).find("/nonexistent-dir"), std::string::npos);
+          throw;
+        }
+      },
+      std::runtime_error);
+}
+
+TEST(YamlReader, ErrorsNameFileAndKeyPath) {
+  auto r = YamlReader::load_string("robot:\n  a3_m: abc\n  d2: 7\n", "robot.yaml");
+  try {
+    r.child("robot").get<double>("a3_m");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_STREQ(e.what(), "robot.yaml: robot.a3_m: expected a number, got 'abc'");
+  }
+  try {
+    r.child("robot").get<double>("d2", {.min = 0, .max = 2});
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.where(), "robot.d2");
+  }
+  EXPECT_THROW(r.child("robot").get<double>("missing"), ConfigError);
+  EXPECT_THROW(r.child("robot").reject_unknown_keys({"a3_m"}), ConfigError);
+}
+
+TEST(YamlReader, SyntaxErrorNamesTheLine) {
+  try {
+    YamlReader::load_string("a: 1\nb: [1, 2\n", "x.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("x.yaml: line"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace tdh::config

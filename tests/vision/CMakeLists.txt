@@ -1,0 +1,1 @@
+tdh_gtest_dir(vision DEPS tdh_vision)
