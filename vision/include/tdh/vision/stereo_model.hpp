@@ -1,0 +1,62 @@
+#pragma once
+// The stereo camera models the box can hold (thesis chapter 3), as plain data.
+// Solvers live in calibration.hpp, triangulation in triangulation.hpp, and the
+// YAML model file format in config/ (model_file.hpp).
+//
+//   DLT      two 3x4 matrices H_l, H_r with alpha12 = beta12 = 1 (eqs. 3-7, 3-8)
+//   SDLT     one 5x4 matrix H with H(2,3) = H(4,3) = 1, 18 parameters (eq. 3-32)
+//   refined  two physical cameras (fx, fy, cx, cy, k1, k2, R, t), distortion estimated in situ
+//
+// DLT and SDLT are linear models: observed pixels are first corrected with a
+// separately measured radial distortion (thesis 3.7) when one is given.
+#include "tdh/vision/camera_model.hpp"
+
+#include <Eigen/Core>
+
+#include <optional>
+#include <string>
+
+namespace tdh::vision {
+
+using Mat54 = Eigen::Matrix<double, 5, 4>;
+
+enum class ModelMethod { dlt, sdlt, refined };
+const char* to_string(ModelMethod m);
+std::optional<ModelMethod> model_method_from_string(const std::string& s);
+
+// Radial distortion measured offline for a linear model (thesis 3.7): the
+// principal point it is centred on and a focal length that normalises radii.
+struct DistortionCorrection {
+  double fx = 875.0, fy = 875.0, cx = 319.5, cy = 239.5;
+  RadialDistortion dist;
+};
+
+// Figures of the fit and of the automatic accuracy test (thesis 6.2.1).
+struct ModelFigures {
+  long samples = 0;             // samples used by the solve
+  double rms_reproj_px = 0.0;   // reprojection RMS on the solve samples (inliers for refined)
+  long inliers = 0;             // refined: samples kept by the robust loss
+  long holdout_samples = 0;     // accuracy test
+  double mae_ed_m = 0.0;        // mean Euclidean 3-D error on the held-out samples
+  double std_ed_m = 0.0;
+  double max_ed_m = 0.0;
+};
+
+struct StereoModel {
+  ModelMethod method = ModelMethod::dlt;
+  ImageSize image;
+  // DLT
+  Mat34 H_left = Mat34::Zero();
+  Mat34 H_right = Mat34::Zero();
+  // SDLT
+  Mat54 H = Mat54::Zero();
+  // Linear models only: corrections applied to observed pixels before use.
+  std::optional<DistortionCorrection> correction_left;
+  std::optional<DistortionCorrection> correction_right;
+  // Refined
+  PinholeCamera left;
+  PinholeCamera right;
+  ModelFigures figures;
+};
+
+}  // namespace tdh::vision
