@@ -61,7 +61,7 @@ endfunction()
 
 set(TDH_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 
-tdh_add_existing_subdirs(config vision plc_interface drivers sim_plc app)
+tdh_add_existing_subdirs(config vision plc_interface drivers sim_plc app packaging)
 
 if(TDH_BUILD_TESTS)
   find_package(GTest REQUIRED)

@@ -1,6 +1,6 @@
 file(GLOB cmd_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
 add_executable(tdh-vision main.cpp ${cmd_sources})
-target_include_directories(tdh-vision PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(tdh-vision PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/../common)
 target_link_libraries(tdh-vision PRIVATE tdh_warnings CLI11::CLI11)
 # Each subcommand's libraries are listed here as they land.
 foreach(lib tdh_config tdh_vision tdh_plc_interface tdh_drivers_modbus tdh_drivers_camera tdh_drivers_can tdh_service)

@@ -1,6 +1,7 @@
 #pragma once
-// Subcommands of tdh-vision register themselves from their own cmd_*.cpp file,
-// so that each one (link-test, locate, leds, run, ...) lives in one place:
+// Subcommands of the multi-command tools (tdh-vision, tdh-regs, tdh-calib)
+// register themselves from their own cmd_*.cpp file, so that each one
+// (link-test, locate, leds, run, ...) lives in one place:
 //
 //   static const tdh::app::Subcommand reg{"locate", "Locate the pipe in a stereo pair",
 //       [](CLI::App& sub) {
@@ -30,7 +31,10 @@ struct SubcommandEntry {
   SubcommandSetup setup;
 };
 
-std::vector<SubcommandEntry>& subcommand_registry();
+inline std::vector<SubcommandEntry>& subcommand_registry() {
+  static std::vector<SubcommandEntry> registry;
+  return registry;
+}
 
 struct Subcommand {
   Subcommand(std::string name, std::string description, SubcommandSetup setup) {

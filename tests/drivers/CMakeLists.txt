@@ -1,0 +1,1 @@
+tdh_add_existing_subdirs(camera modbus can)
