@@ -15,5 +15,5 @@ while IFS= read -r exe; do
   [[ -n "$filter" && "$name" != *"$filter"* ]] && continue
   echo "=== $name"
   "$exe" || status=1
-done < <(find build/release/bench -type f -executable -name 'bench_*' | sort)
+done < <(find build/release/bench -type f -executable -not -path '*/CMakeFiles/*' | sort)
 exit $status
