@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Fetches and unpacks what the SocketCAN test VM boots: Debian's kernel
+# (linux-image-amd64 -> its versioned image package) and busybox-static.
+# Packages come from Debian's archive through apt-get download and are
+# unpacked with dpkg-deb -x into CACHE_DIR, so nothing lands in /boot.
+# Idempotent: a stamp file keeps the unpacked tree between runs.
+#   tests/vm/fetch_vm_inputs.sh CACHE_DIR
+# Leaves CACHE_DIR/vmlinuz, CACHE_DIR/busybox and CACHE_DIR/modules/*.ko.
+set -euo pipefail
+cache=${1:?usage: fetch_vm_inputs.sh CACHE_DIR}
+mkdir -p "$cache"
+cache=$(cd "$cache" && pwd)
+stamp="$cache/inputs.stamp"
+if [[ -f $stamp && -f $cache/vmlinuz && -x $cache/busybox ]]; then
+  exit 0
+fi
+
+# The metapackage only depends on the versioned image package that holds the files.
+resolve_kernel() {
+  apt-cache depends --important linux-image-amd64 2>/dev/null |
+    awk '/Depends: linux-image-[0-9]/ {print $2; exit}'
+}
+kpkg=$(resolve_kernel || true)
+if [[ -z $kpkg ]]; then
+  echo "fetch_vm_inputs: apt lists are empty, running apt-get update" >&2
+  apt-get update -qq
+  kpkg=$(resolve_kernel)
+fi
+[[ -n $kpkg ]] || { echo "fetch_vm_inputs: cannot resolve linux-image-amd64" >&2; exit 1; }
+
+rm -rf "$cache/debs" "$cache/root" "$cache/modules"
+mkdir -p "$cache/debs" "$cache/root" "$cache/modules"
+# apt-get download writes into the current directory; _apt cannot always
+# write there, which apt reports as a harmless warning.
+(cd "$cache/debs" && apt-get download -q "$kpkg" busybox-static 2>&1 | grep -v '^W: Download is performed unsandboxed' >&2 || true)
+for deb in "$cache"/debs/*.deb; do
+  dpkg-deb -x "$deb" "$cache/root"
+done
+kver=${kpkg#linux-image-}
+vmlinuz="$cache/root/boot/vmlinuz-$kver"
+[[ -f $vmlinuz ]] || { echo "fetch_vm_inputs: $vmlinuz missing after unpacking $kpkg" >&2; exit 1; }
+cp "$vmlinuz" "$cache/vmlinuz"
+cp "$cache/root/bin/busybox" "$cache/busybox"
+# The four CAN modules are plain modules of this kernel; copy them out
+# (decompressing if a later kernel ships them as .ko.xz).
+kmod="$cache/root/lib/modules/$kver/kernel"
+for rel in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan; do
+  name=$(basename "$rel")
+  if [[ -f $kmod/$rel.ko ]]; then
+    cp "$kmod/$rel.ko" "$cache/modules/$name.ko"
+  elif [[ -f $kmod/$rel.ko.xz ]]; then
+    xz -dc "$kmod/$rel.ko.xz" >"$cache/modules/$name.ko"
+  elif [[ -f $kmod/$rel.ko.zst ]]; then
+    zstd -qdc "$kmod/$rel.ko.zst" >"$cache/modules/$name.ko"
+  else
+    echo "fetch_vm_inputs: module $rel missing from $kpkg" >&2
+    exit 1
+  fi
+done
+# Record each module's dependencies (modinfo's depends= field) so the init
+# script can load them in order and a new kernel with new dependencies fails loudly.
+for m in "$cache"/modules/*.ko; do
+  printf '%s: %s\n' "$(basename "$m" .ko)" "$(strings "$m" | sed -n 's/^depends=//p' | head -n1)"
+done >"$cache/modules/deps.txt"
+# The unpacked kernel tree is 400 MB; keep only what the VM needs.
+rm -rf "$cache/root" "$cache/debs"
+echo "$kpkg" >"$stamp"
