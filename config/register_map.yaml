@@ -1,0 +1,426 @@
+# TDH Vision PLC contract: the single source of the register map.
+# docs/register_map.md and docs/register_tags.csv are generated from this file
+# (`tdh-regs gen-docs --map config/register_map.yaml --out docs/`) and a test
+# checks that they are in sync. Edit here, then regenerate.
+#
+# Conventions (stated once, valid for every entry):
+#  - address: 0-based protocol address in its block (input register 0 = 300001,
+#    holding register 0 = 400001);
+#  - 32-bit types (u32, i32, f32) use two registers, high word first
+#    ("big-endian word order": the lower address holds bits 31..16);
+#  - SI value = code * scale; range is in SI units and inclusive;
+#  - an entry that is not `wraps: true` and not a bit field has an invalid code
+#    (u16/enum 0xFFFF, i16 0x8000, u32 0xFFFFFFFF, i32 0x80000000, f32 NaN),
+#    published instead of a value that is unknown, NaN or out of range.
+# The `can:` section, if present, belongs to the CAN side and is not read here.
+register_map:
+  title: TDH Vision register map
+  version: 1
+  word_order: high_word_first
+
+  # Vision -> PLC. One contiguous block from address 0: one FC04 reads it all.
+  input:
+    - name: status
+      address: 0
+      type: bits
+      update: per result, and within 20 ms of any change
+      description: Box status. Test results_valid AND result_counter changed before using a result.
+      bits:
+        - {bit: 0, name: online, description: The vision service is running and publishing.}
+        - {bit: 1, name: results_valid, description: The result registers hold a valid result younger than results_max_age_s.}
+        - {bit: 2, name: camera_left_ok, description: Left camera delivers frames.}
+        - {bit: 3, name: camera_right_ok, description: Right camera delivers frames.}
+        - {bit: 4, name: calibrated, description: An accepted stereo model is active.}
+        - {bit: 5, name: target_in_reach, description: The grab point is reachable and the joint set-points are within the joint limits.}
+        - {bit: 6, name: calibrating, description: In-situ calibration is collecting samples or solving.}
+        - {bit: 7, name: calibration_done, description: A new calibration is solved and tested and awaits CALIB_ACCEPT or CALIB_REJECT.}
+        - {bit: 8, name: calibration_failed, description: The last calibration failed (too few samples or accuracy test failed); the active model is unchanged.}
+        - {bit: 9, name: model_degraded, description: The active model works but accuracy is reduced (e.g. refinement fell back to DLT).}
+        - {bit: 10, name: plc_link_ok, description: The PLC heartbeat changed within plc_heartbeat_timeout_s.}
+        - {bit: 11, name: fault, description: A fault is active; fault_code says which.}
+    - name: fault_code
+      address: 1
+      type: enum
+      update: on change
+      description: Active fault with the highest priority (0 when fault is clear).
+      enum:
+        - {value: 0, name: NONE, description: No fault.}
+        - {value: 1, name: CAMERA_LEFT_LOST, description: No frames from the left camera; reconnecting.}
+        - {value: 2, name: CAMERA_RIGHT_LOST, description: No frames from the right camera; reconnecting.}
+        - {value: 3, name: CAMERAS_LOST, description: No frames from either camera.}
+        - {value: 4, name: NO_CALIBRATION, description: No stereo model; calibrate.}
+        - {value: 5, name: MODEL_FILE_ERROR, description: The model file could not be read or written.}
+        - {value: 6, name: PLC_LINK_LOST, description: The PLC heartbeat stopped changing.}
+        - {value: 7, name: ENCODER_STALE, description: No encoder sample close enough to the capture time.}
+        - {value: 8, name: PROCESSING_OVERRUN, description: Frames are dropped because processing is too slow.}
+        - {value: 9, name: CALIBRATION_FAILED, description: The last calibration failed.}
+        - {value: 10, name: INTERNAL_ERROR, description: Unexpected internal error; see the log.}
+    - name: result_counter
+      address: 2
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: per result
+      description: Increments by one with every published result (wraps to 0). A changed counter is a new result.
+    - name: vision_heartbeat
+      address: 3
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: 10 Hz
+      description: Increments every vision_heartbeat_period_s while the box runs; a stalled value means the box is down.
+    - name: grab_x
+      address: 4
+      type: i32
+      scale: 0.0001
+      unit: m
+      range: [-10, 10]
+      update: per result
+      description: Grab point x0 (intersection of the pipe axis with the gripper plane z0 = h0), base frame {0}.
+    - name: grab_y
+      address: 6
+      type: i32
+      scale: 0.0001
+      unit: m
+      range: [-10, 10]
+      update: per result
+      description: Grab point y0, base frame {0} (towards the well).
+    - name: grab_z
+      address: 8
+      type: i32
+      scale: 0.0001
+      unit: m
+      range: [-10, 10]
+      update: per result
+      description: Grab point z0, base frame {0} (equals the gripper plane height used).
+    - name: setpoint_theta1
+      address: 10
+      type: i32
+      scale: 0.000001
+      unit: rad
+      range: [-6.3, 6.3]
+      update: per result
+      description: Joint set-point theta1 (torso) from the TDH inverse kinematics.
+    - name: setpoint_d2
+      address: 12
+      type: i32
+      scale: 0.00001
+      unit: m
+      range: [-10, 10]
+      update: per result
+      description: Joint set-point d2 (radial).
+    - name: setpoint_theta3
+      address: 14
+      type: i32
+      scale: 0.000001
+      unit: rad
+      range: [-6.3, 6.3]
+      update: per result
+      description: Joint set-point theta3 (gripper arm).
+    - name: axis_x
+      address: 16
+      type: i16
+      scale: 0.0001
+      range: [-1, 1]
+      update: per result
+      description: Pipe axis direction, unit vector x component in {0} (z component >= 0).
+    - name: axis_y
+      address: 17
+      type: i16
+      scale: 0.0001
+      range: [-1, 1]
+      update: per result
+      description: Pipe axis direction, y component in {0}.
+    - name: axis_z
+      address: 18
+      type: i16
+      scale: 0.0001
+      range: [-1, 1]
+      update: per result
+      description: Pipe axis direction, z component in {0}.
+    - name: detection_quality
+      address: 19
+      type: u16
+      scale: 0.0001
+      range: [0, 1]
+      update: per result
+      description: Detection confidence, 0 (none) to 1 (both images agree along the whole pipe).
+    - name: stereo_points
+      address: 20
+      type: u16
+      range: [0, 65534]
+      update: per result
+      description: Number of stereo points the pipe axis was fitted to.
+    - name: axis_fit_rms
+      address: 21
+      type: u16
+      scale: 0.00001
+      unit: m
+      range: [0, 0.65]
+      out_of_range: saturate
+      update: per result
+      description: RMS distance of the stereo points from the fitted axis.
+    - name: capture_time
+      address: 22
+      type: u32
+      scale: 0.001
+      unit: s
+      range: [0, 4294967.294]
+      update: per result
+      description: Capture time of the frame pair on the box's steady clock (ms resolution; wraps after 49.7 days).
+    - name: data_age
+      address: 24
+      type: u16
+      scale: 0.001
+      unit: s
+      range: [0, 65.534]
+      out_of_range: saturate
+      update: 10 Hz
+      description: Age of the published result (now - capture_time) when the snapshot was made.
+    - name: processing_latency
+      address: 25
+      type: u16
+      scale: 0.0001
+      unit: s
+      range: [0, 6.5534]
+      out_of_range: saturate
+      update: per result
+      description: Time from capture to publication of this result.
+    - name: cmd_ack_seq
+      address: 26
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: on command
+      description: command_seq of the command that cmd_state refers to.
+    - name: cmd_ack_command
+      address: 27
+      type: enum
+      initial: 0
+      update: on command
+      description: The command that cmd_state refers to.
+      enum: &commands
+        - {value: 0, name: NONE, description: No command.}
+        - {value: 1, name: CALIB_START, description: "Start collecting calibration samples. param: minimum sample count (0: configured)."}
+        - {value: 2, name: CALIB_DONE, description: "The sweep is finished: solve, refine and run the accuracy test. param: 0."}
+        - {value: 3, name: CALIB_ACCEPT, description: "Activate and save the new model. param: 0."}
+        - {value: 4, name: CALIB_REJECT, description: "Discard the new model, keep the active one. param: 0."}
+        - {value: 5, name: CALIB_ABORT, description: "Stop calibrating, keep the active model. param: 0."}
+        - {value: 6, name: RESET_FAULTS, description: "Clear latched faults. param: 0."}
+    - name: cmd_state
+      address: 28
+      type: enum
+      initial: 0
+      update: on command
+      description: State of the acknowledged command.
+      enum:
+        - {value: 0, name: IDLE, description: No command taken since start-up.}
+        - {value: 1, name: EXECUTING, description: Accepted and running.}
+        - {value: 2, name: COMPLETED, description: Finished successfully.}
+        - {value: 3, name: FAILED, description: Ran and failed; cmd_error says why.}
+        - {value: 4, name: REFUSED, description: Not run; cmd_error says why.}
+    - name: cmd_error
+      address: 29
+      type: enum
+      initial: 0
+      update: on command
+      description: Why a command failed or was refused.
+      enum:
+        - {value: 0, name: NONE, description: No error.}
+        - {value: 1, name: UNKNOWN_COMMAND, description: The command word is not supported.}
+        - {value: 2, name: PARAMETER_OUT_OF_RANGE, description: command_param is outside the range of this command.}
+        - {value: 3, name: NOT_ALLOWED_NOW, description: The command does not apply in the present state.}
+        - {value: 4, name: BUSY, description: Another command is executing.}
+        - {value: 5, name: EXECUTION_FAILED, description: The command ran and failed; see fault_code and calib_phase.}
+        - {value: 6, name: ABORTED, description: Stopped by CALIB_ABORT.}
+    - name: calib_phase
+      address: 30
+      type: enum
+      initial: 0
+      update: on change
+      description: Phase of the in-situ calibration.
+      enum:
+        - {value: 0, name: IDLE, description: Not calibrating.}
+        - {value: 1, name: COLLECTING, description: Pairing LED image points with forward-kinematics positions.}
+        - {value: 2, name: SOLVING, description: Solving DLT/SDLT and refining the physical model.}
+        - {value: 3, name: TESTING, description: Accuracy test on held-out points.}
+        - {value: 4, name: AWAITING_DECISION, description: Solved and tested; waiting for CALIB_ACCEPT or CALIB_REJECT.}
+        - {value: 5, name: ACCEPTED, description: The new model is active.}
+        - {value: 6, name: REJECTED, description: The new model was discarded.}
+        - {value: 7, name: FAILED, description: Calibration failed; the active model is unchanged.}
+        - {value: 8, name: ABORTED, description: Calibration aborted; the active model is unchanged.}
+    - name: calib_samples
+      address: 31
+      type: u16
+      range: [0, 65534]
+      initial: 0
+      update: 10 Hz while calibrating
+      description: Calibration samples (LED image pairs) accumulated so far.
+    - name: calib_progress
+      address: 32
+      type: u16
+      scale: 0.01
+      unit: "%"
+      range: [0, 100]
+      initial: 0
+      update: 10 Hz while calibrating
+      description: Collection progress towards the required sample count.
+    - name: accuracy_points
+      address: 33
+      type: u16
+      range: [0, 65534]
+      update: after the accuracy test
+      description: Number of held-out points in the accuracy test.
+    - name: accuracy_mae
+      address: 34
+      type: u16
+      scale: 0.00001
+      unit: m
+      range: [0, 0.65]
+      out_of_range: saturate
+      update: after the accuracy test
+      description: Accuracy test, mean absolute 3D error on the held-out points.
+    - name: accuracy_max
+      address: 35
+      type: u16
+      scale: 0.00001
+      unit: m
+      range: [0, 0.65]
+      out_of_range: saturate
+      update: after the accuracy test
+      description: Accuracy test, largest 3D error.
+    - name: accuracy_rms
+      address: 36
+      type: u16
+      scale: 0.00001
+      unit: m
+      range: [0, 0.65]
+      out_of_range: saturate
+      update: after the accuracy test
+      description: Accuracy test, RMS 3D error.
+    - name: plc_heartbeat_echo
+      address: 37
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: 10 Hz
+      description: The last plc_heartbeat the box received (lets the PLC measure the loop).
+    - name: map_version
+      address: 38
+      type: u16
+      range: [0, 65534]
+      initial: 1
+      update: constant
+      description: Version of this register map; the PLC program should check it at start-up.
+    - name: grab_x_f32
+      address: 39
+      type: f32
+      unit: m
+      range: [-10, 10]
+      update: per result
+      description: Float mirror of grab_x (IEEE 754, high word first).
+    - name: grab_y_f32
+      address: 41
+      type: f32
+      unit: m
+      range: [-10, 10]
+      update: per result
+      description: Float mirror of grab_y.
+    - name: grab_z_f32
+      address: 43
+      type: f32
+      unit: m
+      range: [-10, 10]
+      update: per result
+      description: Float mirror of grab_z.
+
+  # PLC -> vision. Write with FC16 (FC06 for single 16-bit entries).
+  holding:
+    - name: plc_heartbeat
+      address: 0
+      type: u16
+      access: RW
+      wraps: true
+      range: [0, 65535]
+      initial: 0
+      update: every PLC scan (at least 10 Hz)
+      description: Change every scan (e.g. +1). Drives plc_link_ok; commands are taken only while the link is ok.
+    - name: command
+      address: 1
+      type: enum
+      access: RW
+      initial: 0
+      update: on command
+      description: Command word; taken when command_seq changes. Write command and command_param first or in the same FC16 as command_seq.
+      enum: *commands
+    - name: command_seq
+      address: 2
+      type: u16
+      access: RW
+      wraps: true
+      range: [0, 65535]
+      initial: 0
+      update: on command
+      description: Command sequence number; write a new value (e.g. +1) to issue the command.
+    - name: command_param
+      address: 3
+      type: i32
+      access: RW
+      range: [-1000000, 1000000]
+      initial: 0
+      update: on command
+      description: Parameter of the command (see the command list); 0 when unused.
+    - name: encoder_theta1
+      address: 5
+      type: i32
+      scale: 0.000001
+      unit: rad
+      access: RW
+      range: [-6.3, 6.3]
+      update: every PLC scan (10 ms recommended)
+      description: Measured torso angle theta1. Write theta1, d2, theta3 and encoder_counter in one FC16.
+    - name: encoder_d2
+      address: 7
+      type: i32
+      scale: 0.00001
+      unit: m
+      access: RW
+      range: [-10, 10]
+      update: every PLC scan
+      description: Measured radial position d2.
+    - name: encoder_theta3
+      address: 9
+      type: i32
+      scale: 0.000001
+      unit: rad
+      access: RW
+      range: [-6.3, 6.3]
+      update: every PLC scan
+      description: Measured gripper arm angle theta3.
+    - name: encoder_counter
+      address: 11
+      type: u16
+      access: RW
+      wraps: true
+      range: [0, 65535]
+      initial: 0
+      update: every PLC scan
+      description: Increment with every new encoder sample; the box time-stamps the sample when the write arrives.
+    - name: encoder_time
+      address: 12
+      type: u32
+      scale: 0.001
+      unit: s
+      access: RW
+      range: [0, 4294967.294]
+      update: every PLC scan (optional)
+      description: PLC clock of the encoder sample (ms). Optional; if written, the box uses the differences between samples to reduce network jitter.
+    - name: gripper_height
+      address: 14
+      type: i32
+      scale: 0.0001
+      unit: m
+      access: RW
+      range: [-5, 5]
+      update: on change
+      description: Height h0 of the gripper plane z0 = h0 in {0}. Invalid (never written) = the configured default.

@@ -1,0 +1,82 @@
+#pragma once
+// Names of the register-map entries that the box and the soft PLC use in
+// code. config/register_map.yaml defines them; load_register_map() checks
+// that every name here exists, so a renamed entry fails at load time.
+#include <array>
+#include <string_view>
+
+namespace tdh::plc::names {
+
+// ---- input block (vision -> PLC) ----
+inline constexpr std::string_view status = "status";  // bit field, bits below
+inline constexpr std::string_view bit_online = "online";
+inline constexpr std::string_view bit_results_valid = "results_valid";
+inline constexpr std::string_view bit_camera_left_ok = "camera_left_ok";
+inline constexpr std::string_view bit_camera_right_ok = "camera_right_ok";
+inline constexpr std::string_view bit_calibrated = "calibrated";
+inline constexpr std::string_view bit_target_in_reach = "target_in_reach";
+inline constexpr std::string_view bit_calibrating = "calibrating";
+inline constexpr std::string_view bit_calibration_done = "calibration_done";
+inline constexpr std::string_view bit_calibration_failed = "calibration_failed";
+inline constexpr std::string_view bit_model_degraded = "model_degraded";
+inline constexpr std::string_view bit_plc_link_ok = "plc_link_ok";
+inline constexpr std::string_view bit_fault = "fault";
+inline constexpr std::string_view fault_code = "fault_code";  // enum FaultCode
+inline constexpr std::string_view result_counter = "result_counter";
+inline constexpr std::string_view vision_heartbeat = "vision_heartbeat";
+inline constexpr std::string_view grab_x = "grab_x";  // m, frame {0}
+inline constexpr std::string_view grab_y = "grab_y";
+inline constexpr std::string_view grab_z = "grab_z";
+inline constexpr std::string_view setpoint_theta1 = "setpoint_theta1";  // rad
+inline constexpr std::string_view setpoint_d2 = "setpoint_d2";          // m
+inline constexpr std::string_view setpoint_theta3 = "setpoint_theta3";  // rad
+inline constexpr std::string_view axis_x = "axis_x";  // unit vector, frame {0}
+inline constexpr std::string_view axis_y = "axis_y";
+inline constexpr std::string_view axis_z = "axis_z";
+inline constexpr std::string_view detection_quality = "detection_quality";  // 0..1
+inline constexpr std::string_view stereo_points = "stereo_points";
+inline constexpr std::string_view axis_fit_rms = "axis_fit_rms";  // m
+inline constexpr std::string_view capture_time = "capture_time";  // s, box steady clock
+inline constexpr std::string_view data_age = "data_age";          // s
+inline constexpr std::string_view processing_latency = "processing_latency";  // s
+inline constexpr std::string_view cmd_ack_seq = "cmd_ack_seq";
+inline constexpr std::string_view cmd_ack_command = "cmd_ack_command";  // enum Command
+inline constexpr std::string_view cmd_state = "cmd_state";              // enum CommandState
+inline constexpr std::string_view cmd_error = "cmd_error";              // enum CommandError
+inline constexpr std::string_view calib_phase = "calib_phase";          // enum CalibPhase
+inline constexpr std::string_view calib_samples = "calib_samples";
+inline constexpr std::string_view calib_progress = "calib_progress";  // percent
+inline constexpr std::string_view accuracy_points = "accuracy_points";
+inline constexpr std::string_view accuracy_mae = "accuracy_mae";  // m
+inline constexpr std::string_view accuracy_max = "accuracy_max";
+inline constexpr std::string_view accuracy_rms = "accuracy_rms";
+inline constexpr std::string_view plc_heartbeat_echo = "plc_heartbeat_echo";
+inline constexpr std::string_view map_version = "map_version";
+
+// ---- holding block (PLC -> vision) ----
+inline constexpr std::string_view plc_heartbeat = "plc_heartbeat";
+inline constexpr std::string_view command = "command";  // enum Command
+inline constexpr std::string_view command_seq = "command_seq";
+inline constexpr std::string_view command_param = "command_param";
+inline constexpr std::string_view encoder_theta1 = "encoder_theta1";  // rad
+inline constexpr std::string_view encoder_d2 = "encoder_d2";          // m
+inline constexpr std::string_view encoder_theta3 = "encoder_theta3";  // rad
+inline constexpr std::string_view encoder_counter = "encoder_counter";
+inline constexpr std::string_view encoder_time = "encoder_time";  // s, PLC clock (optional)
+inline constexpr std::string_view gripper_height = "gripper_height";  // m, h0 of the plane z0 = h0
+
+inline constexpr std::array<std::string_view, 32> input_names{
+    status, fault_code, result_counter, vision_heartbeat, grab_x, grab_y, grab_z,
+    setpoint_theta1, setpoint_d2, setpoint_theta3, axis_x, axis_y, axis_z, detection_quality,
+    stereo_points, axis_fit_rms, capture_time, data_age, processing_latency, cmd_ack_seq,
+    cmd_ack_command, cmd_state, cmd_error, calib_phase, calib_samples, calib_progress,
+    accuracy_points, accuracy_mae, accuracy_max, accuracy_rms, plc_heartbeat_echo, map_version};
+inline constexpr std::array<std::string_view, 12> status_bits{
+    bit_online, bit_results_valid, bit_camera_left_ok, bit_camera_right_ok, bit_calibrated,
+    bit_target_in_reach, bit_calibrating, bit_calibration_done, bit_calibration_failed,
+    bit_model_degraded, bit_plc_link_ok, bit_fault};
+inline constexpr std::array<std::string_view, 10> holding_names{
+    plc_heartbeat, command, command_seq, command_param, encoder_theta1, encoder_d2,
+    encoder_theta3, encoder_counter, encoder_time, gripper_height};
+
+}  // namespace tdh::plc::names

@@ -1,0 +1,1 @@
+tdh_gtest_dir(plc_interface DEPS tdh_plc_interface)
