@@ -25,15 +25,15 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::uint64_t extract_raw(const CanSignal& s, const std::array<std::uint8_t, 8>& data) {
   std::uint64_t w = load_le(data);
-  if (s.byte_order == ByteOrder::motorola) w = std::byteswap(w);
+  if (s.byte_order == ByteOrder::motorola) w = __builtin_bswap64(w);
   return (w >> s.shift) & s.value_mask;
 }
 
 void insert_raw(const CanSignal& s, std::uint64_t raw, std::array<std::uint8_t, 8>& data) {
   std::uint64_t w = load_le(data);
-  if (s.byte_order == ByteOrder::motorola) w = std::byteswap(w);
+  if (s.byte_order == ByteOrder::motorola) w = __builtin_bswap64(w);
   w = (w & ~(s.value_mask << s.shift)) | ((raw & s.value_mask) << s.shift);
-  if (s.byte_order == ByteOrder::motorola) w = std::byteswap(w);
+  if (s.byte_order == ByteOrder::motorola) w = __builtin_bswap64(w);
   store_le(w, data);
 }
 

@@ -64,7 +64,7 @@ void derive_signal(const std::string& source, const CanFrameDef& f, CanSignal& s
                                     std::to_string(s.length) + " runs past byte 7");
     }
     s.shift = static_cast<unsigned>(lsb);
-    s.payload_mask = std::byteswap(s.value_mask << s.shift);
+    s.payload_mask = __builtin_bswap64(s.value_mask << s.shift);
   }
   const std::uint64_t dlc_mask = ones(f.dlc * 8u);
   if ((s.payload_mask & ~dlc_mask) != 0) {
