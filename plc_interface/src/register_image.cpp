@@ -55,19 +55,19 @@ bool BlockSnapshot::bit(std::string_view entry, std::string_view bit_name) const
   return b && ((words_[e->address] >> *b) & 1u) != 0;
 }
 
-CodecStatus InputUpdate::set(EntryId id, double si_value) {
+CodecStatus InputUpdate::set(EntryId id, double value_si) {
   const Entry& e = snap_->map().entry(id);
   if (e.block != Block::input) return CodecStatus::out_of_range;
-  Encoded enc = encode(e, si_value);
+  Encoded enc = encode(e, value_si);
   for (unsigned i = 0; i < e.word_count(); ++i) snap_->words_[e.address + i] = enc.words[i];
   snap_->entry_time_ns_[id] = now_ns_;
   return enc.status;
 }
 
-CodecStatus InputUpdate::set(std::string_view name, double si_value) {
+CodecStatus InputUpdate::set(std::string_view name, double value_si) {
   auto id = snap_->map().id(name);
   if (!id) return CodecStatus::out_of_range;
-  return set(*id, si_value);
+  return set(*id, value_si);
 }
 
 void InputUpdate::set_invalid(std::string_view name) {
@@ -176,8 +176,8 @@ WriteResult RegisterImage::commit_holding(std::uint16_t address, std::span<const
   return res;
 }
 
-WriteResult RegisterImage::write_holding_value(std::string_view name, double si_value, std::int64_t rx_time_ns) {
-  NamedValue v{name, si_value};
+WriteResult RegisterImage::write_holding_value(std::string_view name, double value_si, std::int64_t rx_time_ns) {
+  NamedValue v{name, value_si};
   return write_holding_values(std::span<const NamedValue>(&v, 1), rx_time_ns);
 }
 
@@ -193,7 +193,7 @@ WriteResult RegisterImage::write_holding_values(std::span<const NamedValue> valu
       res.entry = e;
       return res;
     }
-    Encoded en = encode(*e, nv.si_value);
+    Encoded en = encode(*e, nv.value_si);
     if (en.status != CodecStatus::ok) {
       res.status = WriteStatus::illegal_value;
       res.entry = e;

@@ -43,7 +43,7 @@ struct Decoded {
   bool valid() const { return status == CodecStatus::ok; }
 };
 
-Encoded encode(const Entry& e, double si_value);
+Encoded encode(const Entry& e, double value_si);
 // The entry's invalid code as words (bit fields and counters: zero).
 Encoded encode_invalid(const Entry& e);
 // Decodes e.word_count() words.

@@ -67,8 +67,8 @@ class BlockSnapshot {
 class InputUpdate {
  public:
   // Encodes by the codec rules; an invalid value writes the invalid code.
-  CodecStatus set(EntryId id, double si_value);
-  CodecStatus set(std::string_view name, double si_value);  // unknown name: out_of_range, nothing written
+  CodecStatus set(EntryId id, double value_si);
+  CodecStatus set(std::string_view name, double value_si);  // unknown name: out_of_range, nothing written
   void set_invalid(std::string_view name);
   bool set_bit(std::string_view entry, std::string_view bit_name, bool on);  // false: unknown entry/bit
   Decoded get(std::string_view name) const;
@@ -124,10 +124,10 @@ class RegisterImage {
   // entries must be written whole, every value must decode valid.
   WriteResult write_holding(std::uint16_t address, std::span<const std::uint16_t> words, std::int64_t rx_time_ns);
   // The same path by name in SI (CAN receiver, tests): encodes, then validates as above.
-  WriteResult write_holding_value(std::string_view name, double si_value, std::int64_t rx_time_ns);
+  WriteResult write_holding_value(std::string_view name, double value_si, std::int64_t rx_time_ns);
   struct NamedValue {
     std::string_view name;
-    double si_value;
+    double value_si;
   };
   // Several entries in one atomic write (one CAN frame carrying theta1/d2/theta3 + counter).
   WriteResult write_holding_values(std::span<const NamedValue> values, std::int64_t rx_time_ns);

@@ -1,0 +1,123 @@
+#pragma once
+// Modbus servers (slaves) serving a plc_interface register image: TCP with
+// several concurrent clients, and RTU on a serial line (the thesis' RS-232
+// link) with the same map. Each runs on its own thread; the publisher only
+// swaps snapshots in the image and is never blocked by a client.
+//
+//   TcpServer tcp(image, load_tcp_server_config(vision.child("modbus_tcp")));
+//   tcp.start();   // throws std::runtime_error if the port cannot be bound
+#include "tdh/drivers/modbus/context.hpp"
+#include "tdh/plc/register_image.hpp"
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+
+namespace tdh::config {
+class YamlReader;
+}
+
+namespace tdh::drivers::modbus {
+
+struct TcpServerConfig {
+  bool enabled = true;
+  std::string bind = "0.0.0.0";
+  std::uint16_t port = 1502;   // 502 when run as the systemd service with CAP_NET_BIND_SERVICE
+  int max_clients = 8;         // further connections are accepted and closed at once
+  double idle_timeout_s = 60;  // a client silent this long is disconnected
+  double frame_timeout_s = 1;  // a started frame must complete within this
+};
+
+struct RtuServerConfig {
+  bool enabled = false;
+  std::string device = "/dev/ttyS0";
+  int baud = 19200;
+  char parity = 'E';
+  int data_bits = 8;
+  int stop_bits = 1;
+  int unit_id = 1;
+};
+
+// Sections `modbus_tcp` and `modbus_rtu` of config/vision.yaml.
+TcpServerConfig load_tcp_server_config(const config::YamlReader& section);
+RtuServerConfig load_rtu_server_config(const config::YamlReader& section);
+
+struct ServerStats {
+  std::uint64_t requests = 0;
+  std::uint64_t exceptions = 0;
+  std::uint64_t writes = 0;
+  std::uint64_t connections = 0;     // accepted and served
+  std::uint64_t refused = 0;         // over max_clients
+  std::uint64_t dropped = 0;         // garbage, truncated or wrong-length frames
+  std::uint64_t idle_closed = 0;
+  std::uint64_t active = 0;          // connections now
+};
+
+class TcpServer {
+ public:
+  TcpServer(plc::RegisterImage& image, TcpServerConfig cfg);
+  ~TcpServer();
+  TcpServer(const TcpServer&) = delete;
+  TcpServer& operator=(const TcpServer&) = delete;
+
+  void start();  // binds, listens and starts the thread
+  void stop();   // joins; idempotent
+  std::uint16_t port() const { return bound_port_; }  // the bound port (config port 0: ephemeral)
+  ServerStats stats() const;
+
+ private:
+  struct Impl;
+  void run();
+  plc::RegisterImage& image_;
+  TcpServerConfig cfg_;
+  std::unique_ptr<Impl> impl_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::uint16_t bound_port_ = 0;
+};
+
+class RtuServer {
+ public:
+  RtuServer(plc::RegisterImage& image, RtuServerConfig cfg);
+  ~RtuServer();
+  RtuServer(const RtuServer&) = delete;
+  RtuServer& operator=(const RtuServer&) = delete;
+
+  void start();  // opens the serial device; throws std::runtime_error naming it
+  void stop();
+  ServerStats stats() const;
+
+ private:
+  void run();
+  plc::RegisterImage& image_;
+  RtuServerConfig cfg_;
+  ContextPtr ctx_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> requests_{0}, exceptions_{0}, writes_{0}, dropped_{0};
+};
+
+// Both servers as config/vision.yaml enables them: what link-test and the
+// service start. Sections missing from the file keep their defaults
+// (TCP enabled on 1502, RTU disabled).
+class ModbusServers {
+ public:
+  ModbusServers(plc::RegisterImage& image, TcpServerConfig tcp, RtuServerConfig rtu);
+  static ModbusServers from_config(plc::RegisterImage& image, const config::YamlReader& vision_root);
+  void start();
+  void stop();
+  TcpServer* tcp() { return tcp_.get(); }
+  RtuServer* rtu() { return rtu_.get(); }
+  const TcpServerConfig& tcp_config() const { return tcp_cfg_; }
+  const RtuServerConfig& rtu_config() const { return rtu_cfg_; }
+
+ private:
+  TcpServerConfig tcp_cfg_;
+  RtuServerConfig rtu_cfg_;
+  std::unique_ptr<TcpServer> tcp_;
+  std::unique_ptr<RtuServer> rtu_;
+};
+
+}  // namespace tdh::drivers::modbus

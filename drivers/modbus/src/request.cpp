@@ -1,0 +1,112 @@
+#include "tdh/drivers/modbus/request.hpp"
+
+#include <array>
+
+namespace tdh::drivers::modbus {
+
+namespace {
+
+constexpr std::uint8_t kFcReadHolding = 0x03;
+constexpr std::uint8_t kFcReadInput = 0x04;
+constexpr std::uint8_t kFcWriteSingle = 0x06;
+constexpr std::uint8_t kFcWriteMultiple = 0x10;
+
+RequestResult exception(modbus_t* ctx, const std::uint8_t* req, std::uint8_t fc, std::uint8_t code) {
+  RequestResult r;
+  r.function = fc;
+  r.exception = code;
+  r.outcome = modbus_reply_exception(ctx, req, code) < 0 ? RequestResult::Outcome::send_failed
+                                                         : RequestResult::Outcome::exception;
+  return r;
+}
+
+std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p[0] << 8) | p[1]); }
+
+}  // namespace
+
+RequestResult handle_request(modbus_t* ctx, const std::uint8_t* req, int length, plc::RegisterImage& image,
+                             std::int64_t rx_time_ns) {
+  const int hl = modbus_get_header_length(ctx);
+  const int crc = hl == 1 ? 2 : 0;  // RTU frames end with a CRC, TCP frames do not
+  const int pdu_len = length - hl - crc;
+  RequestResult bad;
+  bad.outcome = RequestResult::Outcome::malformed;
+  if (pdu_len < 1) return bad;
+  const std::uint8_t* pdu = req + hl;
+  const std::uint8_t fc = pdu[0];
+  bad.function = fc;
+
+  switch (fc) {
+    case kFcReadHolding:
+    case kFcReadInput: {
+      if (pdu_len != 5) return bad;
+      const std::uint16_t address = be16(pdu + 1);
+      const std::uint16_t count = be16(pdu + 3);
+      if (count < 1 || count > MODBUS_MAX_READ_REGISTERS) return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE);
+      const plc::Block block = fc == kFcReadInput ? plc::Block::input : plc::Block::holding;
+      // One snapshot for the whole reply: no torn 32-bit values, no half results.
+      std::shared_ptr<const plc::BlockSnapshot> snap = image.snapshot(block);
+      const auto words = snap->words();
+      if (std::size_t{address} + count > words.size()) {
+        return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
+      }
+      // modbus_reply only reads the table for FC03/FC04; the snapshot stays immutable.
+      modbus_mapping_t mapping{};
+      auto* table = const_cast<std::uint16_t*>(words.data());
+      if (block == plc::Block::input) {
+        mapping.nb_input_registers = static_cast<int>(words.size());
+        mapping.tab_input_registers = table;
+      } else {
+        mapping.nb_registers = static_cast<int>(words.size());
+        mapping.tab_registers = table;
+      }
+      RequestResult r;
+      r.function = fc;
+      if (modbus_reply(ctx, req, length, &mapping) < 0) r.outcome = RequestResult::Outcome::send_failed;
+      return r;
+    }
+    case kFcWriteSingle:
+    case kFcWriteMultiple: {
+      std::uint16_t address = be16(pdu + (pdu_len >= 3 ? 1 : 0));
+      std::array<std::uint16_t, MODBUS_MAX_WRITE_REGISTERS> values{};
+      std::size_t count = 0;
+      if (fc == kFcWriteSingle) {
+        if (pdu_len != 5) return bad;
+        values[0] = be16(pdu + 3);
+        count = 1;
+      } else {
+        if (pdu_len < 6) return bad;
+        count = be16(pdu + 3);
+        const std::uint8_t bytes = pdu[5];
+        if (pdu_len != 6 + bytes) return bad;
+        if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || bytes != 2 * count) {
+          return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE);
+        }
+        for (std::size_t i = 0; i < count; ++i) values[i] = be16(pdu + 6 + 2 * i);
+      }
+      plc::WriteResult w = image.write_holding(address, std::span<const std::uint16_t>(values.data(), count), rx_time_ns);
+      if (w.status == plc::WriteStatus::illegal_address) {
+        return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
+      }
+      if (w.status == plc::WriteStatus::illegal_value) {
+        return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE);
+      }
+      // The image has the values; libmodbus builds the echo reply from a
+      // scratch table that covers exactly the written range.
+      std::array<std::uint16_t, MODBUS_MAX_WRITE_REGISTERS> scratch{};
+      modbus_mapping_t mapping{};
+      mapping.start_registers = address;
+      mapping.nb_registers = static_cast<int>(count);
+      mapping.tab_registers = scratch.data();
+      RequestResult r;
+      r.function = fc;
+      r.wrote = true;
+      if (modbus_reply(ctx, req, length, &mapping) < 0) r.outcome = RequestResult::Outcome::send_failed;
+      return r;
+    }
+    default:
+      return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
+  }
+}
+
+}  // namespace tdh::drivers::modbus
