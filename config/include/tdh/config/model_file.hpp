@@ -1,0 +1,50 @@
+#pragma once
+// Stereo model files (YAML, `format: 1`) and the separately measured lens
+// distortion file of thesis 3.7 that the linear models can be corrected with.
+//
+// Model file:
+//   format: 1
+//   method: dlt | sdlt | refined
+//   image: {width: 640, height: 480}
+//   figures: {samples, rms_reproj_px, inliers, holdout_samples, mae_ed_m, std_ed_m, max_ed_m}
+//   dlt:     {H_left: 3x4, H_right: 3x4}                       (method dlt)
+//   sdlt:    {H: 5x4}                                          (method sdlt)
+//   distortion_correction: {left: CAM, right: CAM}             (optional, dlt/sdlt only)
+//   refined: {left: CAMERA, right: CAMERA}                     (method refined)
+//     CAMERA = {fx, fy, cx, cy, k1, k2, R: 3x3, t: [3]}        (R, t: {1} -> camera)
+//
+// Distortion file (thesis 3.7, measured offline per camera):
+//   format: 1
+//   left:  {fx, fy, cx, cy, k1, k2}     px, px, px, px, -, -
+//   right: {fx, fy, cx, cy, k1, k2}
+//
+// Every number is written with 17 significant digits, so a model reloads
+// bit-exactly. Loading validates every key and throws ConfigError naming the
+// file and the dotted key; saving is atomic (write_file_atomic), so a failure
+// never leaves a half-written or replaced model.
+#include "tdh/config/config_error.hpp"
+#include "tdh/vision/stereo_model.hpp"
+
+#include <string>
+
+namespace tdh::config {
+
+inline constexpr int kModelFormat = 1;
+
+std::string format_model(const vision::StereoModel& model);
+// `name` stands in for the file name in error messages.
+vision::StereoModel parse_model(const std::string& text, const std::string& name);
+vision::StereoModel load_model(const std::string& path);
+void save_model(const std::string& path, const vision::StereoModel& model);
+
+struct DistortionPair {
+  vision::DistortionCorrection left;
+  vision::DistortionCorrection right;
+};
+
+std::string format_distortion(const DistortionPair& d);
+DistortionPair parse_distortion(const std::string& text, const std::string& name);
+DistortionPair load_distortion(const std::string& path);
+void save_distortion(const std::string& path, const DistortionPair& d);
+
+}  // namespace tdh::config

@@ -1,0 +1,169 @@
+#include "tdh/config/samples_csv.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <string_view>
+
+namespace tdh::config {
+
+namespace {
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+std::vector<std::string_view> split(std::string_view line) {
+  std::vector<std::string_view> out;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t comma = line.find(',', start);
+    if (comma == std::string_view::npos) {
+      out.push_back(trim(line.substr(start)));
+      return out;
+    }
+    out.push_back(trim(line.substr(start, comma - start)));
+    start = comma + 1;
+  }
+}
+
+std::string line_ref(long line) { return "line " + std::to_string(line); }
+
+std::string required_list() {
+  std::string s;
+  for (const char* c : kSampleColumns) s += (s.empty() ? "" : ",") + std::string(c);
+  return s;
+}
+
+// Reads one line; `ended` tells whether it was terminated by '\n' (a last
+// line without one may be a file cut short by a crash or a full disk).
+bool read_line(std::ifstream& in, std::string& line, bool& ended) {
+  if (!std::getline(in, line)) return false;
+  ended = !in.eof();
+  return true;
+}
+
+}  // namespace
+
+SamplesCsvReader::SamplesCsvReader(std::string file) : file_(std::move(file)), in_(file_, std::ios::binary) {
+  if (!in_) throw ConfigError(file_, "", "cannot open file");
+  std::string header;
+  bool ended = false;
+  // Skip leading blank lines; the first non-blank one is the header.
+  for (;;) {
+    if (!read_line(in_, header, ended)) {
+      throw ConfigError(file_, "", "empty file: expected a header row with the columns " + required_list());
+    }
+    ++line_;
+    if (!trim(header).empty()) break;
+  }
+  if (line_ == 1 && header.size() >= 3 && header.compare(0, 3, "\xEF\xBB\xBF") == 0) header.erase(0, 3);  // UTF-8 BOM
+  const auto names = split(header);
+  field_count_ = names.size();
+  for (std::size_t c = 0; c < kSampleColumns.size(); ++c) {
+    std::optional<std::size_t> found;
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (names[i] != kSampleColumns[c]) continue;
+      if (found) {
+        throw ConfigError(file_, line_ref(line_), "column '" + std::string(kSampleColumns[c]) + "' appears twice");
+      }
+      found = i;
+    }
+    if (!found) {
+      throw ConfigError(file_, line_ref(line_),
+                        "missing column '" + std::string(kSampleColumns[c]) + "' (the header needs " +
+                            required_list() + ")");
+    }
+    index_[c] = *found;
+  }
+}
+
+std::optional<SampleRow> SamplesCsvReader::next() {
+  std::string text;
+  bool ended = false;
+  for (;;) {
+    if (!read_line(in_, text, ended)) return std::nullopt;
+    ++line_;
+    if (!trim(text).empty()) break;
+  }
+  const auto fields = split(text);
+  if (fields.size() != field_count_) {
+    if (!ended) {
+      throw ConfigError(file_, line_ref(line_),
+                        "truncated row: the file ends in the middle of a line (" + std::to_string(fields.size()) +
+                            " of " + std::to_string(field_count_) + " fields)");
+    }
+    throw ConfigError(file_, line_ref(line_),
+                      "expected " + std::to_string(field_count_) + " fields like the header, got " +
+                          std::to_string(fields.size()));
+  }
+  std::array<double, kSampleColumns.size()> v{};
+  for (std::size_t c = 0; c < kSampleColumns.size(); ++c) {
+    const std::string_view f = fields[index_[c]];
+    const std::string column(kSampleColumns[c]);
+    if (f.empty()) throw ConfigError(file_, line_ref(line_), "empty field in column '" + column + "'");
+    double x = 0.0;
+    const auto [ptr, ec] = std::from_chars(f.data(), f.data() + f.size(), x);
+    if (ec != std::errc() || ptr != f.data() + f.size()) {
+      throw ConfigError(file_, line_ref(line_),
+                        "column '" + column + "': expected a number, got '" + std::string(f) + "'");
+    }
+    if (!std::isfinite(x)) {
+      throw ConfigError(file_, line_ref(line_),
+                        "column '" + column + "': expected a finite number, got '" + std::string(f) + "'");
+    }
+    v[c] = x;
+  }
+  ++rows_;
+  SampleRow row;
+  row.p0 = {v[0], v[1], v[2]};
+  row.theta1_rad = v[3];
+  row.left_px = {v[4], v[5]};
+  row.right_px = {v[6], v[7]};
+  return row;
+}
+
+long for_each_sample(const std::string& file, const std::function<void(const SampleRow&)>& fn) {
+  SamplesCsvReader reader(file);
+  while (auto row = reader.next()) fn(*row);
+  if (reader.rows() == 0) throw ConfigError(file, "", "no data rows after the header");
+  return reader.rows();
+}
+
+std::vector<SampleRow> read_samples(const std::string& file) {
+  std::vector<SampleRow> out;
+  for_each_sample(file, [&](const SampleRow& r) { out.push_back(r); });
+  return out;
+}
+
+std::string samples_csv_header(const std::vector<std::string>& extra) {
+  std::string out = required_list();
+  for (const auto& e : extra) out += "," + e;
+  return out + "\n";
+}
+
+namespace {
+void append_double(std::string& out, double v) {
+  char buf[32];
+  const int n = std::snprintf(buf, sizeof buf, "%.17g", v);
+  out.append(buf, static_cast<std::size_t>(n));
+}
+}  // namespace
+
+void append_sample_row(std::string& out, const SampleRow& row, const std::vector<double>& extra) {
+  const std::array<double, 8> v{row.p0.x(),      row.p0.y(),      row.p0.z(),       row.theta1_rad,
+                                row.left_px.x(), row.left_px.y(), row.right_px.x(), row.right_px.y()};
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (i) out += ',';
+    append_double(out, v[i]);
+  }
+  for (double e : extra) {
+    out += ',';
+    append_double(out, e);
+  }
+  out += '\n';
+}
+
+}  // namespace tdh::config
