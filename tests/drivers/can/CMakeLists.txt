@@ -1,0 +1,17 @@
+# Host unit tests of the CAN transport (*_test.cpp; no AF_CAN needed) and the
+# SocketCAN tests that need a kernel CAN stack (*_vmtest.cpp), which run inside
+# the QEMU VM of tests/vm as one executable.
+tdh_gtest_dir(drivers_can DEPS tdh_drivers_can)
+
+# tests/plc_interface/can is added from here while tests/plc_interface does not add it.
+if(NOT TARGET tdh_plc_can_tests AND EXISTS ${TDH_SOURCE_DIR}/tests/plc_interface/can/CMakeLists.txt)
+  add_subdirectory(${TDH_SOURCE_DIR}/tests/plc_interface/can ${CMAKE_BINARY_DIR}/tests/plc_interface/can)
+endif()
+
+file(GLOB vm_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_vmtest.cpp)
+if(vm_srcs)
+  add_executable(tdh_can_vm_tests ${vm_srcs})
+  target_link_libraries(tdh_can_vm_tests PRIVATE tdh_drivers_can GTest::gtest GTest::gtest_main tdh_warnings)
+  target_compile_definitions(tdh_can_vm_tests PRIVATE TDH_SOURCE_DIR="/tdh/src")
+  set_property(GLOBAL APPEND PROPERTY TDH_VM_TESTS "can_socketcan $<TARGET_FILE:tdh_can_vm_tests>")
+endif()
