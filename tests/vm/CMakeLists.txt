@@ -10,13 +10,14 @@
 # copied into the VM with its shared libraries. Inside the VM, vcan0 and vcan1
 # are up, TDH_SOURCE_DIR=/tdh/src holds config/, and TDH_IN_VM=1 is set.
 
-set_property(GLOBAL APPEND PROPERTY TDH_VM_TESTS
-  "can_utils_smoke ${CMAKE_CURRENT_SOURCE_DIR}/can_utils_smoke.sh")
 set_property(GLOBAL APPEND PROPERTY TDH_VM_FILES
   "${TDH_SOURCE_DIR}/config:/tdh/src/config")
 
 function(tdh_vm_finalize)
   get_property(entries GLOBAL PROPERTY TDH_VM_TESTS)
+  # The kernel stack and can-utils are checked first, so a broken VM fails
+  # with a clear message before any project test.
+  list(PREPEND entries "can_utils_smoke ${TDH_SOURCE_DIR}/tests/vm/can_utils_smoke.sh")
   get_property(bins GLOBAL PROPERTY TDH_VM_BINS)
   get_property(files GLOBAL PROPERTY TDH_VM_FILES)
   list(JOIN entries "\n" content)

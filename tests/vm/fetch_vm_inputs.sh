@@ -11,7 +11,9 @@ cache=${1:?usage: fetch_vm_inputs.sh CACHE_DIR}
 mkdir -p "$cache"
 cache=$(cd "$cache" && pwd)
 stamp="$cache/inputs.stamp"
-if [[ -f $stamp && -f $cache/vmlinuz && -x $cache/busybox ]]; then
+# Bump when the set of files below changes, so old caches are refreshed.
+layout=2
+if [[ -f $stamp && $(head -n1 "$stamp") == "layout $layout" && -f $cache/vmlinuz && -x $cache/busybox ]]; then
   exit 0
 fi
 
@@ -42,9 +44,11 @@ vmlinuz="$cache/root/boot/vmlinuz-$kver"
 cp "$vmlinuz" "$cache/vmlinuz"
 cp "$cache/root/bin/busybox" "$cache/busybox"
 # The four CAN modules are plain modules of this kernel; copy them out
-# (decompressing if a later kernel ships them as .ko.xz).
+# (decompressing if a later kernel ships them as .ko.xz). sch_plug is the
+# queueing discipline that holds frames back, so a test can fill the
+# transmit queue of a vcan (which otherwise never queues).
 kmod="$cache/root/lib/modules/$kver/kernel"
-for rel in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan; do
+for rel in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan net/sched/sch_plug; do
   name=$(basename "$rel")
   if [[ -f $kmod/$rel.ko ]]; then
     cp "$kmod/$rel.ko" "$cache/modules/$name.ko"
@@ -64,4 +68,4 @@ for m in "$cache"/modules/*.ko; do
 done >"$cache/modules/deps.txt"
 # The unpacked kernel tree is 400 MB; keep only what the VM needs.
 rm -rf "$cache/root" "$cache/debs"
-echo "$kpkg" >"$stamp"
+printf 'layout %s\n%s\n' "$layout" "$kpkg" >"$stamp"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs tests on a real kernel CAN stack: boots Debian's kernel in QEMU with an
-# initramfs holding busybox, iproute2's ip, can-utils, the test executables
+# initramfs holding busybox, iproute2's ip and tc, can-utils, the test executables
 # and their shared libraries, and reads the results from the serial console.
 #   run_vm_tests.sh --cache DIR --work DIR --manifest FILE
 #                   [--bin HOST_PATH]... [--file HOST_PATH:VM_PATH]...
@@ -41,6 +41,9 @@ chmod +x "$root/init"
 add_program() {
   local src=$1 dest=$2
   cp "$src" "$dest"
+  # Debug info is most of a RelWithDebInfo test binary; the VM unpacks the
+  # initramfs under emulation, so every megabyte costs boot time.
+  strip --strip-debug "$dest" 2>/dev/null || true
   if ldd "$src" >/dev/null 2>&1; then
     ldd "$src" | grep -o '/[^ ]*' | while read -r lib; do
       [[ -e $lib ]] || continue
@@ -49,7 +52,7 @@ add_program() {
     done
   fi
 }
-for tool in ip candump cansend; do
+for tool in ip tc candump cansend; do
   add_program "$(PATH=/usr/sbin:/sbin:$PATH command -v "$tool")" "$root/usr/local/bin/$tool"
 done
 for b in "${bins[@]}"; do
