@@ -1,0 +1,178 @@
+#pragma once
+// Linear stereo calibration (thesis 3.2 to 3.4) on top of the iterative least
+// squares of least_squares.hpp.
+//
+// Calibration is done in the torso frame {1}: a sample's LED position p0 in
+// {0} and the torso angle theta1 at capture give p1 = inv(0T1(theta1)) p0
+// (eq. 2-4 / 4-2). Observed pixels are distorted; a linear model ignores lens
+// distortion (3.2.1), so when a separately measured DistortionCorrection is
+// given the observed pixels are undistorted first (3.7) and the model is a
+// model of ideal pixels.
+//
+//   DltAccumulator   one camera, 11 parameters with alpha12 = 1 (eqs. 3-7 to
+//                    3-15), two rows of eq. 3-24 per point.
+//   SdltAccumulator  18 parameters (eqs. 3-31 to 3-36), y = (y_l + y_r) / 2,
+//                    three rows of eq. 3-33 per point.
+//   dlt_hartley      homogeneous DLT with Hartley normalisation (null vector of
+//                    the normalised design matrix), the numerically sound variant.
+#include "tdh/vision/least_squares.hpp"
+#include "tdh/vision/stereo_model.hpp"
+
+#include <optional>
+#include <span>
+#include <string>
+
+namespace tdh::vision {
+
+// One calibration observation: what the in-situ sweep pairs up (thesis 3.6.2).
+struct CalibrationSample {
+  Vec3 p0 = Vec3::Zero();      // LED position in {0}, m (forward kinematics)
+  double theta1_rad = 0.0;     // torso angle at capture
+  Vec2 left_px = Vec2::Zero();   // observed (distorted) pixels
+  Vec2 right_px = Vec2::Zero();
+};
+
+// p1 = inv(0T1(theta1)) p0.
+inline Vec3 torso_point(const CalibrationSample& s) { return base_to_torso(s.theta1_rad, s.p0); }
+
+// Observed -> ideal pixels through an optional correction (identity without one), thesis 3.7.
+Vec2 apply_correction(const std::optional<DistortionCorrection>& c, const Vec2& observed_px);
+// Ideal -> observed pixels (the forward distortion), identity without a correction.
+Vec2 apply_distortion(const std::optional<DistortionCorrection>& c, const Vec2& ideal_px);
+
+// Result of a single-camera linear solve: H with H(2,3) = 1.
+struct DltSolution {
+  LsStatus status = LsStatus::too_few_points;
+  std::string reason;
+  Mat34 H = Mat34::Zero();
+  double rms_algebraic_px = 0.0;  // RMS of the residuals of eq. 3-10 (pixels scaled by w)
+  long points = 0;
+  bool ok() const { return status == LsStatus::ok; }
+};
+
+// Per-camera DLT accumulator, alpha12 = 1 (eq. 3-7), rows of eq. 3-24:
+//   [x y z 1 0 0 0 0 -u x -u y -u z] k = u
+//   [0 0 0 0 x y z 1 -v x -v y -v z] k = v
+class DltAccumulator {
+ public:
+  explicit DltAccumulator(std::optional<DistortionCorrection> correction = std::nullopt)
+      : correction_(std::move(correction)) {}
+  // p1 in {1}, observed (distorted) pixels.
+  void add(const Vec3& p1, const Vec2& observed_px);
+  // Both accumulators must use the same correction (the merged sums would mix
+  // pixel spaces otherwise); the caller guarantees it.
+  DltAccumulator& operator+=(const DltAccumulator& o) {
+    ls_ += o.ls_;
+    return *this;
+  }
+  long samples() const { return ls_.points(); }
+  const LsAccumulator<11>& least_squares() const { return ls_; }
+  const std::optional<DistortionCorrection>& correction() const { return correction_; }
+  DltSolution solve(const ExcitationLimits& lim = {}) const;
+
+ private:
+  std::optional<DistortionCorrection> correction_;
+  LsAccumulator<11> ls_;
+};
+
+struct SdltSolution {
+  LsStatus status = LsStatus::too_few_points;
+  std::string reason;
+  Mat54 H = Mat54::Zero();  // H(2,3) = H(4,3) = 1 (eq. 3-32)
+  double rms_algebraic_px = 0.0;
+  long points = 0;
+  bool ok() const { return status == LsStatus::ok; }
+};
+
+// SDLT accumulator (eqs. 3-31 to 3-36), parameters phi1..phi18 of eq. 3-32.
+class SdltAccumulator {
+ public:
+  SdltAccumulator(std::optional<DistortionCorrection> left = std::nullopt,
+                  std::optional<DistortionCorrection> right = std::nullopt)
+      : left_(std::move(left)), right_(std::move(right)) {}
+  void add(const Vec3& p1, const Vec2& left_observed_px, const Vec2& right_observed_px);
+  SdltAccumulator& operator+=(const SdltAccumulator& o) {
+    ls_ += o.ls_;
+    return *this;
+  }
+  long samples() const { return ls_.points(); }
+  const LsAccumulator<18>& least_squares() const { return ls_; }
+  SdltSolution solve(const ExcitationLimits& lim = {}) const;
+
+ private:
+  std::optional<DistortionCorrection> left_, right_;
+  LsAccumulator<18> ls_;
+};
+
+// Either a model or an error that says why there is none.
+struct CalibrationResult {
+  LsStatus status = LsStatus::too_few_points;
+  std::string reason;  // "left camera: ..." etc.; empty when ok
+  StereoModel model;   // meaningful only when ok()
+  bool ok() const { return status == LsStatus::ok; }
+};
+
+// Stereo accumulator for the in-situ sweep: feeds both DLTs and the SDLT from
+// each sample, so one pass over the data gives every linear model.
+class StereoCalibrationAccumulator {
+ public:
+  StereoCalibrationAccumulator(std::optional<DistortionCorrection> left = std::nullopt,
+                               std::optional<DistortionCorrection> right = std::nullopt)
+      : left_(left), right_(right), sdlt_(left, right) {}
+  void add(const CalibrationSample& s);
+  StereoCalibrationAccumulator& operator+=(const StereoCalibrationAccumulator& o) {
+    left_ += o.left_;
+    right_ += o.right_;
+    sdlt_ += o.sdlt_;
+    return *this;
+  }
+  long samples() const { return sdlt_.samples(); }
+  const DltAccumulator& left() const { return left_; }
+  const DltAccumulator& right() const { return right_; }
+  const SdltAccumulator& sdlt() const { return sdlt_; }
+
+ private:
+  DltAccumulator left_, right_;
+  SdltAccumulator sdlt_;
+};
+
+// Builds a StereoModel of method dlt from two DLT solves (carrying the
+// corrections into the model) or says which camera failed and why.
+CalibrationResult solve_dlt(const DltAccumulator& left, const DltAccumulator& right, ImageSize image,
+                            const ExcitationLimits& lim = {});
+CalibrationResult solve_sdlt(const SdltAccumulator& acc, std::optional<DistortionCorrection> left,
+                             std::optional<DistortionCorrection> right, ImageSize image,
+                             const ExcitationLimits& lim = {});
+CalibrationResult solve_dlt(const StereoCalibrationAccumulator& acc, ImageSize image, const ExcitationLimits& lim = {});
+CalibrationResult solve_sdlt(const StereoCalibrationAccumulator& acc, ImageSize image,
+                             const ExcitationLimits& lim = {});
+
+// Convenience over a sample set.
+CalibrationResult calibrate_dlt(std::span<const CalibrationSample> samples, ImageSize image,
+                                std::optional<DistortionCorrection> left = std::nullopt,
+                                std::optional<DistortionCorrection> right = std::nullopt,
+                                const ExcitationLimits& lim = {});
+CalibrationResult calibrate_sdlt(std::span<const CalibrationSample> samples, ImageSize image,
+                                 std::optional<DistortionCorrection> left = std::nullopt,
+                                 std::optional<DistortionCorrection> right = std::nullopt,
+                                 const ExcitationLimits& lim = {});
+
+// Hartley-normalised homogeneous DLT of one camera (Hartley & Zisserman,
+// "In defence of the eight-point algorithm", applied to resection): translate
+// and scale the 2-D points to mean 0, RMS radius sqrt(2) and the 3-D points to
+// mean 0, RMS radius sqrt(3), take the right singular vector of the smallest
+// singular value of the 2N x 12 design matrix, denormalise, and rescale so
+// that H(2,3) = 1 for comparison with the alpha12 = 1 DLT.
+// It needs the point set (two passes: normalisation, then the 12x12 normal
+// matrix of the normalised rows, whose smallest eigenvector is the null vector).
+// Pixels are observed pixels, corrected first when `correction` is given.
+DltSolution dlt_hartley(std::span<const Vec3> p1, std::span<const Vec2> observed_px,
+                        const std::optional<DistortionCorrection>& correction = std::nullopt,
+                        const ExcitationLimits& lim = {});
+// Both cameras from a sample set; method dlt.
+CalibrationResult calibrate_dlt_hartley(std::span<const CalibrationSample> samples, ImageSize image,
+                                        std::optional<DistortionCorrection> left = std::nullopt,
+                                        std::optional<DistortionCorrection> right = std::nullopt,
+                                        const ExcitationLimits& lim = {});
+
+}  // namespace tdh::vision

@@ -1,0 +1,312 @@
+#include "tdh/vision/calibration.hpp"
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <vector>
+
+namespace tdh::vision {
+
+namespace {
+
+PinholeCamera correction_camera(const DistortionCorrection& c) {
+  PinholeCamera cam;
+  cam.fx = c.fx;
+  cam.fy = c.fy;
+  cam.cx = c.cx;
+  cam.cy = c.cy;
+  cam.dist = c.dist;
+  return cam;
+}
+
+// H from the 11 DLT parameters k = (alpha1..alpha11), alpha12 = 1 (eq. 3-7).
+Mat34 dlt_matrix(const Eigen::Matrix<double, 11, 1>& k) {
+  Mat34 h;
+  h << k(0), k(1), k(2), k(3),  //
+      k(4), k(5), k(6), k(7),   //
+      k(8), k(9), k(10), 1.0;
+  return h;
+}
+
+std::string prefixed(const char* who, const std::string& reason) { return std::string(who) + ": " + reason; }
+
+}  // namespace
+
+Vec2 apply_correction(const std::optional<DistortionCorrection>& c, const Vec2& observed_px) {
+  if (!c) return observed_px;
+  return undistort_pixel(correction_camera(*c), observed_px);
+}
+
+Vec2 apply_distortion(const std::optional<DistortionCorrection>& c, const Vec2& ideal_px) {
+  if (!c) return ideal_px;
+  return distort_pixel(correction_camera(*c), ideal_px);
+}
+
+void DltAccumulator::add(const Vec3& p1, const Vec2& observed_px) {
+  const Vec2 px = apply_correction(correction_, observed_px);
+  const double u = px.x(), v = px.y();
+  // Rows of eq. 3-24 (the two lines of eq. 3-10 for one point).
+  LsAccumulator<11>::Row a, b;
+  a << p1.x(), p1.y(), p1.z(), 1.0, 0.0, 0.0, 0.0, 0.0, -u * p1.x(), -u * p1.y(), -u * p1.z();
+  b << 0.0, 0.0, 0.0, 0.0, p1.x(), p1.y(), p1.z(), 1.0, -v * p1.x(), -v * p1.y(), -v * p1.z();
+  ls_.add_row(a, u);
+  ls_.add_row(b, v);
+  ls_.add_point(p1);
+}
+
+DltSolution DltAccumulator::solve(const ExcitationLimits& lim) const {
+  const LsSolution<11> s = ls_.solve(lim);  // eq. 3-29 / 3-30
+  DltSolution out;
+  out.status = s.status;
+  out.reason = s.reason;
+  out.points = s.points;
+  if (!s.ok()) return out;
+  out.H = dlt_matrix(s.theta);
+  out.rms_algebraic_px = s.rms();
+  return out;
+}
+
+void SdltAccumulator::add(const Vec3& p1, const Vec2& left_observed_px, const Vec2& right_observed_px) {
+  const Vec2 l = apply_correction(left_, left_observed_px);
+  const Vec2 r = apply_correction(right_, right_observed_px);
+  const double xl = l.x(), xr = r.x();
+  const double y = 0.5 * (l.y() + r.y());  // the shared y of eq. 3-31
+  const double x = p1.x(), yy = p1.y(), z = p1.z();
+  using Row = LsAccumulator<18>::Row;
+  // The three rows of eq. 3-33 in the parameters phi1..phi18 (eq. 3-34).
+  Row a = Row::Zero(), b = Row::Zero(), c = Row::Zero();
+  a.segment<4>(0) << x, yy, z, 1.0;
+  a.segment<3>(8) << -xl * x, -xl * yy, -xl * z;
+  b.segment<4>(4) << x, yy, z, 1.0;
+  b.segment<3>(8) << -y * x, -y * yy, -y * z;
+  b.segment<3>(15) << -y * x, -y * yy, -y * z;
+  c.segment<4>(11) << x, yy, z, 1.0;
+  c.segment<3>(15) << -xr * x, -xr * yy, -xr * z;
+  ls_.add_row(a, xl);
+  ls_.add_row(b, 2.0 * y);
+  ls_.add_row(c, xr);
+  ls_.add_point(p1);
+}
+
+SdltSolution SdltAccumulator::solve(const ExcitationLimits& lim) const {
+  const LsSolution<18> s = ls_.solve(lim);  // eq. 3-36
+  SdltSolution out;
+  out.status = s.status;
+  out.reason = s.reason;
+  out.points = s.points;
+  if (!s.ok()) return out;
+  const auto& k = s.theta;
+  // eq. 3-32
+  out.H << k(0), k(1), k(2), k(3),  //
+      k(4), k(5), k(6), k(7),       //
+      k(8), k(9), k(10), 1.0,       //
+      k(11), k(12), k(13), k(14),   //
+      k(15), k(16), k(17), 1.0;
+  out.rms_algebraic_px = s.rms();
+  return out;
+}
+
+void StereoCalibrationAccumulator::add(const CalibrationSample& s) {
+  const Vec3 p1 = torso_point(s);
+  left_.add(p1, s.left_px);
+  right_.add(p1, s.right_px);
+  sdlt_.add(p1, s.left_px, s.right_px);
+}
+
+CalibrationResult solve_dlt(const DltAccumulator& left, const DltAccumulator& right, ImageSize image,
+                            const ExcitationLimits& lim) {
+  CalibrationResult r;
+  const DltSolution l = left.solve(lim);
+  if (!l.ok()) {
+    r.status = l.status;
+    r.reason = prefixed("left camera", l.reason);
+    return r;
+  }
+  const DltSolution rr = right.solve(lim);
+  if (!rr.ok()) {
+    r.status = rr.status;
+    r.reason = prefixed("right camera", rr.reason);
+    return r;
+  }
+  r.status = LsStatus::ok;
+  r.model.method = ModelMethod::dlt;
+  r.model.image = image;
+  r.model.H_left = l.H;
+  r.model.H_right = rr.H;
+  r.model.correction_left = left.correction();
+  r.model.correction_right = right.correction();
+  r.model.figures.samples = left.samples();
+  return r;
+}
+
+CalibrationResult solve_sdlt(const SdltAccumulator& acc, std::optional<DistortionCorrection> left,
+                             std::optional<DistortionCorrection> right, ImageSize image,
+                             const ExcitationLimits& lim) {
+  CalibrationResult r;
+  const SdltSolution s = acc.solve(lim);
+  if (!s.ok()) {
+    r.status = s.status;
+    r.reason = prefixed("sdlt", s.reason);
+    return r;
+  }
+  r.status = LsStatus::ok;
+  r.model.method = ModelMethod::sdlt;
+  r.model.image = image;
+  r.model.H = s.H;
+  r.model.correction_left = std::move(left);
+  r.model.correction_right = std::move(right);
+  r.model.figures.samples = acc.samples();
+  return r;
+}
+
+CalibrationResult solve_dlt(const StereoCalibrationAccumulator& acc, ImageSize image, const ExcitationLimits& lim) {
+  return solve_dlt(acc.left(), acc.right(), image, lim);
+}
+
+CalibrationResult solve_sdlt(const StereoCalibrationAccumulator& acc, ImageSize image, const ExcitationLimits& lim) {
+  return solve_sdlt(acc.sdlt(), acc.left().correction(), acc.right().correction(), image, lim);
+}
+
+CalibrationResult calibrate_dlt(std::span<const CalibrationSample> samples, ImageSize image,
+                                std::optional<DistortionCorrection> left, std::optional<DistortionCorrection> right,
+                                const ExcitationLimits& lim) {
+  DltAccumulator l(left), r(right);
+  for (const auto& s : samples) {
+    const Vec3 p1 = torso_point(s);
+    l.add(p1, s.left_px);
+    r.add(p1, s.right_px);
+  }
+  return solve_dlt(l, r, image, lim);
+}
+
+CalibrationResult calibrate_sdlt(std::span<const CalibrationSample> samples, ImageSize image,
+                                 std::optional<DistortionCorrection> left, std::optional<DistortionCorrection> right,
+                                 const ExcitationLimits& lim) {
+  SdltAccumulator acc(left, right);
+  for (const auto& s : samples) acc.add(torso_point(s), s.left_px, s.right_px);
+  return solve_sdlt(acc, left, right, image, lim);
+}
+
+DltSolution dlt_hartley(std::span<const Vec3> p1, std::span<const Vec2> observed_px,
+                        const std::optional<DistortionCorrection>& correction, const ExcitationLimits& lim) {
+  DltSolution out;
+  const long n = static_cast<long>(std::min(p1.size(), observed_px.size()));
+  out.points = n;
+  if (n < lim.min_points) {
+    out.status = LsStatus::too_few_points;
+    out.reason = "only " + std::to_string(n) + " calibration points; at least " + std::to_string(lim.min_points) +
+                 " are needed";
+    return out;
+  }
+  // Pass 1: the similarity transforms (and the degeneracy checks, which are
+  // the same as the inhomogeneous DLT's).
+  PointSpread spread;
+  Vec2 mean2 = Vec2::Zero();
+  std::vector<Vec2> px(static_cast<std::size_t>(n));
+  for (long i = 0; i < n; ++i) {
+    px[static_cast<std::size_t>(i)] = apply_correction(correction, observed_px[static_cast<std::size_t>(i)]);
+    if (!p1[static_cast<std::size_t>(i)].allFinite() || !px[static_cast<std::size_t>(i)].allFinite()) {
+      out.status = LsStatus::invalid_input;
+      out.reason = "sample " + std::to_string(i) + " has NaN or infinite values";
+      return out;
+    }
+    spread.add(p1[static_cast<std::size_t>(i)]);
+    mean2 += px[static_cast<std::size_t>(i)];
+  }
+  out.status = spread.check(lim, &out.reason);
+  if (!out.ok()) return out;
+  mean2 /= static_cast<double>(n);
+  const Vec3 mean3 = spread.mean();
+  double r2 = 0.0, r3 = 0.0;
+  for (long i = 0; i < n; ++i) {
+    r2 += (px[static_cast<std::size_t>(i)] - mean2).squaredNorm();
+    r3 += (p1[static_cast<std::size_t>(i)] - mean3).squaredNorm();
+  }
+  const double s2 = std::sqrt(2.0) / std::sqrt(r2 / static_cast<double>(n));
+  const double s3 = std::sqrt(3.0) / std::sqrt(r3 / static_cast<double>(n));
+  // Pass 2: 12x12 normal matrix of the normalised homogeneous rows
+  //   [X^T 0 -u X^T], [0 X^T -v X^T], X = (s3 (p - mean3), 1).
+  Eigen::Matrix<double, 12, 12> ata = Eigen::Matrix<double, 12, 12>::Zero();
+  for (long i = 0; i < n; ++i) {
+    const Vec2 u = s2 * (px[static_cast<std::size_t>(i)] - mean2);
+    Eigen::Vector4d X;
+    X << s3 * (p1[static_cast<std::size_t>(i)] - mean3), 1.0;
+    Eigen::Matrix<double, 12, 1> a, b;
+    a << X, Eigen::Vector4d::Zero(), -u.x() * X;
+    b << Eigen::Vector4d::Zero(), X, -u.y() * X;
+    ata.selfadjointView<Eigen::Lower>().rankUpdate(a);
+    ata.selfadjointView<Eigen::Lower>().rankUpdate(b);
+  }
+  const Eigen::Matrix<double, 12, 12> full = ata.selfadjointView<Eigen::Lower>();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 12, 12>> es(full);
+  // The two smallest eigenvalues (squared singular values) tell whether the
+  // null vector is unique.
+  const double l0 = es.eigenvalues()(0), l1 = es.eigenvalues()(1), lmax = es.eigenvalues()(11);
+  if (!(l1 > lim.min_reciprocal_condition * lmax) || !(l1 > l0)) {
+    out.status = LsStatus::ill_conditioned;
+    out.reason = "the homogeneous DLT has no unique null vector: the points do not excite every parameter";
+    return out;
+  }
+  const Eigen::Matrix<double, 12, 1> h = es.eigenvectors().col(0);
+  Mat34 hn;
+  hn.row(0) = h.segment<4>(0).transpose();
+  hn.row(1) = h.segment<4>(4).transpose();
+  hn.row(2) = h.segment<4>(8).transpose();
+  // Denormalise: H = T2^-1 Hn T3.
+  Eigen::Matrix3d t2inv = Eigen::Matrix3d::Identity();
+  t2inv(0, 0) = t2inv(1, 1) = 1.0 / s2;
+  t2inv.block<2, 1>(0, 2) = mean2;
+  Eigen::Matrix4d t3 = Eigen::Matrix4d::Identity();
+  t3.topLeftCorner<3, 3>() *= s3;
+  t3.block<3, 1>(0, 3) = -s3 * mean3;
+  Mat34 H = t2inv * hn * t3;
+  if (!(std::abs(H(2, 3)) > 1e-12 * H.norm())) {
+    out.status = LsStatus::ill_conditioned;
+    out.reason = "the torso origin lies on the camera's principal plane: H(2,3) = 1 cannot be imposed";
+    return out;
+  }
+  out.H = H / H(2, 3);
+  out.status = LsStatus::ok;
+  out.reason.clear();
+  out.rms_algebraic_px = std::sqrt(std::max(l0, 0.0) / (2.0 * static_cast<double>(n))) / s2;
+  return out;
+}
+
+CalibrationResult calibrate_dlt_hartley(std::span<const CalibrationSample> samples, ImageSize image,
+                                        std::optional<DistortionCorrection> left,
+                                        std::optional<DistortionCorrection> right, const ExcitationLimits& lim) {
+  std::vector<Vec3> p1;
+  std::vector<Vec2> l, r;
+  p1.reserve(samples.size());
+  l.reserve(samples.size());
+  r.reserve(samples.size());
+  for (const auto& s : samples) {
+    p1.push_back(torso_point(s));
+    l.push_back(s.left_px);
+    r.push_back(s.right_px);
+  }
+  CalibrationResult out;
+  const DltSolution sl = dlt_hartley(p1, l, left, lim);
+  if (!sl.ok()) {
+    out.status = sl.status;
+    out.reason = prefixed("left camera", sl.reason);
+    return out;
+  }
+  const DltSolution sr = dlt_hartley(p1, r, right, lim);
+  if (!sr.ok()) {
+    out.status = sr.status;
+    out.reason = prefixed("right camera", sr.reason);
+    return out;
+  }
+  out.status = LsStatus::ok;
+  out.model.method = ModelMethod::dlt;
+  out.model.image = image;
+  out.model.H_left = sl.H;
+  out.model.H_right = sr.H;
+  out.model.correction_left = std::move(left);
+  out.model.correction_right = std::move(right);
+  out.model.figures.samples = static_cast<long>(samples.size());
+  return out;
+}
+
+}  // namespace tdh::vision

@@ -1,0 +1,350 @@
+#include "tdh/vision/refine.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace tdh::vision {
+
+namespace {
+
+constexpr int kParams = 15;
+using Vec15 = Eigen::Matrix<double, kParams, 1>;
+using Mat15 = Eigen::Matrix<double, kParams, kParams>;
+
+// Median of |r| of a 2-D Gaussian (Rayleigh) is sigma sqrt(2 ln 2).
+constexpr double kRayleighMedian = 1.1774100225154747;
+
+Mat3 skew(const Vec3& v) {
+  Mat3 s;
+  s << 0, -v.z(), v.y(),  //
+      v.z(), 0, -v.x(),   //
+      -v.y(), v.x(), 0;
+  return s;
+}
+
+PinholeCamera apply_step(const PinholeCamera& c, const Vec15& d, bool estimate_k2) {
+  PinholeCamera n = c;
+  n.fx += d(0);
+  n.fy += d(1);
+  n.cx += d(2);
+  n.cy += d(3);
+  n.dist.k1 += d(4);
+  if (estimate_k2) n.dist.k2 += d(5);
+  const Vec3 w = d.segment<3>(6);
+  const double angle = w.norm();
+  if (angle > 0.0) n.R = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() * c.R;
+  n.t += d.segment<3>(9);
+  return n;
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// Cauchy loss rho(s) = c^2/2 log(1 + s/c^2) on the squared residual norm s,
+// and its IRLS weight rho'(s) = 1 / (1 + s/c^2).
+double cauchy_rho(double s, double c2) { return 0.5 * c2 * std::log1p(s / c2); }
+double cauchy_weight(double s, double c2) { return 1.0 / (1.0 + s / c2); }
+
+struct Residuals {
+  std::vector<double> norm2;  // squared residual norm per point; < 0 when behind the camera
+  bool all_in_front = true;
+};
+
+Residuals residuals(const PinholeCamera& cam, std::span<const Vec3> p1, std::span<const Vec2> obs) {
+  Residuals r;
+  r.norm2.resize(p1.size());
+  for (std::size_t i = 0; i < p1.size(); ++i) {
+    const auto pred = project(cam, p1[i]);
+    if (!pred) {
+      r.norm2[i] = -1.0;
+      r.all_in_front = false;
+      continue;
+    }
+    r.norm2[i] = (*pred - obs[i]).squaredNorm();
+  }
+  return r;
+}
+
+double robust_cost(const Residuals& r, double c2) {
+  double cost = 0.0;
+  for (double s : r.norm2) cost += s < 0.0 ? 1e30 : cauchy_rho(s, c2);
+  return cost;
+}
+
+double scale_from(const Residuals& r, double floor_px) {
+  std::vector<double> n;
+  n.reserve(r.norm2.size());
+  for (double s : r.norm2) {
+    if (s >= 0.0) n.push_back(std::sqrt(s));
+  }
+  return std::max(median_of(std::move(n)) / kRayleighMedian, floor_px);
+}
+
+}  // namespace
+
+const char* to_string(RefineStatus s) {
+  switch (s) {
+    case RefineStatus::ok: return "ok";
+    case RefineStatus::too_few_points: return "too_few_points";
+    case RefineStatus::bad_initial_model: return "bad_initial_model";
+    case RefineStatus::diverged: return "diverged";
+  }
+  return "unknown";
+}
+
+std::optional<PinholeCamera> decompose_projection(const Mat34& Pin) {
+  Mat34 P = Pin;
+  Mat3 M = P.leftCols<3>();
+  const double det = M.determinant();
+  if (!std::isfinite(det) || !(std::abs(det) > 1e-300)) return std::nullopt;
+  // det M = det K det R with det K > 0 once K has a positive diagonal, so a
+  // negative det M means P carries a negative scale: flip it (P ~ -P).
+  if (det < 0.0) {
+    P = -P;
+    M = -M;
+  }
+  // RQ decomposition M = K R via the QR of (J M)^T, J the exchange matrix:
+  // (J M)^T = Q U  =>  M = (J U^T J) (J Q^T), J U^T J upper triangular.
+  Mat3 J;
+  J << 0, 0, 1, 0, 1, 0, 1, 0, 0;
+  Eigen::HouseholderQR<Mat3> qr((J * M).transpose());
+  const Mat3 Q = qr.householderQ();
+  const Mat3 U = qr.matrixQR().triangularView<Eigen::Upper>();
+  Mat3 K = J * U.transpose() * J;
+  Mat3 R = J * Q.transpose();
+  // Positive diagonal of K: K D, D R with D = diag(sign K_ii) (D^2 = I).
+  for (int i = 0; i < 3; ++i) {
+    if (K(i, i) < 0.0) {
+      K.col(i) *= -1.0;
+      R.row(i) *= -1.0;
+    }
+  }
+  if (R.determinant() < 0.0) return std::nullopt;  // cannot happen after the det M flip; kept for safety
+  const Vec3 t = K.inverse() * P.col(3);
+  K /= K(2, 2);
+  PinholeCamera cam;
+  cam.fx = K(0, 0);
+  cam.fy = K(1, 1);
+  cam.cx = K(0, 2);
+  cam.cy = K(1, 2);
+  cam.dist = {};
+  cam.R = R;
+  cam.t = t;
+  if (!(cam.fx > 0.0 && cam.fy > 0.0) || !cam.R.allFinite() || !cam.t.allFinite()) return std::nullopt;
+  return cam;
+}
+
+bool reprojection_jacobian(const PinholeCamera& cam, const Vec3& p1, Vec2* predicted, Jacobian2x15* Jout) {
+  const Vec3 rp = cam.R * p1;
+  const Vec3 pc = rp + cam.t;
+  if (!(pc.z() > 1e-3)) return false;
+  const double iz = 1.0 / pc.z();
+  const double xn = pc.x() * iz, yn = pc.y() * iz;
+  const double r2 = xn * xn + yn * yn;
+  const double k1 = cam.dist.k1, k2 = cam.dist.k2;
+  const double f = 1.0 + k1 * r2 + k2 * r2 * r2;
+  const double df = k1 + 2.0 * k2 * r2;
+  const double xd = xn * f, yd = yn * f;
+  *predicted = Vec2(cam.fx * xd + cam.cx, cam.fy * yd + cam.cy);
+  if (!Jout) return true;
+  Jacobian2x15& J = *Jout;
+  J.setZero();
+  J(0, 0) = xd;
+  J(1, 1) = yd;
+  J(0, 2) = 1.0;
+  J(1, 3) = 1.0;
+  J(0, 4) = cam.fx * xn * r2;
+  J(1, 4) = cam.fy * yn * r2;
+  J(0, 5) = cam.fx * xn * r2 * r2;
+  J(1, 5) = cam.fy * yn * r2 * r2;
+  Eigen::Matrix2d D;
+  D << f + 2.0 * xn * xn * df, 2.0 * xn * yn * df,  //
+      2.0 * xn * yn * df, f + 2.0 * yn * yn * df;
+  Eigen::Matrix<double, 2, 3> dn;
+  dn << iz, 0.0, -xn * iz,  //
+      0.0, iz, -yn * iz;
+  const Eigen::Matrix<double, 2, 3> dpc = Eigen::Vector2d(cam.fx, cam.fy).asDiagonal() * D * dn;
+  // pc = exp([w]x) R p1 + t: d pc / d w = -[R p1]x at w = 0; d pc / d t = I.
+  J.block<2, 3>(0, 6) = -dpc * skew(rp);
+  J.block<2, 3>(0, 9) = dpc;
+  return true;
+}
+
+CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec3> p1,
+                               std::span<const Vec2> obs, const RefineOptions& opt) {
+  CameraRefinement out;
+  out.camera = initial;
+  const std::size_t n = std::min(p1.size(), obs.size());
+  out.points = static_cast<long>(n);
+  p1 = p1.first(n);
+  obs = obs.first(n);
+  if (n < 8) {
+    out.reason = "at least 8 points are needed to refine 15 parameters";
+    return out;
+  }
+  Residuals res = residuals(initial, p1, obs);
+  if (!res.all_in_front) {
+    out.status = RefineStatus::bad_initial_model;
+    out.reason = "the initial model puts calibration points behind the camera";
+    return out;
+  }
+  PinholeCamera cam = initial;
+  Eigen::Matrix<double, Eigen::Dynamic, kParams> Jw(static_cast<Eigen::Index>(2 * n), kParams);
+  Eigen::VectorXd rw(static_cast<Eigen::Index>(2 * n));
+  double scale = scale_from(res, opt.min_scale_px);
+  int total_it = 0;
+  for (int round = 0; round < opt.robust_rounds; ++round) {
+    const double c = opt.cauchy_c_sigmas * scale;
+    const double c2 = c * c;
+    double cost = robust_cost(res, c2);
+    double lambda = 1e-3;
+    for (int it = 0; it < opt.max_iterations; ++it) {
+      ++total_it;
+      // IRLS: rows scaled by sqrt(w_i), w_i the Cauchy weight of point i.
+      for (std::size_t i = 0; i < n; ++i) {
+        Vec2 pred;
+        Jacobian2x15 J;
+        const auto k = static_cast<Eigen::Index>(2 * i);
+        if (!reprojection_jacobian(cam, p1[i], &pred, &J)) {
+          Jw.middleRows<2>(k).setZero();
+          rw.segment<2>(k).setZero();
+          continue;
+        }
+        const Vec2 r = pred - obs[i];
+        const double sw = std::sqrt(cauchy_weight(r.squaredNorm(), c2));
+        Jw.middleRows<2>(k) = sw * J;
+        rw.segment<2>(k) = sw * r;
+      }
+      if (!opt.estimate_k2) Jw.col(5).setZero();
+      Mat15 A = Mat15::Zero();
+      A.selfadjointView<Eigen::Lower>().rankUpdate(Jw.transpose());
+      A = A.selfadjointView<Eigen::Lower>();
+      const Vec15 g = Jw.transpose() * rw;
+      if (!opt.estimate_k2) A(5, 5) = 1.0;
+      bool accepted = false;
+      while (lambda < 1e12) {
+        // Marquardt's damping on the diagonal: scale-invariant across the
+        // parameters (pixels, dimensionless k, radians, metres).
+        Mat15 Ad = A;
+        Ad.diagonal() *= (1.0 + lambda);
+        const Vec15 step = -Ad.ldlt().solve(g);
+        if (!step.allFinite()) break;
+        const PinholeCamera trial = apply_step(cam, step, opt.estimate_k2);
+        Residuals tr = residuals(trial, p1, obs);
+        const double tc = tr.all_in_front ? robust_cost(tr, c2) : 1e300;
+        if (tc < cost) {
+          const double gain = (cost - tc) / std::max(cost, 1e-300);
+          cam = trial;
+          res = std::move(tr);
+          cost = tc;
+          lambda = std::max(lambda / 10.0, 1e-12);
+          accepted = true;
+          if (gain < 1e-12) it = opt.max_iterations;  // converged
+          break;
+        }
+        lambda *= 10.0;
+      }
+      if (!accepted) break;
+    }
+    scale = scale_from(res, opt.min_scale_px);
+  }
+  out.iterations = total_it;
+  out.scale_px = scale;
+  const double lim2 = std::pow(opt.inlier_sigmas * scale, 2);
+  double sum = 0.0;
+  for (double s : res.norm2) {
+    if (s >= 0.0 && s < lim2) {
+      ++out.inliers;
+      sum += s;
+    }
+  }
+  if (!cam.R.allFinite() || !(cam.fx > 0.0) || !(cam.fy > 0.0)) {
+    out.status = RefineStatus::diverged;
+    out.reason = "the refinement left the physical range (non-positive focal length)";
+    return out;
+  }
+  out.rms_inlier_px = out.inliers > 0 ? std::sqrt(sum / static_cast<double>(out.inliers)) : 0.0;
+  out.camera = cam;
+  out.status = RefineStatus::ok;
+  return out;
+}
+
+RefineResult refine_stereo(const StereoModel& dlt_model, std::span<const CalibrationSample> samples,
+                           const RefineOptions& opt) {
+  RefineResult out;
+  std::vector<Vec3> p1;
+  std::vector<Vec2> l, r;
+  p1.reserve(samples.size());
+  l.reserve(samples.size());
+  r.reserve(samples.size());
+  for (const auto& s : samples) {
+    p1.push_back(torso_point(s));
+    l.push_back(s.left_px);
+    r.push_back(s.right_px);
+  }
+  const auto il = decompose_projection(dlt_model.H_left);
+  const auto ir = decompose_projection(dlt_model.H_right);
+  if (!il || !ir) {
+    out.status = RefineStatus::bad_initial_model;
+    out.reason = std::string(!il ? "left" : "right") + " camera: the DLT matrix has a singular left 3x3";
+    return out;
+  }
+  out.left = refine_camera(*il, p1, l, opt);
+  if (!out.left.ok()) {
+    out.status = out.left.status;
+    out.reason = "left camera: " + out.left.reason;
+    return out;
+  }
+  out.right = refine_camera(*ir, p1, r, opt);
+  if (!out.right.ok()) {
+    out.status = out.right.status;
+    out.reason = "right camera: " + out.right.reason;
+    return out;
+  }
+  StereoModel& m = out.model;
+  m.method = ModelMethod::refined;
+  m.image = dlt_model.image;
+  m.left = out.left.camera;
+  m.right = out.right.camera;
+  m.figures.samples = static_cast<long>(samples.size());
+  // A sample is kept when both of its detections are inliers.
+  const double ll = std::pow(opt.inlier_sigmas * out.left.scale_px, 2);
+  const double lr = std::pow(opt.inlier_sigmas * out.right.scale_px, 2);
+  double sum = 0.0;
+  long kept = 0;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const auto pl = project(m.left, p1[i]);
+    const auto pr = project(m.right, p1[i]);
+    if (!pl || !pr) continue;
+    const double sl = (*pl - l[i]).squaredNorm(), sr = (*pr - r[i]).squaredNorm();
+    if (sl < ll && sr < lr) {
+      ++kept;
+      sum += sl + sr;
+    }
+  }
+  m.figures.inliers = kept;
+  m.figures.rms_reproj_px = kept > 0 ? std::sqrt(sum / (2.0 * static_cast<double>(kept))) : 0.0;
+  out.status = RefineStatus::ok;
+  return out;
+}
+
+RefineResult refine_stereo(std::span<const CalibrationSample> samples, ImageSize image, const RefineOptions& opt) {
+  const CalibrationResult dlt = calibrate_dlt(samples, image);
+  if (!dlt.ok()) {
+    RefineResult out;
+    out.status = dlt.status == LsStatus::too_few_points ? RefineStatus::too_few_points : RefineStatus::bad_initial_model;
+    out.reason = "initial DLT: " + dlt.reason;
+    return out;
+  }
+  return refine_stereo(dlt.model, samples, opt);
+}
+
+}  // namespace tdh::vision
