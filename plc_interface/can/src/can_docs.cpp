@@ -8,7 +8,7 @@
 
 namespace tdh::plc {
 
-std::string format_number(double v) {
+std::string format_dbc_number(double v) {
   char buf[64];
   const auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::fixed);
   std::string s(buf, r.ptr);
@@ -44,7 +44,7 @@ double dbc_scale(const CanSignal& s) { return s.kind == SignalKind::scaled ? s.s
 
 std::string period_text(const CanFrameDef& f) {
   if (f.period_s <= 0.0) return "on event";
-  return format_number(f.period_s * 1000.0) + " ms";
+  return format_dbc_number(f.period_s * 1000.0) + " ms";
 }
 
 std::string invalid_text(const CanSignal& s) {
@@ -70,8 +70,8 @@ std::string generate_dbc(const CanMap& map) {
       const double hi = s.kind == SignalKind::scaled ? s.max : static_cast<double>(s.raw_max) * scale;
       o << " SG_ " << s.name << " : " << s.start_bit << "|" << s.length << "@"
         << (s.byte_order == ByteOrder::intel ? "1" : "0") << (s.is_signed ? "-" : "+") << " ("
-        << format_number(scale) << "," << format_number(s.offset) << ") [" << format_number(lo) << "|"
-        << format_number(hi) << "] " << quoted(s.unit) << " " << (tx ? kDbcPlcNode : kDbcVisionNode) << "\n";
+        << format_dbc_number(scale) << "," << format_dbc_number(s.offset) << ") [" << format_dbc_number(lo) << "|"
+        << format_dbc_number(hi) << "] " << quoted(s.unit) << " " << (tx ? kDbcPlcNode : kDbcVisionNode) << "\n";
     }
     o << "\n";
   }
@@ -109,7 +109,7 @@ std::string generate_dbc(const CanMap& map) {
   o << "BA_ \"Baudrate\" " << map.bitrate() << ";\n";
   for (const CanFrameDef& f : map.frames()) {
     if (f.period_s > 0.0) {
-      o << "BA_ \"GenMsgCycleTime\" BO_ " << dbc_id(f) << " " << format_number(f.period_s * 1000.0) << ";\n";
+      o << "BA_ \"GenMsgCycleTime\" BO_ " << dbc_id(f) << " " << format_dbc_number(f.period_s * 1000.0) << ";\n";
     }
   }
   for (const CanFrameDef& f : map.frames()) {
@@ -162,14 +162,14 @@ std::string generate_can_markdown(const CanMap& map) {
       const double scale = dbc_scale(s);
       std::string range;
       if (s.kind == SignalKind::scaled) {
-        range = format_number(s.min) + " .. " + format_number(s.max);
+        range = format_dbc_number(s.min) + " .. " + format_dbc_number(s.max);
       } else if (s.kind == SignalKind::counter) {
         range = "0 .. " + std::to_string(s.raw_max) + " (wraps)";
       } else {
         range = s.register_entry->type == ValueType::bits ? "bit field" : "enum";
       }
       o << "| `" << s.name << "` | " << s.start_bit << " | " << s.length << " | " << to_string(s.byte_order) << " | "
-        << (s.is_signed ? "yes" : "no") << " | " << format_number(scale) << " | " << format_number(s.offset) << " | "
+        << (s.is_signed ? "yes" : "no") << " | " << format_dbc_number(scale) << " | " << format_dbc_number(s.offset) << " | "
         << (s.unit.empty() ? "-" : s.unit) << " | " << range << " | " << invalid_text(s) << " |\n";
     }
   }

@@ -15,3 +15,18 @@ if(vm_srcs)
   target_compile_definitions(tdh_can_vm_tests PRIVATE TDH_SOURCE_DIR="/tdh/src")
   set_property(GLOBAL APPEND PROPERTY TDH_VM_TESTS "can_socketcan $<TARGET_FILE:tdh_can_vm_tests>")
 endif()
+
+if(TARGET tdh-regs)
+  # tdh-regs can send/watch against can-utils on vcan0, in the VM.
+  set_property(GLOBAL APPEND PROPERTY TDH_VM_TESTS "tdh_regs_can ${CMAKE_CURRENT_SOURCE_DIR}/tdh_regs_can_vm.sh")
+  set_property(GLOBAL APPEND PROPERTY TDH_VM_BINS "$<TARGET_FILE:tdh-regs>")
+  # On the host: the bytes `tdh-regs can send` encodes (no socket needed).
+  add_test(NAME tdh_regs_can_send_encodes_by_the_map
+    COMMAND tdh-regs can --map ${TDH_SOURCE_DIR}/config/register_map.yaml send plc_encoder
+      encoder_theta1=1.0 encoder_d2=2 encoder_theta3=-0.5 encoder_counter=9 --iface vcan0 --dry-run)
+  set_tests_properties(tdh_regs_can_send_encodes_by_the_map PROPERTIES LABELS unit
+    PASS_REGULAR_EXPRESSION "vcan0 110#8813A00F3CF60900")
+  add_test(NAME tdh_regs_can_send_refuses_out_of_range
+    COMMAND tdh-regs can --map ${TDH_SOURCE_DIR}/config/register_map.yaml send plc_encoder encoder_theta1=7 --dry-run)
+  set_tests_properties(tdh_regs_can_send_refuses_out_of_range PROPERTIES LABELS unit WILL_FAIL TRUE)
+endif()

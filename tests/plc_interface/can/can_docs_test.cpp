@@ -64,10 +64,10 @@ TEST(CanDocs, DbcSignalsDescribeTheCodecLayout) {
 }
 
 TEST(CanDocs, NumbersAndIdsFormatStably) {
-  EXPECT_EQ(format_number(0.0005), "0.0005");
-  EXPECT_EQ(format_number(0.00001), "0.00001");
-  EXPECT_EQ(format_number(-10), "-10");
-  EXPECT_EQ(format_number(500000), "500000");
+  EXPECT_EQ(format_dbc_number(0.0005), "0.0005");
+  EXPECT_EQ(format_dbc_number(0.00001), "0.00001");
+  EXPECT_EQ(format_dbc_number(-10), "-10");
+  EXPECT_EQ(format_dbc_number(500000), "500000");
   EXPECT_EQ(format_can_id(0x1AB), "0x1AB");
 }
 

@@ -17,7 +17,7 @@ std::string generate_dbc(const CanMap& map);
 std::string generate_can_markdown(const CanMap& map);
 // Shortest fixed-point text of a number that reads back to the same double
 // ("0.0005", "-10", "500000"); used for scales, offsets and ranges.
-std::string format_number(double v);
+std::string format_dbc_number(double v);
 // "0x180" style (upper-case hex digits).
 std::string format_can_id(std::uint32_t id);
 
