@@ -424,6 +424,14 @@ register_map:
       range: [-5, 5]
       update: on change
       description: Height h0 of the gripper plane z0 = h0 in {0}. Invalid (never written) = the configured default.
+    - name: holding_map_version
+      address: 16
+      type: u16
+      access: R
+      range: [0, 65534]
+      initial: 1
+      update: constant
+      description: Copy of map_version readable with FC03, for PLCs that cannot read input registers. Read-only (writes get exception 02).
 
 # CAN side of the contract (owned by the CAN transport; read by
 # tdh::plc::load_can_map, documented in docs/register_map_can.md and

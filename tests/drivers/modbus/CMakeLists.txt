@@ -1,0 +1,1 @@
+tdh_gtest_dir(drivers_modbus DEPS tdh_drivers_modbus tdh_plc_interface)
