@@ -1,0 +1,56 @@
+// `tdh-calib solve`: a stereo model from a calibration sample CSV.
+//   tdh-calib solve --samples calib.csv --method dlt|sdlt|refined [--distortion dist.yaml]
+//                   [--holdout holdout.csv] --out model.yaml
+// Exit 0 with the model written atomically; 2 for bad usage, a bad file or a
+// data set that gives no model (nothing is written then).
+#include "calib_common.hpp"
+#include "subcommand.hpp"
+
+#include <iomanip>
+#include <iostream>
+#include <memory>
+
+namespace {
+
+struct Options {
+  std::string samples, method, distortion, holdout, out;
+  int width = 640, height = 480;
+};
+
+int run_solve(const Options& o) {
+  tdh::calib::SolveRequest req;
+  req.samples_file = o.samples;
+  req.method = *tdh::vision::model_method_from_string(o.method);
+  if (!o.distortion.empty()) req.distortion = tdh::config::load_distortion(o.distortion);
+  if (!o.holdout.empty()) req.holdout_file = o.holdout;
+  req.image = {o.width, o.height};
+  const tdh::vision::StereoModel model = tdh::calib::solve(req);
+  tdh::config::save_model(o.out, model);
+  const auto& f = model.figures;
+  std::cout << std::fixed << std::setprecision(3) << "wrote " << o.out << ": " << o.method << " model from "
+            << f.samples << " samples (" << f.inliers << " inliers), reprojection RMS " << f.rms_reproj_px << " px";
+  if (f.holdout_samples > 0) {
+    std::cout << std::setprecision(2) << "; holdout " << f.holdout_samples << " points: mean error "
+              << f.mae_ed_m * 1000.0 << " mm, std " << f.std_ed_m * 1000.0 << " mm, max " << f.max_ed_m * 1000.0
+              << " mm";
+  }
+  std::cout << "\n";
+  return tdh::app::kExitOk;
+}
+
+const tdh::app::Subcommand reg{
+    "solve", "Solve a DLT, SDLT or refined stereo model from a calibration sample CSV", [](CLI::App& sub) {
+      auto o = std::make_shared<Options>();
+      sub.add_option("--samples", o->samples, "calibration CSV (x0,y0,z0,theta1,xl,yl,xr,yr)")->required();
+      sub.add_option("--method", o->method, "model to solve")
+          ->required()
+          ->check(CLI::IsMember({"dlt", "sdlt", "refined"}));
+      sub.add_option("--distortion", o->distortion, "separately measured lens distortion (dlt/sdlt only)");
+      sub.add_option("--holdout", o->holdout, "held-out samples for the accuracy figures of the model file");
+      sub.add_option("--out", o->out, "model file to write (YAML)")->required();
+      sub.add_option("--width", o->width, "image width, px")->check(CLI::Range(16, 16384));
+      sub.add_option("--height", o->height, "image height, px")->check(CLI::Range(16, 16384));
+      return [o] { return run_solve(*o); };
+    }};
+
+}  // namespace
