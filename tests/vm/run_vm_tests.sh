@@ -26,6 +26,8 @@ mkdir -p "$cache" "$work"
 cache=$(cd "$cache" && pwd) work=$(cd "$work" && pwd)
 
 t0=$(date +%s.%N)
+command -v qemu-system-x86_64 >/dev/null ||
+  { echo "run_vm_tests: qemu-system-x86_64 missing; scripts/install-deps.sh installs qemu-system-x86" >&2; exit 1; }
 "$here/fetch_vm_inputs.sh" "$cache"
 
 root="$work/rootfs"
@@ -82,12 +84,13 @@ if [[ -r /dev/kvm && -w /dev/kvm ]]; then accel=kvm; fi
 console="$work/console.log"
 t1=$(date +%s.%N)
 # -nodefaults drops the emulated VGA and NIC the tests do not need, which
-# saves boot time under TCG; the serial port is the only I/O.
+# saves boot time under TCG; the serial port is the only I/O. Speculation
+# mitigations only slow an emulated guest that runs nothing untrusted.
 set +e
 timeout 300 qemu-system-x86_64 -accel "$accel" -m 512 -smp 1 -nodefaults -no-reboot \
   -display none -serial stdio -monitor none \
   -kernel "$cache/vmlinuz" -initrd "$initrd" \
-  -append "console=ttyS0 panic=-1 quiet loglevel=3 rdinit=/init" </dev/null | tee "$console"
+  -append "console=ttyS0 panic=-1 quiet loglevel=3 mitigations=off rdinit=/init" </dev/null | tee "$console"
 qemu_rc=${PIPESTATUS[0]}
 set -e
 t2=$(date +%s.%N)
