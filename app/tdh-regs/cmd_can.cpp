@@ -370,6 +370,8 @@ const app::Subcommand reg{
       frames->add_flag("--json", o->json, "As JSON");
       CLI::App* docs = sub.add_subcommand("docs", "Write register_map.dbc and register_map_can.md");
       docs->add_option("--out", o->out, "Output directory")->capture_default_str();
+      // --map may also follow the subcommand: tdh-regs can send ... --map FILE.
+      for (CLI::App* c : {watch, send, frames, docs}) c->fallthrough();
       return [o, watch, send, frames, docs] {
         if (watch->parsed()) return run_watch(*o);
         if (send->parsed()) return run_send(*o);

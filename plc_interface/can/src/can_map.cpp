@@ -3,7 +3,8 @@
 #include "tdh/config/config_error.hpp"
 #include "tdh/config/yaml_reader.hpp"
 
-#include <bit>
+#include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <set>
@@ -37,9 +38,21 @@ std::string fmt(double v) {
 
 std::uint64_t ones(unsigned n) { return n >= 64 ? ~std::uint64_t{0} : ((std::uint64_t{1} << n) - 1); }
 
+// What a signal carries follows from its entry alone.
+SignalKind kind_of(const Entry& e) {
+  if (e.wraps) return SignalKind::counter;
+  if (e.type == ValueType::bits || e.type == ValueType::enumeration) return SignalKind::code;
+  return SignalKind::scaled;
+}
+
 // Fills the derived fields of one signal and checks it on its own.
 void derive_signal(const std::string& source, const CanFrameDef& f, CanSignal& s, const RegisterMap& regs) {
+  if (s.entry >= regs.entries().size() || regs.entry(s.entry).name != s.name) {
+    fail_signal(source, f, s, "does not refer to the register-map entry of that name");
+  }
   const Entry& e = regs.entry(s.entry);
+  s.register_entry = &e;
+  s.kind = kind_of(e);
   if (s.length < 1 || s.length > kMaxSignalLength) {
     fail_signal(source, f, s, "length " + std::to_string(s.length) + " outside 1.." + std::to_string(kMaxSignalLength));
   }
@@ -206,11 +219,7 @@ CanSignal parse_signal(const config::YamlReader& r, const CanFrameDef& f, const 
   if (f.direction == CanDirection::rx && !(e.block == Block::holding && e.writable())) {
     fail_signal(source, f, s, "an rx (PLC -> vision) frame can only carry writable holding entries");
   }
-  if (e.wraps) {
-    s.kind = SignalKind::counter;
-  } else if (e.type == ValueType::bits || e.type == ValueType::enumeration) {
-    s.kind = SignalKind::code;
-  }
+  s.kind = kind_of(e);
   s.start_bit = r.get<unsigned>("start_bit", {0, 63});
   s.length = r.get<unsigned>("length", {1, 64});
   s.byte_order = r.has("byte_order") && r.get_enum("byte_order", {"intel", "motorola"}) == "motorola"
