@@ -11,9 +11,9 @@ namespace tdh::vision {
 
 namespace {
 
-constexpr int kParams = 15;
-using Vec15 = Eigen::Matrix<double, kParams, 1>;
-using Mat15 = Eigen::Matrix<double, kParams, kParams>;
+constexpr int kParams = 12;
+using Vec12 = Eigen::Matrix<double, kParams, 1>;
+using Mat12 = Eigen::Matrix<double, kParams, kParams>;
 
 // Median of |r| of a 2-D Gaussian (Rayleigh) is sigma sqrt(2 ln 2).
 constexpr double kRayleighMedian = 1.1774100225154747;
@@ -26,7 +26,7 @@ Mat3 skew(const Vec3& v) {
   return s;
 }
 
-PinholeCamera apply_step(const PinholeCamera& c, const Vec15& d, bool estimate_k2) {
+PinholeCamera apply_step(const PinholeCamera& c, const Vec12& d, bool estimate_k2) {
   PinholeCamera n = c;
   n.fx += d(0);
   n.fy += d(1);
@@ -142,7 +142,7 @@ std::optional<PinholeCamera> decompose_projection(const Mat34& Pin) {
   return cam;
 }
 
-bool reprojection_jacobian(const PinholeCamera& cam, const Vec3& p1, Vec2* predicted, Jacobian2x15* Jout) {
+bool reprojection_jacobian(const PinholeCamera& cam, const Vec3& p1, Vec2* predicted, Jacobian2x12* Jout) {
   const Vec3 rp = cam.R * p1;
   const Vec3 pc = rp + cam.t;
   if (!(pc.z() > 1e-3)) return false;
@@ -155,7 +155,7 @@ bool reprojection_jacobian(const PinholeCamera& cam, const Vec3& p1, Vec2* predi
   const double xd = xn * f, yd = yn * f;
   *predicted = Vec2(cam.fx * xd + cam.cx, cam.fy * yd + cam.cy);
   if (!Jout) return true;
-  Jacobian2x15& J = *Jout;
+  Jacobian2x12& J = *Jout;
   J.setZero();
   J(0, 0) = xd;
   J(1, 1) = yd;
@@ -187,7 +187,7 @@ CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec
   p1 = p1.first(n);
   obs = obs.first(n);
   if (n < 8) {
-    out.reason = "at least 8 points are needed to refine 15 parameters";
+    out.reason = "at least 8 points are needed to refine 12 parameters";
     return out;
   }
   Residuals res = residuals(initial, p1, obs);
@@ -211,7 +211,7 @@ CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec
       // IRLS: rows scaled by sqrt(w_i), w_i the Cauchy weight of point i.
       for (std::size_t i = 0; i < n; ++i) {
         Vec2 pred;
-        Jacobian2x15 J;
+        Jacobian2x12 J;
         const auto k = static_cast<Eigen::Index>(2 * i);
         if (!reprojection_jacobian(cam, p1[i], &pred, &J)) {
           Jw.middleRows<2>(k).setZero();
@@ -224,18 +224,18 @@ CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec
         rw.segment<2>(k) = sw * r;
       }
       if (!opt.estimate_k2) Jw.col(5).setZero();
-      Mat15 A = Mat15::Zero();
+      Mat12 A = Mat12::Zero();
       A.selfadjointView<Eigen::Lower>().rankUpdate(Jw.transpose());
       A = A.selfadjointView<Eigen::Lower>();
-      const Vec15 g = Jw.transpose() * rw;
+      const Vec12 g = Jw.transpose() * rw;
       if (!opt.estimate_k2) A(5, 5) = 1.0;
       bool accepted = false;
       while (lambda < 1e12) {
         // Marquardt's damping on the diagonal: scale-invariant across the
         // parameters (pixels, dimensionless k, radians, metres).
-        Mat15 Ad = A;
+        Mat12 Ad = A;
         Ad.diagonal() *= (1.0 + lambda);
-        const Vec15 step = -Ad.ldlt().solve(g);
+        const Vec12 step = -Ad.ldlt().solve(g);
         if (!step.allFinite()) break;
         const PinholeCamera trial = apply_step(cam, step, opt.estimate_k2);
         Residuals tr = residuals(trial, p1, obs);

@@ -5,7 +5,7 @@
 // separately with a checkerboard (3.7). Here distortion is estimated in situ
 // from the same LED sweep: each camera's DLT 3x4 is decomposed into K [R | t]
 // (thesis eq. 3-2 with zero skew) and then the reprojection error in observed
-// (distorted) pixels is minimised over all 15 parameters with Levenberg-
+// (distorted) pixels is minimised over all 12 parameters with Levenberg-
 // Marquardt and a robust (Cauchy) loss, so that a few per cent of wrong LED
 // detections do not pull the model.
 #include "tdh/vision/calibration.hpp"
@@ -28,8 +28,14 @@ struct RefineOptions {
   int robust_rounds = 3;          // scale re-estimated from the MAD between rounds
   double cauchy_c_sigmas = 2.385; // Cauchy width in units of the robust scale (95% efficiency)
   double min_scale_px = 1e-3;     // floor of the robust scale (noise-free data)
-  double inlier_sigmas = 3.0;     // |residual| < inlier_sigmas * scale counts as inlier
-  bool estimate_k2 = true;        // k2 is weakly observable over a small volume; can be held at 0
+  double inlier_sigmas = 3.5;     // |residual| < 3.5 sigma: 99.8% of 2-D Gaussian detections are inliers
+  // k2 is held at 0 by default: the in-situ sector covers only part of the
+  // image (about x 265-590, y 100-340 px in the left camera of the default
+  // rig), where r^4 is nearly a multiple of r^2. Measured over 8 sweeps of
+  // 4,500 samples with 0.15 px noise and k1 = 0.06, the RMS relative error
+  // of k1 is 9.5% with k2 estimated and 4.8% without it (2.5x worse for
+  // both at k1 = 0.018), with the same 3-D accuracy.
+  bool estimate_k2 = false;
 };
 
 enum class RefineStatus : std::uint8_t { ok = 0, too_few_points, bad_initial_model, diverged };
@@ -52,11 +58,11 @@ CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec
                                std::span<const Vec2> observed_px, const RefineOptions& opt = {});
 
 // Residual of one point under a camera and its Jacobian with respect to the
-// 15 parameters (fx, fy, cx, cy, k1, k2, dtheta (left-multiplied rotation
+// 12 parameters (fx, fy, cx, cy, k1, k2, dtheta (left-multiplied rotation
 // increment, 3), t (3)); exposed for the tests' finite-difference check.
 // Returns false when the point is not in front of the camera.
-using Jacobian2x15 = Eigen::Matrix<double, 2, 15>;
-bool reprojection_jacobian(const PinholeCamera& cam, const Vec3& p1, Vec2* predicted_px, Jacobian2x15* J);
+using Jacobian2x12 = Eigen::Matrix<double, 2, 12>;
+bool reprojection_jacobian(const PinholeCamera& cam, const Vec3& p1, Vec2* predicted_px, Jacobian2x12* J);
 
 struct RefineResult {
   RefineStatus status = RefineStatus::too_few_points;
