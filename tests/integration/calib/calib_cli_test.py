@@ -1,0 +1,212 @@
+#!/usr/bin/python3
+"""Runs the real tdh-calib binary and checks what a user relies on: exit
+status 0 on success and 2 on bad input or usage, an error message that names
+the file and the line (or key), and no output file written on failure.
+
+usage: calib_cli_test.py TDH_CALIB SOURCE_DIR CASE
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+BIN, SRC, CASE = sys.argv[1], sys.argv[2], sys.argv[3]
+SCENARIO = os.path.join(SRC, "config", "scenarios", "default.yaml")
+HEADER = "x0,y0,z0,theta1,xl,yl,xr,yr"
+
+
+def run(*args):
+    p = subprocess.run([BIN, *args], capture_output=True, text=True, timeout=100)
+    return p.returncode, p.stdout, p.stderr
+
+
+def check(cond, what):
+    if not cond:
+        print("FAIL:", what)
+        sys.exit(1)
+    print("ok:", what)
+
+
+def synth(tmp, *extra):
+    data = os.path.join(tmp, "data")
+    rc, out, err = run("synth", "--scenario", SCENARIO, "--out", data, "--samples", "800", "--holdout", "200",
+                       "--validation-samples", "200", *extra)
+    check(rc == 0, "synth exits 0 (%s)" % err.strip())
+    return data
+
+
+def read_lines(path):
+    with open(path) as f:
+        return f.read().splitlines()
+
+
+def write(path, text):
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def expect_solve_fails(tmp, csv, *needles, method="dlt"):
+    out = os.path.join(tmp, "model.yaml")
+    rc, _, err = run("solve", "--samples", csv, "--method", method, "--out", out)
+    check(rc == 2, "solve on %s exits 2 (got %d)" % (os.path.basename(csv), rc))
+    for n in (csv,) + needles:
+        check(n in err, "message names %r: %s" % (n, err.strip()))
+    check(not os.path.exists(out), "no model written for %s" % os.path.basename(csv))
+    check(not any(f.startswith(".model.yaml") for f in os.listdir(tmp)), "no temporary file left")
+
+
+def case_synth_solve_eval(tmp):
+    data = synth(tmp)
+    for f in ("calib.csv", "holdout.csv", "val_R1.csv", "val_R2.csv", "val_R3.csv", "dist.yaml", "truth.yaml",
+              "data.yaml"):
+        check(os.path.exists(os.path.join(data, f)), "synth wrote " + f)
+    calib = read_lines(os.path.join(data, "calib.csv"))
+    check(calib[0].startswith(HEADER), "calib.csv starts with the fixed header")
+    check(len(calib) == 801, "calib.csv has the 800 requested rows")
+    # Deterministic for a seed.
+    again = os.path.join(tmp, "again")
+    run("synth", "--scenario", SCENARIO, "--out", again, "--samples", "800", "--holdout", "200",
+        "--validation-samples", "200")
+    check(read_lines(os.path.join(again, "calib.csv")) == calib, "synth is deterministic for the same seed")
+    for method in ("dlt", "sdlt", "refined"):
+        model = os.path.join(tmp, method + ".yaml")
+        args = ["solve", "--samples", os.path.join(data, "calib.csv"), "--method", method, "--out", model,
+                "--holdout", os.path.join(data, "holdout.csv")]
+        rc, out, err = run(*args)
+        check(rc == 0, "solve %s exits 0 (%s)" % (method, err.strip()))
+        text = read_lines(model)
+        check("format: 1" in text and ("method: " + method) in text, "model file has format 1 and the method")
+        rc, out, err = run("eval", "--model", model, "--samples", os.path.join(data, "val_R2.csv"), "--json")
+        check(rc == 0, "eval --json exits 0")
+        fig = json.loads(out)
+        check(list(fig.keys()) == ["n", "mae_x_m", "mae_y_m", "mae_z_m", "mae_ed_m", "std_ed_m", "max_x_m",
+                                   "max_y_m", "max_z_m", "max_ed_m", "rms_reproj_px"], "eval --json keys")
+        check(fig["n"] == 200 and 0.0 < fig["mae_ed_m"] < 0.02, "%s: mean error %.4f m over 200 points" %
+              (method, fig["mae_ed_m"]))
+    rc, _, err = run("solve", "--samples", os.path.join(data, "calib.csv"), "--method", "sdlt", "--distortion",
+                     os.path.join(data, "dist.yaml"), "--out", os.path.join(tmp, "sdlt_c.yaml"))
+    check(rc == 0, "solve sdlt with --distortion exits 0 (%s)" % err.strip())
+    check("distortion_correction:" in read_lines(os.path.join(tmp, "sdlt_c.yaml")), "model carries the correction")
+
+
+def case_bad_samples(tmp):
+    data = synth(tmp)
+    rows = read_lines(os.path.join(data, "calib.csv"))
+    good = "\n".join(",".join(r.split(",")[:8]) for r in rows) + "\n"
+    lines = good.splitlines()
+    expect_solve_fails(tmp, write(os.path.join(tmp, "empty.csv"), ""), "empty file")
+    expect_solve_fails(tmp, write(os.path.join(tmp, "header.csv"), HEADER + "\n"), "no data rows")
+    expect_solve_fails(tmp, write(os.path.join(tmp, "trunc.csv"), good[: len(good) - 30]), "truncated",
+                       "line %d" % len(lines))
+    nan = lines[:]
+    f = nan[5].split(",")
+    f[4] = "nan"
+    nan[5] = ",".join(f)
+    expect_solve_fails(tmp, write(os.path.join(tmp, "nan.csv"), "\n".join(nan) + "\n"), "line 6", "'xl'")
+    txt = lines[:]
+    f = txt[9].split(",")
+    f[1] = "one.five"
+    txt[9] = ",".join(f)
+    expect_solve_fails(tmp, write(os.path.join(tmp, "text.csv"), "\n".join(txt) + "\n"), "line 10",
+                       "got 'one.five'")
+    missing = [",".join(r.split(",")[:7]) for r in lines]
+    expect_solve_fails(tmp, write(os.path.join(tmp, "missing.csv"), "\n".join(missing) + "\n"), "line 1",
+                       "missing column 'yr'")
+    count = lines[:]
+    count[20] += ",7"
+    expect_solve_fails(tmp, write(os.path.join(tmp, "count.csv"), "\n".join(count) + "\n"), "line 21",
+                       "expected 8 fields")
+
+
+def case_degenerate(tmp):
+    data = synth(tmp)
+    rows = read_lines(os.path.join(data, "calib.csv"))
+    head = rows[0].split(",")
+    led = head.index("led")
+    # One LED height only: the points span no volume (thesis eq. 3-21 fails).
+    single = [rows[0]] + [r for r in rows[1:] if r.split(",")[led] == "0"]
+    expect_solve_fails(tmp, write(os.path.join(tmp, "single.csv"), "\n".join(single) + "\n"), "height")
+    expect_solve_fails(tmp, write(os.path.join(tmp, "five.csv"), "\n".join(rows[:6]) + "\n"), "only 5")
+    # The LED positions mirrored behind the torso (y0 -> -y0): a DLT fits them
+    # exactly with mirrored cameras, which puts every point behind a camera.
+    mirrored = [rows[0]]
+    for r in rows[1:]:
+        f = r.split(",")
+        f[1] = repr(-float(f[1]))
+        mirrored.append(",".join(f))
+    expect_solve_fails(tmp, write(os.path.join(tmp, "behind.csv"), "\n".join(mirrored) + "\n"), "behind a camera",
+                       "line 2")
+
+
+def case_failed_solve_keeps_model(tmp):
+    data = synth(tmp)
+    model = os.path.join(tmp, "active.yaml")
+    rc, _, _ = run("solve", "--samples", os.path.join(data, "calib.csv"), "--method", "dlt", "--out", model)
+    check(rc == 0, "first solve exits 0")
+    before = open(model).read()
+    bad = write(os.path.join(tmp, "bad.csv"), HEADER + "\n1,2,3\n")
+    for method in ("dlt", "sdlt", "refined"):
+        rc, _, err = run("solve", "--samples", bad, "--method", method, "--out", model)
+        check(rc == 2 and "line 2" in err, "failed %s solve exits 2 naming the line" % method)
+        check(open(model).read() == before, "the previous model is untouched after a failed %s solve" % method)
+    check(sorted(os.listdir(tmp)) == ["active.yaml", "bad.csv", "data"], "no temporary files")
+
+
+def case_usage(tmp):
+    data = synth(tmp)
+    calib = os.path.join(data, "calib.csv")
+    out = os.path.join(tmp, "m.yaml")
+    for args, what in (
+        (["solve", "--samples", calib, "--method", "bundle", "--out", out], "unknown method"),
+        (["solve", "--method", "dlt", "--out", out], "missing --samples"),
+        (["solve", "--samples", calib, "--method", "refined", "--distortion", os.path.join(data, "dist.yaml"),
+          "--out", out], "--distortion with refined"),
+        (["frobnicate"], "unknown subcommand"),
+        ([], "no subcommand"),
+    ):
+        rc, _, err = run(*args)
+        check(rc == 2, "%s exits 2 (got %d)" % (what, rc))
+        check(err.strip() != "", "%s prints a message" % what)
+        check(not os.path.exists(out), "%s writes nothing" % what)
+    rc, out_text, _ = run("solve", "--help")
+    check(rc == 0 and "--method" in out_text, "solve --help exits 0 and lists --method")
+
+
+def case_bad_model(tmp):
+    data = synth(tmp)
+    truth = open(os.path.join(data, "truth.yaml")).read()
+    bad = write(os.path.join(tmp, "bad_model.yaml"), truth.replace("    fy:", "    fyy:", 1))
+    rc, _, err = run("eval", "--model", bad, "--samples", os.path.join(data, "val_R1.csv"))
+    check(rc == 2, "eval with a bad model exits 2")
+    check(bad in err and "refined.left.fyy: unknown key" in err, "message names the key: " + err.strip())
+    bad = write(os.path.join(tmp, "bad_dist.yaml"), "format: 1\nleft: {fx: 875, fy: 875, cx: 319.5, cy: 239.5, "
+                "k1: 0.01, k2: 0}\nright: {fx: 875, fy: 875, cx: 319.5, cy: 239.5, k1: lots, k2: 0}\n")
+    out = os.path.join(tmp, "m.yaml")
+    rc, _, err = run("solve", "--samples", os.path.join(data, "calib.csv"), "--method", "dlt", "--distortion", bad,
+                     "--out", out)
+    check(rc == 2 and "right.k1" in err and bad in err, "bad distortion file names the key: " + err.strip())
+    check(not os.path.exists(out), "nothing written with a bad distortion file")
+
+
+def case_bad_scenario(tmp):
+    scen = write(os.path.join(tmp, "scen.yaml"), open(SCENARIO).read().replace("pixel_sigma_px: 0.15",
+                                                                                 "pixel_sigma_px: -1"))
+    out = os.path.join(tmp, "data")
+    rc, _, err = run("synth", "--scenario", scen, "--out", out)
+    check(rc == 2 and "world.noise.pixel_sigma_px" in err and scen in err, "bad scenario names the key: " +
+          err.strip())
+    check(not os.path.exists(out), "no output directory for a bad scenario")
+
+
+def main():
+    tmp = tempfile.mkdtemp(prefix="tdh_calib_cli_")
+    try:
+        globals()["case_" + CASE](tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+main()
