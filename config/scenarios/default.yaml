@@ -58,3 +58,72 @@ validation:
     - {name: R1, x_m: [-0.35, 0.35], y_m: [1.5, 2.0]}
     - {name: R2, x_m: [-0.40, 0.40], y_m: [1.5, 2.0]}
     - {name: R3, x_m: [-0.45, 0.45], y_m: [1.5, 2.0]}
+
+# ---- soft PLC sections (sim_plc: load_pipes, load_plc_spec) ----
+# The stand being tripped out: hangs near-vertically from the elevator,
+# crosses the gripper plane z0 = 0 in the workspace, sways and is lifted.
+pipes:
+  present: true
+  diameter_m: 0.073          # 2 7/8 in tubing
+  albedo: 0.12               # dark steel
+  length_m: 9.0
+  below_plane_m: 3.0         # reach below the gripper plane when presented
+  pivot_height_m: 6.0        # elevator hang point above the plane
+  x_m: [-0.30, 0.30]         # each new pipe's rest crossing point, uniform (seeded)
+  y_m: [1.60, 1.90]
+  max_tilt_deg: 1.0
+  sway_amplitude_m: 0.02     # at the gripper plane
+  sway_frequency_hz: 0.25
+  lift_speed_m_s: 0.25       # the elevator pulls the stand at this speed...
+  lift_travel_m: 1.0         # ...this far, then stops
+  racked_clear_m: 0.5        # lifted clear while held, before racking
+
+# Stands racked in the fingers (clutter): as dark as the target, wider, lighter.
+clutter:
+  - {x_m: -0.62, y_m: 2.10, diameter_m: 0.073, albedo: 0.12}
+  - {x_m: -0.71, y_m: 2.12, diameter_m: 0.073, albedo: 0.12}
+  - {x_m: 0.64, y_m: 2.15, diameter_m: 0.114, albedo: 0.18}
+  - {x_m: 0.74, y_m: 2.18, diameter_m: 0.089, albedo: 0.35}
+  - {x_m: -0.58, y_m: 1.35, diameter_m: 0.060, albedo: 0.55}
+
+plc:
+  scan_period_s: 0.010
+  link:
+    stale_scans: 10            # result counter unchanged 10 scans (3 frames at 30 Hz) -> controlled stop
+    heartbeat_timeout_s: 0.35  # the vision heartbeat changes at 10 Hz
+    connect_timeout_s: 1.0
+    response_timeout_s: 0.05
+    link_lost_abort_s: 3.0     # a program that needs vision fails (exit 1) after this long without the box
+  encoders:
+    latency_s: 0.004
+    noise_counts: 0.3
+  tripout:
+    ready: {theta1_deg: 0.0, d2_m: 0.45, theta3_deg: -90.0}
+    align_tolerance_deg: 3.0
+    approach_tolerance_m: 0.008
+    settle_scans: 5
+    grab_tolerance_m: 0.02
+    gripper_close_s: 0.25
+    gripper_open_s: 0.25
+    lift_s: 1.0
+    max_attempts: 3
+    present_delay_s: 0.5
+    rack_slots:
+      - {x_m: -0.90, y_m: 1.90}
+      - {x_m: -0.98, y_m: 1.90}
+      - {x_m: -1.06, y_m: 1.90}
+      - {x_m: -0.90, y_m: 2.00}
+      - {x_m: -0.98, y_m: 2.00}
+      - {x_m: -1.06, y_m: 2.00}
+  calibration:
+    rows: 7
+    row_speed_fraction: 0.5
+    mount_s: 0.5
+    ack_timeout_s: 2.0
+    result_timeout_s: 120.0
+    accept_max_rms_mm: 3.0
+    accept_max_error_mm: 10.0
+  jog_speed_fraction: 0.3
+
+camera_feed:
+  frame_rate_hz: 30.0        # thesis 2.5: 30 ms frames

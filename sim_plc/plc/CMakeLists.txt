@@ -1,0 +1,19 @@
+# The soft PLC: scan cycle, supervision, motion controller, encoders, programs,
+# the register boundary and the fieldbus master (tdh_sim_plc), and the
+# tdh-simplc executable.
+tdh_library(tdh_sim_plc DIR ${CMAKE_CURRENT_SOURCE_DIR}
+  SOURCES
+    src/motion.cpp
+    src/encoders.cpp
+    src/supervisor.cpp
+    src/plant.cpp
+    src/programs.cpp
+    src/soft_plc.cpp
+    src/contract_io.cpp
+    src/fieldbus.cpp
+    src/truth_log.cpp
+    src/scan_clock.cpp
+  DEPS tdh_sim_world tdh_plc_interface tdh_drivers_modbus spdlog::spdlog)
+
+add_executable(tdh-simplc app/main.cpp)
+target_link_libraries(tdh-simplc PRIVATE tdh_sim_plc CLI11::CLI11 tdh_warnings)

@@ -1,0 +1,270 @@
+// tdh-simplc: the soft PLC, the motion controller, the encoders and the
+// simulated world in one process (thesis Figure 2-1 / Appendix A: the PLC
+// polls the vision box, passes the joint set-points to the motion controller
+// and runs the pipe-handling programs).
+//
+//   tdh-simplc --scenario config/scenarios/default.yaml --vision tcp://127.0.0.1:1502
+//              --program tripout|calibrate|idle|jog [--duration S] [--seed N]
+//              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
+//
+// Exit codes: 0 ok (program finished, or --duration elapsed without a failure);
+// 1 the vision box is unreachable at start or the link stayed lost for
+// plc.link.link_lost_abort_s while the program needed it; 2 bad input
+// (command line, scenario, register map); 3 the program failed (grab missed
+// max_attempts times, calibration failed or rejected).
+#include "tdh/config/config_error.hpp"
+#include "tdh/plc/register_map.hpp"
+#include "tdh/sim/pipes.hpp"
+#include "tdh/sim/plc/contract_io.hpp"
+#include "tdh/sim/plc/fieldbus.hpp"
+#include "tdh/sim/plc/scan_clock.hpp"
+#include "tdh/sim/plc/soft_plc.hpp"
+#include "tdh/sim/plc/truth_log.hpp"
+#include "tdh/sim/scenario_plc.hpp"
+#include "tdh/sim/world.hpp"
+#include "tdh/sim/world_state.hpp"
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <unistd.h>
+
+namespace {
+
+using namespace tdh::sim;
+using namespace tdh::sim::plc;
+
+constexpr int kExitOk = 0;
+constexpr int kExitLink = 1;
+constexpr int kExitBadInput = 2;
+constexpr int kExitProgramFailed = 3;
+constexpr double kDeg = M_PI / 180.0;
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+struct Options {
+  std::string scenario;
+  std::string vision = "tcp://127.0.0.1:1502";
+  std::string program = "idle";
+  std::string register_map = "config/register_map.yaml";
+  double duration_s = 0.0;
+  std::optional<unsigned> seed;
+  std::string truth_log;
+  int pipes = 0;
+  std::string jog;
+  double status_period_s = 1.0;
+  std::string log_level = "info";
+};
+
+std::optional<Joints> parse_jog(const std::string& s) {
+  std::stringstream ss(s);
+  double a = 0, b = 0, c = 0;
+  char k1 = 0, k2 = 0;
+  if (!(ss >> a >> k1 >> b >> k2 >> c) || k1 != ',' || k2 != ',' || !ss.eof()) return std::nullopt;
+  return Joints{a * kDeg, b, c * kDeg};
+}
+
+std::string status_line(const SoftPlc& plc, const VisionLink& link, const WorldState& w) {
+  const auto& r = plc.last();
+  const auto& n = plc.counters();
+  const Joints& q = w.true_joints;
+  return fmt::format(
+      "t={:7.2f}s {}:{:<11} motion={:<8} q=({:+6.1f}deg {:5.3f}m {:+6.1f}deg) grabs {}/{} racked {} stops {} "
+      "link={} gate={} ctr={} reads ok/fail {}/{}",
+      r.t_s - 0.0, plc.program().name(), plc.program().state_name(), to_string(r.motion_mode), q.theta1_rad / kDeg,
+      q.d2_m, q.theta3_rad / kDeg, n.grabs_succeeded, n.grabs_attempted, n.pipes_racked, n.safety_stops,
+      r.ctx.vision.link_ok ? "up" : "DOWN", r.ctx.gate.usable ? "ok" : to_string(r.ctx.gate.reason),
+      r.ctx.vision.result_counter, link.stats().reads_ok, link.stats().reads_failed);
+}
+
+int run(const Options& o) {
+  // ---- inputs: every problem here is exit 2 with a message naming the file/key.
+  World world;
+  PipesScenario pipes;
+  PlcSpec spec;
+  std::shared_ptr<const tdh::plc::RegisterMap> map;
+  try {
+    world = load_world(o.scenario);
+    pipes = load_pipes(o.scenario);
+    spec = load_plc_spec(o.scenario, world);
+    map = tdh::plc::load_register_map(o.register_map);
+  } catch (const tdh::config::ConfigError& e) {
+    spdlog::error("{}", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return kExitBadInput;
+  }
+  const unsigned seed = o.seed.value_or(world.seed);
+  std::string err;
+  const auto url = parse_vision_url(o.vision, &err);
+  if (!url) {
+    spdlog::error("{}", err);
+    return kExitBadInput;
+  }
+  std::optional<Joints> jog;
+  if (o.program == "jog") {
+    jog = parse_jog(o.jog);
+    if (!jog) {
+      spdlog::error("--jog: expected THETA1_DEG,D2_M,THETA3_DEG, got '{}'", o.jog);
+      return kExitBadInput;
+    }
+  }
+  std::unique_ptr<TruthLog> truth;
+  if (!o.truth_log.empty()) {
+    try {
+      truth = std::make_unique<TruthLog>(o.truth_log);
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+      return kExitBadInput;
+    }
+  }
+
+  // ---- the link: unreachable is exit 1, bounded by the connect timeout.
+  auto codec = std::make_shared<const ContractCodec>(map, world.robot.geometry.limits);
+  std::unique_ptr<VisionLink> link;
+  try {
+    link = make_vision_link(*url, codec,
+                            {spec.link.connect_timeout_s, spec.link.response_timeout_s, 0.5});
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return kExitBadInput;
+  }
+  if (!link->open(&err)) {
+    spdlog::error("{}", err);
+    return kExitLink;
+  }
+  spdlog::info("vision link {} open; scenario '{}', program {}, scan {} ms, seed {}", link->describe(), world.name,
+               o.program, spec.scan_period_s * 1000.0, seed);
+
+  // ---- the program
+  const Joints start = spec.tripout.ready;
+  std::unique_ptr<Program> program;
+  if (o.program == "tripout") {
+    program = std::make_unique<TripoutProgram>(world.robot, spec.tripout, o.pipes);
+  } else if (o.program == "calibrate") {
+    program = std::make_unique<CalibrationProgram>(world.robot, world.sweep, spec.calibration, spec.tripout.ready);
+  } else {
+    if (jog) jog = MotionController(world.robot, start).clamp(*jog);
+    program = std::make_unique<IdleProgram>(jog, spec.jog_speed_fraction);
+  }
+
+  const double t0 = monotonic_now_s();
+  SoftPlc plc(world, pipes, spec, std::move(program), start, seed, t0);
+  WorldTimeline timeline;
+  ScanClock clock(spec.scan_period_s, t0 + spec.scan_period_s);
+  PlcOutputs out;
+  const bool tty = isatty(STDOUT_FILENO) != 0;
+  double next_status_s = t0;
+  int exit_code = kExitOk;
+  std::uint64_t overruns_logged = 0;
+
+  while (!g_stop) {
+    clock.begin_work();
+    const double t = monotonic_now_s();
+    const VisionInput in = link->exchange(t, out);
+    out = plc.scan(t, in);
+    const WorldState w = plc.world_state();
+    timeline.push(w);
+    if (truth) truth->write(plc, w);
+
+    if (t >= next_status_s) {
+      const std::string line = status_line(plc, *link, w);
+      if (tty) {
+        std::printf("\r%s\033[K", line.c_str());
+      } else {
+        std::printf("%s\n", line.c_str());
+      }
+      std::fflush(stdout);
+      next_status_s = t + (tty ? 0.1 : o.status_period_s);
+    }
+
+    if (plc.program().status() == ProgramStatus::finished) break;
+    if (plc.program().status() == ProgramStatus::failed) {
+      exit_code = kExitProgramFailed;
+      break;
+    }
+    const double down_since = plc.supervisor().link_down_since_s();
+    if (plc.needs_vision() && down_since >= 0.0 && t - down_since > spec.link.link_lost_abort_s) {
+      spdlog::error("vision link {} lost for {:.1f} s ({}); stopping", link->describe(), t - down_since,
+                    link->stats().last_error);
+      exit_code = kExitLink;
+      break;
+    }
+    if (o.duration_s > 0.0 && t - t0 >= o.duration_s) break;
+    if (clock.end_and_wait()) {
+      // One line per overrun, but never flood the log.
+      if (clock.timing().overruns <= 10 || clock.timing().overruns % 100 == 0) {
+        spdlog::warn("scan overrun #{} (scan {} took {:.2f} ms of {:.1f} ms)", clock.timing().overruns,
+                     clock.timing().scans, clock.timing().max_work_s * 1000.0, spec.scan_period_s * 1000.0);
+      }
+      overruns_logged = clock.timing().overruns;
+    }
+  }
+  // The robot is brought to rest before the process ends (the truth log shows it).
+  if (truth) truth->flush();
+  if (tty) std::printf("\n");
+  const auto& n = plc.counters();
+  const auto& tm = clock.timing();
+  std::printf(
+      "summary: program %s state %s; grabs attempted %d, succeeded %d; pipes racked %d; safety stops %d; scans %llu, "
+      "overruns %llu, scan cpu mean %.3f ms max %.3f ms; link reads ok %llu failed %llu; exit %d\n",
+      plc.program().name(), plc.program().state_name(), n.grabs_attempted, n.grabs_succeeded, n.pipes_racked,
+      n.safety_stops, static_cast<unsigned long long>(tm.scans), static_cast<unsigned long long>(tm.overruns),
+      tm.scans ? tm.cpu_total_s / static_cast<double>(tm.scans) * 1000.0 : 0.0, tm.cpu_max_s * 1000.0,
+      static_cast<unsigned long long>(link->stats().reads_ok), static_cast<unsigned long long>(link->stats().reads_failed),
+      exit_code);
+  (void)overruns_logged;
+  if (plc.program().status() == ProgramStatus::failed) {
+    std::printf("program failed: %s\n", plc.program().failure().c_str());
+  }
+  std::fflush(stdout);
+  return exit_code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  CLI::App app{"tdh-simplc: soft PLC, motion controller, encoders and simulated world for the TDH vision box"};
+  app.add_option("--scenario", o.scenario, "Scenario YAML (config/scenarios/*.yaml)")->required()->check(CLI::ExistingFile);
+  app.add_option("--vision", o.vision, "Vision box: tcp://HOST:PORT or rtu:/dev/ttyX?baud=115200")->capture_default_str();
+  app.add_option("--program", o.program, "PLC program")
+      ->check(CLI::IsMember({"tripout", "calibrate", "idle", "jog"}))
+      ->capture_default_str();
+  app.add_option("--register-map", o.register_map, "Register map YAML")->check(CLI::ExistingFile)->capture_default_str();
+  app.add_option("--duration", o.duration_s, "Stop after S seconds (0: until the program ends or Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--seed", o.seed, "Random seed (default: the scenario's)");
+  app.add_option("--truth-log", o.truth_log, "Truth log FILE.csv or FILE.jsonl");
+  app.add_option("--pipes", o.pipes, "Trip-out: stop after racking N pipes (0: no limit)")->check(CLI::NonNegativeNumber);
+  app.add_option("--jog", o.jog, "Jog target THETA1_DEG,D2_M,THETA3_DEG (with --program jog)");
+  app.add_option("--status-period", o.status_period_s, "Status line period when stdout is not a terminal (s)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--log-level", o.log_level, "spdlog level")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? kExitOk : kExitBadInput;
+  }
+  spdlog::set_default_logger(spdlog::stderr_color_mt("simplc"));
+  spdlog::set_level(spdlog::level::from_str(o.log_level));
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::signal(SIGPIPE, SIG_IGN);
+  return run(o);
+}

@@ -1,0 +1,406 @@
+#include "tdh/sim/plc/programs.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace tdh::sim::plc {
+
+void Program::fail(std::string why) {
+  status_ = ProgramStatus::failed;
+  failure_ = std::move(why);
+  spdlog::error("{}: failed: {}", name(), failure_);
+}
+
+void Program::log_transition(const char* from, const char* to, const std::string& why) const {
+  spdlog::info("{}: {} -> {} ({})", name(), from, to, why);
+}
+
+namespace {
+bool near(const Joints& a, const Joints& b, double pos_eps) {
+  return std::abs(a.theta1_rad - b.theta1_rad) <= pos_eps && std::abs(a.d2_m - b.d2_m) <= pos_eps &&
+         std::abs(a.theta3_rad - b.theta3_rad) <= pos_eps;
+}
+// Encoders are quantised and late: "there" means within a few counts and at rest.
+constexpr double kArrivedEps = 1e-3;
+}  // namespace
+
+// ---------------------------------------------------------------- trip-out
+
+const char* to_string(TripoutState s) {
+  switch (s) {
+    case TripoutState::wait_pipe: return "wait_pipe";
+    case TripoutState::track: return "track";
+    case TripoutState::approach: return "approach";
+    case TripoutState::close: return "close";
+    case TripoutState::lift: return "lift";
+    case TripoutState::rack: return "rack";
+    case TripoutState::release: return "release";
+    case TripoutState::ret: return "return";
+    case TripoutState::done: return "done";
+    case TripoutState::failed: return "failed";
+  }
+  return "?";
+}
+
+TripoutProgram::TripoutProgram(const RobotSpec& robot, TripoutSpec spec, int max_pipes)
+    : robot_(robot), spec_(std::move(spec)), max_pipes_(max_pipes) {}
+
+void TripoutProgram::go(TripoutState s, double t_s, const std::string& why) {
+  log_transition(to_string(state_), to_string(s), why);
+  state_ = s;
+  entered_s_ = t_s;
+  settled_scans_ = 0;
+}
+
+ProgramOutput TripoutProgram::follow(const ScanContext& ctx, bool all_joints) const {
+  ProgramOutput o;
+  o.motion = MotionKind::follow_vision;
+  o.target = ctx.encoders.joints;
+  // While tracking, the torso turns to face the pipe and the arm keeps its
+  // ready extension; the approach then extends the radial joint.
+  o.follow = {true, all_joints, true};
+  if (!all_joints) o.target.d2_m = spec_.ready.d2_m;
+  return o;
+}
+
+ProgramOutput TripoutProgram::step(const ScanContext& ctx) {
+  ProgramOutput o;
+  const double t = ctx.t_s;
+  const bool pipe_seen = ctx.gate.usable && ctx.vision.target_in_reach;
+  switch (state_) {
+    case TripoutState::wait_pipe:
+      o.motion = MotionKind::move_to;
+      o.target = spec_.ready;
+      if (pipe_seen && ctx.gripper == GripperState::open) {
+        go(TripoutState::track, t, "valid pipe, result counter " + std::to_string(ctx.vision.result_counter));
+        return follow(ctx, false);
+      }
+      return o;
+
+    case TripoutState::track:
+    case TripoutState::approach: {
+      const bool approach = state_ == TripoutState::approach;
+      o = follow(ctx, approach);
+      if (ctx.gate.usable && !ctx.vision.target_in_reach) {
+        go(TripoutState::wait_pipe, t, "target out of reach");
+        o.motion = MotionKind::move_to;
+        o.target = spec_.ready;
+        return o;
+      }
+      if (!ctx.gate.usable) {
+        // The supervisor stops the robot; do not count stale scans as settled.
+        settled_scans_ = 0;
+        return o;
+      }
+      const Joints& sp = ctx.vision.setpoint;
+      if (!approach) {
+        if (std::abs(sp.theta1_rad - ctx.encoders.joints.theta1_rad) <= spec_.align_tolerance_rad) {
+          go(TripoutState::approach, t, "torso aligned");
+        }
+        return o;
+      }
+      const double err_m = (vision::forward(robot_.geometry, ctx.encoders.joints) - vision::forward(robot_.geometry, sp))
+                               .head<2>()
+                               .norm();
+      settled_scans_ = err_m <= spec_.approach_tolerance_m ? settled_scans_ + 1 : 0;
+      if (settled_scans_ >= spec_.settle_scans) {
+        ++n_.grabs_attempted;
+        ++attempts_this_pipe_;
+        go(TripoutState::close, t,
+           "within " + std::to_string(err_m * 1000.0).substr(0, 5) + " mm for " + std::to_string(spec_.settle_scans) +
+               " scans, attempt " + std::to_string(attempts_this_pipe_));
+        o.close_gripper = true;
+        o.grab_attempt = true;
+      }
+      return o;
+    }
+
+    case TripoutState::close:
+      // Keep following the swaying pipe while the jaws shut.
+      o = follow(ctx, true);
+      if (ctx.grab) {
+        if (ctx.grab->caught) {
+          ++n_.grabs_succeeded;
+          attempts_this_pipe_ = 0;
+          go(TripoutState::lift, t, "pipe in jaws");
+          o.motion = MotionKind::hold;
+          o.lift_fraction = 0.0;
+        } else {
+          o.close_gripper = false;
+          if (attempts_this_pipe_ >= spec_.max_attempts) {
+            go(TripoutState::failed, t, "missed the pipe " + std::to_string(attempts_this_pipe_) + " times");
+            fail("grab missed " + std::to_string(attempts_this_pipe_) + " times on one pipe");
+            o.motion = MotionKind::hold;
+          } else {
+            go(TripoutState::track, t, "jaws closed on nothing, retry");
+          }
+        }
+      }
+      return o;
+
+    case TripoutState::lift: {
+      o.motion = MotionKind::hold;
+      const double f = spec_.lift_s > 0.0 ? std::clamp((t - entered_s_) / spec_.lift_s, 0.0, 1.0) : 1.0;
+      o.lift_fraction = f;
+      if (f >= 1.0) {
+        const Vec2 slot = spec_.rack_slots_xy_m[next_slot_ % spec_.rack_slots_xy_m.size()];
+        const auto ik = vision::inverse(robot_.geometry, slot, robot_.theta3_grab_rad);
+        rack_target_ = ik.ok() ? ik.joints : spec_.ready;
+        go(TripoutState::rack, t, "lifted clear, to rack slot " + std::to_string(next_slot_));
+        ++next_slot_;
+      }
+      return o;
+    }
+
+    case TripoutState::rack:
+      o.motion = MotionKind::move_to;
+      o.target = rack_target_;
+      o.lift_fraction = 1.0;
+      if (ctx.motion_at_rest && near(ctx.encoders.joints, rack_target_, kArrivedEps)) {
+        go(TripoutState::release, t, "at the rack slot");
+        o.motion = MotionKind::hold;
+        o.close_gripper = false;
+        o.pipe_racked = true;
+        ++n_.pipes_racked;
+      }
+      return o;
+
+    case TripoutState::release:
+      o.motion = MotionKind::hold;
+      if (ctx.gripper == GripperState::open) go(TripoutState::ret, t, "gripper open");
+      return o;
+
+    case TripoutState::ret:
+      o.motion = MotionKind::move_to;
+      o.target = spec_.ready;
+      if (ctx.motion_at_rest && near(ctx.encoders.joints, spec_.ready, kArrivedEps)) {
+        if (max_pipes_ > 0 && n_.pipes_racked >= max_pipes_) {
+          go(TripoutState::done, t, std::to_string(n_.pipes_racked) + " pipes racked");
+          finish();
+        } else {
+          go(TripoutState::wait_pipe, t, "at the ready pose");
+        }
+      }
+      return o;
+
+    case TripoutState::done:
+    case TripoutState::failed:
+      o.motion = MotionKind::hold;
+      return o;
+  }
+  return o;
+}
+
+// ------------------------------------------------------------- calibration
+
+const char* to_string(CalibState s) {
+  switch (s) {
+    case CalibState::start: return "start";
+    case CalibState::mount: return "mount";
+    case CalibState::sweep: return "sweep";
+    case CalibState::signal_done: return "signal_done";
+    case CalibState::wait_result: return "wait_result";
+    case CalibState::decide: return "decide";
+    case CalibState::unmount: return "unmount";
+    case CalibState::accepted: return "accepted";
+    case CalibState::rejected: return "rejected";
+    case CalibState::failed: return "failed";
+  }
+  return "?";
+}
+
+std::vector<Joints> calibration_raster(const CalibrationSweep& sweep, int rows) {
+  std::vector<Joints> out;
+  rows = std::max(rows, 2);
+  for (int i = 0; i < rows; ++i) {
+    const double d2 = sweep.d2_m[0] + (sweep.d2_m[1] - sweep.d2_m[0]) * i / (rows - 1);
+    const bool forward = i % 2 == 0;
+    const double a = forward ? sweep.theta3_rad[0] : sweep.theta3_rad[1];
+    const double b = forward ? sweep.theta3_rad[1] : sweep.theta3_rad[0];
+    out.push_back({sweep.theta1_rad, d2, a});
+    out.push_back({sweep.theta1_rad, d2, b});
+  }
+  return out;
+}
+
+CalibrationProgram::CalibrationProgram(const RobotSpec& robot, const CalibrationSweep& sweep,
+                                       CalibrationProgramSpec spec, Joints ready, std::uint16_t first_seq)
+    : robot_(robot),
+      sweep_(sweep),
+      spec_(spec),
+      ready_(ready),
+      raster_(calibration_raster(sweep, spec.rows)),
+      seq_(static_cast<std::uint16_t>(first_seq - 1)) {}
+
+void CalibrationProgram::go(CalibState s, double t_s, const std::string& why) {
+  log_transition(to_string(state_), to_string(s), why);
+  state_ = s;
+  entered_s_ = t_s;
+}
+
+void CalibrationProgram::send(VisionCommand c) {
+  cmd_ = c;
+  ++seq_;
+  if (seq_ == 0) seq_ = 1;  // 0 means "no command yet" to the box
+  spdlog::info("{}: command {} seq {}", name(), to_string(c), seq_);
+}
+
+bool CalibrationProgram::acked(const VisionInput& in, bool* failed) const {
+  *failed = false;
+  if (!in.link_ok || in.cmd_ack_seq != seq_ || in.cmd_ack_command != cmd_) return false;
+  if (in.cmd_state == CommandState::failed) {
+    *failed = true;
+    return false;
+  }
+  return in.cmd_state == CommandState::executing || in.cmd_state == CommandState::completed;
+}
+
+ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
+  ProgramOutput o;
+  const double t = ctx.t_s;
+  const double in_state_s = t - entered_s_;
+  bool nack = false;
+  o.motion = MotionKind::hold;
+  switch (state_) {
+    case CalibState::start:
+      if (!started_) {
+        started_ = true;
+        entered_s_ = t;
+        send(VisionCommand::calib_start);
+        spdlog::info("{}: operator start; requesting calibration mode", name());
+      } else if (acked(ctx.vision, &nack)) {
+        go(CalibState::mount, t, "CALIB_START acknowledged");
+      } else if (nack) {
+        go(CalibState::failed, t, "CALIB_START refused by the box");
+        fail("the vision box refused CALIB_START");
+      } else if (in_state_s > spec_.ack_timeout_s) {
+        go(CalibState::failed, t, "no acknowledgement of CALIB_START");
+        fail("no acknowledgement of CALIB_START within " + std::to_string(spec_.ack_timeout_s) + " s");
+      }
+      break;
+
+    case CalibState::mount:
+      o.motion = MotionKind::move_to;
+      o.target = raster_.front();
+      o.led_tool = true;
+      if (in_state_s >= spec_.mount_s && ctx.motion_at_rest && near(ctx.encoders.joints, raster_.front(), kArrivedEps)) {
+        waypoint_ = 1;
+        o.leds = true;
+        go(CalibState::sweep, t, "LED tool lit at the first raster point");
+      }
+      break;
+
+    case CalibState::sweep:
+      o.motion = MotionKind::move_to;
+      o.target = raster_[waypoint_];
+      o.speed_fraction = spec_.row_speed_fraction;
+      if (ctx.motion_at_rest && near(ctx.encoders.joints, raster_[waypoint_], kArrivedEps)) {
+        if (++waypoint_ >= raster_.size()) {
+          send(VisionCommand::calib_done);
+          go(CalibState::signal_done, t, "raster complete (" + std::to_string(raster_.size()) + " waypoints)");
+          o.target = raster_.back();
+        } else {
+          o.target = raster_[waypoint_];
+        }
+      }
+      break;
+
+    case CalibState::signal_done:
+      o.leds = false;
+      if (acked(ctx.vision, &nack)) {
+        go(CalibState::wait_result, t, "CALIB_DONE acknowledged");
+      } else if (nack) {
+        go(CalibState::failed, t, "CALIB_DONE refused by the box");
+        fail("the vision box refused CALIB_DONE");
+      } else if (in_state_s > spec_.ack_timeout_s) {
+        go(CalibState::failed, t, "no acknowledgement of CALIB_DONE");
+        fail("no acknowledgement of CALIB_DONE");
+      }
+      break;
+
+    case CalibState::wait_result:
+      if (ctx.vision.link_ok && ctx.vision.calibration_failed) {
+        final_ = CalibState::failed;
+        go(CalibState::unmount, t, "the box reports calibration failed");
+        fail("the vision box reports the calibration failed");
+      } else if (ctx.vision.link_ok && ctx.vision.calibration_done) {
+        const double rms_mm = ctx.vision.accuracy_rms_m * 1000.0;
+        const double max_mm = ctx.vision.accuracy_max_m * 1000.0;
+        accept_ = ctx.vision.accuracy_valid && rms_mm <= spec_.accept_max_rms_mm && max_mm <= spec_.accept_max_error_mm;
+        send(accept_ ? VisionCommand::calib_accept : VisionCommand::calib_reject);
+        go(CalibState::decide, t,
+           fmt::format("accuracy rms {:.2f} mm max {:.2f} mm on {} points: {}", rms_mm, max_mm,
+                       ctx.vision.accuracy_points, accept_ ? "accept" : "reject"));
+      } else if (in_state_s > spec_.result_timeout_s) {
+        final_ = CalibState::failed;
+        go(CalibState::unmount, t, "no result");
+        fail("no calibration result within " + std::to_string(spec_.result_timeout_s) + " s");
+      }
+      break;
+
+    case CalibState::decide:
+      if (acked(ctx.vision, &nack) || nack) {
+        final_ = accept_ ? CalibState::accepted : CalibState::rejected;
+        go(CalibState::unmount, t, std::string(to_string(cmd_)) + (nack ? " refused" : " acknowledged"));
+      } else if (in_state_s > spec_.ack_timeout_s) {
+        final_ = CalibState::failed;
+        go(CalibState::unmount, t, "no acknowledgement of the decision");
+        fail("no acknowledgement of " + std::string(to_string(cmd_)));
+      }
+      break;
+
+    case CalibState::unmount:
+      o.motion = MotionKind::move_to;
+      o.target = ready_;
+      o.led_tool = false;
+      o.leds = false;
+      if (ctx.motion_at_rest && near(ctx.encoders.joints, ready_, kArrivedEps)) {
+        go(final_, t, "tool off, at the ready pose");
+        if (final_ == CalibState::accepted) {
+          finish();
+        } else if (final_ == CalibState::rejected) {
+          fail("calibration rejected by the configured thresholds");
+        }
+      }
+      break;
+
+    case CalibState::accepted:
+    case CalibState::rejected:
+    case CalibState::failed:
+      break;
+  }
+  o.command = cmd_;
+  o.command_seq = seq_;
+  return o;
+}
+
+// ------------------------------------------------------------ idle and jog
+
+IdleProgram::IdleProgram(std::optional<Joints> jog_target, double speed_fraction)
+    : jog_(jog_target), speed_fraction_(speed_fraction), moving_(jog_target.has_value()) {}
+
+void IdleProgram::jog_to(const Joints& target) {
+  jog_ = target;
+  if (!moving_) log_transition("holding", "jogging", "operator jog");
+  moving_ = true;
+}
+
+ProgramOutput IdleProgram::step(const ScanContext& ctx) {
+  ProgramOutput o;
+  if (!moving_ || !jog_) {
+    o.motion = MotionKind::hold;
+    return o;
+  }
+  o.motion = MotionKind::move_to;
+  o.target = *jog_;
+  o.speed_fraction = speed_fraction_;
+  if (ctx.motion_at_rest && near(ctx.encoders.joints, *jog_, kArrivedEps)) {
+    log_transition("jogging", "holding", "at the jog target");
+    moving_ = false;
+  }
+  return o;
+}
+
+}  // namespace tdh::sim::plc

@@ -1,0 +1,1 @@
+tdh_gtest_dir(sim_plc_plc DEPS tdh_sim_plc)
