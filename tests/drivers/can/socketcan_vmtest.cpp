@@ -4,6 +4,7 @@
 #include "tdh/drivers/can/can_link.hpp"
 #include "tdh/drivers/can/socketcan.hpp"
 #include "tdh/plc/can_codec.hpp"
+#include "tdh/plc/handshake.hpp"
 #include "tdh/plc/names.hpp"
 
 #include <linux/can.h>
@@ -437,6 +438,94 @@ TEST(CanBridgeVm, BridgeSurvivesInterfaceDownUp) {
   EXPECT_GE(b.link().stats().link_losses, 1u);
   EXPECT_GE(b.link().stats().reopens, 1u);
   EXPECT_GT(b.stats().tx_failed, 0u);
+}
+
+// The PLC side of the handshake over CAN only: heartbeat frames make
+// plc_link_ok, a command frame reaches Handshake::on_holding, and its
+// acknowledgement goes back in vision_status. The handshake code is the one
+// the Modbus server uses; it sees only the register image.
+TEST(CanBridgeVm, HandshakeRunsOverCan) {
+  plc::RegisterImage image(registers());
+  plc::Handshake hs;
+  std::atomic<bool> stop{false};
+  std::atomic<int> commands{0};
+  std::atomic<int> last_seq{-1};
+  auto now_s = [] { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); };
+  // The service tick: holding block in, handshake registers out, 100 Hz.
+  std::thread service([&] {
+    while (!stop) {
+      const double t = now_s();
+      if (auto cmd = hs.on_holding(*image.holding(), t)) {
+        ++commands;
+        last_seq = cmd->seq;
+        hs.completed(cmd->seq);
+      }
+      image.update_input([&](plc::InputUpdate& u) { hs.write(u, t); });
+      std::this_thread::sleep_for(10ms);
+    }
+  });
+  BridgeRunner runner(image, "vcan0");
+  SocketCanOptions po = on("vcan0");
+  po.filters = {CanFilter{0x190, 0x7FF, false}, CanFilter{0x701, 0x7FF, false}};
+  CanLink plc(po);
+  ASSERT_TRUE(plc.ensure_open(Clock::now()));
+  const plc::CanFrameDef& hb = *can_map()->find("plc_heartbeat");
+  const plc::CanFrameDef& cmd = *can_map()->find("plc_command");
+  const plc::CanFrameDef& status = *can_map()->find("vision_status");
+  const plc::CanFrameDef& vhb = *can_map()->find("vision_heartbeat");
+  auto send = [&](const plc::CanFrameDef& f, std::initializer_list<std::pair<std::string, double>> values) {
+    plc::CanPayload p;
+    p.dlc = f.dlc;
+    for (const auto& [name, v] : values) {
+      const plc::CanSignal& s = *std::find_if(f.signals.begin(), f.signals.end(),
+                                              [&](const plc::CanSignal& x) { return x.name == name; });
+      plc::insert_raw(s, plc::encode_signal(s, v).raw, p.data);
+    }
+    CanFrame fr;
+    fr.id = f.id;
+    fr.dlc = p.dlc;
+    fr.data = p.data;
+    return plc.send(fr, Clock::now());
+  };
+  bool link_ok_seen = false, ack_seen = false, echo_seen = false;
+  std::uint16_t beat = 100;
+  const auto end = Clock::now() + 5s;
+  auto next_beat = Clock::now();
+  int sent_cmd = 0;
+  while (Clock::now() < end && !(link_ok_seen && ack_seen && echo_seen)) {
+    if (Clock::now() >= next_beat) {
+      ASSERT_EQ(send(hb, {{"plc_heartbeat", ++beat}}), IoStatus::ok);
+      next_beat += 50ms;
+    }
+    // Once the link is up, issue CALIB_START once with a new sequence number.
+    if (link_ok_seen && sent_cmd == 0) {
+      ASSERT_EQ(send(cmd, {{"command", 1}, {"command_seq", 41}, {"command_param", 0}}), IoStatus::ok);
+      ++sent_cmd;
+    }
+    plc.wait_readable(10ms);
+    Received r;
+    while (plc.receive(r, Clock::now()) == IoStatus::ok) {
+      if (r.is_error) continue;
+      plc::CanPayload p{r.frame.dlc, r.frame.data};
+      if (r.frame.id == status.id) {
+        const plc::DecodedFrame d = plc::decode_frame(status, p);
+        const std::uint64_t bits = d.signals[0].raw;
+        if ((bits >> 10) & 1u) link_ok_seen = true;  // plc_link_ok
+        // cmd_ack_seq 41 with cmd_state COMPLETED (2)
+        if (d.signals[2].raw == 41 && d.signals[4].raw == 2) ack_seen = true;
+      } else if (r.frame.id == vhb.id) {
+        const plc::DecodedFrame d = plc::decode_frame(vhb, p);
+        if (d.signals[1].raw >= 101 && d.signals[1].raw <= beat) echo_seen = true;  // plc_heartbeat_echo
+      }
+    }
+  }
+  stop = true;
+  service.join();
+  EXPECT_TRUE(link_ok_seen) << "plc_link_ok never set by CAN heartbeats";
+  EXPECT_TRUE(echo_seen) << "plc_heartbeat_echo never carried a CAN heartbeat";
+  EXPECT_TRUE(ack_seen) << "CALIB_START seq 41 never acknowledged as COMPLETED";
+  EXPECT_EQ(commands.load(), 1);
+  EXPECT_EQ(last_seq.load(), 41);
 }
 
 // Cyclic period jitter of the heartbeat frame, from kernel receive
