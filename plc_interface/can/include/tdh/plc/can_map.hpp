@@ -77,7 +77,8 @@ struct CanFrameDef {
   std::uint8_t dlc = 8;
   CanDirection direction = CanDirection::tx;
   // tx: the frame is sent every period_s. rx: the period the PLC sends at
-  // (0 = on event); documented, and used to judge the link.
+  // (0 = on event), for the documents; the link itself is judged by the
+  // handshake's PLC-heartbeat watchdog, as on Modbus.
   double period_s = 0.0;
   // tx: entries whose change also sends the frame at once (new result, new
   // command acknowledgement), besides the period.

@@ -53,6 +53,7 @@ class CanBridge {
   // (at most max_wait, so on-change frames go out within it).
   void run(std::stop_token stop, std::chrono::milliseconds max_wait = std::chrono::milliseconds{5});
 
+  // Plain counters: read them on the bridge's thread or after run() returned.
   const CanBridgeStats& stats() const { return stats_; }
   const CanLink& link() const { return link_; }
 
