@@ -44,7 +44,7 @@ struct LinkTestOptions {
 };
 
 std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop = true; }
+void on_link_test_signal(int) { g_stop = true; }
 
 // The synthetic scene: a grab point circling slowly in front of the robot
 // (y0 = 1.5-2.0 m, x0 = +-0.2 m, period 20 s) on the gripper plane.
@@ -235,8 +235,8 @@ int run_link_test(const LinkTestOptions& o) {
   spdlog::info("link-test: serving {} ({} input, {} holding registers){}", contract.register_map_path,
                map->input_size(), map->holding_size(), o.freeze ? ", values frozen" : "");
 
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  std::signal(SIGINT, on_link_test_signal);
+  std::signal(SIGTERM, on_link_test_signal);
   double next_result = clock_s() + o.result_period_s;
   double next_report = clock_s() + 1.0;
   std::uint32_t last_beats = 0;
