@@ -29,3 +29,67 @@ modbus_rtu:
   data_bits: 8
   stop_bits: 1
   unit_id: 1
+
+# ---- The service (tdh-vision run): app/service/include/tdh/service/service_config.hpp ----
+# Every key below is optional; the values shown are the defaults.
+
+# Frame source (keys other than these two are read by drivers/camera) and its watchdog.
+camera:
+  timeout_s: 0.08            # no frame pair for this long: camera_*_ok and results_valid drop (< 100 ms)
+  reconnect_period_s: 0.5    # between attempts to reopen a lost source
+
+# The active stereo model. Absent: the box is not calibrated, publishes no
+# results, and can be calibrated in situ (CALIB_START ... CALIB_ACCEPT).
+model:
+  path: /var/lib/tdh-vision/model.yaml
+  backup_path: /var/lib/tdh-vision/model.yaml.bak   # the previous model, kept on every install
+
+# The robot, for forward kinematics (calibration) and inverse kinematics (set-points).
+robot:
+  a3_m: 1.0
+  theta3_grab_deg: -90.0
+  limits: {theta1_deg: [-90.0, 90.0], d2_m: [0.3, 1.4], theta3_deg: [-180.0, 0.0]}
+
+# Constant-velocity Kalman filter on the grab point, predicting to the time
+# the PLC acts on the set-point; and the encoder history that gives theta1 at
+# each frame's capture time.
+filter:
+  enabled: true
+  accel_sigma_mps2: 0.5      # process noise: how fast the swaying pipe may change speed
+  meas_sigma_m: 0.01         # grab-point measurement noise
+  initial_vel_sigma_mps: 0.5
+  gate_chi2: 13.8            # Mahalanobis^2 gate (2 dof, 99.9 %)
+  max_consecutive_outliers: 5
+  max_gap_s: 0.5             # no accepted measurement for this long: the track is dropped
+  max_prediction_s: 0.2
+  lead_s: 0.02               # set-points are predicted to publish time + lead_s
+  encoder_history:
+    capacity: 256
+    max_extrapolation_s: 0.05
+    max_gap_s: 0.2
+
+# Online health.
+health:
+  encoder_max_age_s: 0.25    # newest encoder sample older than this: no results (fault encoder_stale)
+  watchdog_period_s: 0.0     # systemd watchdog ping period; 0: half of the unit's WatchdogSec
+  epipolar:                  # |y_l - y_r| of matched detections (thesis 4.2.2)
+    window_frames: 150
+    min_frames: 30
+    degrade_px: 2.0          # windowed median above: model_degraded
+    recover_px: 1.2          # below: cleared (hysteresis)
+    ewma_alpha: 0.05
+
+# In-situ calibration over the registers (thesis 3.6.2).
+calibration:
+  led_heights_m: [0.085, 0.185, 0.285, 0.385]
+  holdout_fraction: 0.4      # frames held out for the accuracy test (thesis 6.2.1)
+  target_frames: 1500        # 100 % progress
+  max_frames: 20000
+  min_fit_frames: 60
+  max_mae_m: 0.03            # accuracy test: a larger mean error fails the calibration
+  samples_dir: /var/lib/tdh-vision/calibration   # raw samples, CSV in the tdh-calib schema
+  estimate_k2: true
+
+logging:
+  level: info                # trace, debug, info, warn, error
+  repeat_interval_s: 10.0    # a repeated condition is logged at most this often

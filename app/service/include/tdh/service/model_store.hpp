@@ -1,0 +1,41 @@
+#pragma once
+// The active stereo model on disk. Installing is two atomic steps (each a
+// write to a temporary file, fsync, rename): the current model is copied to
+// the backup, then the new one replaces it. A crash or kill -9 at any
+// instant leaves `path` holding either the old or the new model, complete.
+#include "tdh/vision/stereo_model.hpp"
+
+#include <optional>
+#include <string>
+
+namespace tdh::service {
+
+enum class ModelSource { none, active, backup };
+const char* to_string(ModelSource s);
+
+struct LoadedModel {
+  ModelSource source = ModelSource::none;
+  std::optional<vision::StereoModel> model;
+  std::string error;  // why the active file (and the backup) could not be used; empty if none existed
+};
+
+class ModelStore {
+ public:
+  ModelStore(std::string path, std::string backup_path);
+
+  // The active model; when it exists but is unreadable, the backup. No file
+  // at all is not an error: the box is then simply not calibrated.
+  LoadedModel load() const;
+  // Backs up the current model (if any) and writes the new one. Returns an
+  // error message, empty on success; the active file is intact on failure.
+  std::string install(const vision::StereoModel& model) const;
+
+  const std::string& path() const { return path_; }
+  const std::string& backup_path() const { return backup_path_; }
+
+ private:
+  std::string path_;
+  std::string backup_path_;
+};
+
+}  // namespace tdh::service

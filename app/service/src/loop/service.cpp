@@ -1,0 +1,576 @@
+#include "tdh/service/service.hpp"
+
+#include "tdh/config/samples_csv.hpp"
+#include "tdh/config/atomic_file.hpp"
+#include "tdh/config/yaml_reader.hpp"
+#include "tdh/drivers/modbus/server.hpp"
+#include "tdh/plc/handshake.hpp"
+#include "tdh/plc/names.hpp"
+#include "tdh/plc/register_image.hpp"
+#include "tdh/plc/register_map.hpp"
+#include "tdh/service/calibration_solver.hpp"
+#include "tdh/service/model_store.hpp"
+#include "tdh/service/sd_notify.hpp"
+#include "tdh/service/state_log.hpp"
+#include "tdh/vision/geometry.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+#include <future>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+namespace tdh::service {
+
+namespace names = plc::names;
+using plc::Command;
+using plc::CommandError;
+using plc::FaultCode;
+
+namespace {
+
+double now_s() { return static_cast<double>(plc::RegisterImage::now_ns()) * 1e-9; }
+
+std::string resolve(const std::string& base_file, const std::string& p) {
+  const std::filesystem::path path(p);
+  if (path.is_absolute()) return p;
+  return (std::filesystem::path(base_file).parent_path() / path).string();
+}
+
+plc::CalibPhase phase_of(vision::CalibrationState s) {
+  using S = vision::CalibrationState;
+  switch (s) {
+    case S::idle: return plc::CalibPhase::idle;
+    case S::collecting: return plc::CalibPhase::collecting;
+    case S::solving: return plc::CalibPhase::solving;
+    case S::completed: return plc::CalibPhase::awaiting_decision;
+    case S::failed: return plc::CalibPhase::failed;
+    case S::accepted: return plc::CalibPhase::accepted;
+    case S::rejected: return plc::CalibPhase::rejected;
+    case S::aborted: return plc::CalibPhase::aborted;
+  }
+  return plc::CalibPhase::idle;
+}
+
+// Everything the loop publishes beyond the handshake's own registers.
+struct Published {
+  bool camera_left_ok = false, camera_right_ok = false;
+  bool have_result = false;  // the last frame gave a grab point
+  bool target_in_reach = false;
+  vision::Vec3 grab_m = vision::Vec3::Zero();
+  vision::Joints setpoint;
+  bool setpoint_ok = false;
+  vision::Vec3 axis0 = vision::Vec3::UnitZ();
+  double quality = 0.0;
+  int stereo_points = 0;
+  double fit_rms_m = 0.0;
+  double capture_time_s = 0.0;
+  double processing_s = 0.0;
+};
+
+class Service {
+ public:
+  Service(const RunOptions& opt, const config::YamlReader& root)
+      : root_(root),
+        cfg_(parse_service_config(root)),
+        store_(opt.model_path.empty() ? cfg_.model.path : opt.model_path,
+               opt.model_path.empty() ? cfg_.model.backup_path : opt.model_path + ".bak"),
+        log_(cfg_.logging.repeat_interval_s),
+        filter_(cfg_.filter.grab),
+        encoders_(cfg_.filter.encoders),
+        epipolar_(cfg_.health.epipolar) {
+    const config::YamlReader contract = root.child("plc_contract");
+    map_ = plc::load_register_map(resolve(root.file(), contract.get<std::string>("register_map")));
+    image_ = std::make_unique<plc::RegisterImage>(map_);
+    plc::HandshakeConfig hs;
+    if (auto h = contract.optional_child("handshake")) hs = plc::load_handshake_config(*h);
+    handshake_ = plc::Handshake(hs);
+    servers_ = std::make_unique<drivers::modbus::ModbusServers>(
+        drivers::modbus::ModbusServers::from_config(*image_, root));
+    camera_section_ = root.optional_child("camera");
+    pipes_ = make_pipe_locator(root);
+    leds_ = make_led_locator(root);
+    session_ = make_session(cfg_.calibration.session);
+  }
+
+  int run(const std::atomic<bool>& stop) {
+    load_model();
+    image_->set_holding_listener([this](const plc::HoldingWrite& w) { on_holding_write(w); });
+    try {
+      servers_->start();
+    } catch (const std::exception& e) {
+      spdlog::error("fieldbus: {}", e.what());
+      return 1;
+    }
+    if (servers_->tcp()) spdlog::info("modbus tcp: serving on port {}", servers_->tcp()->port());
+    if (servers_->rtu()) spdlog::info("modbus rtu: serving on {}", servers_->rtu_config().device);
+    notifier_ = Notifier::from_environment();
+    double watchdog_period = cfg_.health.watchdog_period_s;
+    if (watchdog_period <= 0.0 && notifier_.watchdog_interval())
+      watchdog_period = 0.5 * static_cast<double>(notifier_.watchdog_interval()->count()) * 1e-6;
+    notifier_.ready();
+    spdlog::info("tdh-vision run: ready");
+
+    double last_ping = 0.0, last_publish = 0.0;
+    StereoFrame frame;
+    while (!stop.load(std::memory_order_relaxed)) {
+      const double t = now_s();
+      ensure_camera(t);
+      bool got = false;
+      if (camera_) {
+        const FrameStatus st = camera_->next(frame, 0.01);
+        if (st == FrameStatus::ok) {
+          got = true;
+          last_frame_s_ = now_s();
+        } else if (st == FrameStatus::lost) {
+          log_.repeat("camera", "source lost: " + camera_->describe());
+          camera_->close();
+          camera_.reset();
+          next_open_s_ = t + cfg_.camera.reconnect_period_s;
+        }
+      } else {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+      handle_commands(now_s());
+      poll_solve();
+      if (got) process(frame);
+      const double t2 = now_s();
+      // The watchdogs run whether or not a frame came: camera-ok and
+      // results-valid must drop within 100 ms of the last frame.
+      if (got || t2 - last_publish > 0.01) {
+        publish(t2, got);
+        last_publish = t2;
+      }
+      if (watchdog_period > 0.0 && t2 - last_ping >= watchdog_period) {
+        notifier_.watchdog();
+        last_ping = t2;
+      }
+    }
+    spdlog::info("tdh-vision run: stopping");
+    notifier_.stopping();
+    image_->update_input([&](plc::InputUpdate& u) {
+      u.set_bit(names::status, names::bit_online, false);
+      u.set_bit(names::status, names::bit_results_valid, false);
+    });
+    servers_->stop();
+    if (camera_) camera_->close();
+    if (solve_.valid()) solve_.wait();
+    return 0;
+  }
+
+ private:
+  std::unique_ptr<vision::CalibrationSession> make_session(const vision::CalibrationSessionConfig& sc) {
+    vision::RefineOptions ro;
+    ro.estimate_k2 = cfg_.calibration.estimate_k2;
+    return std::make_unique<vision::CalibrationSession>(sc, [this, ro] {
+      return std::make_unique<StereoCalibrationSolver>(image_size_, ro);
+    });
+  }
+
+  void load_model() {
+    LoadedModel l = store_.load();
+    if (!l.error.empty()) {
+      spdlog::error("model: {}", l.error);
+      model_file_error_ = true;
+    }
+    if (l.model) {
+      activate(*l.model);
+      spdlog::info("model: {} ({} from {}), held-out mean error {:.1f} mm", vision::to_string(l.model->method),
+                   to_string(l.source), l.source == ModelSource::backup ? store_.backup_path() : store_.path(),
+                   l.model->figures.mae_ed_m * 1e3);
+    } else {
+      spdlog::warn("model: none at {}: not calibrated; results need an in-situ calibration", store_.path());
+    }
+  }
+
+  void activate(const vision::StereoModel& m) {
+    model_ = m;
+    image_size_ = m.image;
+    pipes_->set_model(m);
+    filter_.reset();
+    epipolar_.reset();
+  }
+
+  void ensure_camera(double t) {
+    if (camera_ || t < next_open_s_ || !camera_section_) return;
+    next_open_s_ = t + cfg_.camera.reconnect_period_s;
+    auto src = open_frame_source(*camera_section_);
+    if (src && src->open()) {
+      log_.change("camera", "open: " + src->describe());
+      camera_ = std::move(src);
+      last_frame_s_ = t;  // the timeout counts from the (re)connection
+    } else {
+      log_.repeat("camera open", "cannot open the frame source; retrying");
+    }
+  }
+
+  // Fieldbus thread: keep the encoder samples with their arrival time.
+  void on_holding_write(const plc::HoldingWrite& w) {
+    const auto& snap = *w.snapshot;
+    bool encoder = false;
+    for (plc::EntryId id : w.entries) {
+      const std::string& n = map_->entry(id).name;
+      if (n == names::encoder_counter || n == names::encoder_theta1) encoder = true;
+    }
+    if (!encoder) return;
+    const plc::Decoded t1 = snap.get(names::encoder_theta1), d2 = snap.get(names::encoder_d2),
+                       t3 = snap.get(names::encoder_theta3), c = snap.get(names::encoder_counter);
+    if (!t1.valid() || !d2.valid() || !t3.valid() || !c.valid()) return;
+    vision::EncoderSample s;
+    s.time_s = static_cast<double>(w.rx_time_ns) * 1e-9;
+    s.joints = {t1.value, d2.value, t3.value};
+    s.counter = c.code;
+    std::lock_guard lock(encoder_mutex_);
+    encoders_.push(s);
+  }
+
+  vision::EncoderAt encoder_at(double t) {
+    std::lock_guard lock(encoder_mutex_);
+    return encoders_.at(t);
+  }
+
+  void handle_commands(double t) {
+    const auto holding = image_->holding();
+    const auto req = handshake_.on_holding(*holding, t);
+    log_.change("plc link", handshake_.plc_link_ok(t), handshake_.plc_link_ok(t) ? spdlog::level::info : spdlog::level::warn);
+    const plc::Decoded h0 = holding->get(names::gripper_height);
+    gripper_height_m_ = h0.valid() ? h0.value : 0.0;
+    if (!req) return;
+    spdlog::info("command: {} (seq {}, param {})", plc::to_string(req->command), req->seq, req->param);
+    using R = vision::CommandResult;
+    switch (req->command) {
+      case Command::calib_start: {
+        if (session_->state() == vision::CalibrationState::collecting ||
+            session_->state() == vision::CalibrationState::solving) {
+          handshake_.refuse(req->seq, CommandError::busy);
+          return;
+        }
+        auto sc = cfg_.calibration.session;
+        if (req->param > 0) {
+          sc.target_frames = req->param;
+          sc.min_fit_frames = std::min<long>(sc.min_fit_frames, std::max<long>(10, req->param / 2));
+        }
+        session_ = make_session(sc);
+        session_->start();
+        handshake_.completed(req->seq);
+        log_.change("calibration", "collecting");
+        break;
+      }
+      case Command::calib_done: {
+        if (session_->done() != R::ok) {
+          handshake_.refuse(req->seq, CommandError::not_allowed_now);
+          return;
+        }
+        save_samples();
+        if (session_->state() == vision::CalibrationState::failed) {
+          handshake_.failed(req->seq, CommandError::execution_failed);
+          log_.change("calibration", std::string("failed: ") + session_->outcome()->message, spdlog::level::warn);
+          return;
+        }
+        handshake_.executing(req->seq);
+        done_seq_ = req->seq;
+        auto job = session_->take_job();
+        log_.change("calibration", "solving");
+        solve_ = std::async(std::launch::async, [j = std::move(*job)] { return std::make_pair(j.id, j.run()); });
+        break;
+      }
+      case Command::calib_accept: {
+        const vision::StereoModel* m = session_->pending_model();
+        if (!m) {
+          handshake_.refuse(req->seq, CommandError::not_allowed_now);
+          return;
+        }
+        handshake_.executing(req->seq);
+        const std::string err = store_.install(*m);
+        if (!err.empty()) {
+          spdlog::error("model install: {}", err);
+          model_file_error_ = true;
+          handshake_.failed(req->seq, CommandError::execution_failed);
+          return;
+        }
+        model_file_error_ = false;
+        activate(*m);
+        session_->accept();
+        handshake_.completed(req->seq);
+        log_.change("calibration", "accepted; model installed at " + store_.path());
+        break;
+      }
+      case Command::calib_reject:
+        if (session_->reject() != R::ok) {
+          handshake_.refuse(req->seq, CommandError::not_allowed_now);
+          return;
+        }
+        handshake_.completed(req->seq);
+        log_.change("calibration", "rejected");
+        break;
+      case Command::calib_abort:
+        session_->abort();
+        handshake_.completed(req->seq);
+        log_.change("calibration", "aborted");
+        break;
+      case Command::reset_faults:
+        model_file_error_ = false;
+        handshake_.completed(req->seq);
+        break;
+      case Command::none:
+        break;
+    }
+  }
+
+  void poll_solve() {
+    if (!solve_.valid() || solve_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
+    auto [id, outcome] = solve_.get();
+    session_->finish(id, std::move(outcome));
+    const auto& o = session_->outcome();
+    if (session_->state() == vision::CalibrationState::completed) {
+      const auto f = o->headline();
+      spdlog::info("calibration: completed; held-out mean {:.2f} mm, max {:.2f} mm over {} points",
+                   f->mae_ed_m * 1e3, f->max_ed_m * 1e3, f->holdout_samples);
+      handshake_.completed(done_seq_);
+      log_.change("calibration", "awaiting decision");
+    } else if (session_->state() == vision::CalibrationState::failed) {
+      handshake_.failed(done_seq_, CommandError::execution_failed);
+      log_.change("calibration", "failed: " + (o ? o->message : std::string()), spdlog::level::warn);
+    }
+  }
+
+  // The raw samples in the tdh-calib schema, fit and held-out frames in two
+  // files, so `tdh-calib solve --samples ... --holdout ...` re-solves offline.
+  void save_samples() {
+    const auto& samples = session_->samples();
+    if (samples.empty()) return;
+    try {
+      const std::vector<std::string> extra{"frame", "led", "d2", "theta3", "time"};
+      std::string fit = config::samples_csv_header(extra), hold = fit;
+      for (const auto& p : samples) {
+        config::SampleRow row;
+        row.p0 = p.base_m;
+        row.theta1_rad = p.joints.theta1_rad;
+        row.left_px = p.left_px;
+        row.right_px = p.right_px;
+        config::append_sample_row(p.holdout ? hold : fit, row,
+                                  {static_cast<double>(p.frame), static_cast<double>(p.led), p.joints.d2_m,
+                                   p.joints.theta3_rad, p.time_s});
+      }
+      char stamp[32];
+      const std::time_t now = std::time(nullptr);
+      std::strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", std::gmtime(&now));
+      const std::string dir = cfg_.calibration.samples_dir;
+      std::filesystem::create_directories(dir);
+      const std::string base = dir + "/" + stamp;
+      config::write_file_atomic(base + "-calibration.csv", fit);
+      config::write_file_atomic(base + "-holdout.csv", hold);
+      config::write_file_atomic(dir + "/latest-calibration.csv", fit);
+      config::write_file_atomic(dir + "/latest-holdout.csv", hold);
+      spdlog::info("calibration: {} samples saved to {}-{{calibration,holdout}}.csv (re-solve offline with tdh-calib)",
+                   samples.size(), base);
+    } catch (const std::exception& e) {
+      log_.repeat("calibration samples", std::string("cannot save: ") + e.what(), spdlog::level::err);
+    }
+  }
+
+  void process(const StereoFrame& f) {
+    const double t0 = now_s();
+    pub_.capture_time_s = f.capture_time_s;
+    if (f.left.cols > 0) image_size_ = {f.left.cols, f.left.rows};
+    const vision::EncoderAt q = encoder_at(f.capture_time_s);
+    encoder_ok_ = q.ok();
+    if (!q.ok()) log_.repeat("encoders", std::string("no joints at the capture time: ") + vision::to_string(q.status));
+    pub_.have_result = false;
+    if (session_->state() == vision::CalibrationState::collecting) {
+      // Calibration mode: LEDs instead of the pipe (thesis 3.6.2).
+      if (q.ok()) {
+        const int n = static_cast<int>(session_->config().led_heights_m.size());
+        const LedObservation leds = leds_->locate(f.left, f.right, n);
+        if (leds.ok) {
+          session_->add_frame(f.capture_time_s, q.joints, leds.left_px, leds.right_px);
+        } else {
+          log_.repeat("calibration frame", "LEDs not used: " + leds.why, spdlog::level::debug);
+        }
+      }
+      pub_.processing_s = now_s() - t0;
+      return;
+    }
+    if (!model_ || !q.ok()) return;
+    const PipeObservation pipe = pipes_->locate(f.left, f.right);
+    if (std::isfinite(pipe.epipolar_residual_px)) {
+      const auto ch = epipolar_.add(pipe.epipolar_residual_px);
+      if (ch == vision::EpipolarChange::became_degraded)
+        spdlog::warn("model degraded: epipolar residual median {:.2f} px (camera knocked out of alignment? recalibrate)",
+                     epipolar_.status().median_px);
+      else if (ch == vision::EpipolarChange::recovered)
+        spdlog::info("model healthy again: epipolar residual median {:.2f} px", epipolar_.status().median_px);
+    }
+    if (!pipe.found) {
+      log_.repeat("pipe", "not found: " + pipe.why, spdlog::level::debug);
+      pub_.processing_s = now_s() - t0;
+      return;
+    }
+    // {1} -> {0} with theta1 at the capture time (thesis eq. 4-1), then the
+    // gripper plane z0 = h0 (Algorithm 4-1).
+    const double th1 = q.joints.theta1_rad;
+    const vision::Vec3 p0 = vision::torso_to_base(th1, pipe.axis_point_m);
+    const vision::Vec3 d0 = vision::torso_dir_to_base(th1, pipe.axis_dir);
+    const vision::PlaneIntersection hit = vision::intersect_plane_z(p0, d0, gripper_height_m_);
+    if (!hit.ok()) {
+      log_.repeat("pipe", std::string("axis does not cross the gripper plane: ") + vision::to_string(hit.status));
+      pub_.processing_s = now_s() - t0;
+      return;
+    }
+    vision::Vec2 xy = hit.point.head<2>();
+    const double publish_s = now_s() + cfg_.filter.lead_s;
+    if (cfg_.filter.enabled) {
+      filter_.update(f.capture_time_s, xy);
+      if (auto e = filter_.predict(publish_s)) xy = e->position_m;
+    }
+    const vision::IkResult ik = vision::inverse(cfg_.robot.geometry, xy, cfg_.robot.theta3_grab_rad);
+    pub_.have_result = true;
+    pub_.grab_m = {xy.x(), xy.y(), gripper_height_m_};
+    pub_.axis0 = d0.normalized();
+    pub_.setpoint_ok = ik.ok();
+    pub_.target_in_reach = ik.ok();
+    pub_.setpoint = ik.joints;
+    pub_.quality = pipe.quality;
+    pub_.stereo_points = pipe.stereo_points;
+    pub_.fit_rms_m = pipe.fit_rms_m;
+    pub_.processing_s = now_s() - t0;
+  }
+
+  void publish(double t, bool new_frame) {
+    const bool cam_fresh = camera_ && t - last_frame_s_ <= cfg_.camera.timeout_s;
+    const bool left_ok = cam_fresh && camera_->left_ok();
+    const bool right_ok = cam_fresh && camera_->right_ok();
+    log_.change("camera ok", cam_fresh, cam_fresh ? spdlog::level::info : spdlog::level::warn);
+    bool enc_fresh;
+    {
+      std::lock_guard lock(encoder_mutex_);
+      enc_fresh = !encoders_.empty() && t - encoders_.newest().time_s <= cfg_.health.encoder_max_age_s;
+    }
+    const bool link = handshake_.plc_link_ok(t);
+    const bool calibrating = session_->state() == vision::CalibrationState::collecting ||
+                             session_->state() == vision::CalibrationState::solving;
+    const bool valid_result = new_frame && pub_.have_result && pub_.setpoint_ok && cam_fresh && link && enc_fresh &&
+                              model_.has_value() && !calibrating;
+    if (new_frame) handshake_.on_result(valid_result, pub_.capture_time_s, t);
+
+    FaultCode fault = FaultCode::none;
+    if (!left_ok && !right_ok) fault = FaultCode::cameras_lost;
+    else if (!left_ok) fault = FaultCode::camera_left_lost;
+    else if (!right_ok) fault = FaultCode::camera_right_lost;
+    else if (model_file_error_) fault = FaultCode::model_file_error;
+    else if (!link) fault = FaultCode::plc_link_lost;
+    else if (!enc_fresh) fault = FaultCode::encoder_stale;
+    else if (session_->state() == vision::CalibrationState::failed) fault = FaultCode::calibration_failed;
+    else if (!model_) fault = FaultCode::no_calibration;
+    log_.change("fault", std::to_string(static_cast<int>(fault)),
+                fault == FaultCode::none ? spdlog::level::info : spdlog::level::warn);
+
+    const auto state = session_->state();
+    const auto& outcome = session_->outcome();
+    image_->update_input([&](plc::InputUpdate& u) {
+      handshake_.write(u, t);
+      // Beyond the handshake's own age rule: no results without the camera,
+      // the PLC link or fresh encoders, whatever their age.
+      if (!cam_fresh || !link || !enc_fresh || !model_ || calibrating)
+        u.set_bit(names::status, names::bit_results_valid, false);
+      u.set_bit(names::status, names::bit_online, true);
+      u.set_bit(names::status, names::bit_camera_left_ok, left_ok);
+      u.set_bit(names::status, names::bit_camera_right_ok, right_ok);
+      u.set_bit(names::status, names::bit_calibrated, model_.has_value());
+      u.set_bit(names::status, names::bit_target_in_reach, pub_.have_result && pub_.target_in_reach);
+      u.set_bit(names::status, names::bit_calibrating, calibrating);
+      u.set_bit(names::status, names::bit_calibration_done,
+                state == vision::CalibrationState::completed || state == vision::CalibrationState::accepted);
+      u.set_bit(names::status, names::bit_calibration_failed, state == vision::CalibrationState::failed);
+      u.set_bit(names::status, names::bit_model_degraded, epipolar_.status().degraded);
+      u.set_bit(names::status, names::bit_fault,
+                fault != FaultCode::none && fault != FaultCode::no_calibration);
+      u.set(names::fault_code, static_cast<double>(fault));
+      if (new_frame) {
+        if (pub_.have_result) {
+          u.set(names::grab_x, pub_.grab_m.x());
+          u.set(names::grab_y, pub_.grab_m.y());
+          u.set(names::grab_z, pub_.grab_m.z());
+          u.set(names::axis_x, pub_.axis0.x());
+          u.set(names::axis_y, pub_.axis0.y());
+          u.set(names::axis_z, pub_.axis0.z());
+          u.set(names::detection_quality, pub_.quality);
+          u.set(names::stereo_points, pub_.stereo_points);
+          u.set(names::axis_fit_rms, pub_.fit_rms_m);
+        } else {
+          for (auto n : {names::grab_x, names::grab_y, names::grab_z, names::axis_x, names::axis_y, names::axis_z,
+                         names::detection_quality, names::axis_fit_rms})
+            u.set_invalid(n);
+          u.set(names::stereo_points, 0);
+        }
+        if (pub_.have_result && pub_.setpoint_ok) {
+          u.set(names::setpoint_theta1, pub_.setpoint.theta1_rad);
+          u.set(names::setpoint_d2, pub_.setpoint.d2_m);
+          u.set(names::setpoint_theta3, pub_.setpoint.theta3_rad);
+        } else {
+          for (auto n : {names::setpoint_theta1, names::setpoint_d2, names::setpoint_theta3}) u.set_invalid(n);
+        }
+        u.set(names::capture_time, pub_.capture_time_s);
+        u.set(names::processing_latency, pub_.processing_s);
+      }
+      u.set(names::calib_phase, static_cast<double>(phase_of(state)));
+      u.set(names::calib_samples, static_cast<double>(session_->progress().frames *
+                                                      static_cast<long>(session_->config().led_heights_m.size())));
+      u.set(names::calib_progress, session_->progress().percent);
+      const std::optional<vision::ModelFigures> fig =
+          outcome ? outcome->headline() : (model_ ? std::optional(model_->figures) : std::nullopt);
+      if (fig && fig->holdout_samples > 0) {
+        u.set(names::accuracy_points, static_cast<double>(fig->holdout_samples));
+        u.set(names::accuracy_mae, fig->mae_ed_m);
+        u.set(names::accuracy_max, fig->max_ed_m);
+        u.set(names::accuracy_rms, rms_ed_m(*fig));
+      }
+    });
+  }
+
+  config::YamlReader root_;
+  ServiceConfig cfg_;
+  ModelStore store_;
+  StateLog log_;
+  std::shared_ptr<const plc::RegisterMap> map_;
+  std::unique_ptr<plc::RegisterImage> image_;
+  plc::Handshake handshake_;
+  std::unique_ptr<drivers::modbus::ModbusServers> servers_;
+  Notifier notifier_;
+  std::optional<config::YamlReader> camera_section_;
+  std::unique_ptr<FrameSource> camera_;
+  std::unique_ptr<PipeLocator> pipes_;
+  std::unique_ptr<LedLocator> leds_;
+  std::unique_ptr<vision::CalibrationSession> session_;
+  std::future<std::pair<std::uint64_t, vision::CalibrationOutcome>> solve_;
+  std::uint16_t done_seq_ = 0;
+  std::optional<vision::StereoModel> model_;
+  bool model_file_error_ = false;
+  vision::ImageSize image_size_;
+  vision::GrabPointFilter filter_;
+  std::mutex encoder_mutex_;
+  vision::EncoderHistory encoders_;
+  vision::EpipolarMonitor epipolar_;
+  bool encoder_ok_ = false;
+  double gripper_height_m_ = 0.0;
+  double last_frame_s_ = -1e9;
+  double next_open_s_ = 0.0;
+  Published pub_;
+};
+
+}  // namespace
+
+int run_service(const RunOptions& options, const std::atomic<bool>& stop) {
+  config::YamlReader root = config::YamlReader::load_file(options.config_file);
+  const ServiceConfig cfg = parse_service_config(root);
+  configure_logging(cfg.logging.level);
+  Service s(options, root);
+  return s.run(stop);
+}
+
+}  // namespace tdh::service

@@ -1,0 +1,69 @@
+#include "tdh/service/model_store.hpp"
+
+#include "tdh/config/atomic_file.hpp"
+#include "tdh/config/model_file.hpp"
+
+#include <exception>
+#include <filesystem>
+
+namespace tdh::service {
+
+const char* to_string(ModelSource s) {
+  switch (s) {
+    case ModelSource::none: return "none";
+    case ModelSource::active: return "active";
+    case ModelSource::backup: return "backup";
+  }
+  return "unknown";
+}
+
+ModelStore::ModelStore(std::string path, std::string backup_path)
+    : path_(std::move(path)), backup_path_(std::move(backup_path)) {}
+
+LoadedModel ModelStore::load() const {
+  LoadedModel r;
+  std::error_code ec;
+  if (std::filesystem::exists(path_, ec)) {
+    try {
+      r.model = config::load_model(path_);
+      r.source = ModelSource::active;
+      return r;
+    } catch (const std::exception& e) {
+      r.error = e.what();
+    }
+  }
+  if (!r.error.empty() && std::filesystem::exists(backup_path_, ec)) {
+    try {
+      r.model = config::load_model(backup_path_);
+      r.source = ModelSource::backup;
+    } catch (const std::exception& e) {
+      r.error += "; backup: " + std::string(e.what());
+    }
+  }
+  return r;
+}
+
+std::string ModelStore::install(const vision::StereoModel& model) const {
+  try {
+    const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
+    if (!dir.empty()) std::filesystem::create_directories(dir);
+    std::error_code ec;
+    if (std::filesystem::exists(path_, ec)) {
+      // Only a readable model is worth keeping as the backup.
+      bool readable = true;
+      try {
+        (void)config::load_model(path_);
+      } catch (const std::exception&) {
+        readable = false;
+      }
+      if (readable) config::copy_file_atomic(path_, backup_path_);
+    }
+    config::save_model(path_, model);
+    (void)config::load_model(path_);  // what was written reads back
+    return {};
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+}
+
+}  // namespace tdh::service
