@@ -85,3 +85,39 @@ TEST(SocketCan, RejectsBadInterfaceNames) {
 
 }  // namespace
 }  // namespace tdh::drivers::can
+
+#include "tdh/config/config_error.hpp"
+#include "tdh/config/yaml_reader.hpp"
+#include "tdh/drivers/can/can_config.hpp"
+
+namespace tdh::drivers::can {
+namespace {
+
+TEST(CanBusConfig, DefaultsAndValues) {
+  const auto empty = config::YamlReader::load_string("can: {}\n", "v.yaml").child("can");
+  const CanBusConfig d = load_can_bus_config(empty);
+  EXPECT_FALSE(d.enabled);
+  EXPECT_EQ(d.iface, "can0");
+  EXPECT_EQ(d.retry_period(), std::chrono::milliseconds{200});
+  const auto set =
+      config::YamlReader::load_string("can: {enabled: true, iface: vcan1, reopen_retry_s: 0.05}\n", "v.yaml").child("can");
+  const CanBusConfig c = load_can_bus_config(set);
+  EXPECT_TRUE(c.enabled);
+  EXPECT_EQ(c.iface, "vcan1");
+  EXPECT_EQ(c.retry_period(), std::chrono::milliseconds{50});
+}
+
+TEST(CanBusConfig, ErrorsNameFileAndKey) {
+  const auto bad = config::YamlReader::load_string("can: {iface: a_name_longer_than_16}\n", "v.yaml").child("can");
+  try {
+    load_can_bus_config(bad);
+    FAIL() << "no error";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("v.yaml: can.iface"), std::string::npos) << e.what();
+  }
+  const auto typo = config::YamlReader::load_string("can: {ifac: can0}\n", "v.yaml").child("can");
+  EXPECT_THROW(load_can_bus_config(typo), config::ConfigError);
+}
+
+}  // namespace
+}  // namespace tdh::drivers::can
