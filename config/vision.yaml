@@ -33,10 +33,12 @@ modbus_rtu:
 # ---- The service (tdh-vision run): app/service/include/tdh/service/service_config.hpp ----
 # Every key below is optional; the values shown are the defaults.
 
-# Frame source (keys other than these two are read by drivers/camera) and its watchdog.
+# The stereo frame source (drivers/camera/include/tdh/drivers/camera/source_config.hpp):
+# shm (the simulator's shared-memory ring), replay (a recording) or video (V4L2/GStreamer/files).
 camera:
-  timeout_s: 0.08            # no frame pair for this long: camera_*_ok and results_valid drop (< 100 ms)
-  reconnect_period_s: 0.5    # between attempts to reopen a lost source
+  source: shm
+  reopen_interval_s: 0.5     # a lost source is reopened this often until it works
+  shm: {name: /tdh_cameras, lost_after_s: 1.0}
 
 # The active stereo model. Absent: the box is not calibrated, publishes no
 # results, and can be calibrated in situ (CALIB_START ... CALIB_ACCEPT).
@@ -70,6 +72,8 @@ filter:
 
 # Online health.
 health:
+  camera_timeout_s: 0.08     # no frame pair for this long: camera_*_ok and results_valid drop (< 100 ms)
+  camera_reopen_s: 0.5       # between attempts to build the source when it cannot be created
   encoder_max_age_s: 0.25    # newest encoder sample older than this: no results (fault encoder_stale)
   watchdog_period_s: 0.0     # systemd watchdog ping period; 0: half of the unit's WatchdogSec
   epipolar:                  # |y_l - y_r| of matched detections (thesis 4.2.2)

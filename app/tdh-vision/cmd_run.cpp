@@ -14,7 +14,7 @@
 namespace {
 
 std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop.store(true); }
+void on_signal(int) { g_stop.store(true); }
 
 struct RunOptions {
   std::string config = "config/vision.yaml";

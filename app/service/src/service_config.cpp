@@ -10,10 +10,11 @@ namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
+// The `camera` section itself belongs to drivers/camera (source_config.hpp);
+// the service's camera watchdog lives in `health`.
 void parse_camera(const config::YamlReader& r, CameraHealthConfig& c) {
-  // The frame source keys (source, device, ...) belong to drivers/camera.
-  c.timeout_s = r.get_or("timeout_s", c.timeout_s, {0.005, 10.0});
-  c.reconnect_period_s = r.get_or("reconnect_period_s", c.reconnect_period_s, {0.01, 60.0});
+  c.timeout_s = r.get_or("camera_timeout_s", c.timeout_s, {0.005, 10.0});
+  c.reconnect_period_s = r.get_or("camera_reopen_s", c.reconnect_period_s, {0.01, 60.0});
 }
 
 void parse_model(const config::YamlReader& r, ModelConfig& m) {
@@ -67,7 +68,7 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
 }
 
 void parse_health(const config::YamlReader& r, HealthConfig& h) {
-  r.reject_unknown_keys({"encoder_max_age_s", "watchdog_period_s", "epipolar"});
+  r.reject_unknown_keys({"camera_timeout_s", "camera_reopen_s", "encoder_max_age_s", "watchdog_period_s", "epipolar"});
   h.encoder_max_age_s = r.get_or("encoder_max_age_s", h.encoder_max_age_s, {0.01, 60.0});
   h.watchdog_period_s = r.get_or("watchdog_period_s", h.watchdog_period_s, {0.0, 600.0});
   if (auto e = r.optional_child("epipolar")) {
@@ -116,7 +117,7 @@ void parse_logging(const config::YamlReader& r, LoggingConfig& l) {
 ServiceConfig parse_service_config(const config::YamlReader& root) {
   ServiceConfig c;
   c.file = root.file();
-  if (auto s = root.optional_child("camera")) parse_camera(*s, c.camera);
+  if (auto s = root.optional_child("health")) parse_camera(*s, c.camera);
   if (auto s = root.optional_child("model")) parse_model(*s, c.model);
   if (auto s = root.optional_child("robot")) parse_robot(*s, c.robot);
   if (auto s = root.optional_child("filter")) parse_filter(*s, c.filter);

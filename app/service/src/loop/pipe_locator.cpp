@@ -1,29 +1,47 @@
-// The pipe locator adapter: vision's pipe locator when it is built, and the
-// epipolar residual of its matched points for the health monitor.
+// The pipe locator adapter on vision's PipeLocator (rebuilt per model: it
+// precomputes the expected band widths from the model).
 #include "tdh/config/yaml_reader.hpp"
 #include "tdh/service/frame_source.hpp"
-
-#if __has_include("tdh/vision/pipe_locator.hpp")
 #include "tdh/vision/pipe_locator.hpp"
-#define TDH_HAVE_PIPE_LOCATOR 1
-#endif
+
+#include <optional>
 
 namespace tdh::service {
 
 namespace {
 
-class NoPipeLocator : public PipeLocator {
+class VisionPipeLocator : public PipeLocator {
  public:
-  void set_model(const vision::StereoModel&) override {}
-  PipeObservation locate(const cv::Mat&, const cv::Mat&) override {
+  void set_model(const vision::StereoModel& model) override { locator_.emplace(model); }
+  PipeObservation locate(const cv::Mat& left, const cv::Mat& right, double theta1_rad,
+                         double plane_height_m) override {
     PipeObservation o;
-    o.why = "no pipe locator in this build";
+    if (!locator_) {
+      o.why = "no model";
+      return o;
+    }
+    const vision::PipeResult r = locator_->locate(left, right, theta1_rad, plane_height_m);
+    if (!r.found()) {
+      o.why = std::string(vision::to_string(r.status)) + (r.reason.empty() ? "" : ": " + r.reason);
+      return o;
+    }
+    o.found = true;
+    o.grab_point_m = r.grab_point_m;
+    o.axis_dir = r.axis_direction;
+    o.stereo_points = static_cast<int>(r.points);
+    o.fit_rms_m = r.rms_residual_m;
+    o.quality = r.confidence;
     return o;
   }
+
+ private:
+  std::optional<vision::PipeLocator> locator_;
 };
 
 }  // namespace
 
-std::unique_ptr<PipeLocator> make_pipe_locator(const config::YamlReader&) { return std::make_unique<NoPipeLocator>(); }
+std::unique_ptr<PipeLocator> make_pipe_locator(const config::YamlReader&) {
+  return std::make_unique<VisionPipeLocator>();
+}
 
 }  // namespace tdh::service

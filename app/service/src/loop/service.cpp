@@ -13,8 +13,16 @@
 #include "tdh/service/sd_notify.hpp"
 #include "tdh/service/state_log.hpp"
 #include "tdh/vision/geometry.hpp"
+#include "tdh/vision/triangulation.hpp"
 
 #include <spdlog/spdlog.h>
+
+#if __has_include("tdh/drivers/can/can_config.hpp")
+#include "tdh/drivers/can/can_bridge.hpp"
+#include "tdh/drivers/can/can_config.hpp"
+#include "tdh/plc/can_map.hpp"
+#define TDH_SERVICE_CAN 1
+#endif
 
 #include <chrono>
 #include <cmath>
@@ -22,8 +30,10 @@
 #include <filesystem>
 #include <future>
 #include <mutex>
+#include <algorithm>
 #include <optional>
 #include <thread>
+#include <vector>
 
 namespace tdh::service {
 
@@ -56,6 +66,37 @@ plc::CalibPhase phase_of(vision::CalibrationState s) {
   }
   return plc::CalibPhase::idle;
 }
+
+// Frame-ready to snapshot-published and capture to snapshot, logged once per
+// period as percentiles with the update rate (the demo and the soak script
+// read these lines).
+struct LoopStats {
+  double period_s = 10.0;
+  double window_start_s = -1.0;
+  std::vector<double> ready_us, capture_ms;
+  void add(double ready_to_publish_s, double capture_to_publish_s) {
+    ready_us.push_back(ready_to_publish_s * 1e6);
+    capture_ms.push_back(capture_to_publish_s * 1e3);
+  }
+  static double pct(std::vector<double>& v, double p) {
+    if (v.empty()) return NAN;
+    const auto k = static_cast<std::size_t>(p * static_cast<double>(v.size() - 1));
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+    return v[k];
+  }
+  void maybe_log(double t) {
+    if (window_start_s < 0.0) window_start_s = t;
+    if (t - window_start_s < period_s) return;
+    const double rate = static_cast<double>(ready_us.size()) / (t - window_start_s);
+    if (!ready_us.empty())
+      spdlog::info("stats: {:.1f} Hz, frame-ready to snapshot p50 {:.0f} us p99 {:.0f} us, capture to snapshot "
+                   "p50 {:.1f} ms p99 {:.1f} ms",
+                   rate, pct(ready_us, 0.5), pct(ready_us, 0.99), pct(capture_ms, 0.5), pct(capture_ms, 0.99));
+    ready_us.clear();
+    capture_ms.clear();
+    window_start_s = t;
+  }
+};
 
 // Everything the loop publishes beyond the handshake's own registers.
 struct Published {
@@ -92,7 +133,20 @@ class Service {
     handshake_ = plc::Handshake(hs);
     servers_ = std::make_unique<drivers::modbus::ModbusServers>(
         drivers::modbus::ModbusServers::from_config(*image_, root));
+#if defined(TDH_SERVICE_CAN)
+    if (auto c = root.optional_child("can")) {
+      can_cfg_ = drivers::can::load_can_bus_config(*c);
+      if (can_cfg_.enabled) {
+        const std::string map_file = resolve(root.file(), contract.get<std::string>("register_map"));
+        can_map_ = plc::load_can_map(map_file, map_);
+        can_link_ = std::make_unique<drivers::can::CanLink>(
+            drivers::can::bridge_socket_options(*can_map_, can_cfg_.iface), can_cfg_.retry_period());
+        can_bridge_ = std::make_unique<drivers::can::CanBridge>(can_map_, *image_, *can_link_);
+      }
+    }
+#endif
     camera_section_ = root.optional_child("camera");
+    if (camera_section_) camera_ = open_frame_source(*camera_section_);  // a bad camera section fails here
     pipes_ = make_pipe_locator(root);
     leds_ = make_led_locator(root);
     session_ = make_session(cfg_.calibration.session);
@@ -109,6 +163,13 @@ class Service {
     }
     if (servers_->tcp()) spdlog::info("modbus tcp: serving on port {}", servers_->tcp()->port());
     if (servers_->rtu()) spdlog::info("modbus rtu: serving on {}", servers_->rtu_config().device);
+#if defined(TDH_SERVICE_CAN)
+    if (can_bridge_) {
+      // The bridge owns its thread's loop; a lost interface is reopened by the link.
+      can_thread_ = std::jthread([this](std::stop_token st) { can_bridge_->run(st); });
+      spdlog::info("can: bridge on {}", can_cfg_.iface);
+    }
+#endif
     notifier_ = Notifier::from_environment();
     double watchdog_period = cfg_.health.watchdog_period_s;
     if (watchdog_period <= 0.0 && notifier_.watchdog_interval())
@@ -116,21 +177,22 @@ class Service {
     notifier_.ready();
     spdlog::info("tdh-vision run: ready");
 
-    double last_ping = 0.0, last_publish = 0.0;
+    double last_ping = 0.0, last_publish = 0.0, frame_ready_s = 0.0;
     StereoFrame frame;
     while (!stop.load(std::memory_order_relaxed)) {
       const double t = now_s();
       ensure_camera(t);
       bool got = false;
-      if (camera_) {
+      if (camera_ && camera_open_) {
         const FrameStatus st = camera_->next(frame, 0.01);
         if (st == FrameStatus::ok) {
           got = true;
           last_frame_s_ = now_s();
+          frame_ready_s = last_frame_s_;
         } else if (st == FrameStatus::lost) {
           log_.repeat("camera", "source lost: " + camera_->describe());
           camera_->close();
-          camera_.reset();
+          camera_open_ = false;
           next_open_s_ = t + cfg_.camera.reconnect_period_s;
         }
       } else {
@@ -145,7 +207,9 @@ class Service {
       if (got || t2 - last_publish > 0.01) {
         publish(t2, got);
         last_publish = t2;
+        if (got) stats_.add(now_s() - frame_ready_s, now_s() - frame.capture_time_s);
       }
+      stats_.maybe_log(t2);
       if (watchdog_period > 0.0 && t2 - last_ping >= watchdog_period) {
         notifier_.watchdog();
         last_ping = t2;
@@ -158,6 +222,12 @@ class Service {
       u.set_bit(names::status, names::bit_results_valid, false);
     });
     servers_->stop();
+#if defined(TDH_SERVICE_CAN)
+    if (can_thread_.joinable()) {
+      can_thread_.request_stop();
+      can_thread_.join();
+    }
+#endif
     if (camera_) camera_->close();
     if (solve_.valid()) solve_.wait();
     return 0;
@@ -192,20 +262,20 @@ class Service {
     model_ = m;
     image_size_ = m.image;
     pipes_->set_model(m);
+    fundamental_ = vision::fundamental_matrix(m);
     filter_.reset();
     epipolar_.reset();
   }
 
   void ensure_camera(double t) {
-    if (camera_ || t < next_open_s_ || !camera_section_) return;
+    if (!camera_ || camera_open_ || t < next_open_s_) return;
     next_open_s_ = t + cfg_.camera.reconnect_period_s;
-    auto src = open_frame_source(*camera_section_);
-    if (src && src->open()) {
-      log_.change("camera", "open: " + src->describe());
-      camera_ = std::move(src);
-      last_frame_s_ = t;  // the timeout counts from the (re)connection
+    if (camera_->open()) {
+      camera_open_ = true;
+      spdlog::info("camera: {}", camera_->describe());
+      last_frame_s_ = t;  // the timeout counts from the connection
     } else {
-      log_.repeat("camera open", "cannot open the frame source; retrying");
+      log_.repeat("camera open", "cannot open " + camera_->describe() + "; retrying");
     }
   }
 
@@ -252,8 +322,10 @@ class Service {
         }
         auto sc = cfg_.calibration.session;
         if (req->param > 0) {
-          sc.target_frames = req->param;
-          sc.min_fit_frames = std::min<long>(sc.min_fit_frames, std::max<long>(10, req->param / 2));
+          // The parameter counts samples (LED detections); the session counts frames.
+          const long leds = static_cast<long>(sc.led_heights_m.size());
+          sc.target_frames = (req->param + leds - 1) / leds;
+          sc.min_fit_frames = std::min<long>(sc.min_fit_frames, std::max<long>(10, sc.target_frames / 2));
         }
         session_ = make_session(sc);
         session_->start();
@@ -374,6 +446,28 @@ class Service {
     }
   }
 
+  // Mean distance of the matched LEDs to their epipolar lines under the
+  // active model, in ideal pixels (thesis 4.2.2).
+  double led_epipolar_px(const LedObservation& leds) const {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < leds.left_px.size(); ++i) {
+      const vision::Vec2 l = vision::undistort_observed(*model_, vision::CameraSide::left, leds.left_px[i]);
+      const vision::Vec2 r = vision::undistort_observed(*model_, vision::CameraSide::right, leds.right_px[i]);
+      const Eigen::Vector3d line = fundamental_ * l.homogeneous();
+      sum += std::abs(line.dot(r.homogeneous())) / line.head<2>().norm();
+    }
+    return leds.left_px.empty() ? NAN : sum / static_cast<double>(leds.left_px.size());
+  }
+
+  void feed_epipolar(double residual_px) {
+    const auto ch = epipolar_.add(residual_px);
+    if (ch == vision::EpipolarChange::became_degraded)
+      spdlog::warn("model degraded: epipolar residual median {:.2f} px (camera knocked out of alignment? recalibrate)",
+                   epipolar_.status().median_px);
+    else if (ch == vision::EpipolarChange::recovered)
+      spdlog::info("model healthy again: epipolar residual median {:.2f} px", epipolar_.status().median_px);
+  }
+
   void process(const StereoFrame& f) {
     const double t0 = now_s();
     pub_.capture_time_s = f.capture_time_s;
@@ -389,6 +483,7 @@ class Service {
         const LedObservation leds = leds_->locate(f.left, f.right, n);
         if (leds.ok) {
           session_->add_frame(f.capture_time_s, q.joints, leds.left_px, leds.right_px);
+          if (model_) feed_epipolar(led_epipolar_px(leds));
         } else {
           log_.repeat("calibration frame", "LEDs not used: " + leds.why, spdlog::level::debug);
         }
@@ -397,32 +492,15 @@ class Service {
       return;
     }
     if (!model_ || !q.ok()) return;
-    const PipeObservation pipe = pipes_->locate(f.left, f.right);
-    if (std::isfinite(pipe.epipolar_residual_px)) {
-      const auto ch = epipolar_.add(pipe.epipolar_residual_px);
-      if (ch == vision::EpipolarChange::became_degraded)
-        spdlog::warn("model degraded: epipolar residual median {:.2f} px (camera knocked out of alignment? recalibrate)",
-                     epipolar_.status().median_px);
-      else if (ch == vision::EpipolarChange::recovered)
-        spdlog::info("model healthy again: epipolar residual median {:.2f} px", epipolar_.status().median_px);
-    }
+    const PipeObservation pipe = pipes_->locate(f.left, f.right, q.joints.theta1_rad, gripper_height_m_);
+    if (std::isfinite(pipe.epipolar_residual_px)) feed_epipolar(pipe.epipolar_residual_px);
     if (!pipe.found) {
       log_.repeat("pipe", "not found: " + pipe.why, spdlog::level::debug);
       pub_.processing_s = now_s() - t0;
       return;
     }
-    // {1} -> {0} with theta1 at the capture time (thesis eq. 4-1), then the
-    // gripper plane z0 = h0 (Algorithm 4-1).
-    const double th1 = q.joints.theta1_rad;
-    const vision::Vec3 p0 = vision::torso_to_base(th1, pipe.axis_point_m);
-    const vision::Vec3 d0 = vision::torso_dir_to_base(th1, pipe.axis_dir);
-    const vision::PlaneIntersection hit = vision::intersect_plane_z(p0, d0, gripper_height_m_);
-    if (!hit.ok()) {
-      log_.repeat("pipe", std::string("axis does not cross the gripper plane: ") + vision::to_string(hit.status));
-      pub_.processing_s = now_s() - t0;
-      return;
-    }
-    vision::Vec2 xy = hit.point.head<2>();
+    const vision::Vec3 d0 = pipe.axis_dir;
+    vision::Vec2 xy = pipe.grab_point_m.head<2>();
     const double publish_s = now_s() + cfg_.filter.lead_s;
     if (cfg_.filter.enabled) {
       filter_.update(f.capture_time_s, xy);
@@ -442,7 +520,7 @@ class Service {
   }
 
   void publish(double t, bool new_frame) {
-    const bool cam_fresh = camera_ && t - last_frame_s_ <= cfg_.camera.timeout_s;
+    const bool cam_fresh = camera_open_ && t - last_frame_s_ <= cfg_.camera.timeout_s;
     const bool left_ok = cam_fresh && camera_->left_ok();
     const bool right_ok = cam_fresh && camera_->right_ok();
     log_.change("camera ok", cam_fresh, cam_fresh ? spdlog::level::info : spdlog::level::warn);
@@ -542,14 +620,23 @@ class Service {
   plc::Handshake handshake_;
   std::unique_ptr<drivers::modbus::ModbusServers> servers_;
   Notifier notifier_;
+#if defined(TDH_SERVICE_CAN)
+  drivers::can::CanBusConfig can_cfg_;
+  std::shared_ptr<const plc::CanMap> can_map_;
+  std::unique_ptr<drivers::can::CanLink> can_link_;
+  std::unique_ptr<drivers::can::CanBridge> can_bridge_;
+  std::jthread can_thread_;
+#endif
   std::optional<config::YamlReader> camera_section_;
   std::unique_ptr<FrameSource> camera_;
+  bool camera_open_ = false;
   std::unique_ptr<PipeLocator> pipes_;
   std::unique_ptr<LedLocator> leds_;
   std::unique_ptr<vision::CalibrationSession> session_;
   std::future<std::pair<std::uint64_t, vision::CalibrationOutcome>> solve_;
   std::uint16_t done_seq_ = 0;
   std::optional<vision::StereoModel> model_;
+  Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();
   bool model_file_error_ = false;
   vision::ImageSize image_size_;
   vision::GrabPointFilter filter_;
@@ -561,6 +648,7 @@ class Service {
   double last_frame_s_ = -1e9;
   double next_open_s_ = 0.0;
   Published pub_;
+  LoopStats stats_;
 };
 
 }  // namespace

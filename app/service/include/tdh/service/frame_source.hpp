@@ -43,15 +43,16 @@ class FrameSource {
 // Opens the source the `camera` section of vision.yaml names.
 std::unique_ptr<FrameSource> open_frame_source(const config::YamlReader& camera_section);
 
-// The pipe in one frame pair, in the torso frame {1}.
+// The pipe in one frame pair: its axis and grab point in {0}, with theta1
+// at the capture time and the gripper plane z0 = h0 (thesis 4.3, 4.4).
 struct PipeObservation {
   bool found = false;
-  vision::Vec3 axis_point_m = vision::Vec3::Zero();  // a point on the axis, {1}
-  vision::Vec3 axis_dir = vision::Vec3::UnitY();      // unit direction, {1}
+  vision::Vec3 grab_point_m = vision::Vec3::Zero();  // {0}
+  vision::Vec3 axis_dir = vision::Vec3::UnitZ();      // unit, {0}
   int stereo_points = 0;
   double fit_rms_m = 0.0;
   double quality = 0.0;               // 0..1
-  double epipolar_residual_px = NAN;  // median over the matched points; NaN when unknown
+  double epipolar_residual_px = NAN;  // for the health monitor; NaN when the locator gives none
   std::string why;                    // when not found
 };
 
@@ -59,7 +60,8 @@ class PipeLocator {
  public:
   virtual ~PipeLocator() = default;
   virtual void set_model(const vision::StereoModel& model) = 0;
-  virtual PipeObservation locate(const cv::Mat& left, const cv::Mat& right) = 0;
+  virtual PipeObservation locate(const cv::Mat& left, const cv::Mat& right, double theta1_rad,
+                                 double plane_height_m) = 0;
 };
 std::unique_ptr<PipeLocator> make_pipe_locator(const config::YamlReader& root);
 

@@ -3,11 +3,11 @@
 // one place (the fieldbus sections belong to plc_interface and drivers and
 // are read by them from the same file):
 //
-//   camera:      frame source (read by drivers/camera) plus the service's timeout
+//   camera:      the frame source (read by drivers/camera, not here)
 //   model:       where the active model lives and its backup
 //   robot:       the TDH geometry for forward and inverse kinematics
 //   filter:      grab-point Kalman filter and encoder history
-//   health:      camera watchdog, epipolar monitor, encoder staleness
+//   health:      camera watchdog (camera_timeout_s, camera_reopen_s), epipolar monitor, encoder staleness
 //   calibration: the in-situ calibration session and where samples are saved
 //   logging:     level and repeat rate limit
 //
@@ -30,7 +30,7 @@ namespace tdh::service {
 
 struct CameraHealthConfig {
   double timeout_s = 0.08;           // no frame pair for this long: camera-ok drops (< 100 ms)
-  double reconnect_period_s = 0.5;   // between attempts to reopen a lost source
+  double reconnect_period_s = 0.5;   // between attempts to create the source when it cannot be built
 };
 
 struct ModelConfig {
