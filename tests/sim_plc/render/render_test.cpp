@@ -1,0 +1,91 @@
+#include "render_fixtures.hpp"
+
+#include "tdh/sim/stereo_renderer.hpp"
+#include "tdh/vision/frames.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace tdh::sim {
+namespace {
+
+TEST(StereoRenderer, SameSeedAndFrameGiveIdenticalImagesAndOtherFramesOtherNoise) {
+  const World w = default_world();
+  StereoRenderer r(w, {}, 7);
+  WorldState s;
+  s.pipes.push_back(testing::hanging_pipe(0.1, 1.7, 0.02, -0.01));
+  s.racked = default_racked_pipes();
+  const StereoPair a = r.render(s, 5);
+  const StereoPair b = r.render(s, 5);
+  const StereoPair c = r.render(s, 6);
+  EXPECT_EQ(cv::norm(a.left, b.left, cv::NORM_L1), 0.0);
+  EXPECT_EQ(cv::norm(a.right, b.right, cv::NORM_L1), 0.0);
+  EXPECT_GT(cv::norm(a.left, c.left, cv::NORM_L1), 0.0);
+  EXPECT_EQ(a.left.type(), CV_8UC1);
+  EXPECT_EQ(a.left.cols, 640);
+  EXPECT_EQ(a.left.rows, 480);
+}
+
+// The pipe's dark silhouette has the perspective width of a 73 mm cylinder at
+// its distance, and its centre on the projected axis.
+TEST(StereoRenderer, PipeSilhouetteHasPerspectiveWidthAndSitsOnTheProjectedAxis) {
+  const World w = default_world();
+  RenderOptions o;
+  o.noise_sigma_dn = 0.0;
+  o.draw_rig_clutter = false;
+  StereoRenderer r(w, o, 1);
+  WorldState s;
+  s.true_joints.theta1_rad = 0.2;
+  // Ahead of the turned torso ({1}'s z axis is (-sin, cos, 0) in {0}), 10 cm to its right.
+  const PipeState pipe =
+      testing::hanging_pipe(-1.8 * std::sin(0.2) + 0.1 * std::cos(0.2), 1.8 * std::cos(0.2) + 0.1 * std::sin(0.2), 0.0, 0.0);
+  s.pipes.push_back(pipe);
+  const StereoPair img = r.render(s, 0);
+  // The axis point at z0 = 0 and the 73 mm width there.
+  const Vec3 p1 = vision::base_to_torso(0.2, pipe.grab_point_m);
+  const auto c = vision::project(w.rig.left, p1);
+  ASSERT_TRUE(c);
+  const double depth = w.rig.left.to_camera(p1).z();
+  const double expected_width = w.rig.left.fx * 0.073 / depth;
+  const int y = static_cast<int>(std::lround(c->y()));
+  const std::uint8_t* row = img.left.ptr<std::uint8_t>(y);
+  // Edges where the row crosses half way between the backdrop and the band
+  // next to each edge, interpolated between pixels.
+  const int cx = static_cast<int>(std::lround(c->x()));
+  const double bg = 0.5 * (row[cx - 30] + row[cx + 30]);
+  int a = cx, b = cx;
+  while (row[a - 1] < 0.5 * (bg + row[cx])) --a;
+  while (row[b + 1] < 0.5 * (bg + row[cx])) ++b;
+  auto crossing = [&](int inside, int outside, double level) {
+    return inside + (outside - inside) * (level - row[inside]) / (static_cast<double>(row[outside]) - row[inside]);
+  };
+  const double left_edge = crossing(a, a - 1, 0.5 * (bg + row[a + 2]));
+  const double right_edge = crossing(b, b + 1, 0.5 * (bg + row[b - 2]));
+  const double width = right_edge - left_edge;
+  const double inner = row[cx];
+  EXPECT_NEAR(width, expected_width, 0.03 * expected_width);
+  EXPECT_NEAR(0.5 * (left_edge + right_edge), c->x(), 0.3);
+  EXPECT_GT(expected_width, 20.0);
+  EXPECT_LT(inner, 60.0);
+  EXPECT_GT(bg, 120.0);
+}
+
+TEST(StereoRenderer, LedToolDrawsBrightSpotsAtTheProjectedLeds) {
+  const World w = default_world();
+  RenderOptions o;
+  o.noise_sigma_dn = 0.0;
+  StereoRenderer r(w, o, 1);
+  const Joints q{0.0, 0.85, -1.5708};
+  const WorldState s = testing::led_state(w, q);
+  const StereoPair img = r.render(s, 0);
+  for (const Vec3& p0 : s.true_led_points_m) {
+    const auto c = vision::project(w.rig.right, vision::base_to_torso(0.0, p0));
+    ASSERT_TRUE(c);
+    EXPECT_GT(img.right.at<std::uint8_t>(static_cast<int>(std::lround(c->y())), static_cast<int>(std::lround(c->x()))),
+              200);
+  }
+}
+
+}  // namespace
+}  // namespace tdh::sim

@@ -1,0 +1,68 @@
+#pragma once
+// 2-D pipe detection in one image: the dark band of the expected width
+// (DESIGN.md section 1, step 1). Rows are scanned for runs darker than a
+// threshold between the frame's dark and median levels; a run whose width
+// fits the window expected at that image position (from the calibrated model
+// and the plausible depth range, see WidthTable) gives one centre point with
+// sub-pixel edges. Runs touching the image border, and runs without contrast
+// on both sides, are not edges of a pipe and are skipped.
+#include "tdh/vision/frames.hpp"
+#include "tdh/vision/image_view.hpp"
+
+#include <opencv2/core.hpp>
+
+#include <vector>
+
+namespace tdh::vision {
+
+// Expected band width, in px, per image region: min_px > max_px means no
+// pipe can appear there. Built by the pipe locator from the model.
+struct WidthTable {
+  int bin_px = 16;
+  int cols = 0;
+  int rows = 0;
+  std::vector<float> min_px;
+  std::vector<float> max_px;
+
+  WidthTable() = default;
+  WidthTable(const ImageSize& image, int bin);
+  std::size_t index(double x, double y) const;
+  bool fits(double x, double y, double width_px) const {
+    const std::size_t i = index(x, y);
+    return width_px >= min_px[i] && width_px <= max_px[i];
+  }
+  // Smallest and largest width anywhere (for the scan's cheap first test).
+  float overall_min() const;
+  float overall_max() const;
+};
+
+struct BandScanConfig {
+  int row_step = 2;          // rows scanned: 0, step, 2 step, ...
+  int min_contrast_dn = 35;  // background minus band level, on both sides
+  ExposureLimits exposure;
+};
+
+struct BandPoint {
+  Vec2 centre_px;         // midpoint of the two sub-pixel edges, observed pixels
+  double width_px = 0.0;  // distance between the edges
+};
+
+struct BandScan {
+  ExposureVerdict exposure = ExposureVerdict::ok;
+  int threshold_dn = 0;
+  int rows_scanned = 0;
+  std::vector<BandPoint> points;  // every band of a plausible width, row by row
+};
+
+// Reusable output storage keeps a detection loop free of allocations.
+BandScan scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg = {});
+void scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out);
+
+// Sub-pixel edge of a dark run by the area of its edge profile: over a window
+// [x0, x1] the covered fraction of each pixel is (bg - v) / (bg - dark), and
+// the summed coverage is the distance from the edge to the window's end. Exact
+// for a box-filtered step, insensitive to where the threshold sits.
+double left_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark);
+double right_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark);
+
+}  // namespace tdh::vision

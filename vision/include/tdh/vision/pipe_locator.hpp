@@ -1,0 +1,116 @@
+#pragma once
+// The pipe's 3-D axis and grab point from one stereo pair (DESIGN.md section
+// 1, steps 1-4; thesis 4.3 and 4.4):
+//   1. the dark band of the expected width in both images (detect_pipe.hpp);
+//   2. per image, straight centre lines in ideal (undistorted) pixels by
+//      sequential RANSAC: the projection of the axis is a straight line;
+//   3. for each left/right line pair, stereo point pairs through the epipolar
+//      constraint of the calibrated model (each point's epipolar line met
+//      with the other image's centre line), triangulated in {1};
+//   4. a robust 3-D line fit (RANSAC, then total least squares) over the
+//      many points; checks of the 3-D diameter, the tilt and the workspace;
+//   5. {1} -> {0} with theta1 at the capture instant (eq. 4-1) and the grab
+//      point as the axis' crossing of the gripper plane z0 = h0 (Algorithm 4-1).
+// Clutter of another diameter, or no pipe, gives "no pipe" with a reason,
+// never a wrong grab point; two plausible pipes are ambiguous and refused.
+#include "tdh/vision/detect_pipe.hpp"
+#include "tdh/vision/stereo_model.hpp"
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tdh::vision {
+
+struct PipeLocatorConfig {
+  double pipe_diameter_m = 0.073;
+  double width_tolerance = 0.15;     // band width window around the model's prediction
+  double diameter_tolerance = 0.12;  // |measured / expected - 1| of the 3-D diameter check
+  // Where a pipe can hang, in the torso frame {1} (the cameras turn with the
+  // torso, so the target is always ahead): |x1|, forward z1 and height z0 = -y1.
+  double lateral_m = 0.65;
+  std::array<double, 2> forward_m{1.3, 2.25};
+  std::array<double, 2> height_m{-1.6, 1.4};
+  double max_tilt_rad = 0.35;        // axis from the vertical
+  BandScanConfig scan;
+  int max_lines_per_image = 5;
+  int min_line_points = 25;          // band points on one centre line
+  double line_inlier_px = 1.2;       // 2-D RANSAC inlier distance
+  double max_image_slope = 0.6;      // |dx/dy| of a centre line
+  double min_line_span_px = 80.0;    // rows covered by a centre line
+  int ransac_iterations = 64;
+  double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
+  int min_3d_points = 60;
+  double ambiguity_m = 0.05;         // two candidates further apart than this: ambiguous...
+  double rival_support = 0.2;        // ...when the weaker has at least this share of the stronger's points
+};
+
+enum class PipeStatus : std::uint8_t {
+  found = 0,
+  bad_image,          // empty, wrong size or unsupported pixel type
+  overexposed,
+  camera_black,
+  no_contrast,
+  no_band,            // no dark band of the expected width in one image
+  no_stereo_match,    // bands in both images, but no pair is a pipe of the expected diameter in the workspace
+  ambiguous,          // more than one plausible pipe
+  parallel_to_plane,  // Algorithm 4-1: the axis does not cross the plane
+};
+const char* to_string(PipeStatus s);
+
+struct PipeResult {
+  PipeStatus status = PipeStatus::no_band;
+  std::string reason;               // human-readable, names the camera when one is at fault
+  Vec3 axis_point_m = Vec3::Zero(); // a point of the axis in {0} (the grab point when found)
+  Vec3 axis_direction = Vec3::UnitZ();  // unit, pointing up, in {0}
+  Vec3 grab_point_m = Vec3::Zero(); // axis crossing z0 = plane height, {0}
+  double confidence = 0.0;          // 0..1, from inliers and residual
+  long points = 0;                  // 3-D points on the fitted axis
+  double rms_residual_m = 0.0;
+  double diameter_m = 0.0;          // from the band widths and the fitted depth
+  int band_points_left = 0;
+  int band_points_right = 0;
+  bool found() const { return status == PipeStatus::found; }
+};
+
+class PipeLocator {
+ public:
+  // Precomputes, once per model, the expected band width over each image from
+  // the plausible region, the epipolar geometry and the camera centres.
+  PipeLocator(const StereoModel& model, PipeLocatorConfig cfg = {});
+
+  PipeResult locate(const cv::Mat& left, const cv::Mat& right, double theta1_rad, double plane_height_m) const;
+
+  const WidthTable& widths_left() const { return widths_left_; }
+  const WidthTable& widths_right() const { return widths_right_; }
+  const PipeLocatorConfig& config() const { return cfg_; }
+
+ private:
+  struct Line2 {
+    double a = 0.0, b = 0.0;  // x = a + b y, ideal pixels
+    double y_min = 0.0, y_max = 0.0;
+    std::vector<int> inliers;  // indices into the image's points
+  };
+  struct Candidate;
+
+  void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines) const;
+  bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
+                const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, Candidate& out) const;
+  bool triangulate_ideal(const Vec2& l, const Vec2& r, Vec3& p1) const;
+  double expected_row_width(const Vec3& p1, const Vec3& axis1, double slope, int side) const;
+  bool in_region(const Vec3& p1) const;
+
+  StereoModel model_;
+  PipeLocatorConfig cfg_;
+  Mat34 P_left_, P_right_;
+  Eigen::Matrix3d F_;
+  Vec3 centre_left_, centre_right_;
+  WidthTable widths_left_;
+  WidthTable widths_right_;
+};
+
+}  // namespace tdh::vision

@@ -1,0 +1,480 @@
+#include "tdh/vision/pipe_locator.hpp"
+
+#include "tdh/vision/geometry.hpp"
+#include "tdh/vision/triangulation.hpp"
+
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace tdh::vision {
+
+const char* to_string(PipeStatus s) {
+  switch (s) {
+    case PipeStatus::found: return "found";
+    case PipeStatus::bad_image: return "bad image";
+    case PipeStatus::overexposed: return "overexposed";
+    case PipeStatus::camera_black: return "camera black";
+    case PipeStatus::no_contrast: return "no contrast";
+    case PipeStatus::no_band: return "no dark band of the pipe's width";
+    case PipeStatus::no_stereo_match: return "no stereo band pair is a pipe of the expected diameter in the workspace";
+    case PipeStatus::ambiguous: return "more than one plausible pipe";
+    case PipeStatus::parallel_to_plane: return "pipe axis does not cross the gripper plane";
+  }
+  return "unknown";
+}
+
+namespace {
+
+// Small deterministic generator for RANSAC: vision/ holds no global state, and
+// the same frame must give the same answer.
+struct XorShift {
+  std::uint64_t s;
+  std::uint64_t next() {
+    s ^= s << 13;
+    s ^= s >> 7;
+    s ^= s << 17;
+    return s;
+  }
+  int below(int n) { return static_cast<int>(next() % static_cast<std::uint64_t>(n)); }
+};
+
+Vec3 camera_centre(const Mat34& P) {
+  Eigen::JacobiSVD<Mat34> svd(P, Eigen::ComputeFullV);
+  const Eigen::Vector4d c = svd.matrixV().col(3);
+  return c.head<3>() / c(3);
+}
+
+// x = a + b y through the points with the given indices (least squares in x).
+bool fit_x_of_y(const std::vector<Vec2>& pts, const std::vector<int>& idx, double& a, double& b) {
+  double sy = 0, sx = 0, syy = 0, sxy = 0;
+  for (int i : idx) {
+    const Vec2& p = pts[static_cast<std::size_t>(i)];
+    sy += p.y();
+    sx += p.x();
+    syy += p.y() * p.y();
+    sxy += p.x() * p.y();
+  }
+  const double n = static_cast<double>(idx.size());
+  const double den = n * syy - sy * sy;
+  if (n < 2 || std::abs(den) < 1e-9) return false;
+  b = (n * sxy - sy * sx) / den;
+  a = (sx - b * sy) / n;
+  return true;
+}
+
+// Where the image line l (homogeneous) meets x = a + b y.
+bool meet(const Eigen::Vector3d& l, double a, double b, Vec2& out) {
+  const double den = l(0) * b + l(1);
+  if (std::abs(den) < 1e-12) return false;
+  const double y = -(l(0) * a + l(2)) / den;
+  out = Vec2(a + b * y, y);
+  return true;
+}
+
+PipeResult refuse(PipeStatus s, std::string reason) {
+  PipeResult r;
+  r.status = s;
+  r.reason = std::move(reason);
+  return r;
+}
+
+}  // namespace
+
+struct PipeLocator::Candidate {
+  LineFit axis1;
+  double diameter_m = 0.0;
+  Vec3 grab_point_m = Vec3::Zero();
+  Vec3 axis_point0 = Vec3::Zero();
+  Vec3 axis_dir0 = Vec3::UnitZ();
+  long inliers = 0;
+  long total = 0;
+  PlaneIntersectionStatus plane = PlaneIntersectionStatus::invalid_input;
+  const char* why = "";  // the check a rejected candidate failed
+};
+
+PipeLocator::PipeLocator(const StereoModel& model, PipeLocatorConfig cfg)
+    : model_(model),
+      cfg_(cfg),
+      widths_left_(model.image, 16),
+      widths_right_(model.image, 16) {
+  std::tie(P_left_, P_right_) = projection_matrices(model_);
+  F_ = fundamental_matrix(model_);
+  centre_left_ = camera_centre(P_left_);
+  centre_right_ = camera_centre(P_right_);
+  // Expected band width over each image: the pipe's diameter projected from a
+  // grid over the plausible region, binned by where it lands.
+  const double r = 0.5 * cfg_.pipe_diameter_m;
+  const double step = 0.06;
+  for (double x = -cfg_.lateral_m; x <= cfg_.lateral_m + 1e-9; x += step) {
+    for (double z = cfg_.forward_m[0]; z <= cfg_.forward_m[1] + 1e-9; z += step) {
+      for (double h = cfg_.height_m[0]; h <= cfg_.height_m[1] + 1e-9; h += step) {
+        const Vec3 p(x, -h, z);
+        for (int side = 0; side < 2; ++side) {
+          const Vec3& c = side == 0 ? centre_left_ : centre_right_;
+          const Vec3 s = Vec3::UnitY().cross(p - c).normalized();
+          const auto m = project_model(model_, p);
+          const auto mp = project_model(model_, p + r * s);
+          const auto mm = project_model(model_, p - r * s);
+          if (!m || !mp || !mm) continue;
+          const Vec2 px = side == 0 ? m->first : m->second;
+          if (!model_.image.contains(px)) continue;
+          const double w = side == 0 ? (mp->first - mm->first).norm() : (mp->second - mm->second).norm();
+          WidthTable& t = side == 0 ? widths_left_ : widths_right_;
+          const std::size_t i = t.index(px.x(), px.y());
+          t.min_px[i] = std::min(t.min_px[i], static_cast<float>(w));
+          t.max_px[i] = std::max(t.max_px[i], static_cast<float>(w));
+        }
+      }
+    }
+  }
+  // Widen each bin by its neighbours (the grid is coarser than the bins near
+  // the far edge), by the tolerance, and by the row-width growth of a tilted band.
+  const double slope_gain = std::sqrt(1.0 + cfg_.max_image_slope * cfg_.max_image_slope);
+  for (WidthTable* t : {&widths_left_, &widths_right_}) {
+    const WidthTable src = *t;
+    for (int row = 0; row < t->rows; ++row) {
+      for (int col = 0; col < t->cols; ++col) {
+        float lo = 1e9f, hi = -1.0f;
+        for (int dr = -1; dr <= 1; ++dr) {
+          for (int dc = -1; dc <= 1; ++dc) {
+            const int rr = row + dr, cc = col + dc;
+            if (rr < 0 || cc < 0 || rr >= t->rows || cc >= t->cols) continue;
+            const std::size_t j = static_cast<std::size_t>(rr) * t->cols + cc;
+            if (src.min_px[j] > src.max_px[j]) continue;
+            lo = std::min(lo, src.min_px[j]);
+            hi = std::max(hi, src.max_px[j]);
+          }
+        }
+        const std::size_t i = static_cast<std::size_t>(row) * t->cols + col;
+        if (hi < 0.0f) continue;
+        t->min_px[i] = static_cast<float>(lo * (1.0 - cfg_.width_tolerance) - 0.5);
+        t->max_px[i] = static_cast<float>(hi * (1.0 + cfg_.width_tolerance) * slope_gain + 0.5);
+      }
+    }
+  }
+}
+
+bool PipeLocator::triangulate_ideal(const Vec2& l, const Vec2& r, Vec3& p1) const {
+  const Triangulation t = model_.method == ModelMethod::sdlt ? triangulate_sdlt(model_.H, l, r)
+                                                             : triangulate_linear(P_left_, P_right_, l, r);
+  if (!t.ok()) return false;
+  p1 = t.p1;
+  return true;
+}
+
+bool PipeLocator::in_region(const Vec3& p1) const {
+  return std::abs(p1.x()) <= cfg_.lateral_m && p1.z() >= cfg_.forward_m[0] && p1.z() <= cfg_.forward_m[1] &&
+         -p1.y() >= cfg_.height_m[0] && -p1.y() <= cfg_.height_m[1];
+}
+
+double PipeLocator::expected_row_width(const Vec3& p1, const Vec3& axis1, double slope, int side) const {
+  const Vec3 s = axis1.cross(p1 - (side == 0 ? centre_left_ : centre_right_)).normalized();
+  const double r = 0.5 * cfg_.pipe_diameter_m;
+  const auto mp = project_model(model_, p1 + r * s);
+  const auto mm = project_model(model_, p1 - r * s);
+  if (!mp || !mm) return 0.0;
+  // The scan measures along rows: a band at slope dx/dy is wider by sqrt(1 + slope^2).
+  const double w = side == 0 ? (mp->first - mm->first).norm() : (mp->second - mm->second).norm();
+  return w * std::sqrt(1.0 + slope * slope);
+}
+
+void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& lines) const {
+  lines.clear();
+  std::vector<char> used(pts.size(), 0);
+  XorShift rng{0x9E3779B97F4A7C15ULL};
+  std::vector<int> inl;
+  for (int k = 0; k < cfg_.max_lines_per_image; ++k) {
+    std::vector<int> free_idx;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      if (!used[i]) free_idx.push_back(static_cast<int>(i));
+    }
+    if (static_cast<int>(free_idx.size()) < cfg_.min_line_points) return;
+    int best_count = 0;
+    double best_a = 0, best_b = 0;
+    for (int it = 0; it < cfg_.ransac_iterations; ++it) {
+      const Vec2& p = pts[static_cast<std::size_t>(free_idx[static_cast<std::size_t>(rng.below(static_cast<int>(free_idx.size())))])];
+      const Vec2& q = pts[static_cast<std::size_t>(free_idx[static_cast<std::size_t>(rng.below(static_cast<int>(free_idx.size())))])];
+      const double dy = q.y() - p.y();
+      if (std::abs(dy) < 20.0) continue;
+      const double b = (q.x() - p.x()) / dy;
+      if (std::abs(b) > cfg_.max_image_slope) continue;
+      const double a = p.x() - b * p.y();
+      const double tol = cfg_.line_inlier_px * std::sqrt(1.0 + b * b);
+      int count = 0;
+      for (int i : free_idx) {
+        const Vec2& s = pts[static_cast<std::size_t>(i)];
+        if (std::abs(s.x() - (a + b * s.y())) < tol) ++count;
+      }
+      if (count > best_count) {
+        best_count = count;
+        best_a = a;
+        best_b = b;
+      }
+    }
+    if (best_count < cfg_.min_line_points) return;
+    // Least squares on the inliers, then the inliers of the refined line.
+    double a = best_a, b = best_b;
+    for (int pass = 0; pass < 2; ++pass) {
+      const double tol = cfg_.line_inlier_px * std::sqrt(1.0 + b * b);
+      inl.clear();
+      for (int i : free_idx) {
+        const Vec2& s = pts[static_cast<std::size_t>(i)];
+        if (std::abs(s.x() - (a + b * s.y())) < tol) inl.push_back(i);
+      }
+      if (!fit_x_of_y(pts, inl, a, b)) return;
+    }
+    Line2 line;
+    line.a = a;
+    line.b = b;
+    line.inliers = inl;
+    line.y_min = 1e9;
+    line.y_max = -1e9;
+    for (int i : inl) {
+      used[static_cast<std::size_t>(i)] = 1;
+      line.y_min = std::min(line.y_min, pts[static_cast<std::size_t>(i)].y());
+      line.y_max = std::max(line.y_max, pts[static_cast<std::size_t>(i)].y());
+    }
+    if (static_cast<int>(inl.size()) >= cfg_.min_line_points && std::abs(b) <= cfg_.max_image_slope &&
+        line.y_max - line.y_min >= cfg_.min_line_span_px) {
+      lines.push_back(std::move(line));
+    }
+  }
+}
+
+bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& scan_l,
+                           const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m,
+                           Candidate& out) const {
+  std::vector<Vec3> pts;
+  pts.reserve(ll.inliers.size() + lr.inliers.size());
+  // Where each point came from, for the width checks: index into scan_l.points
+  // for left points, -1 - index into scan_r.points for right points.
+  std::vector<int> from_left;
+  const double margin = 12.0;
+  auto add = [&](const Vec2& l, const Vec2& r, int left_index) {
+    Vec3 p;
+    if (!triangulate_ideal(l, r, p)) return;
+    pts.push_back(p);
+    from_left.push_back(left_index);
+  };
+  // Quick rejection first: the line pair's middle point must be a point of the region.
+  {
+    const double ym = 0.5 * (ll.y_min + ll.y_max);
+    const Vec2 l(ll.a + ll.b * ym, ym);
+    Vec2 r;
+    Vec3 p;
+    if (!meet(F_ * l.homogeneous(), lr.a, lr.b, r) || !triangulate_ideal(l, r, p) || !in_region(p)) {
+      out.why = "outside the workspace";
+      return false;
+    }
+  }
+  for (int i : ll.inliers) {
+    const Vec2& l = il[static_cast<std::size_t>(i)];
+    Vec2 r;
+    if (!meet(F_ * l.homogeneous(), lr.a, lr.b, r)) continue;
+    if (r.y() < lr.y_min - margin || r.y() > lr.y_max + margin) continue;
+    add(l, r, i);
+  }
+  for (int i : lr.inliers) {
+    const Vec2& r = ir[static_cast<std::size_t>(i)];
+    Vec2 l;
+    if (!meet(F_.transpose() * r.homogeneous(), ll.a, ll.b, l)) continue;
+    if (l.y() < ll.y_min - margin || l.y() > ll.y_max + margin) continue;
+    add(l, r, -1 - i);
+  }
+  out.total = static_cast<long>(pts.size());
+  if (out.total < cfg_.min_3d_points) {
+    out.why = "too few stereo points";
+    return false;
+  }
+
+  // RANSAC over pairs of points, then total least squares on the inliers.
+  XorShift rng{0xD1B54A32D192ED03ULL};
+  const int n = static_cast<int>(pts.size());
+  int best = 0;
+  Vec3 best_p = Vec3::Zero(), best_d = Vec3::UnitY();
+  for (int it = 0; it < cfg_.ransac_iterations; ++it) {
+    const Vec3& a = pts[static_cast<std::size_t>(rng.below(n))];
+    const Vec3& b = pts[static_cast<std::size_t>(rng.below(n))];
+    const Vec3 d = b - a;
+    if (d.norm() < 0.2) continue;
+    const Vec3 u = d.normalized();
+    int count = 0;
+    for (const Vec3& p : pts) {
+      if ((p - a).cross(u).norm() < cfg_.inlier_3d_m) ++count;
+    }
+    if (count > best) {
+      best = count;
+      best_p = a;
+      best_d = u;
+    }
+  }
+  if (best < cfg_.min_3d_points) {
+    out.why = "too few points on one 3-D line";
+    return false;
+  }
+  std::vector<Vec3> inl;
+  std::vector<int> inl_left;
+  inl.reserve(static_cast<std::size_t>(best));
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if ((pts[i] - best_p).cross(best_d).norm() < cfg_.inlier_3d_m) {
+      inl.push_back(pts[i]);
+      inl_left.push_back(from_left[i]);
+    }
+  }
+  out.axis1 = fit_line(inl, 0.05);
+  if (!out.axis1.ok()) return false;
+  out.inliers = static_cast<long>(inl.size());
+  Vec3 axis = out.axis1.direction;
+  // The pipe hangs: its axis points up in {0}, which is -y1.
+  if (axis.y() > 0.0) axis = -axis;
+  if (std::acos(std::clamp(-axis.y(), -1.0, 1.0)) > cfg_.max_tilt_rad) {
+    out.why = "axis too far from vertical";
+    return false;
+  }
+
+  // Diameter, in each image: measured band widths against the width a pipe
+  // of the nominal diameter would have at the fitted depth, as the median
+  // ratio. A left line paired with the wrong right line triangulates at a
+  // wrong depth, which at least one of the two images then contradicts.
+  std::vector<double> ratios[2];
+  for (std::size_t i = 0; i < inl.size(); i += 2) {
+    const int src = inl_left[i];
+    const int side = src >= 0 ? 0 : 1;
+    const Vec3 foot = out.axis1.point + axis * axis.dot(inl[i] - out.axis1.point);
+    const double expected = expected_row_width(foot, axis, side == 0 ? ll.b : lr.b, side);
+    const double measured = side == 0 ? scan_l.points[static_cast<std::size_t>(src)].width_px
+                                      : scan_r.points[static_cast<std::size_t>(-1 - src)].width_px;
+    if (expected > 0.0) ratios[side].push_back(measured / expected);
+  }
+  double ratio_sum = 0.0;
+  for (auto& r : ratios) {
+    if (r.size() < 5) {
+      out.why = "too few width samples";
+      return false;
+    }
+    std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
+    const double ratio = r[r.size() / 2];
+    if (std::abs(ratio - 1.0) > cfg_.diameter_tolerance) {
+      out.why = "diameter differs from the pipe's";
+      return false;
+    }
+    ratio_sum += ratio;
+  }
+  out.diameter_m = 0.5 * ratio_sum * cfg_.pipe_diameter_m;
+
+  // {1} -> {0} (eq. 4-1) and Algorithm 4-1 with z0 = h0.
+  out.axis_dir0 = torso_dir_to_base(theta1_rad, axis);
+  const Vec3 p0 = torso_to_base(theta1_rad, out.axis1.point);
+  const PlaneIntersection hit = intersect_plane_z(p0, out.axis_dir0, plane_height_m, {0.05, 1e-6});
+  out.plane = hit.status;
+  if (!hit.ok()) {
+    out.axis_point0 = p0;
+    return true;
+  }
+  out.grab_point_m = hit.point;
+  out.axis_point0 = hit.point;
+  // The grab point itself must be ahead of the torso within the region's reach.
+  const Vec3 g1 = base_to_torso(theta1_rad, hit.point);
+  out.why = "grab point outside the workspace";
+  return std::abs(g1.x()) <= cfg_.lateral_m && g1.z() >= cfg_.forward_m[0] && g1.z() <= cfg_.forward_m[1];
+}
+
+PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, double theta1_rad,
+                               double plane_height_m) const {
+  const MonoImage left = to_mono8(left_in, model_.image);
+  const MonoImage right = to_mono8(right_in, model_.image);
+  if (!left.ok()) return refuse(PipeStatus::bad_image, std::string("left image: ") + to_string(left.status));
+  if (!right.ok()) return refuse(PipeStatus::bad_image, std::string("right image: ") + to_string(right.status));
+
+  BandScan scans[2];
+  const char* names[2] = {"left", "right"};
+  const cv::Mat* imgs[2] = {&left.gray, &right.gray};
+  const WidthTable* tables[2] = {&widths_left_, &widths_right_};
+  for (int s = 0; s < 2; ++s) {
+    scan_dark_bands(*imgs[s], *tables[s], cfg_.scan, scans[s]);
+    const ExposureVerdict v = scans[s].exposure;
+    if (v != ExposureVerdict::ok) {
+      const PipeStatus st = v == ExposureVerdict::overexposed ? PipeStatus::overexposed
+                            : v == ExposureVerdict::too_dark  ? PipeStatus::camera_black
+                                                              : PipeStatus::no_contrast;
+      return refuse(st, std::string(names[s]) + " camera: " + to_string(v));
+    }
+  }
+  std::vector<Vec2> ideal[2];
+  std::vector<Line2> lines[2];
+  for (int s = 0; s < 2; ++s) {
+    const CameraSide side = s == 0 ? CameraSide::left : CameraSide::right;
+    ideal[s].reserve(scans[s].points.size());
+    for (const BandPoint& p : scans[s].points) ideal[s].push_back(undistort_observed(model_, side, p.centre_px));
+    fit_lines(ideal[s], lines[s]);
+  }
+  PipeResult result;
+  result.band_points_left = static_cast<int>(scans[0].points.size());
+  result.band_points_right = static_cast<int>(scans[1].points.size());
+  for (int s = 0; s < 2; ++s) {
+    if (lines[s].empty()) {
+      PipeResult r = refuse(PipeStatus::no_band, std::string("no dark band of the pipe's width in the ") + names[s] +
+                                                     " image");
+      r.band_points_left = result.band_points_left;
+      r.band_points_right = result.band_points_right;
+      return r;
+    }
+  }
+
+  std::vector<Candidate> found;
+  std::string rejected;
+  for (const Line2& ll : lines[0]) {
+    for (const Line2& lr : lines[1]) {
+      Candidate c;
+      if (evaluate(ideal[0], ideal[1], scans[0], scans[1], ll, lr, theta1_rad, plane_height_m, c)) {
+        found.push_back(c);
+      } else if (rejected.find(c.why) == std::string::npos) {
+        rejected += std::string(rejected.empty() ? "" : ", ") + c.why;
+      }
+    }
+  }
+  if (found.empty()) {
+    PipeResult r = refuse(PipeStatus::no_stereo_match,
+                          std::string(to_string(PipeStatus::no_stereo_match)) + " (" + rejected + ")");
+    r.band_points_left = result.band_points_left;
+    r.band_points_right = result.band_points_right;
+    return r;
+  }
+  std::sort(found.begin(), found.end(), [](const Candidate& a, const Candidate& b) { return a.inliers > b.inliers; });
+  const Candidate& c = found.front();
+  for (std::size_t i = 1; i < found.size(); ++i) {
+    if ((found[i].axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m &&
+        static_cast<double>(found[i].inliers) >= cfg_.rival_support * static_cast<double>(c.inliers)) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "%s: (%.3f, %.3f) d %.3f n %ld and (%.3f, %.3f) d %.3f n %ld", to_string(PipeStatus::ambiguous),
+                    c.axis_point0.x(), c.axis_point0.y(), c.diameter_m, c.inliers, found[i].axis_point0.x(),
+                    found[i].axis_point0.y(), found[i].diameter_m, found[i].inliers);
+      return refuse(PipeStatus::ambiguous, buf);
+    }
+  }
+  result.axis_direction = c.axis_dir0;
+  result.axis_point_m = c.axis_point0;
+  result.points = c.inliers;
+  result.rms_residual_m = c.axis1.rms_residual_m;
+  result.diameter_m = c.diameter_m;
+  if (c.plane != PlaneIntersectionStatus::ok) {
+    result.status = PipeStatus::parallel_to_plane;
+    result.reason = to_string(PipeStatus::parallel_to_plane);
+    return result;
+  }
+  result.grab_point_m = c.grab_point_m;
+  // Confidence: the share of triangulated points on the axis, how many there
+  // are (100 or more is a well-supported line), and the residual against a
+  // 2 mm scale (the point noise of a clean detection is well below it).
+  const double share = static_cast<double>(c.inliers) / std::max<long>(1, c.total);
+  const double support = std::min(1.0, static_cast<double>(c.inliers) / 100.0);
+  const double resid = 1.0 / (1.0 + std::pow(c.axis1.rms_residual_m / 0.002, 2));
+  result.confidence = share * support * resid;
+  result.status = PipeStatus::found;
+  return result;
+}
+
+}  // namespace tdh::vision
