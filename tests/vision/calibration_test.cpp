@@ -93,6 +93,50 @@ TEST(Dlt, AccumulatorsSplitOverTheSweepMergeToTheOneShotModel) {
   EXPECT_LT((s1.model.H - s2.model.H).norm(), 1e-9 * s1.model.H.norm());
 }
 
+// The accumulators keep block moments; they must equal the sums of the rows
+// the thesis writes (eq. 3-24 for the DLT, eq. 3-33 for the SDLT).
+TEST(Dlt, BlockAccumulationEqualsTheRowsOfEq3_24) {
+  const auto rig = make_rig();
+  SweepOptions o;
+  o.positions = 100;
+  o.pixel_sigma_px = 0.3;
+  const auto samples = sweep(rig, o);
+  DltAccumulator dlt;
+  SdltAccumulator sdlt;
+  LsAccumulator<11> rows11;
+  LsAccumulator<18> rows18;
+  for (const auto& s : samples) {
+    const Vec3 p = torso_point(s);
+    dlt.add(p, s.left_px);
+    sdlt.add(p, s.left_px, s.right_px);
+    const double u = s.left_px.x(), v = s.left_px.y();
+    LsAccumulator<11>::Row a, b;
+    a << p.x(), p.y(), p.z(), 1, 0, 0, 0, 0, -u * p.x(), -u * p.y(), -u * p.z();
+    b << 0, 0, 0, 0, p.x(), p.y(), p.z(), 1, -v * p.x(), -v * p.y(), -v * p.z();
+    rows11.add_row(a, u);
+    rows11.add_row(b, v);
+    rows11.add_point(p);
+    const double xl = s.left_px.x(), xr = s.right_px.x(), y = 0.5 * (s.left_px.y() + s.right_px.y());
+    LsAccumulator<18>::Row r1 = LsAccumulator<18>::Row::Zero(), r2 = r1, r3 = r1;
+    r1 << p.x(), p.y(), p.z(), 1, 0, 0, 0, 0, -xl * p.x(), -xl * p.y(), -xl * p.z(), 0, 0, 0, 0, 0, 0, 0;
+    r2 << 0, 0, 0, 0, p.x(), p.y(), p.z(), 1, -y * p.x(), -y * p.y(), -y * p.z(), 0, 0, 0, 0, -y * p.x(), -y * p.y(),
+        -y * p.z();
+    r3 << 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, p.x(), p.y(), p.z(), 1, -xr * p.x(), -xr * p.y(), -xr * p.z();
+    rows18.add_row(r1, xl);
+    rows18.add_row(r2, 2.0 * y);
+    rows18.add_row(r3, xr);
+    rows18.add_point(p);
+  }
+  const auto l11 = dlt.least_squares();
+  EXPECT_LT((l11.normal_matrix() - rows11.normal_matrix()).norm(), 1e-12 * rows11.normal_matrix().norm());
+  EXPECT_LT((l11.normal_rhs() - rows11.normal_rhs()).norm(), 1e-12 * rows11.normal_rhs().norm());
+  EXPECT_EQ(l11.rows(), rows11.rows());
+  const auto l18 = sdlt.least_squares();
+  EXPECT_LT((l18.normal_matrix() - rows18.normal_matrix()).norm(), 1e-12 * rows18.normal_matrix().norm());
+  EXPECT_LT((l18.normal_rhs() - rows18.normal_rhs()).norm(), 1e-12 * rows18.normal_rhs().norm());
+  EXPECT_NEAR(l18.solve().rss, rows18.solve().rss, 1e-6 * rows18.solve().rss);
+}
+
 TEST(HartleyDlt, AgreesWithThePlainDltOnCleanData) {
   const auto rig = make_rig();
   const auto samples = sweep(rig, {});

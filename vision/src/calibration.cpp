@@ -44,18 +44,51 @@ Vec2 apply_distortion(const std::optional<DistortionCorrection>& c, const Vec2& 
 
 void DltAccumulator::add(const Vec3& p1, const Vec2& observed_px) {
   const Vec2 px = apply_correction(correction_, observed_px);
-  const double u = px.x(), v = px.y();
-  // Rows of eq. 3-24 (the two lines of eq. 3-10 for one point).
-  LsAccumulator<11>::Row a, b;
-  a << p1.x(), p1.y(), p1.z(), 1.0, 0.0, 0.0, 0.0, 0.0, -u * p1.x(), -u * p1.y(), -u * p1.z();
-  b << 0.0, 0.0, 0.0, 0.0, p1.x(), p1.y(), p1.z(), 1.0, -v * p1.x(), -v * p1.y(), -v * p1.z();
-  ls_.add_row(a, u);
-  ls_.add_row(b, v);
-  ls_.add_point(p1);
+  const double u = px.x(), v = px.y(), w = u * u + v * v;
+  const Eigen::Vector4d X4 = p1.homogeneous();
+  // Blocks of the outer products of the two rows of eq. 3-24 (see the header).
+  m44_.noalias() += X4 * X4.transpose();
+  mu_.noalias() += (u * X4) * p1.transpose();
+  mv_.noalias() += (v * X4) * p1.transpose();
+  mw_.noalias() += (w * p1) * p1.transpose();
+  bu_ += u * X4;
+  bv_ += v * X4;
+  bw_ += w * p1;
+  btb_ += w;
+  spread_.add(p1);
+}
+
+DltAccumulator& DltAccumulator::operator+=(const DltAccumulator& o) {
+  m44_ += o.m44_;
+  mu_ += o.mu_;
+  mv_ += o.mv_;
+  mw_ += o.mw_;
+  bu_ += o.bu_;
+  bv_ += o.bv_;
+  bw_ += o.bw_;
+  btb_ += o.btb_;
+  spread_ += o.spread_;
+  return *this;
+}
+
+LsAccumulator<11> DltAccumulator::least_squares() const {
+  Eigen::Matrix<double, 11, 11> a = Eigen::Matrix<double, 11, 11>::Zero();
+  a.block<4, 4>(0, 0) = m44_;
+  a.block<4, 4>(4, 4) = m44_;
+  a.block<4, 3>(0, 8) = -mu_;
+  a.block<4, 3>(4, 8) = -mv_;
+  a.block<3, 3>(8, 8) = mw_;
+  a.block<3, 4>(8, 0) = -mu_.transpose();
+  a.block<3, 4>(8, 4) = -mv_.transpose();
+  LsAccumulator<11>::Row b;
+  b << bu_, bv_, -bw_;
+  LsAccumulator<11> ls;
+  ls.add_normal_equations(a, b, btb_, 2 * spread_.count(), spread_);
+  return ls;
 }
 
 DltSolution DltAccumulator::solve(const ExcitationLimits& lim) const {
-  const LsSolution<11> s = ls_.solve(lim);  // eq. 3-29 / 3-30
+  const LsSolution<11> s = least_squares().solve(lim);  // eq. 3-29 / 3-30
   DltSolution out;
   out.status = s.status;
   out.reason = s.reason;
@@ -71,25 +104,72 @@ void SdltAccumulator::add(const Vec3& p1, const Vec2& left_observed_px, const Ve
   const Vec2 r = apply_correction(right_, right_observed_px);
   const double xl = l.x(), xr = r.x();
   const double y = 0.5 * (l.y() + r.y());  // the shared y of eq. 3-31
-  const double x = p1.x(), yy = p1.y(), z = p1.z();
-  using Row = LsAccumulator<18>::Row;
-  // The three rows of eq. 3-33 in the parameters phi1..phi18 (eq. 3-34).
-  Row a = Row::Zero(), b = Row::Zero(), c = Row::Zero();
-  a.segment<4>(0) << x, yy, z, 1.0;
-  a.segment<3>(8) << -xl * x, -xl * yy, -xl * z;
-  b.segment<4>(4) << x, yy, z, 1.0;
-  b.segment<3>(8) << -y * x, -y * yy, -y * z;
-  b.segment<3>(15) << -y * x, -y * yy, -y * z;
-  c.segment<4>(11) << x, yy, z, 1.0;
-  c.segment<3>(15) << -xr * x, -xr * yy, -xr * z;
-  ls_.add_row(a, xl);
-  ls_.add_row(b, 2.0 * y);
-  ls_.add_row(c, xr);
-  ls_.add_point(p1);
+  const Eigen::Vector4d X4 = p1.homogeneous();
+  // Blocks of the outer products of the three rows of eq. 3-33 (header).
+  m44_.noalias() += X4 * X4.transpose();
+  mxl_.noalias() += (xl * X4) * p1.transpose();
+  my_.noalias() += (y * X4) * p1.transpose();
+  mxr_.noalias() += (xr * X4) * p1.transpose();
+  const Mat3 pp = p1 * p1.transpose();
+  nxl_ += (xl * xl) * pp;
+  ny_ += (y * y) * pp;
+  nxr_ += (xr * xr) * pp;
+  bxl_ += xl * X4;
+  by_ += y * X4;
+  bxr_ += xr * X4;
+  cxl_ += (xl * xl) * p1;
+  cy_ += (y * y) * p1;
+  cxr_ += (xr * xr) * p1;
+  btb_ += xl * xl + 4.0 * y * y + xr * xr;
+  spread_.add(p1);
+}
+
+SdltAccumulator& SdltAccumulator::operator+=(const SdltAccumulator& o) {
+  m44_ += o.m44_;
+  mxl_ += o.mxl_;
+  my_ += o.my_;
+  mxr_ += o.mxr_;
+  nxl_ += o.nxl_;
+  ny_ += o.ny_;
+  nxr_ += o.nxr_;
+  bxl_ += o.bxl_;
+  by_ += o.by_;
+  bxr_ += o.bxr_;
+  cxl_ += o.cxl_;
+  cy_ += o.cy_;
+  cxr_ += o.cxr_;
+  btb_ += o.btb_;
+  spread_ += o.spread_;
+  return *this;
+}
+
+LsAccumulator<18> SdltAccumulator::least_squares() const {
+  // Parameter blocks of k (eq. 3-34): P1 = phi1..4 (0), P2 = phi5..8 (4),
+  // P3 = phi9..11 (8), P4 = phi12..15 (11), P5 = phi16..18 (15).
+  // Rows (eq. 3-33): a = [X4, 0, -x_l X, 0, 0] = x_l; b = [0, X4, -y X, 0, -y X] = 2y;
+  // c = [0, 0, 0, X4, -x_r X] = x_r.
+  Eigen::Matrix<double, 18, 18> a = Eigen::Matrix<double, 18, 18>::Zero();
+  a.block<4, 4>(0, 0) = m44_;
+  a.block<4, 4>(4, 4) = m44_;
+  a.block<4, 4>(11, 11) = m44_;
+  a.block<4, 3>(0, 8) = -mxl_;
+  a.block<4, 3>(4, 8) = -my_;
+  a.block<4, 3>(4, 15) = -my_;
+  a.block<4, 3>(11, 15) = -mxr_;
+  a.block<3, 3>(8, 8) = nxl_ + ny_;
+  a.block<3, 3>(8, 15) = ny_;
+  a.block<3, 3>(15, 15) = ny_ + nxr_;
+  // Mirror the upper blocks into the lower triangle.
+  a.triangularView<Eigen::StrictlyLower>() = a.transpose();
+  LsAccumulator<18>::Row b;
+  b << bxl_, 2.0 * by_, -(cxl_ + 2.0 * cy_), bxr_, -(2.0 * cy_ + cxr_);
+  LsAccumulator<18> ls;
+  ls.add_normal_equations(a, b, btb_, 3 * spread_.count(), spread_);
+  return ls;
 }
 
 SdltSolution SdltAccumulator::solve(const ExcitationLimits& lim) const {
-  const LsSolution<18> s = ls_.solve(lim);  // eq. 3-36
+  const LsSolution<18> s = least_squares().solve(lim);  // eq. 3-36
   SdltSolution out;
   out.status = s.status;
   out.reason = s.reason;

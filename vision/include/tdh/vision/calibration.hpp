@@ -53,6 +53,13 @@ struct DltSolution {
 // Per-camera DLT accumulator, alpha12 = 1 (eq. 3-7), rows of eq. 3-24:
 //   [x y z 1 0 0 0 0 -u x -u y -u z] k = u
 //   [0 0 0 0 x y z 1 -v x -v y -v z] k = v
+// Phi^T Phi of these rows has a block structure (X = (x, y, z), X4 = (X, 1)):
+//   [S X4 X4^T      0        -S u X4 X^T          ]
+//   [   0       S X4 X4^T    -S v X4 X^T          ]
+//   [   .           .         S (u^2 + v^2) X X^T ]
+// so the accumulator keeps those few moment sums (O(1), mergeable) instead of
+// 121 products per row, and hands the assembled sums to LsAccumulator<11>
+// for the excitation checks and the solve: the same numbers as adding the rows.
 class DltAccumulator {
  public:
   explicit DltAccumulator(std::optional<DistortionCorrection> correction = std::nullopt)
@@ -61,18 +68,23 @@ class DltAccumulator {
   void add(const Vec3& p1, const Vec2& observed_px);
   // Both accumulators must use the same correction (the merged sums would mix
   // pixel spaces otherwise); the caller guarantees it.
-  DltAccumulator& operator+=(const DltAccumulator& o) {
-    ls_ += o.ls_;
-    return *this;
-  }
-  long samples() const { return ls_.points(); }
-  const LsAccumulator<11>& least_squares() const { return ls_; }
+  DltAccumulator& operator+=(const DltAccumulator& o);
+  long samples() const { return spread_.count(); }
+  // The equivalent row-by-row accumulator (Phi^T Phi, Phi^T V of eq. 3-24).
+  LsAccumulator<11> least_squares() const;
   const std::optional<DistortionCorrection>& correction() const { return correction_; }
   DltSolution solve(const ExcitationLimits& lim = {}) const;
 
  private:
   std::optional<DistortionCorrection> correction_;
-  LsAccumulator<11> ls_;
+  Eigen::Matrix4d m44_ = Eigen::Matrix4d::Zero();                         // S X4 X4^T
+  Eigen::Matrix<double, 4, 3> mu_ = Eigen::Matrix<double, 4, 3>::Zero();  // S u X4 X^T
+  Eigen::Matrix<double, 4, 3> mv_ = Eigen::Matrix<double, 4, 3>::Zero();  // S v X4 X^T
+  Mat3 mw_ = Mat3::Zero();                                                // S (u^2 + v^2) X X^T
+  Eigen::Vector4d bu_ = Eigen::Vector4d::Zero(), bv_ = Eigen::Vector4d::Zero();  // S u X4, S v X4
+  Vec3 bw_ = Vec3::Zero();                                                // S (u^2 + v^2) X
+  double btb_ = 0.0;                                                      // S (u^2 + v^2)
+  PointSpread spread_;
 };
 
 struct SdltSolution {
@@ -84,24 +96,32 @@ struct SdltSolution {
   bool ok() const { return status == LsStatus::ok; }
 };
 
-// SDLT accumulator (eqs. 3-31 to 3-36), parameters phi1..phi18 of eq. 3-32.
+// SDLT accumulator (eqs. 3-31 to 3-36), parameters phi1..phi18 of eq. 3-32,
+// three rows of eq. 3-33 per point. Like the DLT, the accumulated products of
+// the rows are kept as their distinct blocks (S X4 X4^T, S x_l X4 X^T,
+// S y X4 X^T, S x_r X4 X^T, S x_l^2 X X^T, S y^2 X X^T, S x_r^2 X X^T and
+// the right-hand sides); least_squares() assembles the 18x18 system.
 class SdltAccumulator {
  public:
   SdltAccumulator(std::optional<DistortionCorrection> left = std::nullopt,
                   std::optional<DistortionCorrection> right = std::nullopt)
       : left_(std::move(left)), right_(std::move(right)) {}
   void add(const Vec3& p1, const Vec2& left_observed_px, const Vec2& right_observed_px);
-  SdltAccumulator& operator+=(const SdltAccumulator& o) {
-    ls_ += o.ls_;
-    return *this;
-  }
-  long samples() const { return ls_.points(); }
-  const LsAccumulator<18>& least_squares() const { return ls_; }
+  SdltAccumulator& operator+=(const SdltAccumulator& o);
+  long samples() const { return spread_.count(); }
+  LsAccumulator<18> least_squares() const;
   SdltSolution solve(const ExcitationLimits& lim = {}) const;
 
  private:
+  using Mat43 = Eigen::Matrix<double, 4, 3>;
   std::optional<DistortionCorrection> left_, right_;
-  LsAccumulator<18> ls_;
+  Eigen::Matrix4d m44_ = Eigen::Matrix4d::Zero();
+  Mat43 mxl_ = Mat43::Zero(), my_ = Mat43::Zero(), mxr_ = Mat43::Zero();
+  Mat3 nxl_ = Mat3::Zero(), ny_ = Mat3::Zero(), nxr_ = Mat3::Zero();
+  Eigen::Vector4d bxl_ = Eigen::Vector4d::Zero(), by_ = Eigen::Vector4d::Zero(), bxr_ = Eigen::Vector4d::Zero();
+  Vec3 cxl_ = Vec3::Zero(), cy_ = Vec3::Zero(), cxr_ = Vec3::Zero();  // S x_l^2 X, S y^2 X, S x_r^2 X
+  double btb_ = 0.0;
+  PointSpread spread_;
 };
 
 // Either a model or an error that says why there is none.

@@ -123,6 +123,18 @@ class LsAccumulator {
   // number of rows it gives), for the degeneracy checks.
   void add_point(const Vec3& p) { spread_.add(p); }
 
+  // Adds sums formed elsewhere: sum phi phi^T (full or lower triangle), sum
+  // phi v, sum v^2 over `rows` rows, and the points' spread. For callers that
+  // exploit the block structure of their rows (calibration.hpp).
+  void add_normal_equations(const Eigen::Matrix<double, N, N>& ata, const Row& atb, double btb, long rows,
+                            const PointSpread& spread) {
+    ata_.template triangularView<Eigen::Lower>() += ata;
+    atb_ += atb;
+    btb_ += btb;
+    rows_ += rows;
+    spread_ += spread;
+  }
+
   LsAccumulator& operator+=(const LsAccumulator& o) {
     flush();
     LsAccumulator other = o;
