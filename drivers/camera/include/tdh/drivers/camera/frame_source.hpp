@@ -1,0 +1,90 @@
+#pragma once
+// One interface for every stereo camera source: a synchronised pair of 8-bit
+// mono images with the capture time (CLOCK_MONOTONIC, ns) and a frame id, and
+// the small lifecycle every driver here has: open, start, read(timeout), stop.
+// ReopeningSource adds the automatic reopen after a loss that a box running
+// headless for months needs (DESIGN.md section 2).
+#include <opencv2/core.hpp>
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+
+namespace tdh::drivers::camera {
+
+// CLOCK_MONOTONIC now, in nanoseconds: the clock of every capture timestamp.
+std::int64_t monotonic_ns();
+
+// Joint values recorded with a frame (replay files, the simulator's truth).
+struct JointSample {
+  double theta1_rad = 0.0;
+  double d2_m = 0.0;
+  double theta3_rad = 0.0;
+};
+
+struct StereoFrame {
+  cv::Mat left;   // CV_8UC1
+  cv::Mat right;  // CV_8UC1, same size
+  std::int64_t capture_ns = 0;  // CLOCK_MONOTONIC at capture
+  std::uint64_t frame_id = 0;   // increasing per source; gaps mean dropped frames
+  std::optional<JointSample> joints;
+};
+
+enum class ReadStatus : std::uint8_t {
+  ok = 0,
+  timeout,  // no new frame within the timeout; the source is still healthy
+  lost,     // the device or the writer went away, or a frame was unreadable: reopen
+  end,      // a finite source (file, recording) has no more frames
+};
+const char* to_string(ReadStatus s);
+
+struct SourceStatus {
+  bool ok = true;
+  std::string error;  // what failed, naming the device/file
+  static SourceStatus success() { return {}; }
+  static SourceStatus failure(std::string e) { return {false, std::move(e)}; }
+};
+
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  virtual std::string describe() const = 0;
+  virtual SourceStatus open() = 0;
+  virtual SourceStatus start() = 0;
+  // Fills `out` with the next (newest) frame. Never returns a torn frame.
+  virtual ReadStatus read(StereoFrame& out, std::chrono::milliseconds timeout) = 0;
+  virtual void stop() = 0;
+  // The reason of the last lost/failed read or open, for logs and status codes.
+  virtual std::string last_error() const = 0;
+};
+
+// Wraps a source; after a loss (or a failed open) it stops and reopens the
+// inner source, at most once per reopen_interval, until it works again.
+// read() reports `lost` while the source is down and `ok` once it is back.
+class ReopeningSource : public FrameSource {
+ public:
+  ReopeningSource(std::unique_ptr<FrameSource> inner, std::chrono::milliseconds reopen_interval);
+  std::string describe() const override;
+  SourceStatus open() override;
+  SourceStatus start() override;
+  ReadStatus read(StereoFrame& out, std::chrono::milliseconds timeout) override;
+  void stop() override;
+  std::string last_error() const override;
+
+  long reopen_count() const { return reopens_; }
+  bool up() const { return up_; }
+
+ private:
+  bool try_reopen();
+  std::unique_ptr<FrameSource> inner_;
+  std::chrono::milliseconds interval_;
+  std::chrono::steady_clock::time_point last_attempt_{};
+  bool started_ = false;
+  bool up_ = false;
+  long reopens_ = 0;
+  std::string error_;
+};
+
+}  // namespace tdh::drivers::camera

@@ -1,0 +1,1 @@
+tdh_gtest_dir(drivers_camera DEPS tdh_drivers_camera tdh_config)
