@@ -1,0 +1,93 @@
+#pragma once
+// The simulator's stereo camera: a thread that, at each frame tick, takes
+// now = CLOCK_MONOTONIC, asks the world for its state at that instant,
+// renders both images with the true cameras (StereoRenderer) and publishes
+// the pair into the shared-memory ring (drivers/camera ShmRingWriter) with
+// capture_ns = now. The vision service reads the ring with ShmSource exactly
+// as it would read a camera, so the latency and the motion between capture
+// and result are real (DESIGN.md section 5).
+//
+// Pacing uses absolute CLOCK_MONOTONIC deadlines (clock_nanosleep with
+// TIMER_ABSTIME), so the render time does not accumulate into drift; a tick
+// whose render ends after the next deadline is an overrun, and the ticks it
+// covered are dropped rather than rendered late in a burst (a real camera
+// runs at its own rate whatever the reader does).
+//
+// pause(true) simulates a stalled camera (no frames at all) for the
+// service's watchdog tests; pause(false) resumes at the next tick.
+#include "tdh/sim/stereo_renderer.hpp"
+#include "tdh/sim/world.hpp"
+#include "tdh/sim/world_state.hpp"
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+
+namespace tdh::drivers::camera {
+class ShmRingWriter;
+}
+
+namespace tdh::sim {
+
+struct CameraFeedStats {
+  std::uint64_t frames_written = 0;  // pairs published
+  std::uint64_t overruns = 0;        // ticks missed because a frame took longer than the period
+  std::uint64_t no_state = 0;        // ticks skipped: the world had no state for that instant
+  std::uint64_t paused_ticks = 0;    // ticks not captured while paused (simulated stall)
+  double last_render_s = 0.0;        // render + publish time of the last frame
+  double max_render_s = 0.0;
+  std::uint64_t last_frame_id = 0;
+  std::int64_t last_capture_ns = 0;
+};
+
+class CameraFeed {
+ public:
+  // The state of the world at CLOCK_MONOTONIC t_s (WorldTimeline::at fits;
+  // a function returning WorldState does too). nullopt: skip this tick.
+  using StateAt = std::function<std::optional<WorldState>(double t_s)>;
+
+  // shm_name: "/tdh_cam" or "tdh_cam"; fps > 0; seed: the renderer's noise seed.
+  // slots: ring depth (a few frames is enough: the reader takes the newest).
+  CameraFeed(const World& world, RenderOptions options, std::string shm_name, double fps, unsigned seed,
+             int slots = 4);
+  ~CameraFeed();
+  CameraFeed(const CameraFeed&) = delete;
+  CameraFeed& operator=(const CameraFeed&) = delete;
+
+  // Creates the ring and starts the thread. false with *error when the ring
+  // cannot be created or the feed is already running.
+  bool start(StateAt state_at, std::string* error = nullptr);
+  // Stops the thread and removes the ring (readers then report lost).
+  void stop();
+  bool running() const { return running_.load(); }
+
+  // Simulated camera stall: no frames while paused.
+  void pause(bool paused) { paused_.store(paused); }
+  bool paused() const { return paused_.load(); }
+
+  CameraFeedStats stats() const;
+  double fps() const { return fps_; }
+  const std::string& shm_name() const { return shm_name_; }
+
+ private:
+  void run();
+  StereoRenderer renderer_;
+  std::string shm_name_;
+  double fps_;
+  int slots_;
+  StateAt state_at_;
+  std::unique_ptr<drivers::camera::ShmRingWriter> writer_;
+  std::thread thread_;
+  std::atomic<bool> running_{false};
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> paused_{false};
+  mutable std::mutex stats_mu_;
+  CameraFeedStats stats_;
+};
+
+}  // namespace tdh::sim
