@@ -307,7 +307,7 @@ class Service {
   void handle_commands(double t) {
     const auto holding = image_->holding();
     const auto req = handshake_.on_holding(*holding, t);
-    log_.change("plc link", handshake_.plc_link_ok(t), handshake_.plc_link_ok(t) ? spdlog::level::info : spdlog::level::warn);
+    log_.flag("plc link", handshake_.plc_link_ok(t), handshake_.plc_link_ok(t) ? spdlog::level::info : spdlog::level::warn);
     const plc::Decoded h0 = holding->get(names::gripper_height);
     gripper_height_m_ = h0.valid() ? h0.value : 0.0;
     if (!req) return;
@@ -523,7 +523,7 @@ class Service {
     const bool cam_fresh = camera_open_ && t - last_frame_s_ <= cfg_.camera.timeout_s;
     const bool left_ok = cam_fresh && camera_->left_ok();
     const bool right_ok = cam_fresh && camera_->right_ok();
-    log_.change("camera ok", cam_fresh, cam_fresh ? spdlog::level::info : spdlog::level::warn);
+    log_.flag("camera ok", cam_fresh, cam_fresh ? spdlog::level::info : spdlog::level::warn);
     bool enc_fresh;
     {
       std::lock_guard lock(encoder_mutex_);

@@ -22,7 +22,9 @@ class StateLog {
   // Logs when `value` differs from the last value of `key` (the first value
   // is logged too, at info). Returns true when it logged.
   bool change(std::string_view key, std::string_view value, spdlog::level::level_enum level = spdlog::level::info);
-  bool change(std::string_view key, bool value, spdlog::level::level_enum level = spdlog::level::info) {
+  // A yes/no condition (its own name: a string literal would otherwise
+  // convert to bool before string_view).
+  bool flag(std::string_view key, bool value, spdlog::level::level_enum level = spdlog::level::info) {
     return change(key, value ? std::string_view("yes") : std::string_view("no"), level);
   }
   // A recurring event: logged at most once per interval per key.

@@ -1,0 +1,100 @@
+"""Helpers of the service's integration tests: a private vision.yaml on a
+port of 15400-15499, `tdh-vision run` as a real process, tdh-regs as the
+PLC side, everything on 127.0.0.1."""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+import yaml
+
+ROOT = os.environ["TDH_SOURCE_DIR"]
+TDH_VISION = os.environ["TDH_VISION"]
+TDH_REGS = os.environ["TDH_REGS"]
+MAP = os.path.join(ROOT, "config", "register_map.yaml")
+
+
+def fail(msg):
+    print("FAIL:", msg)
+    sys.exit(1)
+
+
+def check(cond, msg):
+    if not cond:
+        fail(msg)
+    print("ok:", msg)
+
+
+def write_config(workdir, port, **overrides):
+    """vision.yaml of the repository with this test's port, paths and overrides
+    ({"section": {key: value}})."""
+    with open(os.path.join(ROOT, "config", "vision.yaml")) as f:
+        cfg = yaml.safe_load(f)
+    cfg["plc_contract"]["register_map"] = MAP
+    cfg["modbus_tcp"].update({"bind": "127.0.0.1", "port": port})
+    cfg["modbus_rtu"]["enabled"] = False
+    cfg["model"] = {"path": os.path.join(workdir, "model.yaml")}
+    cfg["calibration"]["samples_dir"] = os.path.join(workdir, "calibration")
+    for section, values in overrides.items():
+        cfg.setdefault(section, {}).update(values)
+    path = os.path.join(workdir, "vision.yaml")
+    with open(path, "w") as f:
+        yaml.safe_dump(cfg, f)
+    return path
+
+
+def wait_port(port, timeout=15.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+def start_service(config, log_path, extra_env=None):
+    env = dict(os.environ)
+    env.pop("NOTIFY_SOCKET", None)
+    if extra_env:
+        env.update(extra_env)
+    log = open(log_path, "w")
+    return subprocess.Popen([TDH_VISION, "run", "--config", config], stdout=log, stderr=subprocess.STDOUT, env=env)
+
+
+def regs(port, *args):
+    out = subprocess.run([TDH_REGS, *args, "--map", MAP, "--tcp", f"127.0.0.1:{port}", "--json"],
+                         capture_output=True, text=True, timeout=10)
+    if out.returncode != 0:
+        fail(f"tdh-regs {' '.join(args)}: exit {out.returncode}: {out.stderr}")
+    return json.loads(out.stdout) if out.stdout.strip() else None
+
+
+def read(port, *names):
+    return {e["name"]: e for e in regs(port, "read", *names)}
+
+
+def write(port, name, value):
+    out = subprocess.run([TDH_REGS, "write", name, str(value), "--map", MAP, "--tcp", f"127.0.0.1:{port}"],
+                         capture_output=True, text=True, timeout=10)
+    if out.returncode != 0:
+        fail(f"tdh-regs write {name} {value}: exit {out.returncode}: {out.stderr}")
+
+
+def status_bits(port):
+    return read(port, "status")["status"]["bits"]
+
+
+def stop(proc, timeout=5):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()

@@ -1,0 +1,1 @@
+tdh_gtest_dir(service DEPS tdh_service tdh_sim_world)
