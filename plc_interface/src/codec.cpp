@@ -147,4 +147,27 @@ Decoded decode(const Entry& e, std::span<const std::uint16_t> words) {
   return d;
 }
 
+std::vector<Decoded> decode_block(const RegisterMap& map, Block b, std::span<const std::uint16_t> words) {
+  std::vector<Decoded> out(map.entries().size());
+  for (auto& d : out) {
+    d.value = std::numeric_limits<double>::quiet_NaN();
+    d.status = CodecStatus::wrong_size;
+  }
+  for (EntryId id : map.block_entries(b)) {
+    const Entry& e = map.entry(id);
+    if (std::size_t{e.address} + e.word_count() > words.size()) continue;
+    out[id] = decode(e, words.subspan(e.address, e.word_count()));
+  }
+  return out;
+}
+
+CodecStatus encode_into(const RegisterMap& map, std::string_view name, double value_si, std::span<std::uint16_t> words) {
+  const Entry* e = map.find(name);
+  if (!e) return CodecStatus::out_of_range;
+  if (std::size_t{e->address} + e->word_count() > words.size()) return CodecStatus::wrong_size;
+  Encoded enc = encode(*e, value_si);
+  for (unsigned i = 0; i < e->word_count(); ++i) words[e->address + i] = enc.words[i];
+  return enc.status;
+}
+
 }  // namespace tdh::plc

@@ -127,3 +127,21 @@ TEST(Codec, BitFieldKeepsEveryBitAndFlagsUndefinedOnes) {
 
 }  // namespace
 }  // namespace tdh::plc
+
+namespace tdh::plc {
+namespace {
+
+TEST(BlockCodec, EncodeByNameThenDecodeTheWholeBlock) {
+  auto map = load_register_map(std::string(TDH_SOURCE_DIR) + "/config/register_map.yaml");
+  std::vector<std::uint16_t> hold(map->holding_size(), 0);
+  EXPECT_EQ(encode_into(*map, "encoder_theta1", -0.25, hold), CodecStatus::ok);
+  EXPECT_EQ(encode_into(*map, "encoder_d2", 1e9, hold), CodecStatus::out_of_range);
+  EXPECT_EQ(encode_into(*map, "no_such_entry", 1, hold), CodecStatus::out_of_range);
+  auto dec = decode_block(*map, Block::holding, hold);
+  EXPECT_DOUBLE_EQ(dec[*map->id("encoder_theta1")].value, -0.25);
+  EXPECT_EQ(dec[*map->id("encoder_d2")].status, CodecStatus::invalid_code);  // flagged, not obeyed
+  EXPECT_EQ(dec[*map->id("grab_x")].status, CodecStatus::wrong_size);        // other block
+}
+
+}  // namespace
+}  // namespace tdh::plc

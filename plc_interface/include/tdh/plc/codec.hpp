@@ -16,6 +16,8 @@
 #include <array>
 #include <cstdint>
 #include <span>
+#include <string_view>
+#include <vector>
 
 namespace tdh::plc {
 
@@ -55,6 +57,16 @@ struct CodeRange {
   std::int64_t max = 0;
 };
 CodeRange code_range(const Entry& e);
+
+// Whole-block helpers for fieldbus clients (the soft PLC, tdh-regs), which
+// read or write a block in one request.
+// Decodes every entry of block b from words[0..] = addresses 0..; the result
+// is indexed by EntryId (entries of the other block: status wrong_size).
+std::vector<Decoded> decode_block(const RegisterMap& map, Block b, std::span<const std::uint16_t> words);
+// Encodes a value by name into a block buffer (words[0] = address 0). Unknown
+// name or a buffer too short: out_of_range / wrong_size, nothing written.
+// An invalid value writes the invalid code and returns its status.
+CodecStatus encode_into(const RegisterMap& map, std::string_view name, double value_si, std::span<std::uint16_t> words);
 
 // Word helpers (high word first).
 inline std::uint32_t join_words(std::uint16_t hi, std::uint16_t lo) { return (std::uint32_t{hi} << 16) | lo; }
