@@ -74,14 +74,14 @@ std::optional<Joints> parse_jog(const std::string& s) {
   return Joints{a * kDeg, b, c * kDeg};
 }
 
-std::string status_line(const SoftPlc& plc, const VisionLink& link, const WorldState& w) {
+std::string status_line(const SoftPlc& plc, const VisionLink& link, const WorldState& w, double t0_s) {
   const auto& r = plc.last();
   const auto& n = plc.counters();
   const Joints& q = w.true_joints;
   return fmt::format(
       "t={:7.2f}s {}:{:<11} motion={:<8} q=({:+6.1f}deg {:5.3f}m {:+6.1f}deg) grabs {}/{} racked {} stops {} "
       "link={} gate={} ctr={} reads ok/fail {}/{}",
-      r.t_s - 0.0, plc.program().name(), plc.program().state_name(), to_string(r.motion_mode), q.theta1_rad / kDeg,
+      r.t_s - t0_s, plc.program().name(), plc.program().state_name(), to_string(r.motion_mode), q.theta1_rad / kDeg,
       q.d2_m, q.theta3_rad / kDeg, n.grabs_succeeded, n.grabs_attempted, n.pipes_racked, n.safety_stops,
       r.ctx.vision.link_ok ? "up" : "DOWN", r.ctx.gate.usable ? "ok" : to_string(r.ctx.gate.reason),
       r.ctx.vision.result_counter, link.stats().reads_ok, link.stats().reads_failed);
@@ -163,7 +163,9 @@ int run(const Options& o) {
   SoftPlc plc(world, pipes, spec, std::move(program), start, seed, t0);
   WorldTimeline timeline;
   ScanClock clock(spec.scan_period_s, t0 + spec.scan_period_s);
+  // The first write already carries the real encoder values, not zeros.
   PlcOutputs out;
+  out.encoder = start;
   const bool tty = isatty(STDOUT_FILENO) != 0;
   double next_status_s = t0;
   int exit_code = kExitOk;
@@ -179,7 +181,7 @@ int run(const Options& o) {
     if (truth) truth->write(plc, w);
 
     if (t >= next_status_s) {
-      const std::string line = status_line(plc, *link, w);
+      const std::string line = status_line(plc, *link, w, t0);
       if (tty) {
         std::printf("\r%s\033[K", line.c_str());
       } else {

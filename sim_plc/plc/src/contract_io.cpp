@@ -106,6 +106,7 @@ VisionInput ContractCodec::decode_input(std::span<const std::uint16_t> block) co
   in.calibration_done = bit(names::bit_calibration_done);
   in.calibration_failed = bit(names::bit_calibration_failed);
   in.fault = bit(names::bit_fault);
+  in.plc_link_ok = bit(names::bit_plc_link_ok);
   in.result_counter = get(need(names::result_counter), block).code;
   in.vision_heartbeat = get(need(names::vision_heartbeat), block).code;
 

@@ -260,16 +260,25 @@ bool CalibrationProgram::acked(const VisionInput& in, bool* failed) const {
 ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
   ProgramOutput o;
   const double t = ctx.t_s;
+  if (entered_s_ < 0.0) entered_s_ = t;
   const double in_state_s = t - entered_s_;
   bool nack = false;
   o.motion = MotionKind::hold;
   switch (state_) {
     case CalibState::start:
       if (!started_) {
-        started_ = true;
-        entered_s_ = t;
-        send(VisionCommand::calib_start);
-        spdlog::info("{}: operator start; requesting calibration mode", name());
+        // The box takes a command only while it sees our heartbeat, and the
+        // first sequence number it sees is a baseline, never a command: wait
+        // for plc_link_ok with the command registers at "none".
+        if (ctx.vision.link_ok && ctx.vision.plc_link_ok) {
+          started_ = true;
+          entered_s_ = t;
+          send(VisionCommand::calib_start);
+          spdlog::info("{}: operator start; requesting calibration mode", name());
+        } else if (in_state_s > spec_.ack_timeout_s) {
+          go(CalibState::failed, t, "the box does not see the PLC heartbeat");
+          fail("the vision box never reported plc_link_ok");
+        }
       } else if (acked(ctx.vision, &nack)) {
         go(CalibState::mount, t, "CALIB_START acknowledged");
       } else if (nack) {

@@ -242,6 +242,7 @@ struct ScriptedCalibBox {
     VisionInput in;
     in.link_ok = true;
     in.online = true;
+    in.plc_link_ok = scan > 20;  // the box needs a few heartbeats first
     in.vision_heartbeat = scan;
     in.result_counter = scan / 3;
     in.cmd_ack_seq = last_seq;
@@ -322,6 +323,24 @@ TEST(Calibration, NoAcknowledgementFailsWithinTheTimeout) {
   }
   EXPECT_EQ(dynamic_cast<CalibrationProgram&>(h.plc->program()).state(), CalibState::failed);
   EXPECT_NEAR(scans * kDt, h.spec.calibration.ack_timeout_s, 0.05);
+}
+
+TEST(Calibration, CommandWaitsForTheBoxToSeeTheHeartbeat) {
+  CalibRun r;
+  r.h.spec.calibration.rows = 2;
+  r.h.start(std::make_unique<CalibrationProgram>(r.h.world.robot, r.h.world.sweep, r.h.spec.calibration,
+                                                 r.h.spec.tripout.ready),
+            default_pipes());
+  PlcOutputs out;
+  for (std::uint32_t i = 1; i <= 20; ++i) {
+    r.h.t += kDt;
+    out = r.h.plc->scan(r.h.t, r.box.next(r.h.t, out, i));
+    EXPECT_EQ(out.command_seq, 0u) << "scan " << i;  // baseline while plc_link_ok is clear
+  }
+  r.h.t += kDt;
+  out = r.h.plc->scan(r.h.t, r.box.next(r.h.t, out, 21));
+  EXPECT_EQ(out.command, VisionCommand::calib_start);
+  EXPECT_EQ(out.command_seq, 1u);
 }
 
 TEST(Calibration, RasterAlternatesDirectionRowByRow) {

@@ -153,7 +153,7 @@ class CalibrationProgram : public Program {
   std::vector<Joints> raster_;
   std::size_t waypoint_ = 0;
   CalibState state_ = CalibState::start;
-  double entered_s_ = 0.0;
+  double entered_s_ = -1.0;  // < 0 until the first scan
   bool started_ = false;
   VisionCommand cmd_ = VisionCommand::none;
   std::uint16_t seq_;

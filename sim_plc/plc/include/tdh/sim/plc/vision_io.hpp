@@ -28,6 +28,7 @@ struct VisionInput {
   bool calibration_done = false;
   bool calibration_failed = false;
   bool fault = false;
+  bool plc_link_ok = false;   // the box sees our heartbeat (it takes commands only then)
   std::uint32_t result_counter = 0;
   std::uint32_t vision_heartbeat = 0;
   // Set-points: valid only when all three decoded valid (not the invalid
