@@ -3,4 +3,4 @@
 file(GLOB render_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 tdh_library(tdh_sim_render DIR ${CMAKE_CURRENT_SOURCE_DIR}
   SOURCES ${render_sources}
-  DEPS tdh_sim_world tdh_vision Threads::Threads)
+  DEPS tdh_sim_world tdh_vision tdh_drivers_camera Threads::Threads)

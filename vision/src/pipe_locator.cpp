@@ -22,6 +22,7 @@ const char* to_string(PipeStatus s) {
     case PipeStatus::no_stereo_match: return "no stereo band pair is a pipe of the expected diameter in the workspace";
     case PipeStatus::ambiguous: return "more than one plausible pipe";
     case PipeStatus::parallel_to_plane: return "pipe axis does not cross the gripper plane";
+    case PipeStatus::low_confidence: return "pipe axis too weakly supported";
   }
   return "unknown";
 }
@@ -473,6 +474,13 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
   const double support = std::min(1.0, static_cast<double>(c.inliers) / 100.0);
   const double resid = 1.0 / (1.0 + std::pow(c.axis1.rms_residual_m / 0.002, 2));
   result.confidence = share * support * resid;
+  if (result.confidence < cfg_.min_confidence) {
+    result.status = PipeStatus::low_confidence;
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "%s (confidence %.2f)", to_string(PipeStatus::low_confidence), result.confidence);
+    result.reason = buf;
+    return result;
+  }
   result.status = PipeStatus::found;
   return result;
 }

@@ -46,6 +46,7 @@ struct PipeLocatorConfig {
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
   int min_3d_points = 60;
   double ambiguity_m = 0.05;         // two candidates further apart than this: ambiguous...
+  double min_confidence = 0.7;       // below: reported as low_confidence, never as a grab point
   double rival_support = 0.2;        // ...when the weaker has at least this share of the stronger's points
 };
 
@@ -59,6 +60,7 @@ enum class PipeStatus : std::uint8_t {
   no_stereo_match,    // bands in both images, but no pair is a pipe of the expected diameter in the workspace
   ambiguous,          // more than one plausible pipe
   parallel_to_plane,  // Algorithm 4-1: the axis does not cross the plane
+  low_confidence,     // an axis was fitted but its support or residual is too weak to act on
 };
 const char* to_string(PipeStatus s);
 
