@@ -1,4 +1,4 @@
-#include "tdh/sim/camera_feed.hpp"
+#include "tdh/sim/feed/camera_feed.hpp"
 
 #include "tdh/drivers/camera/shm_ring.hpp"
 
@@ -7,7 +7,7 @@
 #include <ctime>
 #include <stdexcept>
 
-namespace tdh::sim {
+namespace tdh::sim::feed {
 
 namespace {
 
@@ -119,4 +119,4 @@ void CameraFeed::run() {
   }
 }
 
-}  // namespace tdh::sim
+}  // namespace tdh::sim::feed

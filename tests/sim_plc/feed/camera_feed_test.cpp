@@ -1,6 +1,6 @@
 // The simulator's camera feed end to end: the default world rendered into a
 // real POSIX shared-memory ring and read back with the drivers' ShmSource.
-#include "tdh/sim/camera_feed.hpp"
+#include "tdh/sim/feed/camera_feed.hpp"
 
 #include "tdh/drivers/camera/shm_ring.hpp"
 
@@ -13,7 +13,7 @@
 #include <thread>
 #include <vector>
 
-namespace tdh::sim {
+namespace tdh::sim::feed {
 namespace {
 
 using drivers::camera::ReadStatus;
@@ -147,4 +147,4 @@ TEST(CameraFeed, SecondStartOnARunningFeedIsRefused) {
 }
 
 }  // namespace
-}  // namespace tdh::sim
+}  // namespace tdh::sim::feed

@@ -15,6 +15,9 @@
 //
 // pause(true) simulates a stalled camera (no frames at all) for the
 // service's watchdog tests; pause(false) resumes at the next tick.
+//
+// (Namespace tdh::sim::feed keeps it apart from the smaller tdh::sim::CameraFeed
+// that sim_plc/render was growing at the same time; one of the two should go.)
 #include "tdh/sim/stereo_renderer.hpp"
 #include "tdh/sim/world.hpp"
 #include "tdh/sim/world_state.hpp"
@@ -32,7 +35,7 @@ namespace tdh::drivers::camera {
 class ShmRingWriter;
 }
 
-namespace tdh::sim {
+namespace tdh::sim::feed {
 
 struct CameraFeedStats {
   std::uint64_t frames_written = 0;  // pairs published
@@ -90,4 +93,4 @@ class CameraFeed {
   CameraFeedStats stats_;
 };
 
-}  // namespace tdh::sim
+}  // namespace tdh::sim::feed
