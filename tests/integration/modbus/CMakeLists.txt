@@ -7,9 +7,7 @@ endif()
 set(py /usr/bin/python3)  # Debian's, with python3-pymodbus 3.0
 set(env "TDH_SOURCE_DIR=${TDH_SOURCE_DIR}" "TDH_VISION=$<TARGET_FILE:tdh-vision>" "TDH_REGS=$<TARGET_FILE:tdh-regs>"
         "PYTHONDONTWRITEBYTECODE=1")
-# Peer tests that have been run green on a full build are listed here.
-set(TDH_MODBUS_PEER_TESTS "" CACHE STRING "")
-foreach(t ${TDH_MODBUS_PEER_TESTS})
+foreach(t tcp_peers rtu_peers watch_tmux)
   add_test(NAME modbus_${t} COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.py
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(modbus_${t} PROPERTIES LABELS integration TIMEOUT 90 ENVIRONMENT "${env}")
