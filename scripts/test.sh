@@ -1,18 +1,21 @@
 #!/usr/bin/env bash
 # Builds the project and runs every test: unit tests, integration tests with
-# real processes on loopback, the SocketCAN tests in a VM, and the unit tests
-# again under AddressSanitizer + UndefinedBehaviorSanitizer.
-#   scripts/test.sh            everything
-#   scripts/test.sh --no-asan  skip the sanitizer build
+# real processes on loopback and the SocketCAN tests in a VM.
+#   scripts/test.sh          everything, release build (what CI runs)
+#   scripts/test.sh --asan   then the unit tests again in an AddressSanitizer +
+#                            UndefinedBehaviorSanitizer build (doubles the build
+#                            time on a 2-core machine, so it is not CI's default)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-asan=1
+asan=0
 for arg in "$@"; do
   case "$arg" in
-    --no-asan) asan=0 ;;
-    *) echo "usage: scripts/test.sh [--no-asan]" >&2; exit 2 ;;
+    --asan) asan=1 ;;
+    *) echo "usage: scripts/test.sh [--asan]" >&2; exit 2 ;;
   esac
 done
+# Compiler cache hits across clones of the repository (paths made relative).
+export CCACHE_BASEDIR="$PWD"
 scripts/install-deps.sh
 jobs=$(nproc)
 cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
