@@ -22,7 +22,7 @@ def main():
     check(r.returncode == 2, f"bad config: exit 2 (got {r.returncode})")
     check("filter.lead_s" in r.stderr, "bad config: the message names filter.lead_s")
 
-    cfg = write_config(work, PORT, plc_contract={})
+    cfg = write_config(work, PORT, plc_contract={}, camera={"shm": {"name": f"/tdh_headless_{PORT}"}})
     proc = start_service(cfg, os.path.join(work, "service.log"))
     try:
         if not wait_port(PORT):
@@ -38,10 +38,10 @@ def main():
         # The PLC heartbeat brings the link up.
         for k in range(1, 8):
             write(PORT, "plc_heartbeat", k)
+            t_stop = time.time()  # the last change has arrived once tdh-regs returns
             time.sleep(0.1)
         check(status_bits(PORT)["plc_link_ok"], "heartbeat changing: plc_link_ok")
-        # ... and its loss takes it down (handshake timeout 1 s).
-        t_stop = time.time()
+        # ... and its loss takes it down (handshake timeout 1 s after the last change).
         while status_bits(PORT)["plc_link_ok"]:
             if time.time() - t_stop > 3.0:
                 fail("plc_link_ok still set 3 s after the heartbeat stopped")
