@@ -1,0 +1,68 @@
+#include "tdh/vision/detect_pipe.hpp"
+#include "tdh/vision/image_view.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace tdh::vision {
+namespace {
+
+// A vertical dark band between sub-pixel edges, box-filtered (exact pixel coverage).
+cv::Mat band(double left_edge, double right_edge, double bg = 160.0, double dark = 35.0) {
+  cv::Mat img(480, 640, CV_8UC1);
+  for (int x = 0; x < 640; ++x) {
+    const double cov = std::clamp(std::min(x + 0.5, right_edge) - std::max(x - 0.5, left_edge), 0.0, 1.0);
+    img.col(x).setTo(cv::Scalar(std::round(bg * (1 - cov) + dark * cov)));
+  }
+  return img;
+}
+
+WidthTable uniform(double lo, double hi) {
+  WidthTable t({640, 480}, 16);
+  std::fill(t.min_px.begin(), t.min_px.end(), static_cast<float>(lo));
+  std::fill(t.max_px.begin(), t.max_px.end(), static_cast<float>(hi));
+  return t;
+}
+
+TEST(DetectPipe, AreaEdgesLocateABoxFilteredBandToAFewHundredthsOfAPixel) {
+  for (double l : {300.0, 300.25, 300.5, 300.8}) {
+    const double r = l + 27.35;
+    const BandScan s = scan_dark_bands(band(l, r), uniform(20, 40));
+    ASSERT_EQ(s.exposure, ExposureVerdict::ok);
+    ASSERT_EQ(s.points.size(), 240u);
+    EXPECT_NEAR(s.points[0].centre_px.x(), 0.5 * (l + r), 0.03) << l;
+    EXPECT_NEAR(s.points[0].width_px, 27.35, 0.06) << l;
+  }
+}
+
+TEST(DetectPipe, BandsOfAnotherWidthOrTouchingTheBorderAreNotPipes) {
+  EXPECT_TRUE(scan_dark_bands(band(300, 312), uniform(20, 40)).points.empty());   // too narrow
+  EXPECT_TRUE(scan_dark_bands(band(300, 360), uniform(20, 40)).points.empty());   // too wide
+  EXPECT_TRUE(scan_dark_bands(band(-5, 25), uniform(20, 40)).points.empty());     // cut by the border
+  WidthTable nowhere({640, 480}, 16);                                             // no pipe expected anywhere
+  EXPECT_TRUE(scan_dark_bands(band(300, 330), nowhere).points.empty());
+}
+
+TEST(DetectPipe, OverexposedBlackAndFlatFramesAreJudgedBeforeScanning) {
+  EXPECT_EQ(scan_dark_bands(cv::Mat(480, 640, CV_8UC1, cv::Scalar(255)), uniform(20, 40)).exposure,
+            ExposureVerdict::overexposed);
+  EXPECT_EQ(scan_dark_bands(cv::Mat(480, 640, CV_8UC1, cv::Scalar(2)), uniform(20, 40)).exposure,
+            ExposureVerdict::too_dark);
+  EXPECT_EQ(scan_dark_bands(cv::Mat(480, 640, CV_8UC1, cv::Scalar(120)), uniform(20, 40)).exposure,
+            ExposureVerdict::no_contrast);
+}
+
+TEST(ImageView, ColourAnd16BitAreConvertedWrongSizeAndTypeRefused) {
+  const ImageSize size{640, 480};
+  EXPECT_TRUE(to_mono8(cv::Mat(480, 640, CV_8UC3, cv::Scalar(10, 20, 30)), size).converted);
+  const MonoImage m16 = to_mono8(cv::Mat(480, 640, CV_16UC1, cv::Scalar(65535)), size);
+  ASSERT_TRUE(m16.ok());
+  EXPECT_EQ(m16.gray.at<std::uint8_t>(0, 0), 255);
+  EXPECT_EQ(to_mono8(cv::Mat(240, 320, CV_8UC1), size).status, ImageStatus::wrong_size);
+  EXPECT_EQ(to_mono8(cv::Mat(480, 640, CV_32FC1), size).status, ImageStatus::unsupported_type);
+  EXPECT_EQ(to_mono8(cv::Mat(), size).status, ImageStatus::empty);
+}
+
+}  // namespace
+}  // namespace tdh::vision
