@@ -17,3 +17,8 @@ tdh_library(tdh_sim_plc DIR ${CMAKE_CURRENT_SOURCE_DIR}
 
 add_executable(tdh-simplc app/main.cpp)
 target_link_libraries(tdh-simplc PRIVATE tdh_sim_plc CLI11::CLI11 tdh_warnings)
+# The camera feed (--camera-shm) when the camera drivers and the renderer are built.
+if(TARGET tdh_sim_feed)
+  target_link_libraries(tdh-simplc PRIVATE tdh_sim_feed)
+  target_compile_definitions(tdh-simplc PRIVATE TDH_SIMPLC_CAMERA_FEED=1)
+endif()

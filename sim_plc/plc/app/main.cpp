@@ -6,6 +6,11 @@
 //   tdh-simplc --scenario config/scenarios/default.yaml --vision tcp://127.0.0.1:1502
 //              --program tripout|calibrate|idle|jog [--duration S] [--seed N]
 //              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
+//              [--camera-shm NAME [--fps N]]
+//
+// --camera-shm renders the world at each camera tick into the shared-memory
+// ring NAME (sim_plc/feed CameraFeed), which the vision box reads as its
+// cameras (camera: {type: shm, name: NAME}); without it nothing is rendered.
 //
 // Exit codes: 0 ok (program finished, or --duration elapsed without a failure);
 // 1 the vision box is unreachable at start or the link stayed lost for
@@ -23,6 +28,9 @@
 #include "tdh/sim/scenario_plc.hpp"
 #include "tdh/sim/world.hpp"
 #include "tdh/sim/world_state.hpp"
+#ifdef TDH_SIMPLC_CAMERA_FEED
+#include "tdh/sim/feed/camera_feed.hpp"
+#endif
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -64,6 +72,8 @@ struct Options {
   std::string jog;
   double status_period_s = 1.0;
   std::string log_level = "info";
+  std::string camera_shm;  // empty: no rendering
+  double fps = 0.0;        // 0: the scenario's camera_feed.frame_rate_hz
 };
 
 std::optional<Joints> parse_jog(const std::string& s) {
@@ -162,6 +172,25 @@ int run(const Options& o) {
   const double t0 = monotonic_now_s();
   SoftPlc plc(world, pipes, spec, std::move(program), start, seed, t0);
   WorldTimeline timeline;
+#ifdef TDH_SIMPLC_CAMERA_FEED
+  // Declared after the timeline it reads, so it stops before the timeline goes.
+  std::unique_ptr<feed::CameraFeed> camera;
+  if (!o.camera_shm.empty()) {
+    const double fps = o.fps > 0.0 ? o.fps : spec.camera_frame_rate_hz;
+    camera = std::make_unique<feed::CameraFeed>(world, RenderOptions{}, o.camera_shm, fps, seed);
+    std::string cam_err;
+    if (!camera->start([&timeline](double t_s) { return timeline.at(t_s); }, &cam_err)) {
+      spdlog::error("camera feed {}: {}", o.camera_shm, cam_err);
+      return kExitBadInput;
+    }
+    spdlog::info("camera feed: {} at {:.1f} fps", o.camera_shm, fps);
+  }
+#else
+  if (!o.camera_shm.empty()) {
+    spdlog::error("--camera-shm: tdh-simplc was built without the camera feed (drivers/camera)");
+    return kExitBadInput;
+  }
+#endif
   ScanClock clock(spec.scan_period_s, t0 + spec.scan_period_s);
   // The first write already carries the real encoder values, not zeros.
   PlcOutputs out;
@@ -227,6 +256,14 @@ int run(const Options& o) {
       static_cast<unsigned long long>(link->stats().reads_ok), static_cast<unsigned long long>(link->stats().reads_failed),
       exit_code);
   (void)overruns_logged;
+#ifdef TDH_SIMPLC_CAMERA_FEED
+  if (camera) {
+    const feed::CameraFeedStats cs = camera->stats();
+    std::printf("camera: frames %llu, overruns %llu, ticks without state %llu, render max %.2f ms\n",
+                static_cast<unsigned long long>(cs.frames_written), static_cast<unsigned long long>(cs.overruns),
+                static_cast<unsigned long long>(cs.no_state), cs.max_render_s * 1000.0);
+  }
+#endif
   if (plc.program().status() == ProgramStatus::failed) {
     std::printf("program failed: %s\n", plc.program().failure().c_str());
   }
@@ -254,6 +291,9 @@ int main(int argc, char** argv) {
   app.add_option("--status-period", o.status_period_s, "Status line period when stdout is not a terminal (s)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--camera-shm", o.camera_shm, "Render the cameras into shared-memory ring NAME (default: none)");
+  app.add_option("--fps", o.fps, "Camera frame rate (default: the scenario's camera_feed.frame_rate_hz)")
+      ->check(CLI::Range(0.5, 200.0));
   app.add_option("--log-level", o.log_level, "spdlog level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();
