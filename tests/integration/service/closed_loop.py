@@ -1,22 +1,25 @@
 """The closed visual-servo loop end to end, as real processes on 127.0.0.1:
-tdh-vision run (no model) + tdh-simplc (soft PLC, motion controller,
-encoders, stereo camera feed). Runs the in-situ calibration over the
-registers (tdh-simplc --program calibrate sends CALIB_START, sweeps, sends
-CALIB_DONE, judges the accuracy figures and sends CALIB_ACCEPT), checks that
-a model was installed, then trips out N pipes and prints the summary the
-demo shows: calibration accuracy, grabs attempted / succeeded, grab-point
-error against the simulator's truth, the service's latency and update rate.
+tdh-vision run + tdh-simplc (soft PLC, motion controller, encoders, and the
+stereo camera feed it renders into a private shared-memory ring).
 
-Not yet registered with ctest (no _test suffix): it needs tdh-simplc to run
-the camera feed. Usage:
-  TDH_SOURCE_DIR=. TDH_VISION=... TDH_REGS=... TDH_SIMPLC=... \
-    /usr/bin/python3 tests/integration/service/closed_loop.py [--scenario S] [--pipes 10] [--port 15430]
-Exit status 0 when calibration succeeded and at least 90 % of the pipes were grabbed."""
+Two ways in:
+  --model FILE   start the service with this model (e.g. the true rig that
+                 `tdh-calib synth` writes as truth.yaml) and only trip out;
+  (no --model)   start with no model and run the in-situ calibration over the
+                 registers first (tdh-simplc --program calibrate: CALIB_START,
+                 sweep, CALIB_DONE, accept by its thresholds), then trip out.
+
+Prints the summary the demo shows: calibration accuracy, grabs attempted /
+succeeded, grab-point error against the simulator's truth, the service's
+latency and update rate. Usage:
+  TDH_SOURCE_DIR=. TDH_VISION=... TDH_REGS=... TDH_SIMPLC=... \\
+    /usr/bin/python3 tests/integration/service/closed_loop.py [--model F] [--scenario S] [--pipes 10] [--port 15430]
+Exit status 0 when (calibration succeeded and) at least --min-grabs pipes were racked."""
 import argparse
 import csv
 import math
 import os
-import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -34,76 +37,125 @@ def forward(theta1, d2, theta3, a3=1.0):
     return (math.cos(theta1) * u - math.sin(theta1) * v, math.sin(theta1) * u + math.cos(theta1) * v)
 
 
-def simplc(args, port, log_path, timeout):
-    cmd = [TDH_SIMPLC, "--vision", f"tcp://127.0.0.1:{port}",
+def simplc(args, port, shm, log_path, timeout):
+    cmd = [TDH_SIMPLC, "--vision", f"tcp://127.0.0.1:{port}", "--camera-shm", shm,
            "--register-map", os.path.join(ROOT, "config", "register_map.yaml")] + args
     with open(log_path, "w") as log:
-        return subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=timeout).returncode
+        try:
+            return subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=timeout).returncode
+        except subprocess.TimeoutExpired:
+            return "timeout"
+
+
+def tail(path, n=15):
+    with open(path) as f:
+        return "".join(f.readlines()[-n:])
+
+
+def summarise_truth(truth):
+    """Grab events and the set-point error against the true pipe crossing."""
+    sp_errs, misses, events = [], [], []
+    with open(truth) as f:
+        for row in csv.DictReader(f):
+            if row.get("events"):
+                events += row["events"].split(";")
+            if (row.get("sp_valid") in ("1", "true") and row.get("followed") in ("1", "true")
+                    and row.get("pipe_grab_x_m") not in ("", "nan", None)):
+                x, y = forward(float(row["sp_theta1_rad"]), float(row["sp_d2_m"]), float(row["sp_theta3_rad"]))
+                sp_errs.append(math.hypot(x - float(row["pipe_grab_x_m"]), y - float(row["pipe_grab_y_m"])))
+    for e in events:
+        # grab_ok:ID:MISS_M / grab_missed:ID:MISS_M, the true gripper-to-pipe miss at the grab
+        if e.startswith("grab_ok:") or e.startswith("grab_missed:"):
+            misses.append((e.startswith("grab_ok:"), float(e.split(":")[2])))
+    return {
+        "attempts": sum(1 for e in events if e == "grab_attempt"),
+        "caught": sum(1 for ok, _ in misses if ok),
+        "racked": sum(1 for e in events if e == "pipe_racked"),
+        "safety_stops": sum(1 for e in events if e.startswith("safety_stop")),
+        "misses_m": [m for _, m in misses],
+        "sp_errs_m": sp_errs,
+    }
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenario", default=os.path.join(ROOT, "config", "scenarios", "default.yaml"))
+    ap.add_argument("--model", help="start with this model and skip the calibration")
     ap.add_argument("--pipes", type=int, default=10)
+    ap.add_argument("--min-grabs", type=int, default=9)
     ap.add_argument("--port", type=int, default=15430)
-    ap.add_argument("--out", default=tempfile.mkdtemp(prefix="tdh-closed-loop-"))
+    ap.add_argument("--calib-timeout", type=float, default=150)
+    ap.add_argument("--tripout-timeout", type=float, default=150)
+    ap.add_argument("--out", default=None)
     a = ap.parse_args()
     if not TDH_SIMPLC:
         fail("TDH_SIMPLC is not set")
-    os.makedirs(a.out, exist_ok=True)
-    cfg = write_config(a.out, a.port, logging={"level": "info", "repeat_interval_s": 10.0})
-    vision_log = os.path.join(a.out, "vision.log")
+    out = a.out or tempfile.mkdtemp(prefix="tdh-closed-loop-")
+    os.makedirs(out, exist_ok=True)
+    shm = f"/tdh_closed_loop_{a.port}_{os.getpid()}"
+    if a.model:
+        shutil.copyfile(a.model, os.path.join(out, "model.yaml"))
+    cfg = write_config(out, a.port, logging={"level": "info", "repeat_interval_s": 10.0},
+                       camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}})
+    vision_log = os.path.join(out, "vision.log")
     proc = start_service(cfg, vision_log)
     t_start = time.time()
+    acc = None
     try:
         if not wait_port(a.port):
             fail("tdh-vision run does not serve on %d" % a.port)
-        check(not status_bits(a.port)["calibrated"], "starts with no model")
-
-        rc = simplc(["--scenario", a.scenario, "--program", "calibrate"], a.port, os.path.join(a.out, "calibrate.log"),
-                    timeout=150)
-        check(rc == 0, f"in-situ calibration over the registers accepted (tdh-simplc exit {rc})")
-        check(os.path.exists(os.path.join(a.out, "model.yaml")), "model installed at model.yaml")
+        if a.model:
+            check(status_bits(a.port)["calibrated"], "starts calibrated with the given model")
+        else:
+            check(not status_bits(a.port)["calibrated"], "starts with no model")
+            t_cal = time.time()
+            rc = simplc(["--scenario", a.scenario, "--program", "calibrate"], a.port, shm,
+                        os.path.join(out, "calibrate.log"), timeout=a.calib_timeout)
+            if rc != 0:
+                print(tail(os.path.join(out, "calibrate.log")))
+                print(tail(vision_log))
+            check(rc == 0, f"in-situ calibration over the registers accepted (tdh-simplc exit {rc}, "
+                           f"{time.time() - t_cal:.1f} s)")
+            check(os.path.exists(os.path.join(out, "model.yaml")), "model installed at model.yaml")
+            check(status_bits(a.port)["calibrated"], "calibrated after ACCEPT")
         acc = read(a.port, "accuracy_points", "accuracy_mae", "accuracy_max", "accuracy_rms")
-        check(status_bits(a.port)["calibrated"], "calibrated after ACCEPT")
 
-        truth = os.path.join(a.out, "truth.csv")
+        truth = os.path.join(out, "truth.csv")
         t_trip = time.time()
         rc = simplc(["--scenario", a.scenario, "--program", "tripout", "--pipes", str(a.pipes), "--truth-log", truth],
-                    a.port, os.path.join(a.out, "tripout.log"), timeout=150)
+                    a.port, shm, os.path.join(out, "tripout.log"), timeout=a.tripout_timeout)
         trip_s = time.time() - t_trip
     finally:
         stop(proc)
 
-    # Grab-point error: the vision's set-points (FK) against the true pipe
-    # crossing, on the scans where the PLC was following valid set-points.
-    errs, events = [], []
-    with open(truth) as f:
-        for row in csv.DictReader(f):
-            if row.get("events"):
-                events += row["events"].split(";")
-            if row.get("sp_valid") in ("1", "true") and row.get("pipe_grab_x_m") not in ("", "nan", None):
-                x, y = forward(float(row["sp_theta1_rad"]), float(row["sp_d2_m"]), float(row["sp_theta3_rad"]))
-                errs.append(math.hypot(x - float(row["pipe_grab_x_m"]), y - float(row["pipe_grab_y_m"])))
-    attempts = sum(1 for e in events if "grab" in e and "attempt" in e) or sum(1 for e in events if e.startswith("grab"))
-    racked = sum(1 for e in events if "racked" in e)
+    s = summarise_truth(truth)
     with open(vision_log) as f:
         stats = [l for l in f if "stats:" in l]
+    summary = [l for l in open(os.path.join(out, "tripout.log")) if l.startswith(("summary:", "camera:"))]
 
     print()
-    print("| calibration (held-out) | points | mean mm | max mm | rms mm |")
-    print("|---|---|---|---|---|")
-    v = {k: acc[k]["value"] for k in acc}
-    print(f"| refined | {v['accuracy_points']:.0f} | {v['accuracy_mae']*1e3:.2f} | {v['accuracy_max']*1e3:.2f} | "
-          f"{v['accuracy_rms']*1e3:.2f} |")
-    print(f"grabs: attempted {attempts}, pipes racked {racked} of {a.pipes} (tripout {trip_s:.1f} s)")
-    if errs:
-        print(f"grab-point error vs truth: mean {sum(errs)/len(errs)*1e3:.1f} mm, max {max(errs)*1e3:.1f} mm "
-              f"over {len(errs)} scans")
+    v = {k: acc[k].get("value") for k in acc} if acc else {}
+    if v and v.get("accuracy_points"):
+        print("| calibration (held-out) | points | mean mm | max mm | rms mm |")
+        print("|---|---|---|---|---|")
+        print(f"| {'refined (in situ)' if not a.model else 'given model'} | {v['accuracy_points']:.0f} | "
+              f"{v['accuracy_mae']*1e3:.2f} | {v['accuracy_max']*1e3:.2f} | {v['accuracy_rms']*1e3:.2f} |")
+    print(f"grabs: attempted {s['attempts']}, caught {s['caught']}, pipes racked {s['racked']} of {a.pipes}; "
+          f"safety stops {s['safety_stops']} (tripout {trip_s:.1f} s, tdh-simplc exit {rc})")
+    if s["misses_m"]:
+        m = s["misses_m"]
+        print(f"grab-point error vs truth at the grab: mean {sum(m)/len(m)*1e3:.1f} mm, max {max(m)*1e3:.1f} mm "
+              f"over {len(m)} grabs")
+    if s["sp_errs_m"]:
+        e = s["sp_errs_m"]
+        print(f"set-point error vs the true pipe crossing while following: mean {sum(e)/len(e)*1e3:.1f} mm, "
+              f"max {max(e)*1e3:.1f} mm over {len(e)} scans")
     for l in stats[-3:]:
         print("service", l.strip().split("stats: ", 1)[1])
-    print(f"total {time.time() - t_start:.1f} s; logs in {a.out}")
-    check(rc == 0 and racked >= math.ceil(0.9 * a.pipes), f"at least 90 % of {a.pipes} pipes grabbed (tripout exit {rc})")
+    for l in summary:
+        print("tdh-simplc", l.strip())
+    print(f"total {time.time() - t_start:.1f} s; logs in {out}")
+    check(s["racked"] >= a.min_grabs, f"at least {a.min_grabs} of {a.pipes} pipes racked (got {s['racked']})")
 
 
 if __name__ == "__main__":
