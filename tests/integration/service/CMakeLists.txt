@@ -10,7 +10,7 @@ set(tests service_headless_test)
 # The closed loop needs the soft PLC with its camera feed, and tdh-calib for the true model.
 if(TARGET tdh-simplc AND TARGET tdh_sim_feed AND TARGET tdh-calib)
   list(APPEND env "TDH_SIMPLC=$<TARGET_FILE:tdh-simplc>" "TDH_CALIB=$<TARGET_FILE:tdh-calib>")
-  list(APPEND tests closed_loop_truth_test)
+  list(APPEND tests closed_loop_truth_test closed_loop_calibration_test)
 endif()
 foreach(name IN LISTS tests)
   add_test(NAME ${name} COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.py WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
