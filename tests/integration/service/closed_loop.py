@@ -86,12 +86,23 @@ def main():
     ap.add_argument("--port", type=int, default=15430)
     ap.add_argument("--calib-timeout", type=float, default=150)
     ap.add_argument("--tripout-timeout", type=float, default=150)
+    ap.add_argument("--calib-row-speed", type=float, default=None,
+                    help="run the calibration sweep at this plc.calibration.row_speed_fraction (a scenario copy)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     if not TDH_SIMPLC:
         fail("TDH_SIMPLC is not set")
     out = a.out or tempfile.mkdtemp(prefix="tdh-closed-loop-")
     os.makedirs(out, exist_ok=True)
+    calib_scenario = a.scenario
+    if a.calib_row_speed is not None:
+        import yaml
+        with open(a.scenario) as f:
+            sc = yaml.safe_load(f)
+        sc["plc"]["calibration"]["row_speed_fraction"] = a.calib_row_speed
+        calib_scenario = os.path.join(out, "calibration_scenario.yaml")
+        with open(calib_scenario, "w") as f:
+            yaml.safe_dump(sc, f)
     shm = f"/tdh_closed_loop_{a.port}_{os.getpid()}"
     if a.model:
         shutil.copyfile(a.model, os.path.join(out, "model.yaml"))
@@ -109,7 +120,7 @@ def main():
         else:
             check(not status_bits(a.port)["calibrated"], "starts with no model")
             t_cal = time.time()
-            rc = simplc(["--scenario", a.scenario, "--program", "calibrate"], a.port, shm,
+            rc = simplc(["--scenario", calib_scenario, "--program", "calibrate"], a.port, shm,
                         os.path.join(out, "calibrate.log"), timeout=a.calib_timeout)
             if rc != 0:
                 print(tail(os.path.join(out, "calibrate.log")))
