@@ -14,5 +14,13 @@ if(TARGET tdh-simplc AND TARGET tdh_sim_feed AND TARGET tdh-calib)
 endif()
 foreach(name IN LISTS tests)
   add_test(NAME ${name} COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.py WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 90 ENVIRONMENT "${env}")
+  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 150 ENVIRONMENT "${env}")
+endforeach()
+# The closed loops run three real-time processes (renderer at 30 Hz, service,
+# soft PLC): on a 2-core machine they must not share the CPU with each other
+# or with the emulated VM.
+foreach(name IN ITEMS closed_loop_truth_test closed_loop_calibration_test)
+  if(name IN_LIST tests)
+    set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
+  endif()
 endforeach()
