@@ -40,6 +40,47 @@ LedDetection detect_leds(const cv::Mat& img, const LedDetectorConfig& cfg) {
   return detect_leds(img, cfg, scratch);
 }
 
+namespace {
+// The centroid of the above-threshold core alone is pulled towards the pixel
+// grid (only a handful of pixels carry weight). Recompute it over the
+// component's box grown by a margin, weighting each pixel by its height above
+// the local background (the mean of the window's border ring) less a small
+// floor, so the spot's flanks count symmetrically. Falls back to the core
+// centroid when the window has no usable signal.
+template <typename C>
+Vec2 refine_centroid(const cv::Mat& img, const C& c, const Vec2& core) {
+  constexpr int kMargin = 3;
+  const int x0 = std::max(0, c.min_x - kMargin), x1 = std::min(img.cols - 1, c.max_x + kMargin);
+  const int y0 = std::max(0, c.min_y - kMargin), y1 = std::min(img.rows - 1, c.max_y + kMargin);
+  double ring = 0.0;
+  int n_ring = 0;
+  for (int y = y0; y <= y1; ++y) {
+    const std::uint8_t* row = img.ptr<std::uint8_t>(y);
+    for (int x = x0; x <= x1; ++x) {
+      if (y == y0 || y == y1 || x == x0 || x == x1) {
+        ring += row[x];
+        ++n_ring;
+      }
+    }
+  }
+  if (n_ring == 0) return core;
+  const double floor_dn = ring / n_ring + 0.05 * (c.peak - ring / n_ring);
+  double sw = 0.0, swx = 0.0, swy = 0.0;
+  for (int y = y0; y <= y1; ++y) {
+    const std::uint8_t* row = img.ptr<std::uint8_t>(y);
+    for (int x = x0; x <= x1; ++x) {
+      const double w = row[x] - floor_dn;
+      if (w <= 0.0) continue;
+      sw += w;
+      swx += w * x;
+      swy += w * y;
+    }
+  }
+  if (!(sw > 0.0)) return core;
+  return {swx / sw, swy / sw};
+}
+}  // namespace
+
 LedDetection detect_leds(const cv::Mat& img, const LedDetectorConfig& cfg, LedScratch& scratch) {
   LedDetection out;
   if (img.empty() || img.type() != CV_8UC1) return out;
@@ -139,7 +180,7 @@ LedDetection detect_leds(const cv::Mat& img, const LedDetectorConfig& cfg, LedSc
       ++out.rejected_shape;
       continue;
     }
-    out.blobs.push_back({Vec2(c.swx / c.sw, c.swy / c.sw), c.area, c.peak});
+    out.blobs.push_back({refine_centroid(img, c, Vec2(c.swx / c.sw, c.swy / c.sw)), c.area, c.peak});
   }
   std::sort(out.blobs.begin(), out.blobs.end(),
             [](const LedBlob& a, const LedBlob& b) { return a.centre_px.y() < b.centre_px.y(); });
