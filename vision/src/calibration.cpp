@@ -352,19 +352,23 @@ DltSolution dlt_hartley(std::span<const Vec3> p1, std::span<const Vec2> observed
   return out;
 }
 
+SampleArrays split_samples(std::span<const CalibrationSample> samples) {
+  SampleArrays out;
+  out.p1.reserve(samples.size());
+  out.left_px.reserve(samples.size());
+  out.right_px.reserve(samples.size());
+  for (const auto& s : samples) {
+    out.p1.push_back(torso_point(s));
+    out.left_px.push_back(s.left_px);
+    out.right_px.push_back(s.right_px);
+  }
+  return out;
+}
+
 CalibrationResult calibrate_dlt_hartley(std::span<const CalibrationSample> samples, ImageSize image,
                                         std::optional<DistortionCorrection> left,
                                         std::optional<DistortionCorrection> right, const ExcitationLimits& lim) {
-  std::vector<Vec3> p1;
-  std::vector<Vec2> l, r;
-  p1.reserve(samples.size());
-  l.reserve(samples.size());
-  r.reserve(samples.size());
-  for (const auto& s : samples) {
-    p1.push_back(torso_point(s));
-    l.push_back(s.left_px);
-    r.push_back(s.right_px);
-  }
+  const auto [p1, l, r] = split_samples(samples);
   CalibrationResult out;
   const DltSolution sl = dlt_hartley(p1, l, left, lim);
   if (!sl.ok()) {

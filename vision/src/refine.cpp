@@ -280,16 +280,7 @@ CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec
 RefineResult refine_stereo(const StereoModel& dlt_model, std::span<const CalibrationSample> samples,
                            const RefineOptions& opt) {
   RefineResult out;
-  std::vector<Vec3> p1;
-  std::vector<Vec2> l, r;
-  p1.reserve(samples.size());
-  l.reserve(samples.size());
-  r.reserve(samples.size());
-  for (const auto& s : samples) {
-    p1.push_back(torso_point(s));
-    l.push_back(s.left_px);
-    r.push_back(s.right_px);
-  }
+  const auto [p1, l, r] = split_samples(samples);
   const auto il = decompose_projection(dlt_model.H_left);
   const auto ir = decompose_projection(dlt_model.H_right);
   if (!il || !ir) {

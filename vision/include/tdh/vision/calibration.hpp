@@ -20,6 +20,7 @@
 
 #include <optional>
 #include <span>
+#include <vector>
 #include <string>
 
 namespace tdh::vision {
@@ -34,6 +35,15 @@ struct CalibrationSample {
 
 // p1 = inv(0T1(theta1)) p0.
 inline Vec3 torso_point(const CalibrationSample& s) { return base_to_torso(s.theta1_rad, s.p0); }
+
+// The samples as three parallel arrays (torso-frame points, left and right
+// pixels), the form the point-set solvers (Hartley DLT, refinement) take.
+struct SampleArrays {
+  std::vector<Vec3> p1;
+  std::vector<Vec2> left_px;
+  std::vector<Vec2> right_px;
+};
+SampleArrays split_samples(std::span<const CalibrationSample> samples);
 
 // Observed -> ideal pixels through an optional correction (identity without one), thesis 3.7.
 Vec2 apply_correction(const std::optional<DistortionCorrection>& c, const Vec2& observed_px);
