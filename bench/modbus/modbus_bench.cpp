@@ -1,10 +1,21 @@
-// Modbus TCP server figures on loopback (ports 15050-15051):
-//  - round trip of a full input-block read (FC04, 45 registers), p50/p99,
-//    with 1 and 4 clients each polling every 10 ms while a publisher swaps
-//    results at 100 Hz (target p99 < 300 us);
-//  - requests/s of one client flat out against our server and against a
-//    bare libmodbus loop (modbus_receive + modbus_reply on a modbus_mapping)
-//    in the same run, and the ratio bare/ours (target: ours costs < 1.3x).
+// Modbus TCP server figures on loopback (ports 15050-15051), ours against a
+// bare libmodbus server measured the same way in the same run:
+//  - round trip of a full input-block read (FC04, the whole input block),
+//    p50 / p99 / p99.9 / max, with 1 and 4 clients each polling every 10 ms
+//    (random phases, like independent PLCs and HMIs) while a publisher swaps
+//    results into the register image at 100 Hz (target p99 < 300 us). Ours
+//    and bare alternate in short rounds so a change of the machine's load
+//    hits both; thousands of polls per server and configuration, so p99 is
+//    not the second-worst sample;
+//  - requests/s of one client flat out against each (alternating rounds
+//    too), and the ratio of time per request ours / bare (target < 1.3).
+// The bare server is libmodbus' own multi-client loop (select over every
+// socket, modbus_receive, modbus_reply on a modbus_mapping_t), the loop of
+// libmodbus' tests/bandwidth-server-many-up.c: the floor of what any server
+// on this machine can answer in, wake-up jitter included.
+//
+// TDH_BENCH_POLL_SCALE=0.2 shortens the polling phases (quick look); the
+// default run takes about 50 s.
 #include "tdh/drivers/modbus/client.hpp"
 #include "tdh/drivers/modbus/server.hpp"
 #include "tdh/plc/names.hpp"
@@ -12,12 +23,17 @@
 #include <benchmark/benchmark.h>
 #include <spdlog/spdlog.h>
 
+#include <sys/select.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <random>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -28,12 +44,29 @@ using Clock = std::chrono::steady_clock;
 
 constexpr std::uint16_t kOurPort = 15050;
 constexpr std::uint16_t kBarePort = 15051;
+constexpr auto kPollPeriod = std::chrono::milliseconds(10);
 
 std::shared_ptr<const plc::RegisterMap> product_map() {
   static auto map = plc::load_register_map(std::string(TDH_SOURCE_DIR) + "/config/register_map.yaml");
   return map;
 }
 
+double poll_scale() {
+  const char* s = std::getenv("TDH_BENCH_POLL_SCALE");
+  const double v = s ? std::atof(s) : 1.0;
+  return v > 0 ? v : 1.0;
+}
+
+std::string load_average() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  f >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+// Our server on the product map, and the publisher that swaps a new result
+// into its image every 10 ms for the whole run (it loads the machine the
+// same way while the bare server is measured).
 struct OurServer {
   plc::RegisterImage image{product_map()};
   drivers::modbus::TcpServer server{image, [] {
@@ -43,7 +76,28 @@ struct OurServer {
                                       c.max_clients = 8;
                                       return c;
                                     }()};
-  OurServer() { server.start(); }
+  std::atomic<bool> stop{false};
+  std::thread publisher;
+  OurServer() {
+    server.start();
+    publisher = std::thread([this] {
+      auto next = Clock::now();
+      for (int i = 0; !stop; ++i) {
+        image.update_input([&](plc::InputUpdate& u) {
+          u.set(plc::names::grab_x, 0.001 * (i % 1000));
+          u.set(plc::names::grab_y, 1.5 + 0.0001 * (i % 1000));
+          u.set(plc::names::result_counter, i % 65536);
+        });
+        next += kPollPeriod;
+        std::this_thread::sleep_until(next);
+      }
+    });
+  }
+  ~OurServer() {
+    stop = true;
+    publisher.join();
+    server.stop();
+  }
 };
 
 OurServer& ours() {
@@ -51,33 +105,56 @@ OurServer& ours() {
   return s;
 }
 
-// libmodbus' own server loop, the baseline: one client at a time.
+// libmodbus' own many-clients server loop, the baseline.
 struct BareServer {
   std::thread thread;
   std::atomic<bool> stop{false};
   BareServer() {
-    thread = std::thread([this] {
-      modbus_t* ctx = modbus_new_tcp("127.0.0.1", kBarePort);
-      modbus_mapping_t* mapping = modbus_mapping_new(0, 0, 0, product_map()->input_size());
-      int listen_fd = modbus_tcp_listen(ctx, 1);
-      std::uint8_t req[MODBUS_TCP_MAX_ADU_LENGTH];
+    modbus_t* ctx = modbus_new_tcp("127.0.0.1", kBarePort);
+    const int listen_fd = modbus_tcp_listen(ctx, 8);
+    thread = std::thread([this, ctx, listen_fd] {
+      modbus_mapping_t* mapping = modbus_mapping_new(0, 0, 0, static_cast<int>(product_map()->input_size()));
+      std::uint8_t query[MODBUS_TCP_MAX_ADU_LENGTH];
+      fd_set clients;
+      FD_ZERO(&clients);
+      FD_SET(listen_fd, &clients);
+      int max_fd = listen_fd;
       while (!stop) {
-        int fd = modbus_tcp_accept(ctx, &listen_fd);
-        if (fd < 0) break;
-        for (;;) {
-          int rc = modbus_receive(ctx, req);
+        fd_set ready = clients;
+        timeval tv{0, 100000};  // look at `stop` now and then
+        if (::select(max_fd + 1, &ready, nullptr, nullptr, &tv) < 0) break;
+        for (int fd = 0; fd <= max_fd; ++fd) {
+          if (!FD_ISSET(fd, &ready)) continue;
+          if (fd == listen_fd) {
+            int listen_copy = listen_fd;
+            const int c = modbus_tcp_accept(ctx, &listen_copy);
+            if (c >= 0) {
+              FD_SET(c, &clients);
+              max_fd = std::max(max_fd, c);
+            }
+            continue;
+          }
+          modbus_set_socket(ctx, fd);
+          const int rc = modbus_receive(ctx, query);
           if (rc > 0) {
-            modbus_reply(ctx, req, rc, mapping);
+            modbus_reply(ctx, query, rc, mapping);
           } else if (rc < 0) {
-            break;
+            ::close(fd);
+            FD_CLR(fd, &clients);
           }
         }
-        ::close(fd);
       }
+      for (int fd = 0; fd <= max_fd; ++fd) {
+        if (FD_ISSET(fd, &clients)) ::close(fd);
+      }
+      modbus_set_socket(ctx, -1);
       modbus_mapping_free(mapping);
       modbus_free(ctx);
     });
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ~BareServer() {
+    stop = true;
+    thread.join();
   }
 };
 
@@ -86,105 +163,182 @@ BareServer& bare() {
   return s;
 }
 
-double g_ours_rps = 0, g_bare_rps = 0;
+struct Percentiles {
+  std::size_t n = 0;
+  double p50 = 0, p99 = 0, p999 = 0, max = 0;
+};
 
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
+Percentiles percentiles(std::vector<double> v) {
+  Percentiles p;
+  if (v.empty()) return p;
   std::sort(v.begin(), v.end());
-  return v[static_cast<std::size_t>(p * static_cast<double>(v.size() - 1))];
+  auto at = [&](double q) { return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5)]; };
+  p.n = v.size();
+  p.p50 = at(0.50);
+  p.p99 = at(0.99);
+  p.p999 = at(0.999);
+  p.max = v.back();
+  return p;
 }
 
-void BM_FullBlockRoundTrip_Poll10ms(benchmark::State& state) {
-  OurServer& s = ours();
-  const int clients = static_cast<int>(state.range(0));
-  constexpr int kPolls = 150;  // 1.5 s per client
-  std::atomic<bool> stop_pub{false};
-  std::thread publisher([&] {
-    for (int i = 0; !stop_pub; ++i) {
-      s.image.update_input([&](plc::InputUpdate& u) {
-        u.set(plc::names::grab_x, 0.001 * (i % 1000));
-        u.set(plc::names::result_counter, i % 65536);
-      });
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-  });
-  std::vector<double> all;
-  for (auto _ : state) {
-    std::vector<std::vector<double>> lat(clients);
-    std::vector<std::thread> threads;
-    for (int k = 0; k < clients; ++k) {
-      threads.emplace_back([&, k] {
-        auto c = drivers::modbus::Client::tcp("127.0.0.1", kOurPort);
-        if (!c.connect().ok()) return;
-        std::vector<std::uint16_t> w(product_map()->input_size());
-        auto next = Clock::now();
-        for (int i = 0; i < kPolls; ++i) {
-          next += std::chrono::milliseconds(10);
-          const auto t0 = Clock::now();
-          if (c.read_input(0, w).ok()) {
-            lat[k].push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
-          }
-          std::this_thread::sleep_until(next);
+// `clients` threads, each connected to `port`, each reading the whole input
+// block every 10 ms from a random phase for `duration`; appends the round
+// trips in microseconds. Returns false if a client could not connect or a
+// read failed (a failed read is not a latency).
+bool poll_round(std::uint16_t port, int clients, Clock::duration duration, std::mt19937& rng,
+                std::vector<double>& out) {
+  std::vector<std::vector<double>> lat(static_cast<std::size_t>(clients));
+  std::atomic<bool> failed{false};
+  std::uniform_int_distribution<int> phase_us(0, 9999);
+  std::vector<int> phases;
+  for (int k = 0; k < clients; ++k) phases.push_back(phase_us(rng));
+  const auto start = Clock::now() + std::chrono::milliseconds(20);
+  const auto end = start + duration;
+  std::vector<std::thread> threads;
+  for (int k = 0; k < clients; ++k) {
+    threads.emplace_back([&, k] {
+      auto& mine = lat[static_cast<std::size_t>(k)];
+      mine.reserve(static_cast<std::size_t>(duration / kPollPeriod) + 2);
+      auto c = drivers::modbus::Client::tcp("127.0.0.1", port);
+      c.set_response_timeout(1.0);
+      if (!c.connect().ok()) {
+        failed = true;
+        return;
+      }
+      std::vector<std::uint16_t> w(product_map()->input_size());
+      for (auto next = start + std::chrono::microseconds(phases[static_cast<std::size_t>(k)]); next < end;
+           next += kPollPeriod) {
+        std::this_thread::sleep_until(next);
+        const auto t0 = Clock::now();
+        if (!c.read_input(0, w).ok()) {
+          failed = true;
+          return;
         }
-      });
-    }
-    for (auto& t : threads) t.join();
-    for (auto& l : lat) all.insert(all.end(), l.begin(), l.end());
+        mine.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+      }
+    });
   }
-  stop_pub = true;
-  publisher.join();
-  state.counters["p50_us"] = percentile(all, 0.50);
-  state.counters["p99_us"] = percentile(all, 0.99);
-  state.counters["max_us"] = percentile(all, 1.0);
-  state.counters["polls"] = static_cast<double>(all.size());
+  for (auto& t : threads) t.join();
+  for (auto& l : lat) out.insert(out.end(), l.begin(), l.end());
+  return !failed;
 }
-BENCHMARK(BM_FullBlockRoundTrip_Poll10ms)->Arg(1)->Arg(4)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-void flat_out(benchmark::State& state, std::uint16_t port, double& rps_out) {
-  auto c = drivers::modbus::Client::tcp("127.0.0.1", port);
-  if (!c.connect().ok()) {
+struct PollFigures {
+  int clients = 0;
+  Percentiles ours, bare;
+};
+std::vector<PollFigures> g_poll;
+double g_ours_rps = 0, g_bare_rps = 0;
+std::string g_load_start;
+
+// Rounds alternate ours / bare (which one goes first alternates too).
+void BM_FullBlockRoundTrip_Poll10ms(benchmark::State& state) {
+  ours();
+  bare();
+  const int clients = static_cast<int>(state.range(0));
+  // 1 client: 15 s per server (1500 polls); 4 clients: 6 s per server (2400 polls).
+  const double per_server_s = (clients == 1 ? 15.0 : 6.0) * poll_scale();
+  constexpr int kRounds = 6;
+  const auto round = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(per_server_s / kRounds));
+  std::mt19937 rng(static_cast<unsigned>(clients));
+  std::vector<double> lat_ours, lat_bare;
+  for (auto _ : state) {
+    for (int r = 0; r < kRounds; ++r) {
+      const bool ours_first = r % 2 == 0;
+      for (int half = 0; half < 2; ++half) {
+        const bool is_ours = (half == 0) == ours_first;
+        if (!poll_round(is_ours ? kOurPort : kBarePort, clients, round, rng, is_ours ? lat_ours : lat_bare)) {
+          state.SkipWithError(is_ours ? "a poll of our server failed" : "a poll of the bare server failed");
+          return;
+        }
+      }
+    }
+  }
+  PollFigures f{clients, percentiles(lat_ours), percentiles(lat_bare)};
+  g_poll.push_back(f);
+  state.counters["ours_p50_us"] = f.ours.p50;
+  state.counters["ours_p99_us"] = f.ours.p99;
+  state.counters["bare_p50_us"] = f.bare.p50;
+  state.counters["bare_p99_us"] = f.bare.p99;
+  state.counters["polls_each"] = static_cast<double>(std::min(f.ours.n, f.bare.n));
+}
+BENCHMARK(BM_FullBlockRoundTrip_Poll10ms)->Arg(1)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+// One client per server reading flat out, ours and bare alternating in
+// 0.25 s rounds (the machine's load drifts on the scale of seconds; one long
+// run each made the ratio swing between 0.5 and 1.3).
+void BM_FlatOut_OursVsBare(benchmark::State& state) {
+  ours();
+  bare();
+  auto c_ours = drivers::modbus::Client::tcp("127.0.0.1", kOurPort);
+  auto c_bare = drivers::modbus::Client::tcp("127.0.0.1", kBarePort);
+  if (!c_ours.connect().ok() || !c_bare.connect().ok()) {
     state.SkipWithError("connect failed");
     return;
   }
   std::vector<std::uint16_t> w(product_map()->input_size());
-  std::int64_t n = 0;
-  const auto t0 = Clock::now();
+  constexpr int kRounds = 12;
+  constexpr auto kRound = std::chrono::milliseconds(250);
+  std::int64_t n_ours = 0, n_bare = 0;
+  double s_ours = 0, s_bare = 0;
   for (auto _ : state) {
-    if (c.read_input(0, w).ok()) ++n;
+    for (int r = 0; r < 2 * kRounds; ++r) {
+      const bool is_ours = (r % 4 == 0 || r % 4 == 3);  // ours, bare, bare, ours, ...
+      auto& c = is_ours ? c_ours : c_bare;
+      std::int64_t n = 0;
+      const auto t0 = Clock::now();
+      const auto end = t0 + kRound;
+      while (Clock::now() < end) {
+        if (!c.read_input(0, w).ok()) {
+          state.SkipWithError("a flat-out read failed");
+          return;
+        }
+        ++n;
+      }
+      const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+      (is_ours ? n_ours : n_bare) += n;
+      (is_ours ? s_ours : s_bare) += s;
+    }
   }
-  const double s = std::chrono::duration<double>(Clock::now() - t0).count();
-  rps_out = static_cast<double>(n) / s;
-  state.counters["req_per_s"] = rps_out;
+  g_ours_rps = static_cast<double>(n_ours) / s_ours;
+  g_bare_rps = static_cast<double>(n_bare) / s_bare;
+  state.counters["ours_req_per_s"] = g_ours_rps;
+  state.counters["bare_req_per_s"] = g_bare_rps;
+  state.counters["ours_over_bare"] = g_bare_rps / g_ours_rps;
 }
+BENCHMARK(BM_FlatOut_OursVsBare)->Iterations(1)->UseRealTime()->Unit(benchmark::kSecond);
 
-void BM_FlatOut_Ours(benchmark::State& state) {
-  ours();
-  flat_out(state, kOurPort, g_ours_rps);
-}
-void BM_FlatOut_BareLibmodbus(benchmark::State& state) {
-  bare();
-  flat_out(state, kBarePort, g_bare_rps);
-}
-BENCHMARK(BM_FlatOut_BareLibmodbus)->MinTime(2.0)->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_FlatOut_Ours)->MinTime(2.0)->UseRealTime()->Unit(benchmark::kMicrosecond);
-
-}  // namespace
-
-int main(int argc, char** argv) {
-  spdlog::set_level(spdlog::level::warn);
-  benchmark::Initialize(&argc, argv);
-  benchmark::RunSpecifiedBenchmarks();
+void print_summary() {
+  std::printf("\nload average at start %s, at end %s (%u CPUs)\n", g_load_start.c_str(), load_average().c_str(),
+              std::thread::hardware_concurrency());
+  std::printf("FC04 round trip of the whole input block (%d registers), each client polling every 10 ms,\n"
+              "publisher swapping results at 100 Hz, ours and bare libmodbus alternating in rounds:\n",
+              product_map()->input_size());
+  std::printf("%-8s %-6s %6s %8s %8s %9s %8s\n", "clients", "server", "polls", "p50_us", "p99_us", "p99.9_us", "max_us");
+  for (const PollFigures& f : g_poll) {
+    for (const auto& [name, p] : {std::pair{"ours", f.ours}, std::pair{"bare", f.bare}}) {
+      std::printf("%-8d %-6s %6zu %8.0f %8.0f %9.0f %8.0f\n", f.clients, name, p.n, p.p50, p.p99, p.p999, p.max);
+    }
+    if (f.bare.p50 > 0 && f.bare.p99 > 0) {
+      std::printf("%-8d %-6s %6s %8.2f %8.2f %9.2f   (ours/bare; target p99 < 300 us)\n", f.clients, "ratio", "",
+                  f.ours.p50 / f.bare.p50, f.ours.p99 / f.bare.p99, f.ours.p999 / f.bare.p999);
+    }
+  }
   if (g_ours_rps > 0 && g_bare_rps > 0) {
     std::printf("flat out, one client, full input block: ours %.0f req/s, bare libmodbus %.0f req/s, "
                 "time per request ours/bare = %.3f (target < 1.3)\n",
                 g_ours_rps, g_bare_rps, g_bare_rps / g_ours_rps);
   }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  spdlog::set_level(spdlog::level::warn);
+  g_load_start = load_average();
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  print_summary();
   benchmark::Shutdown();
-  bare().stop = true;
-  // The bare loop blocks in accept: wake it with one connection.
-  auto c = drivers::modbus::Client::tcp("127.0.0.1", kBarePort);
-  (void)c.connect();
-  c.close();
-  bare().thread.join();
   return 0;
 }

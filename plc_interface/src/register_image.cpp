@@ -96,10 +96,13 @@ bool InputUpdate::set_bit(std::string_view entry, std::string_view bit_name, boo
 
 Decoded InputUpdate::get(std::string_view name) const { return snap_->get(name); }
 
-RegisterImage::RegisterImage(std::shared_ptr<const RegisterMap> map) : map_(std::move(map)) {
+RegisterImage::RegisterImage(std::shared_ptr<const RegisterMap> map)
+    : map_(std::move(map)), input_words_(map_->input_size()), holding_words_(map_->holding_size()) {
   auto in = std::make_shared<BlockSnapshot>(map_, Block::input);
   auto hold = std::make_shared<BlockSnapshot>(map_, Block::holding);
   in->time_ns_ = hold->time_ns_ = now_ns();
+  input_words_.publish(in->words_);
+  holding_words_.publish(hold->words_);
   input_.store(std::move(in));
   holding_.store(std::move(hold));
 }
@@ -117,6 +120,7 @@ void RegisterImage::update_input(const std::function<void(InputUpdate&)>& edit) 
   edit(u);
   copy->generation_ += 1;
   copy->time_ns_ = t;
+  input_words_.publish(copy->words_);
   input_.store(std::move(copy), std::memory_order_release);
 }
 
@@ -170,6 +174,7 @@ WriteResult RegisterImage::commit_holding(std::uint16_t address, std::span<const
     copy->generation_ += 1;
     copy->time_ns_ = rx_time_ns;
     after = copy;
+    holding_words_.publish(copy->words_);
     holding_.store(std::move(copy), std::memory_order_release);
     if (listener_) listener_(HoldingWrite{after, ids, rx_time_ns});
   }
@@ -214,6 +219,7 @@ WriteResult RegisterImage::write_holding_values(std::span<const NamedValue> valu
   copy->generation_ += 1;
   copy->time_ns_ = rx_time_ns;
   std::shared_ptr<const BlockSnapshot> after = copy;
+  holding_words_.publish(copy->words_);
   holding_.store(std::move(copy), std::memory_order_release);
   if (listener_) listener_(HoldingWrite{after, ids, rx_time_ns});
   return res;

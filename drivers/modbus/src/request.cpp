@@ -1,6 +1,7 @@
 #include "tdh/drivers/modbus/request.hpp"
 
 #include <array>
+#include <span>
 
 namespace tdh::drivers::modbus {
 
@@ -44,21 +45,24 @@ RequestResult handle_request(modbus_t* ctx, const std::uint8_t* req, int length,
       const std::uint16_t count = be16(pdu + 3);
       if (count < 1 || count > MODBUS_MAX_READ_REGISTERS) return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE);
       const plc::Block block = fc == kFcReadInput ? plc::Block::input : plc::Block::holding;
-      // One snapshot for the whole reply: no torn 32-bit values, no half results.
-      std::shared_ptr<const plc::BlockSnapshot> snap = image.snapshot(block);
-      const auto words = snap->words();
-      if (std::size_t{address} + count > words.size()) {
+      // The requested words of one swap, copied without a lock or an
+      // allocation (RegisterImage::read_words): no torn 32-bit values, no
+      // half results, and a preempted publisher cannot delay the reply.
+      std::array<std::uint16_t, MODBUS_MAX_READ_REGISTERS> words;
+      if (!image.read_words(block, address, std::span<std::uint16_t>(words.data(), count))) {
         return exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
       }
-      // modbus_reply only reads the table for FC03/FC04; the snapshot stays immutable.
+      // A mapping that covers exactly the requested range; modbus_reply
+      // only reads it for FC03/FC04.
       modbus_mapping_t mapping{};
-      auto* table = const_cast<std::uint16_t*>(words.data());
       if (block == plc::Block::input) {
-        mapping.nb_input_registers = static_cast<int>(words.size());
-        mapping.tab_input_registers = table;
+        mapping.start_input_registers = address;
+        mapping.nb_input_registers = count;
+        mapping.tab_input_registers = words.data();
       } else {
-        mapping.nb_registers = static_cast<int>(words.size());
-        mapping.tab_registers = table;
+        mapping.start_registers = address;
+        mapping.nb_registers = count;
+        mapping.tab_registers = words.data();
       }
       RequestResult r;
       r.function = fc;

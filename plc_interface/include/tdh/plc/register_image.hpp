@@ -16,6 +16,7 @@
 //   });
 //   auto snap = image.input();               // lock-free
 //   Decoded x = snap->get("grab_x");
+#include "tdh/plc/block_mirror.hpp"
 #include "tdh/plc/codec.hpp"
 #include "tdh/plc/register_map.hpp"
 
@@ -115,6 +116,13 @@ class RegisterImage {
   std::shared_ptr<const BlockSnapshot> input() const { return input_.load(std::memory_order_acquire); }
   std::shared_ptr<const BlockSnapshot> holding() const { return holding_.load(std::memory_order_acquire); }
   std::shared_ptr<const BlockSnapshot> snapshot(Block b) const { return b == Block::input ? input() : holding(); }
+  // Copies registers [address, address + out.size()) of the latest swap of
+  // block `b` into `out`: the words of one swap (never torn), without a lock,
+  // without waiting for a writer and without allocating (BlockMirror). The
+  // Modbus servers answer reads this way. False: outside the block.
+  bool read_words(Block b, std::uint16_t address, std::span<std::uint16_t> out) const {
+    return (b == Block::input ? input_words_ : holding_words_).read(address, out);
+  }
 
   // Copies the latest input block, lets `edit` change it, swaps it in whole.
   void update_input(const std::function<void(InputUpdate&)>& edit);
@@ -143,6 +151,9 @@ class RegisterImage {
   std::shared_ptr<const RegisterMap> map_;
   std::atomic<std::shared_ptr<const BlockSnapshot>> input_;
   std::atomic<std::shared_ptr<const BlockSnapshot>> holding_;
+  // Written with every swap, under the block's writer mutex.
+  BlockMirror input_words_;
+  BlockMirror holding_words_;
   std::mutex input_writer_;
   std::mutex holding_writer_;
   std::function<void(const HoldingWrite&)> listener_;

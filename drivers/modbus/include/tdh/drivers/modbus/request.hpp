@@ -3,9 +3,10 @@
 // from the register image, through libmodbus' modbus_reply /
 // modbus_reply_exception so the bytes on the wire are libmodbus' own.
 //
-// Reads (FC03, FC04) are answered from ONE snapshot of the block, taken once
-// per request: a PLC reading the whole input block never sees a torn 32-bit
-// value or half of a result. Writes (FC06, FC16) go through
+// Reads (FC03, FC04) are answered from the words of ONE swap of the block,
+// copied once per request by RegisterImage::read_words (no lock, no
+// allocation, never waiting for the publisher): a PLC reading the whole
+// input block never sees a torn 32-bit value or half of a result. Writes (FC06, FC16) go through
 // RegisterImage::write_holding, all or nothing. Exceptions:
 //   01 illegal function   any other function code
 //   02 illegal address    outside the block, unmapped, read-only, half of a 32-bit entry
