@@ -3,7 +3,11 @@
 // with a synthetic, slowly moving grab point and live status, counts PLC
 // heartbeats and acknowledges commands (a synthetic calibration runs through
 // its phases), so an integrator proves the PLC program against the box.
-// The servers and the handshake are the ones the service uses.
+// The servers, the handshake and the set-points are the service's own: the
+// joint set-points are the TDH inverse kinematics of the synthetic grab
+// point with the geometry of the config's `robot` section, written by
+// service::write_setpoints (target_in_reach, and the invalid code instead of
+// set-points the robot cannot reach).
 #include "subcommand.hpp"
 #include "tdh/config/yaml_reader.hpp"
 #include "tdh/drivers/modbus/server.hpp"
@@ -11,6 +15,8 @@
 #include "tdh/plc/handshake.hpp"
 #include "tdh/plc/names.hpp"
 #include "tdh/plc/register_image.hpp"
+#include "tdh/service/service_config.hpp"
+#include "tdh/service/setpoints.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -21,7 +27,9 @@
 #include <csignal>
 #include <iostream>
 #include <numbers>
+#include <optional>
 #include <thread>
+#include <vector>
 
 namespace {
 
@@ -41,32 +49,28 @@ struct LinkTestOptions {
   bool print_snapshot = false;
   double duration_s = 0.0;
   double result_period_s = 0.1;
+  std::vector<double> scene_centre_m{0.0, 1.75};  // x0, y0 of the circle the grab point runs on
+  double scene_radius_m = 0.2;
 };
 
 std::atomic<bool> g_stop{false};
 void on_link_test_signal(int) { g_stop = true; }
 
 // The synthetic scene: a grab point circling slowly in front of the robot
-// (y0 = 1.5-2.0 m, x0 = +-0.2 m, period 20 s) on the gripper plane.
+// (default centre x0 = 0, y0 = 1.75 m, radius 0.2 m, period 20 s) on the
+// gripper plane z0 = h0, and a pipe axis swaying a little about vertical.
 struct Synthetic {
-  double x_m, y_m, z_m, theta1_rad, d2_m, theta3_rad, ax, ay, az;
+  vision::Vec3 grab_m;
+  vision::Vec3 axis;
 };
 
-Synthetic scene(double t, double h0_m) {
-  Synthetic s{};
+Synthetic scene(double t, double h0_m, const LinkTestOptions& o) {
   const double w = 2.0 * std::numbers::pi / 20.0;
-  s.x_m = 0.2 * std::sin(w * t);
-  s.y_m = 1.75 + 0.2 * std::cos(w * t);
-  s.z_m = h0_m;
-  // Polar set-points of the grab point (a stand-in for the TDH inverse
-  // kinematics, which needs the calibrated geometry).
-  s.theta1_rad = std::atan2(-s.x_m, s.y_m);
-  s.d2_m = std::hypot(s.x_m, s.y_m);
-  s.theta3_rad = 0.0;
+  Synthetic s;
+  s.grab_m = {o.scene_centre_m[0] + o.scene_radius_m * std::sin(w * t),
+              o.scene_centre_m[1] + o.scene_radius_m * std::cos(w * t), h0_m};
   const double sway = 0.02 * std::sin(0.5 * w * t);
-  s.ax = sway;
-  s.ay = 0.0;
-  s.az = std::sqrt(1.0 - sway * sway);
+  s.axis = {sway, 0.0, std::sqrt(1.0 - sway * sway)};
   return s;
 }
 
@@ -82,6 +86,8 @@ struct CalibSim {
 int run_link_test(const LinkTestOptions& o) {
   config::YamlReader root = config::YamlReader::load_file(o.config);
   plc::ContractConfig contract = plc::load_contract_config(root);
+  // The robot geometry and grab theta3 exactly as `tdh-vision run` reads them.
+  const service::RobotConfig robot = service::parse_service_config(root).robot;
   auto map = plc::load_register_map(contract.register_map_path);
   drivers::modbus::TcpServerConfig tcp;
   drivers::modbus::RtuServerConfig rtu;
@@ -109,31 +115,36 @@ int run_link_test(const LinkTestOptions& o) {
 
   CalibSim cal;
   double h0_m = 0.0;
+  std::optional<vision::IkStatus> last_ik;
   auto publish_result = [&](double t) {
     auto hold = image.holding();
     if (auto h = hold->get(n::gripper_height); h.valid()) h0_m = h.value;
-    const Synthetic s = scene(t, h0_m);
-    hs.on_result(true, t, t);
+    const Synthetic s = scene(t, h0_m, o);
+    const vision::IkResult ik = service::solve_setpoints(robot, s.grab_m.head<2>());
+    if (!last_ik || *last_ik != ik.status) {
+      spdlog::info("link-test: grab point ({:.3f}, {:.3f}) m: inverse kinematics {}", s.grab_m.x(), s.grab_m.y(),
+                   vision::to_string(ik.status));
+      last_ik = ik.status;
+    }
+    // As the service: a grab point the robot cannot reach is not a valid result.
+    hs.on_result(ik.ok(), t, t);
     image.update_input([&](plc::InputUpdate& u) {
       u.set_bit(n::status, n::bit_online, true);
       u.set_bit(n::status, n::bit_camera_left_ok, true);
       u.set_bit(n::status, n::bit_camera_right_ok, true);
       u.set_bit(n::status, n::bit_calibrated, true);
-      u.set_bit(n::status, n::bit_target_in_reach, true);
       u.set_bit(n::status, n::bit_fault, false);
       u.set(n::fault_code, 0);
-      u.set(n::grab_x, s.x_m);
-      u.set(n::grab_y, s.y_m);
-      u.set(n::grab_z, s.z_m);
-      u.set("grab_x_f32", s.x_m);
-      u.set("grab_y_f32", s.y_m);
-      u.set("grab_z_f32", s.z_m);
-      u.set(n::setpoint_theta1, s.theta1_rad);
-      u.set(n::setpoint_d2, s.d2_m);
-      u.set(n::setpoint_theta3, s.theta3_rad);
-      u.set(n::axis_x, s.ax);
-      u.set(n::axis_y, s.ay);
-      u.set(n::axis_z, s.az);
+      u.set(n::grab_x, s.grab_m.x());
+      u.set(n::grab_y, s.grab_m.y());
+      u.set(n::grab_z, s.grab_m.z());
+      u.set("grab_x_f32", s.grab_m.x());
+      u.set("grab_y_f32", s.grab_m.y());
+      u.set("grab_z_f32", s.grab_m.z());
+      service::write_setpoints(u, &ik);
+      u.set(n::axis_x, s.axis.x());
+      u.set(n::axis_y, s.axis.y());
+      u.set(n::axis_z, s.axis.z());
       u.set(n::detection_quality, 0.93);
       u.set(n::stereo_points, 128);
       u.set(n::axis_fit_rms, 0.0008);
@@ -278,6 +289,13 @@ const app::Subcommand reg{
       sub.add_flag("--freeze", o->freeze, "Publish one fixed result (t = 12.5 s) and keep every value constant");
       sub.add_flag("--print-snapshot", o->print_snapshot, "Print the published input block as one JSON line");
       sub.add_option("--duration", o->duration_s, "Stop after this many seconds (0: until SIGINT/SIGTERM)");
+      sub.add_option("--scene-centre", o->scene_centre_m, "x0,y0 (m) of the circle the synthetic grab point runs on")
+          ->delimiter(',')
+          ->expected(2)
+          ->capture_default_str();
+      sub.add_option("--scene-radius", o->scene_radius_m, "Radius (m) of that circle")
+          ->check(CLI::Range(0.0, 5.0))
+          ->capture_default_str();
       return [o] { return run_link_test(*o); };
     }};
 

@@ -1,6 +1,7 @@
 # Modbus integration tests: real processes (tdh-vision link-test, tdh-regs)
 # and real peers (mbpoll, python3-pymodbus, socat, tmux) on 127.0.0.1, ports
-# 15040-15049 (unit tests of drivers/modbus use 15021-15039).
+# 15040-15049 (tcp_peers 15040, 15042, 15043; watch_tmux 15041; unit tests of
+# drivers/modbus use 15021-15039).
 if(NOT TARGET tdh-vision OR NOT TARGET tdh-regs)
   return()
 endif()

@@ -1,6 +1,7 @@
 """Shared helpers of the Modbus integration tests: start real processes,
 talk to them over 127.0.0.1 only, stop them."""
 import json
+import math
 import os
 import socket
 import subprocess
@@ -25,10 +26,10 @@ def check(cond, msg):
     print("ok:", msg)
 
 
-def start_link_test(extra):
+def start_link_test(extra, config=CONFIG):
     """Starts `tdh-vision link-test --freeze --print-snapshot` and returns
     (process, snapshot JSON) once it serves."""
-    cmd = [TDH_VISION, "link-test", "--config", CONFIG, "--freeze", "--print-snapshot", "--duration", "50"] + extra
+    cmd = [TDH_VISION, "link-test", "--config", config, "--freeze", "--print-snapshot", "--duration", "50"] + extra
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.time() + 20
     while time.time() < deadline:
@@ -97,3 +98,80 @@ def mbpoll_words(args, count):
     if len(words) != count:
         fail("mbpoll returned %d of %d registers: %s %s" % (len(words), count, out.stdout, out.stderr))
     return [words[i] for i in range(count)]
+
+
+def status_bits():
+    """Bit name -> bit number of the status entry, from the map's source."""
+    import yaml
+    with open(MAP) as f:
+        m = yaml.safe_load(f)["register_map"]
+    status = next(e for e in m["input"] if e["name"] == "status")
+    return {b["name"]: b["bit"] for b in status["bits"]}
+
+
+def robot_of(config_path):
+    """The `robot` section of a vision.yaml in SI, with the service's defaults."""
+    import yaml
+    with open(config_path) as f:
+        r = (yaml.safe_load(f) or {}).get("robot", {}) or {}
+    lim = r.get("limits", {}) or {}
+    deg = math.pi / 180.0
+    t1 = lim.get("theta1_deg", [-90.0, 90.0])
+    d2 = lim.get("d2_m", [0.3, 1.4])
+    t3 = lim.get("theta3_deg", [-180.0, 0.0])
+    return {"a3": r.get("a3_m", 1.0), "theta3": r.get("theta3_grab_deg", -90.0) * deg,
+            "theta1_lim": (t1[0] * deg, t1[1] * deg), "d2_lim": tuple(d2), "theta3_lim": (t3[0] * deg, t3[1] * deg)}
+
+
+def forward(robot, t1, d2, t3):
+    """Gripper point (x0, y0) of the TDH chain, thesis eq. 2-1 (0T3 = A1 A2 A3)."""
+    u = robot["a3"] * math.cos(t3)
+    v = d2 - robot["a3"] * math.sin(t3)
+    return (math.cos(t1) * u - math.sin(t1) * v, math.sin(t1) * u + math.cos(t1) * v)
+
+
+def inverse(robot, x, y):
+    """Independent closed-form IK with theta3 fixed at the grab angle, gripper
+    ahead of the torso; None when out of reach or outside a joint limit.
+    Returns (theta1, d2, theta3, u, v) with u, v the arm in the torso frame."""
+    t3 = robot["theta3"]
+    u = robot["a3"] * math.cos(t3)
+    r2 = x * x + y * y
+    if r2 < u * u or not robot["theta3_lim"][0] <= t3 <= robot["theta3_lim"][1]:
+        return None
+    v = math.sqrt(r2 - u * u)
+    d2 = v + robot["a3"] * math.sin(t3)
+    t1 = math.atan2(y, x) - math.atan2(v, u)
+    t1 = math.remainder(t1, 2 * math.pi)
+    if not robot["theta1_lim"][0] <= t1 <= robot["theta1_lim"][1] or not robot["d2_lim"][0] <= d2 <= robot["d2_lim"][1]:
+        return None
+    return (t1, d2, t3, u, v)
+
+
+def check_setpoints(entries, words, robot, what):
+    """The set-points decoded from `words` are the IK of the decoded grab point
+    within the register scales: the grab point is rounded to its scale before
+    the IK sees it here, so the bound is that rounding carried through the IK
+    Jacobian plus half a set-point step; and they drive the arm back onto the
+    grab point (forward kinematics). Returns the decoded (theta1, d2, theta3)."""
+    x, y = decode(entries["grab_x"], words), decode(entries["grab_y"], words)
+    sol = inverse(robot, x, y)
+    if sol is None:
+        fail("%s: the decoded grab point (%.4f, %.4f) is out of reach for this test" % (what, x, y))
+    t1, d2, t3, u, v = sol
+    got = [decode(entries[n], words) for n in ("setpoint_theta1", "setpoint_d2", "setpoint_theta3")]
+    r = math.hypot(x, y)
+    dp = 0.5 * entries["grab_x"]["scale"] * math.sqrt(2.0)  # largest rounding of the grab point
+    tol_t1 = dp * (1.0 / r + abs(u) / (r * v)) + 0.5 * entries["setpoint_theta1"]["scale"] + 1e-12
+    tol_d2 = dp * r / v + 0.5 * entries["setpoint_d2"]["scale"] + 1e-12
+    tol_t3 = 0.5 * entries["setpoint_theta3"]["scale"] + 1e-12
+    for name, want, have, tol in (("theta1", t1, got[0], tol_t1), ("d2", d2, got[1], tol_d2),
+                                  ("theta3", t3, got[2], tol_t3)):
+        if abs(have - want) > tol:
+            fail("%s: setpoint_%s %.7f, IK of the grab point gives %.7f (tolerance %.2g)" % (what, name, have, want, tol))
+    check(True, "%s: set-points (%.6f rad, %.5f m, %.6f rad) are the IK of the grab point (%.4f, %.4f) m"
+          % (what, got[0], got[1], got[2], x, y))
+    fx, fy = forward(robot, *got)
+    check(math.hypot(fx - x, fy - y) <= dp + 1e-5,
+          "%s: forward kinematics of the set-points is the grab point (%.1e m)" % (what, math.hypot(fx - x, fy - y)))
+    return got

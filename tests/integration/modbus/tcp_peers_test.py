@@ -1,8 +1,13 @@
 """link-test on Modbus TCP against real peers: mbpoll, pymodbus (3.0 API)
 and tdh-regs read the input block and decode exactly what was published;
-exception codes; garbage on one connection leaves another client served;
-a command is acknowledged with its sequence number."""
+the joint set-points are the inverse kinematics of the published grab point
+with the config's robot geometry (checked by an independent IK and forward
+kinematics here), and a grab point out of reach is flagged, with no
+set-points; exception codes; garbage on one connection leaves another
+client served; a command is acknowledged with its sequence number."""
 import json
+import math
+import os
 import socket
 import subprocess
 import sys
@@ -13,6 +18,78 @@ from pymodbus.client import ModbusTcpClient
 import peers_common as pc
 
 PORT = int(sys.argv[1]) if len(sys.argv) > 1 else 15040
+GEOMETRY_PORT = PORT + 2  # 15042: another robot geometry
+REACH_PORT = PORT + 3     # 15043: a grab point out of reach
+INVALID_I32 = [0x8000, 0x0000]
+
+
+def custom_geometry_config(d):
+    """config/vision.yaml with another robot (a3 0.8 m, grab theta3 -70 deg):
+    with theta3 != -90 deg the IK differs from any polar stand-in in theta1
+    as well as in d2."""
+    import yaml
+    with open(pc.CONFIG) as f:
+        cfg = yaml.safe_load(f)
+    cfg["plc_contract"]["register_map"] = pc.MAP
+    cfg["robot"] = {"a3_m": 0.8, "theta3_grab_deg": -70.0,
+                    "limits": {"theta1_deg": [-90.0, 90.0], "d2_m": [0.3, 1.4], "theta3_deg": [-180.0, 0.0]}}
+    path = os.path.join(d, "vision.yaml")
+    with open(path, "w") as f:
+        yaml.safe_dump(cfg, f)
+    return path
+
+
+def read_block(port, n):
+    c = ModbusTcpClient("127.0.0.1", port=port)
+    pc.check(c.connect(), "pymodbus connects to 127.0.0.1:%d" % port)
+    rr = c.read_input_registers(0, n, slave=1)
+    c.close()
+    if rr.isError():
+        pc.fail("reading the input block of 127.0.0.1:%d failed: %s" % (port, rr))
+    return rr.registers
+
+
+def check_kinematics(entries, bits):
+    """link-test with another geometry, and with its grab point out of reach."""
+    import tempfile
+    d = tempfile.mkdtemp(prefix="tdh-ik-")
+    cfg = custom_geometry_config(d)
+    proc, snap = pc.start_link_test(["--tcp-port", str(GEOMETRY_PORT), "--bind", "127.0.0.1"], config=cfg)
+    try:
+        pc.wait_port(GEOMETRY_PORT)
+        words = read_block(GEOMETRY_PORT, len(snap["input_words"]))
+        pc.check(words == snap["input_words"], "a3 0.8 m: pymodbus reads exactly the published block")
+        robot = pc.robot_of(cfg)
+        t1, d2, t3 = pc.check_setpoints(entries, words, robot, "a3 0.8 m, theta3 -70 deg")
+        pc.check(abs(t3 - math.radians(-70.0)) < 1e-6, "setpoint_theta3 is the configured grab theta3")
+        x, y = pc.decode(entries["grab_x"], words), pc.decode(entries["grab_y"], words)
+        pc.check(abs(t1 - math.atan2(-x, y)) > 0.1 and abs(d2 - math.hypot(x, y)) > 0.1,
+                 "the set-points are not the polar coordinates of the grab point")
+        pc.check(words[0] & (1 << bits["target_in_reach"]) and words[0] & (1 << bits["results_valid"]),
+                 "target_in_reach and results_valid are set for a reachable grab point")
+    finally:
+        pc.stop(proc)
+
+    # Centre 3 m ahead: d2 would be about 1.86 m, beyond its 1.4 m limit.
+    proc, snap = pc.start_link_test(["--tcp-port", str(REACH_PORT), "--bind", "127.0.0.1",
+                                     "--scene-centre", "0,3.0"])
+    try:
+        pc.wait_port(REACH_PORT)
+        words = read_block(REACH_PORT, len(snap["input_words"]))
+        pc.check(words == snap["input_words"], "out of reach: pymodbus reads exactly the published block")
+        x, y = pc.decode(entries["grab_x"], words), pc.decode(entries["grab_y"], words)
+        pc.check(abs(x - snap["values"]["grab_x"]) < 1e-12 and abs(y - 2.8586) < 1e-3,
+                 "the grab point (%.4f, %.4f) m is still published" % (x, y))
+        pc.check(pc.inverse(pc.robot_of(pc.CONFIG), x, y) is None, "the independent IK finds it out of reach too")
+        pc.check(not words[0] & (1 << bits["target_in_reach"]), "target_in_reach is clear")
+        pc.check(not words[0] & (1 << bits["results_valid"]), "results_valid is clear: not a result to act on")
+        for name in ("setpoint_theta1", "setpoint_d2", "setpoint_theta3"):
+            a = entries[name]["address"]
+            if words[a:a + 2] != INVALID_I32 or snap["values"][name] is not None:
+                pc.fail("%s of an unreachable point is %s, not the invalid code 0x80000000" % (name, words[a:a + 2]))
+        pc.check(True, "the three set-points carry the invalid code 0x80000000")
+    finally:
+        pc.stop(proc)
 
 
 def main():
@@ -58,6 +135,12 @@ def main():
         pc.check(True, "tdh-regs read --json shows every published value")
         pc.check(regs["status"]["bits"]["online"] and regs["status"]["bits"]["results_valid"],
                  "status bits online and results_valid are set")
+
+        # The set-points are the service's: IK of the grab point with config/vision.yaml's robot.
+        bits = pc.status_bits()
+        pc.check_setpoints(entries, words, pc.robot_of(pc.CONFIG), "config/vision.yaml robot")
+        pc.check(regs["status"]["bits"]["target_in_reach"] and words[0] & (1 << bits["target_in_reach"]),
+                 "target_in_reach is set")
 
         # Exception codes.
         rr = c.read_input_registers(n - 1, 2, slave=1)
@@ -114,6 +197,7 @@ def main():
         c.close()
     finally:
         pc.stop(proc)
+    check_kinematics(entries, pc.status_bits())
     print("1 passed, 0 failed")
 
 
