@@ -8,7 +8,12 @@
 //    hits both; thousands of polls per server and configuration, so p99 is
 //    not the second-worst sample;
 //  - requests/s of one client flat out against each (alternating rounds
-//    too), and the ratio of time per request ours / bare (target < 1.3).
+//    too), and the ratio of time per request ours / bare (target < 1.3);
+//  - the answer path alone, without any wake-up: one FC04 request answered
+//    onto a socketpair by our handle_request (read_words + modbus_reply) and
+//    by modbus_reply on a modbus_mapping_t, p50 / p99 / max per call, with
+//    the 100 Hz publisher and with a publisher swapping flat out (a reader
+//    of the image must never wait for it).
 // The bare server is libmodbus' own multi-client loop (select over every
 // socket, modbus_receive, modbus_reply on a modbus_mapping_t), the loop of
 // libmodbus' tests/bandwidth-server-many-up.c: the floor of what any server
@@ -17,6 +22,7 @@
 // TDH_BENCH_POLL_SCALE=0.2 shortens the polling phases (quick look); the
 // default run takes about 50 s.
 #include "tdh/drivers/modbus/client.hpp"
+#include "tdh/drivers/modbus/request.hpp"
 #include "tdh/drivers/modbus/server.hpp"
 #include "tdh/plc/names.hpp"
 
@@ -24,6 +30,7 @@
 #include <spdlog/spdlog.h>
 
 #include <sys/select.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -308,6 +315,72 @@ void BM_FlatOut_OursVsBare(benchmark::State& state) {
 }
 BENCHMARK(BM_FlatOut_OursVsBare)->Iterations(1)->UseRealTime()->Unit(benchmark::kSecond);
 
+struct AnswerFigures {
+  std::string name;
+  Percentiles p;
+};
+std::vector<AnswerFigures> g_answer;
+
+// FC04 of the whole input block, MBAP + PDU, answered onto one end of a
+// socketpair and drained from the other: the server's own work per request
+// (framing, copy, reply build, send) with no scheduler in between.
+void answer_path(benchmark::State& state, bool is_ours, bool flat_out_publisher) {
+  OurServer& s = ours();
+  int sv[2];
+  if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv) != 0) {
+    state.SkipWithError("socketpair failed");
+    return;
+  }
+  modbus_t* ctx = modbus_new_tcp("127.0.0.1", kOurPort);  // the TCP backend only builds and sends
+  modbus_set_socket(ctx, sv[0]);
+  const int n = static_cast<int>(product_map()->input_size());
+  modbus_mapping_t* mapping = modbus_mapping_new(0, 0, 0, n);
+  const std::uint8_t req[12] = {0, 1, 0, 0, 0, 6, 1, 0x04, 0, 0, 0, static_cast<std::uint8_t>(n)};
+  std::atomic<bool> stop{false};
+  std::thread swapper;
+  if (flat_out_publisher) {
+    swapper = std::thread([&] {
+      for (int i = 0; !stop; ++i) {
+        s.image.update_input([&](plc::InputUpdate& u) { u.set(plc::names::result_counter, i % 65536); });
+      }
+    });
+  }
+  std::vector<double> ns;
+  ns.reserve(200000);
+  std::uint8_t rsp[MODBUS_TCP_MAX_ADU_LENGTH];
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    if (is_ours) {
+      benchmark::DoNotOptimize(drivers::modbus::handle_request(ctx, req, sizeof req, s.image, 0));
+    } else {
+      benchmark::DoNotOptimize(modbus_reply(ctx, req, sizeof req, mapping));
+    }
+    ns.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+    if (::recv(sv[1], rsp, sizeof rsp, 0) != 9 + 2 * n) {
+      state.SkipWithError("short reply");
+      break;
+    }
+  }
+  stop = true;
+  if (swapper.joinable()) swapper.join();
+  modbus_set_socket(ctx, -1);
+  modbus_free(ctx);
+  modbus_mapping_free(mapping);
+  ::close(sv[0]);
+  ::close(sv[1]);
+  const Percentiles p = percentiles(ns);
+  state.counters["p50_us"] = p.p50;
+  state.counters["p99_us"] = p.p99;
+  state.counters["max_us"] = p.max;
+  g_answer.push_back({std::string(is_ours ? "ours" : "bare") + (flat_out_publisher ? ", publisher flat out" : ""), p});
+}
+void BM_AnswerPath_Bare(benchmark::State& state) { answer_path(state, false, false); }
+void BM_AnswerPath_Ours(benchmark::State& state) { answer_path(state, true, false); }
+void BM_AnswerPath_Ours_PublisherFlatOut(benchmark::State& state) { answer_path(state, true, true); }
+BENCHMARK(BM_AnswerPath_Bare)->Iterations(100000)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_AnswerPath_Ours)->Iterations(100000)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_AnswerPath_Ours_PublisherFlatOut)->Iterations(100000)->UseRealTime()->Unit(benchmark::kMicrosecond);
+
 void print_summary() {
   std::printf("\nload average at start %s, at end %s (%u CPUs)\n", g_load_start.c_str(), load_average().c_str(),
               std::thread::hardware_concurrency());
@@ -322,6 +395,19 @@ void print_summary() {
     if (f.bare.p50 > 0 && f.bare.p99 > 0) {
       std::printf("%-8d %-6s %6s %8.2f %8.2f %9.2f   (ours/bare; target p99 < 300 us)\n", f.clients, "ratio", "",
                   f.ours.p50 / f.bare.p50, f.ours.p99 / f.bare.p99, f.ours.p999 / f.bare.p999);
+    }
+  }
+  if (!g_answer.empty()) {
+    std::printf("answer path alone (FC04 of the whole block onto a socketpair, no wake-up):\n");
+    double bare_p50 = 0;
+    for (const AnswerFigures& a : g_answer) {
+      if (a.name == "bare") bare_p50 = a.p.p50;
+    }
+    for (const AnswerFigures& a : g_answer) {
+      std::printf("  %-28s p50 %5.2f us  p99 %5.2f us  max %7.1f us  (%zu calls)", a.name.c_str(), a.p.p50, a.p.p99,
+                  a.p.max, a.p.n);
+      if (bare_p50 > 0) std::printf("  p50 ours/bare %.2f", a.p.p50 / bare_p50);
+      std::printf("\n");
     }
   }
   if (g_ours_rps > 0 && g_bare_rps > 0) {
