@@ -4,7 +4,6 @@
 #include <spdlog/spdlog.h>
 
 #include <arpa/inet.h>
-#include <fcntl.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <sys/epoll.h>
@@ -52,6 +51,11 @@ std::int64_t seconds_to_ns(double s) { return static_cast<std::int64_t>(s * 1e9)
 // a vector reserved for max_clients at start, and the reply is built from a
 // stack copy of the requested words. Only accept, drop and timeouts
 // allocate or log.
+// One thread serves every client: answering a request costs about 2 us of
+// server time (bench/modbus: the answer path alone, the same as libmodbus'
+// modbus_reply), so a request that arrives while another is being answered
+// waits at most that; a thread per client would only add context switches
+// on the box's two cores.
 struct TcpServer::Impl {
   int listen_fd = -1;
   int wake_fd = -1;

@@ -2,7 +2,9 @@
 // Modbus servers (slaves) serving a plc_interface register image: TCP with
 // several concurrent clients, and RTU on a serial line (the thesis' RS-232
 // link) with the same map. Each runs on its own thread; the publisher only
-// swaps snapshots in the image and is never blocked by a client.
+// swaps snapshots in the image and is never blocked by a client, and a
+// client is never blocked by the publisher (reads are copied from
+// RegisterImage::read_words, lock-free and allocation-free).
 //
 //   TcpServer tcp(image, load_tcp_server_config(vision.child("modbus_tcp")));
 //   tcp.start();   // throws std::runtime_error if the port cannot be bound
