@@ -1,5 +1,5 @@
 # The soft PLC: scan cycle, supervision, motion controller, encoders, programs,
-# the register boundary and the fieldbus master (tdh_sim_plc), and the
+# the register boundary and the fieldbus master (Modbus TCP/RTU, CAN) (tdh_sim_plc), and the
 # tdh-simplc executable.
 tdh_library(tdh_sim_plc DIR ${CMAKE_CURRENT_SOURCE_DIR}
   SOURCES
@@ -11,9 +11,11 @@ tdh_library(tdh_sim_plc DIR ${CMAKE_CURRENT_SOURCE_DIR}
     src/soft_plc.cpp
     src/contract_io.cpp
     src/fieldbus.cpp
+    src/can_contract_io.cpp
+    src/can_fieldbus.cpp
     src/truth_log.cpp
     src/scan_clock.cpp
-  DEPS tdh_sim_world tdh_plc_interface tdh_drivers_modbus spdlog::spdlog)
+  DEPS tdh_sim_world tdh_plc_interface tdh_drivers_modbus tdh_drivers_can spdlog::spdlog)
 
 add_executable(tdh-simplc app/main.cpp)
 target_link_libraries(tdh-simplc PRIVATE tdh_sim_plc CLI11::CLI11 tdh_warnings)

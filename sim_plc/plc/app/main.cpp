@@ -3,7 +3,7 @@
 // polls the vision box, passes the joint set-points to the motion controller
 // and runs the pipe-handling programs).
 //
-//   tdh-simplc --scenario config/scenarios/default.yaml --vision tcp://127.0.0.1:1502
+//   tdh-simplc --scenario config/scenarios/default.yaml --vision tcp://127.0.0.1:1502|rtu:/dev/ttyX|can:vcan0
 //              --program tripout|calibrate|idle|jog [--duration S] [--seed N]
 //              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
 //              [--camera-shm NAME [--fps N]]
@@ -18,6 +18,7 @@
 // (command line, scenario, register map); 3 the program failed (grab missed
 // max_attempts times, calibration failed or rejected).
 #include "tdh/config/config_error.hpp"
+#include "tdh/plc/can_map.hpp"
 #include "tdh/plc/register_map.hpp"
 #include "tdh/sim/pipes.hpp"
 #include "tdh/sim/plc/contract_io.hpp"
@@ -144,8 +145,9 @@ int run(const Options& o) {
   auto codec = std::make_shared<const ContractCodec>(map, world.robot.geometry.limits);
   std::unique_ptr<VisionLink> link;
   try {
-    link = make_vision_link(*url, codec,
-                            {spec.link.connect_timeout_s, spec.link.response_timeout_s, 0.5});
+    std::shared_ptr<const tdh::plc::CanMap> can_map;
+    if (url->kind == VisionUrl::Kind::can) can_map = tdh::plc::load_can_map(o.register_map, map);
+    link = make_vision_link(*url, codec, {spec.link.connect_timeout_s, spec.link.response_timeout_s, 0.5}, can_map);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return kExitBadInput;
@@ -277,7 +279,7 @@ int main(int argc, char** argv) {
   Options o;
   CLI::App app{"tdh-simplc: soft PLC, motion controller, encoders and simulated world for the TDH vision box"};
   app.add_option("--scenario", o.scenario, "Scenario YAML (config/scenarios/*.yaml)")->required()->check(CLI::ExistingFile);
-  app.add_option("--vision", o.vision, "Vision box: tcp://HOST:PORT or rtu:/dev/ttyX?baud=115200")->capture_default_str();
+  app.add_option("--vision", o.vision, "Vision box: tcp://HOST:PORT, rtu:/dev/ttyX?baud=115200 or can:IFACE")->capture_default_str();
   app.add_option("--program", o.program, "PLC program")
       ->check(CLI::IsMember({"tripout", "calibrate", "idle", "jog"}))
       ->capture_default_str();

@@ -57,17 +57,6 @@ VisionCommand to_vision_command(std::uint32_t code) {
   }
 }
 
-tdh::plc::Command to_contract(VisionCommand c) {
-  switch (c) {
-    case VisionCommand::none: return tdh::plc::Command::none;
-    case VisionCommand::calib_start: return tdh::plc::Command::calib_start;
-    case VisionCommand::calib_done: return tdh::plc::Command::calib_done;
-    case VisionCommand::calib_accept: return tdh::plc::Command::calib_accept;
-    case VisionCommand::calib_reject: return tdh::plc::Command::calib_reject;
-    case VisionCommand::calib_abort: return tdh::plc::Command::calib_abort;
-  }
-  return tdh::plc::Command::none;
-}
 
 CommandState to_state(const tdh::plc::Decoded& d) {
   if (!d.valid()) return CommandState::unknown;
@@ -87,6 +76,18 @@ bool within(double v, double lo, double hi) {
   return std::isfinite(v) && v >= lo - kEps && v <= hi + kEps;
 }
 }  // namespace
+
+tdh::plc::Command to_contract(VisionCommand c) {
+  switch (c) {
+    case VisionCommand::none: return tdh::plc::Command::none;
+    case VisionCommand::calib_start: return tdh::plc::Command::calib_start;
+    case VisionCommand::calib_done: return tdh::plc::Command::calib_done;
+    case VisionCommand::calib_accept: return tdh::plc::Command::calib_accept;
+    case VisionCommand::calib_reject: return tdh::plc::Command::calib_reject;
+    case VisionCommand::calib_abort: return tdh::plc::Command::calib_abort;
+  }
+  return tdh::plc::Command::none;
+}
 
 VisionInput ContractCodec::decode_input(std::span<const std::uint16_t> block) const {
   VisionInput in;

@@ -38,7 +38,7 @@ std::optional<VisionUrl> parse_vision_url(const std::string& url, std::string* e
   std::string_view s = url;
   auto bad = [&](const std::string& why) -> std::optional<VisionUrl> {
     *error = "bad --vision URL '" + url + "': " + why +
-             " (expected tcp://HOST:PORT or rtu:/dev/ttyX?baud=115200[&parity=N|E|O&data=8&stop=1])";
+             " (expected tcp://HOST:PORT, rtu:/dev/ttyX?baud=115200[&parity=N|E|O&data=8&stop=1] or can:IFACE)";
     return std::nullopt;
   };
   std::string_view query;
@@ -192,9 +192,10 @@ class ModbusVisionLink final : public VisionLink {
 }  // namespace
 
 std::unique_ptr<VisionLink> make_vision_link(const VisionUrl& url, std::shared_ptr<const ContractCodec> codec,
-                                             LinkTimeouts timeouts) {
+                                             LinkTimeouts timeouts, std::shared_ptr<const tdh::plc::CanMap> can_map) {
   if (url.kind == VisionUrl::Kind::can) {
-    throw std::invalid_argument("CAN transport for the soft PLC is not built yet (" + url.text + ")");
+    if (!can_map) throw std::invalid_argument("CAN link " + url.text + ": the register map has no can: section");
+    return make_can_vision_link(url, std::move(codec), std::move(can_map), timeouts);
   }
   return std::make_unique<ModbusVisionLink>(url, std::move(codec), timeouts);
 }

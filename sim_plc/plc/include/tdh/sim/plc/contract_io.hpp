@@ -8,6 +8,7 @@
 // undefined enum, NaN in a float) decodes as invalid and is never obeyed: the
 // set-point is valid only when all three joints decode valid AND lie inside
 // the robot's joint limits.
+#include "tdh/plc/handshake.hpp"
 #include "tdh/plc/register_map.hpp"
 #include "tdh/sim/plc/vision_io.hpp"
 
@@ -19,6 +20,9 @@
 #include <vector>
 
 namespace tdh::sim::plc {
+
+// The contract's command code of a PLC command.
+tdh::plc::Command to_contract(VisionCommand c);
 
 class ContractCodec {
  public:

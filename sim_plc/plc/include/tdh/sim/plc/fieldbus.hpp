@@ -5,7 +5,9 @@
 // FC16. The transport is chosen by a URL:
 //   tcp://127.0.0.1:1502[?unit=1]
 //   rtu:/dev/ttyUSB0?baud=115200[&parity=E&data=8&stop=1&unit=1]
-//   can:vcan0   (reserved: the CAN master plugs in behind the same VisionLink)
+//   can:vcan0   SocketCAN by the `can:` section of the register map: each scan
+//               takes the latest frames the box sent (can_contract_io.hpp) and
+//               sends the PLC frames that are due
 // The link never blocks longer than its configured timeouts: a dead box is
 // reported as link_ok = false, and reconnection is retried in the background
 // of the scan at most every reconnect_interval_s.
@@ -16,6 +18,10 @@
 #include <memory>
 #include <optional>
 #include <string>
+
+namespace tdh::plc {
+class CanMap;
+}
 
 namespace tdh::sim::plc {
 
@@ -49,7 +55,7 @@ struct ExchangeStats {
   std::string last_error;
 };
 
-// The seam for transports: Modbus TCP/RTU now, CAN later.
+// The seam for transports: Modbus TCP/RTU and CAN.
 class VisionLink {
  public:
   virtual ~VisionLink() = default;
@@ -63,8 +69,13 @@ class VisionLink {
   virtual std::string describe() const = 0;
 };
 
-// Throws std::invalid_argument for transports not built in (CAN for now).
+// CAN needs the map's `can:` section (can_map); throws std::invalid_argument
+// without it, and config::ConfigError when it lacks a frame the PLC needs.
+// On CAN, open() waits up to connect_s for the box's heartbeat frame.
 std::unique_ptr<VisionLink> make_vision_link(const VisionUrl& url, std::shared_ptr<const ContractCodec> codec,
-                                             LinkTimeouts timeouts);
+                                             LinkTimeouts timeouts,
+                                             std::shared_ptr<const tdh::plc::CanMap> can_map = nullptr);
+std::unique_ptr<VisionLink> make_can_vision_link(const VisionUrl& url, std::shared_ptr<const ContractCodec> codec,
+                                                 std::shared_ptr<const tdh::plc::CanMap> can_map, LinkTimeouts timeouts);
 
 }  // namespace tdh::sim::plc
