@@ -10,7 +10,10 @@
 // set-points the robot cannot reach).
 #include "subcommand.hpp"
 #include "tdh/config/yaml_reader.hpp"
+#include "tdh/drivers/can/can_bridge.hpp"
+#include "tdh/drivers/can/can_config.hpp"
 #include "tdh/drivers/modbus/server.hpp"
+#include "tdh/plc/can_map.hpp"
 #include "tdh/plc/contract_config.hpp"
 #include "tdh/plc/handshake.hpp"
 #include "tdh/plc/names.hpp"
@@ -41,6 +44,7 @@ struct LinkTestOptions {
   int tcp_port = -1;
   std::string bind;
   std::string rtu_device;
+  std::string can_iface;
   int baud = -1;
   std::string parity;
   int unit_id = -1;
@@ -103,6 +107,12 @@ int run_link_test(const LinkTestOptions& o) {
   if (o.baud > 0) rtu.baud = o.baud;
   if (!o.parity.empty()) rtu.parity = o.parity[0];
   if (o.unit_id > 0) rtu.unit_id = o.unit_id;
+  drivers::can::CanBusConfig can_cfg;
+  if (auto s = root.optional_child("can")) can_cfg = drivers::can::load_can_bus_config(*s);
+  if (!o.can_iface.empty()) {
+    can_cfg.enabled = true;
+    can_cfg.iface = o.can_iface;
+  }
 
   plc::RegisterImage image(map);
   plc::Handshake hs(contract.handshake);
@@ -230,6 +240,19 @@ int run_link_test(const LinkTestOptions& o) {
   publish_result(now_s());
   handle_commands(now_s());
   servers.start();
+  // The CAN bus as the service runs it: the bridge sends the tx frames of the
+  // map's can: section and writes received PLC frames into the holding block.
+  std::unique_ptr<drivers::can::CanLink> can_link;
+  std::unique_ptr<drivers::can::CanBridge> can_bridge;
+  std::jthread can_thread;
+  if (can_cfg.enabled) {
+    auto can_map = plc::load_can_map(contract.register_map_path, map);
+    can_link = std::make_unique<drivers::can::CanLink>(drivers::can::bridge_socket_options(*can_map, can_cfg.iface),
+                                                       can_cfg.retry_period());
+    can_bridge = std::make_unique<drivers::can::CanBridge>(can_map, image, *can_link);
+    can_thread = std::jthread([&can_bridge](std::stop_token st) { can_bridge->run(st); });
+    spdlog::info("link-test: CAN bridge on {}", can_cfg.iface);
+  }
   if (o.print_snapshot) {
     auto snap = image.input();
     nlohmann::json j;
@@ -270,6 +293,10 @@ int run_link_test(const LinkTestOptions& o) {
       last_beats = beats;
     }
   }
+  if (can_thread.joinable()) {
+    can_thread.request_stop();
+    can_thread.join();
+  }
   servers.stop();
   spdlog::info("link-test: stopped after {} PLC heartbeats", hs.heartbeats_seen());
   return app::kExitOk;
@@ -286,6 +313,7 @@ const app::Subcommand reg{
       sub.add_option("--baud", o->baud, "Override modbus_rtu.baud");
       sub.add_option("--parity", o->parity, "Override modbus_rtu.parity")->check(CLI::IsMember({"N", "E", "O"}));
       sub.add_option("--unit", o->unit_id, "Override modbus_rtu.unit_id");
+      sub.add_option("--can", o->can_iface, "Serve the CAN map on this SocketCAN interface (overrides can.iface)");
       sub.add_flag("--freeze", o->freeze, "Publish one fixed result (t = 12.5 s) and keep every value constant");
       sub.add_flag("--print-snapshot", o->print_snapshot, "Print the published input block as one JSON line");
       sub.add_option("--duration", o->duration_s, "Stop after this many seconds (0: until SIGINT/SIGTERM)");
