@@ -9,6 +9,11 @@
 # <command> may be a generator expression such as $<TARGET_FILE:my_test>; it is
 # copied into the VM with its shared libraries. Inside the VM, vcan0 and vcan1
 # are up, TDH_SOURCE_DIR=/tdh/src holds config/, and TDH_IN_VM=1 is set.
+#
+# Programs with many shared libraries (tdh-vision, Python) need not be copied:
+# the host's /usr and the source and build trees are shared read-only, and
+#   "<name> ${TDH_SOURCE_DIR}/tests/vm/host_run.sh <host program> [args...]"
+# runs a host program as it is, in a chroot with the VM's kernel (and vcan0).
 
 set_property(GLOBAL APPEND PROPERTY TDH_VM_FILES
   "${TDH_SOURCE_DIR}/config:/tdh/src/config")
@@ -31,6 +36,11 @@ function(tdh_vm_finalize)
   foreach(f IN LISTS files)
     list(APPEND args --file ${f})
   endforeach()
+  list(APPEND args --host-dir ${TDH_SOURCE_DIR})
+  string(FIND "${CMAKE_BINARY_DIR}/" "${TDH_SOURCE_DIR}/" build_in_source)
+  if(NOT build_in_source EQUAL 0)
+    list(APPEND args --host-dir ${CMAKE_BINARY_DIR})
+  endif()
   add_test(NAME vm_socketcan COMMAND ${TDH_SOURCE_DIR}/tests/vm/run_vm_tests.sh ${args})
   set_tests_properties(vm_socketcan PROPERTIES LABELS vm TIMEOUT 400 RESOURCE_LOCK realtime_cpu)
 endfunction()

@@ -5,14 +5,15 @@
 # unpacked with dpkg-deb -x into CACHE_DIR, so nothing lands in /boot.
 # Idempotent: a stamp file keeps the unpacked tree between runs.
 #   tests/vm/fetch_vm_inputs.sh CACHE_DIR
-# Leaves CACHE_DIR/vmlinuz, CACHE_DIR/busybox and CACHE_DIR/modules/*.ko.
+# Leaves CACHE_DIR/vmlinuz, CACHE_DIR/busybox and CACHE_DIR/modules/*.ko
+# (CAN, vcan, sch_plug; virtio-pci and 9p for the host directories).
 set -euo pipefail
 cache=${1:?usage: fetch_vm_inputs.sh CACHE_DIR}
 mkdir -p "$cache"
 cache=$(cd "$cache" && pwd)
 stamp="$cache/inputs.stamp"
 # Bump when the set of files below changes, so old caches are refreshed.
-layout=2
+layout=3
 if [[ -f $stamp && $(head -n1 "$stamp") == "layout $layout" && -f $cache/vmlinuz && -x $cache/busybox ]]; then
   exit 0
 fi
@@ -43,12 +44,18 @@ vmlinuz="$cache/root/boot/vmlinuz-$kver"
 [[ -f $vmlinuz ]] || { echo "fetch_vm_inputs: $vmlinuz missing after unpacking $kpkg" >&2; exit 1; }
 cp "$vmlinuz" "$cache/vmlinuz"
 cp "$cache/root/bin/busybox" "$cache/busybox"
-# The four CAN modules are plain modules of this kernel; copy them out
+# The CAN modules are plain modules of this kernel; copy them out
 # (decompressing if a later kernel ships them as .ko.xz). sch_plug is the
 # queueing discipline that holds frames back, so a test can fill the
 # transmit queue of a vcan (which otherwise never queues).
 kmod="$cache/root/lib/modules/$kver/kernel"
-for rel in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan net/sched/sch_plug; do
+# The virtio and 9p modules mount the host's /usr and the project's tree
+# read-only in the VM (run_vm_tests.sh), so tests can run the real programs
+# with all their shared libraries and Python.
+for rel in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan net/sched/sch_plug \
+    drivers/virtio/virtio_ring drivers/virtio/virtio drivers/virtio/virtio_pci_modern_dev \
+    drivers/virtio/virtio_pci_legacy_dev drivers/virtio/virtio_pci fs/netfs/netfs fs/fscache/fscache \
+    net/9p/9pnet net/9p/9pnet_virtio fs/9p/9p; do
   name=$(basename "$rel")
   if [[ -f $kmod/$rel.ko ]]; then
     cp "$kmod/$rel.ko" "$cache/modules/$name.ko"

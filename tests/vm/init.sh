@@ -45,6 +45,31 @@ ip link set up vcan0 || die "ip link set up vcan0"
 # A second interface for tests that need a quiet bus of their own.
 ip link add dev vcan1 type vcan && ip link set up vcan1
 
+# The host directories shared over 9p (run_vm_tests.sh), read-only, under
+# /host with merged-/usr links and fresh /tmp, /dev/shm, /proc, /sys, so
+# host_run.sh can chroot there. vcan0/vcan1 are the same in the chroot.
+if [ -s /tdh/host_dirs ]; then
+  mkdir -p /host/etc /host/tmp /host/proc /host/sys /host/dev /host/run
+  while read -r tag dir; do
+    mkdir -p "/host$dir"
+    mount -t 9p -o trans=virtio,version=9p2000.L,ro,cache=loose,msize=262144 "$tag" "/host$dir" ||
+      die "mount 9p $tag at /host$dir"
+  done </tdh/host_dirs
+  for l in lib lib64 bin sbin; do [ -e "/host/$l" ] || ln -s "usr/$l" "/host/$l"; done
+  [ -f /tdh/ld.so.cache ] && cp /tdh/ld.so.cache /host/etc/ld.so.cache
+  [ -d /tdh/alternatives ] && cp -a /tdh/alternatives /host/etc/alternatives
+  echo "root:x:0:0:root:/tmp:/bin/sh" >/host/etc/passwd
+  echo "root:x:0:" >/host/etc/group
+  mount -t tmpfs tmpfs /host/tmp
+  mount -t proc proc /host/proc
+  mount -t sysfs sysfs /host/sys
+  mount -t devtmpfs devtmpfs /host/dev
+  mkdir -p /host/dev/shm
+  mount -t tmpfs tmpfs /host/dev/shm
+  export TDH_HOST_ROOT=/host
+  say "host directories:$(cut -d' ' -f2 /tdh/host_dirs | tr '\n' ' ')"
+fi
+
 passed=0
 failed=0
 # Manifest lines: NAME COMMAND [ARGS...]; COMMAND is a path inside the VM.

@@ -3,14 +3,18 @@
 # initramfs holding busybox, iproute2's ip and tc, can-utils, the test executables
 # and their shared libraries, and reads the results from the serial console.
 #   run_vm_tests.sh --cache DIR --work DIR --manifest FILE
-#                   [--bin HOST_PATH]... [--file HOST_PATH:VM_PATH]...
+#                   [--bin HOST_PATH]... [--file HOST_PATH:VM_PATH]... [--host-dir DIR]...
+# The host's /usr and every --host-dir (the source and build trees) are shared
+# read-only over virtio-9p; init.sh mounts them under /host with the usual
+# merged-/usr links, so a test can run host programs with all their libraries
+# in a chroot there (tests/vm/host_run.sh).
 # Manifest lines (host side): NAME HOST_COMMAND [ARGS...]. Each HOST_COMMAND is
 # copied to /tdh/bin/ in the VM and the line is rewritten to point there.
 # Exit status: 0 when every manifest test passed in the VM, 1 otherwise.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cache="" work="" manifest=""
-bins=() files=()
+bins=() files=() host_dirs=(/usr)
 while (($#)); do
   case "$1" in
     --cache) cache=$2; shift 2 ;;
@@ -18,6 +22,7 @@ while (($#)); do
     --manifest) manifest=$2; shift 2 ;;
     --bin) bins+=("$2"); shift 2 ;;
     --file) files+=("$2"); shift 2 ;;
+    --host-dir) host_dirs+=("$(cd "$2" && pwd)"); shift 2 ;;
     *) echo "run_vm_tests: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -71,6 +76,17 @@ while read -r name cmd args; do
   add_program "$cmd" "$root/tdh/bin/$(basename "$cmd")"
   echo "$name /tdh/bin/$(basename "$cmd") $args" >>"$root/tdh/manifest"
 done <"$manifest"
+virtfs=()
+: >"$root/tdh/host_dirs"
+for i in "${!host_dirs[@]}"; do
+  virtfs+=(-virtfs "local,path=${host_dirs[$i]},mount_tag=host$i,security_model=none,readonly=on")
+  echo "host$i ${host_dirs[$i]}" >>"$root/tdh/host_dirs"
+done
+# The dynamic loader's cache and the alternatives links (BLAS/LAPACK resolve
+# through /etc/alternatives), so programs in the /host chroot find their
+# libraries as on the host.
+[[ -f /etc/ld.so.cache ]] && cp /etc/ld.so.cache "$root/tdh/ld.so.cache"
+[[ -d /etc/alternatives ]] && cp -a /etc/alternatives "$root/tdh/alternatives"
 {
   echo "export TDH_SOURCE_DIR=/tdh/src"
   echo "export TDH_IN_VM=1"
@@ -88,7 +104,7 @@ t1=$(date +%s.%N)
 # mitigations only slow an emulated guest that runs nothing untrusted.
 set +e
 timeout 300 qemu-system-x86_64 -accel "$accel" -m 512 -smp 1 -nodefaults -no-reboot \
-  -display none -serial stdio -monitor none \
+  -display none -serial stdio -monitor none "${virtfs[@]}" \
   -kernel "$cache/vmlinuz" -initrd "$initrd" \
   -append "console=ttyS0 panic=-1 quiet loglevel=3 mitigations=off rdinit=/init" </dev/null | tee "$console"
 qemu_rc=${PIPESTATUS[0]}

@@ -1,15 +1,23 @@
 #!/usr/bin/python3
-"""tdh-simplc against `tdh-vision link-test` over Modbus TCP, as real processes.
+"""tdh-simplc against `tdh-vision link-test` as real processes, over one fieldbus:
+  --transport tcp   Modbus TCP on 127.0.0.1:PORT (default);
+  --transport rtu   Modbus RTU over a socat pseudo-terminal pair (link-test the
+                    RTU server on one end, tdh-simplc the master on the other);
+  --transport can   SocketCAN on --can-iface (inside the test VM: vcan0), the
+                    frames of the register map's can: section.
 
-1. link-test serves the real register map on 127.0.0.1:PORT; tdh-simplc runs
-   the trip-out program against it and writes a truth log.
-2. The simulator polls (link up, set-points valid, counter changing), writes
-   heartbeats and encoders (link-test counts the PLC heartbeats, about one per
-   10 ms scan) and reacts to the published values (it follows the set-points).
+1. link-test serves the real register map; tdh-simplc runs the trip-out
+   program against it and writes a truth log.
+2. The simulator exchanges every scan (link up, set-points valid, counter
+   changing), sends heartbeats and encoders (link-test counts the PLC
+   heartbeats: about one per 10 ms scan on Modbus, one per plc_heartbeat period
+   (100 ms) on CAN) and reacts to the published values (follows the set-points).
 3. kill -9 of link-test while the robot moves: the robot must be commanded to a
-   controlled stop within two scan periods of the last good read, decelerate
-   at no more than the maximum acceleration to rest, and tdh-simplc must exit
-   with code 1 (link lost) instead of hanging.
+   controlled stop within two scan periods of the data becoming stale (Modbus:
+   the last good read; CAN: the last scan with fresh heartbeat and status
+   frames, at most 2.5 frame periods after the last frame), decelerate to rest
+   without speeding up, and tdh-simplc must exit with code 1 (link lost)
+   instead of hanging.
 """
 import argparse
 import csv
@@ -22,6 +30,9 @@ import sys
 import time
 
 SCAN_S = 0.010
+CAN_FRAME_PERIOD_S = 0.1   # vision_heartbeat / vision_status period_ms in config/register_map.yaml
+CAN_STALE_PERIODS = 2.5    # sim_plc/plc can_contract_io.hpp kStalePeriods
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 
 def fail(msg):
@@ -40,6 +51,15 @@ def wait_port(port, timeout_s):
     return False
 
 
+def wait_for(pred, timeout_s):
+    end = time.time() + timeout_s
+    while time.time() < end:
+        if pred():
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def read_log(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -49,39 +69,72 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--simplc", required=True)
     ap.add_argument("--vision", required=True)
-    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--transport", choices=["tcp", "rtu", "can"], default="tcp")
+    ap.add_argument("--port", type=int, help="tcp: link-test's Modbus TCP port on 127.0.0.1")
+    ap.add_argument("--can-iface", default="vcan0")
     ap.add_argument("--workdir", required=True)
+    ap.add_argument("--kill-after", type=float, default=4.0,
+                    help="seconds of tracking before link-test is killed")
     a = ap.parse_args()
+    if a.transport == "tcp" and not a.port:
+        fail("--port is needed with --transport tcp")
+    os.chdir(ROOT)  # config/ and the scenario are relative to the repository
     os.makedirs(a.workdir, exist_ok=True)
     truth = os.path.join(a.workdir, "truth.csv")
     vlog = open(os.path.join(a.workdir, "link_test.log"), "w")
     slog_path = os.path.join(a.workdir, "simplc.log")
     slog = open(slog_path, "w")
 
-    vision = subprocess.Popen([a.vision, "link-test", "--config", "config/vision.yaml", "--bind", "127.0.0.1",
-                               "--tcp-port", str(a.port)], stdout=vlog, stderr=subprocess.STDOUT)
+    vlog_path = os.path.join(a.workdir, "link_test.log")
+    socat = None
+    lt = [a.vision, "link-test", "--config", "config/vision.yaml"]
+    if a.transport == "tcp":
+        lt += ["--bind", "127.0.0.1", "--tcp-port", str(a.port)]
+        url = "tcp://127.0.0.1:%d" % a.port
+    elif a.transport == "rtu":
+        # A pseudo-terminal pair stands in for the serial line (as tests/integration/modbus/rtu_peers_test.py).
+        box, plc = os.path.join(a.workdir, "box"), os.path.join(a.workdir, "plc")
+        for f in (box, plc):
+            if os.path.lexists(f):
+                os.unlink(f)
+        socat = subprocess.Popen(["socat", "pty,raw,echo=0,link=" + box, "pty,raw,echo=0,link=" + plc],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        if not wait_for(lambda: os.path.exists(box) and os.path.exists(plc), 10.0):
+            fail("socat did not make the pseudo-terminal pair")
+        lt += ["--no-tcp", "--rtu", box, "--baud", "115200", "--parity", "N", "--unit", "1"]
+        url = "rtu:%s?baud=115200&parity=N&unit=1" % plc
+    else:
+        lt += ["--no-tcp", "--can", a.can_iface]
+        url = "can:" + a.can_iface
+    vision = subprocess.Popen(lt, stdout=vlog, stderr=subprocess.STDOUT)
     sim = None
     try:
-        if not wait_port(a.port, 10.0):
-            fail("link-test did not open 127.0.0.1:%d" % a.port)
+        if a.transport == "tcp":
+            if not wait_port(a.port, 10.0):
+                fail("link-test did not open 127.0.0.1:%d" % a.port)
+        elif not wait_for(lambda: "link-test: serving" in open(vlog_path).read() or vision.poll() is not None, 60.0):
+            fail("link-test did not start serving:\n" + open(vlog_path).read()[-1500:])
+        if vision.poll() is not None:
+            fail("link-test exited with %s:\n%s" % (vision.returncode, open(vlog_path).read()[-1500:]))
+        t_start = time.time()
         sim = subprocess.Popen([a.simplc, "--scenario", "tests/integration/simplc/linktest.yaml",
-                                "--vision", "tcp://127.0.0.1:%d" % a.port, "--program", "tripout",
-                                "--duration", "30", "--truth-log", truth, "--status-period", "0.5"],
+                                "--vision", url, "--program", "tripout",
+                                "--duration", "60", "--truth-log", truth, "--status-period", "0.5"],
                                stdout=slog, stderr=subprocess.STDOUT)
         # Let it connect, align and follow the moving set-point.
-        time.sleep(4.0)
+        time.sleep(a.kill_after)
         if sim.poll() is not None:
-            fail("tdh-simplc exited early with %s" % sim.returncode)
+            fail("tdh-simplc exited early with %s:\n%s" % (sim.returncode, open(slog_path).read()[-1500:]))
         os.kill(vision.pid, signal.SIGKILL)
         vision.wait()
         t_kill = time.time()
         try:
-            rc = sim.wait(timeout=10.0)
+            rc = sim.wait(timeout=15.0)
         except subprocess.TimeoutExpired:
             fail("tdh-simplc hung after the vision box died")
         took = time.time() - t_kill
     finally:
-        for p in (sim, vision):
+        for p in (sim, vision, socat):
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait()
@@ -89,7 +142,8 @@ def main():
         slog.close()
 
     out = open(slog_path).read()
-    vout = open(os.path.join(a.workdir, "link_test.log")).read()
+    vout = open(vlog_path).read()
+    print("%s: tdh-simplc ran %.1f s, gave up %.1f s after the kill" % (a.transport, t_kill - t_start, took))
     if rc != 1:
         fail("exit code %d after the link was lost, expected 1\n%s" % (rc, out[-2000:]))
     if took > 5.0:
@@ -97,10 +151,14 @@ def main():
     if "summary:" not in out:
         fail("no exit summary:\n" + out[-2000:])
 
-    # link-test saw our heartbeats, about one per scan (it reports once a second).
+    # link-test saw our heartbeats (it reports once a second): about one per
+    # scan on Modbus; on CAN the plc_heartbeat frame goes at its 100 ms period.
     beats = [int(m.group(1)) for m in re.finditer(r"\(\+(\d+) in 1 s\)", vout)]
-    if not beats or max(beats) < 60:
-        fail("link-test saw too few PLC heartbeats per second: %s\n%s" % (beats, vout[-1500:]))
+    print("PLC heartbeats link-test saw per second:", beats)
+    lo, hi = (8, 12) if a.transport == "can" else (60, 1000)
+    if not beats or not lo <= max(beats) <= hi:
+        fail("link-test saw %s PLC heartbeats per second, expected a maximum in [%d, %d]\n%s"
+             % (beats, lo, hi, vout[-1500:]))
 
     rows = read_log(truth)
     up = [r for r in rows if r["link_ok"] == "1"]
@@ -125,15 +183,34 @@ def main():
                                                                float(last_up["sp_theta1_rad"])))
     i_last = rows.index(last_up)
     t_last_good = float(last_up["t_s"])
-    stops = [r for r in rows[i_last:] if "safety_stop" in r["events"]]
+    # On CAN the result counter may stall (stale_scans) before the frames age
+    # out, so the stop is looked for from the last fresh result on.
+    i_fresh = max(i for i in range(1, len(rows)) if rows[i]["result_counter"] != rows[i - 1]["result_counter"])
+    stops = [r for r in rows[min(i_fresh, i_last):] if "safety_stop" in r["events"]]
     if not stops:
         fail("no safety stop after the link died")
     t_stop = float(stops[0]["t_s"])
     dt = t_stop - t_last_good
-    print("last good read t=%.4f, controlled stop commanded t=%.4f: %.1f ms after (limit %.0f ms)"
-          % (t_last_good, t_stop, dt * 1000, 2 * SCAN_S * 1000))
-    if dt > 2 * SCAN_S + 0.002:
-        fail("stop came %.1f ms after the data went stale (limit two scans)" % (dt * 1000))
+    scans_after = rows.index(stops[0]) - i_last
+    print("last good %s t=%.4f, controlled stop commanded t=%.4f (%s): %.1f ms, %d scans after (limit 2 scans)"
+          % ("read" if a.transport != "can" else "scan (fresh heartbeat and status frames)", t_last_good, t_stop,
+             stops[0]["events"], dt * 1000, scans_after))
+    if scans_after > 2 or (not os.environ.get("TDH_IN_VM") and dt > 2 * SCAN_S + 0.002):
+        fail("stop came %.1f ms (%d scans) after the data went stale (limit two scans)" % (dt * 1000, scans_after))
+    if a.transport == "can":
+        # The CAN data goes stale 2.5 frame periods after the last frame; the
+        # vision heartbeat's last change is at most one period before that frame.
+        i_hb = max(i for i in range(1, i_last + 1) if rows[i]["vision_heartbeat"] != rows[i - 1]["vision_heartbeat"])
+        t_down = float(rows[i_last + 1]["t_s"])
+        lag = t_down - float(rows[i_hb]["t_s"])
+        limit = (CAN_STALE_PERIODS + 1.0) * CAN_FRAME_PERIOD_S + 2 * SCAN_S + 0.01
+        print("link down %.0f ms after the last vision heartbeat change (limit %.0f ms)" % (lag * 1000, limit * 1000))
+        if lag > limit:
+            fail("the CAN link went down %.0f ms after the last heartbeat change (limit %.0f ms)"
+                 % (lag * 1000, limit * 1000))
+    for r in rows[max(0, i_last - 3):i_last + 3]:
+        print("  t=%s %s gate=%s followed=%s speed=%s ctr=%s hb=%s %s" % (r["t_s"], r["state"], r["gate_reason"],
+              r["followed"], r["joint_speed"], r["result_counter"], r["vision_heartbeat"], r["events"]))
     speed_at_stop = float(stops[0]["joint_speed"])
     i_stop = rows.index(stops[0])
     prev = speed_at_stop
