@@ -47,6 +47,17 @@ std::size_t total_bytes(int w, int h, int slots) { return sizeof(RingHeader) + s
 
 std::string errno_text(const std::string& what) { return what + ": " + std::strerror(errno); }
 
+// The caller's image is reused when it already has the ring's size and type
+// and nobody else holds its buffer (a shallow copy kept elsewhere must not
+// change under its owner); otherwise it gets a fresh buffer. A 640x480 pair
+// then costs two memcpy per read instead of two allocations (~1 ms of page
+// faults) as well.
+void prepare_image(cv::Mat& m, int rows, int cols) {
+  const bool reusable = m.rows == rows && m.cols == cols && m.type() == CV_8UC1 && m.isContinuous() &&
+                        m.u != nullptr && m.u->refcount == 1 && m.data == m.datastart;
+  if (!reusable) m = cv::Mat(rows, cols, CV_8UC1);
+}
+
 }  // namespace
 
 ShmRingWriter::ShmRingWriter(std::string name, int width, int height, int slots)
@@ -201,24 +212,25 @@ ReadStatus ShmSource::read(StereoFrame& out, std::chrono::milliseconds timeout) 
       const std::uint8_t* pixels = reinterpret_cast<const std::uint8_t*>(slot) + sizeof(SlotHeader);
       const std::uint64_t s1 = slot->seq.load(std::memory_order_acquire);
       if ((s1 & 1u) == 0) {
-        StereoFrame f;
-        f.left.create(height_, width_, CV_8UC1);
-        f.right.create(height_, width_, CV_8UC1);
+        prepare_image(out.left, height_, width_);
+        prepare_image(out.right, height_, width_);
         const std::uint64_t index = slot->index;
-        f.frame_id = slot->frame_id;
-        f.capture_ns = slot->capture_ns;
+        const std::uint64_t frame_id = slot->frame_id;
+        const std::int64_t capture_ns = slot->capture_ns;
         const bool has_joints = slot->has_joints != 0;
         const JointSample j{slot->joints[0], slot->joints[1], slot->joints[2]};
-        std::memcpy(f.left.data, pixels, plane);
-        std::memcpy(f.right.data, pixels + plane, plane);
+        std::memcpy(out.left.data, pixels, plane);
+        std::memcpy(out.right.data, pixels + plane, plane);
         std::atomic_thread_fence(std::memory_order_acquire);
         const std::uint64_t s2 = slot->seq.load(std::memory_order_relaxed);
         if (s1 == s2 && index == n) {
-          if (has_joints) f.joints = j;
+          out.frame_id = frame_id;
+          out.capture_ns = capture_ns;
+          out.joints.reset();
+          if (has_joints) out.joints = j;
           skipped_ += static_cast<long>(n - next_index_);
           next_index_ = n + 1;
           last_new_ = std::chrono::steady_clock::now();
-          out = std::move(f);
           return ReadStatus::ok;
         }
       }

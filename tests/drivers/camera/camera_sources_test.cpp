@@ -64,6 +64,50 @@ TEST(ShmRing, ReaderGetsTheNewestFrameWithItsTimestampIdAndJoints) {
   EXPECT_FALSE(w.write(coded_frame(1, 32, 48))) << "wrong size is refused";
 }
 
+TEST(ShmRing, ReadReusesTheCallersBuffersUnlessAnotherMatSharesThem) {
+  const std::string name = "/tdh_cam_reuse_" + std::to_string(getpid());
+  ShmRingWriter w(name, 64, 48, 3);
+  ASSERT_TRUE(w.ok()) << w.error();
+  ShmSource src({name, 500ms});
+  ASSERT_TRUE(src.open().ok);
+  ASSERT_TRUE(src.start().ok);
+  StereoFrame f;
+  ASSERT_TRUE(w.write(coded_frame(1)));
+  ASSERT_EQ(src.read(f, 20ms), ReadStatus::ok);
+  const std::uint8_t* left_buf = f.left.data;
+  const std::uint8_t* right_buf = f.right.data;
+  ASSERT_TRUE(w.write(coded_frame(2)));
+  ASSERT_EQ(src.read(f, 20ms), ReadStatus::ok);
+  EXPECT_EQ(f.left.data, left_buf) << "a sole-owner image of the right size is filled in place";
+  EXPECT_EQ(f.right.data, right_buf);
+  EXPECT_TRUE(consistent(f));
+  EXPECT_EQ(f.frame_id, 2u);
+
+  // A shallow copy kept by the caller (as a service keeps its last frame)
+  // must keep the old pixels: the read gives `f` a new buffer instead.
+  const StereoFrame kept = f;
+  ASSERT_TRUE(w.write(coded_frame(3)));
+  ASSERT_EQ(src.read(f, 20ms), ReadStatus::ok);
+  EXPECT_NE(f.left.data, kept.left.data);
+  EXPECT_TRUE(consistent(f));
+  EXPECT_TRUE(consistent(kept)) << "the kept copy still holds frame 2";
+  EXPECT_EQ(kept.frame_id, 2u);
+
+  // A frame without joints clears those of the previous one.
+  StereoFrame nj = coded_frame(4);
+  nj.joints.reset();
+  ASSERT_TRUE(w.write(nj));
+  ASSERT_EQ(src.read(f, 20ms), ReadStatus::ok);
+  EXPECT_FALSE(f.joints.has_value());
+
+  // A wrong-sized image is replaced, not written past its end.
+  f.left = cv::Mat(8, 8, CV_8UC1);
+  ASSERT_TRUE(w.write(coded_frame(5)));
+  ASSERT_EQ(src.read(f, 20ms), ReadStatus::ok);
+  EXPECT_EQ(f.left.cols, 64);
+  EXPECT_TRUE(consistent(f));
+}
+
 TEST(ShmRing, AWriterOvertakingTheReaderNeverYieldsATornFrame) {
   const std::string name = "/tdh_cam_race_" + std::to_string(getpid());
   ShmRingWriter w(name, 320, 240, 2);  // two slots: the writer laps the reader constantly

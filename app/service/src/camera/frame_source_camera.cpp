@@ -38,8 +38,10 @@ class CameraSource : public FrameSource {
         std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<long>(timeout_s * 1000.0)));
       return FrameStatus::timeout;
     }
-    out.left = frame_.left;
-    out.right = frame_.right;
+    // Swap rather than share: frame_ then holds the loop's previous buffers,
+    // which the next read fills in place when nothing else still holds them.
+    cv::swap(out.left, frame_.left);
+    cv::swap(out.right, frame_.right);
     out.capture_time_s = static_cast<double>(frame_.capture_ns) * 1e-9;
     out.id = frame_.frame_id;
     return FrameStatus::ok;

@@ -56,6 +56,12 @@ class ShmSource : public FrameSource {
   std::string describe() const override { return "shared memory " + cfg_.name; }
   SourceStatus open() override;
   SourceStatus start() override;
+  // Copies the newest frame into `out`, reusing its two images when they
+  // have the ring's size and type and are not shared with another cv::Mat
+  // (no allocation in a steady read loop); a shared or mis-sized image is
+  // replaced by a fresh one, so copies held elsewhere never change. On any
+  // status but ok the pixels of `out` are unspecified (a discarded torn copy
+  // may be in them); its id, time and joints are left as they were.
   ReadStatus read(StereoFrame& out, std::chrono::milliseconds timeout) override;
   void stop() override;
   std::string last_error() const override { return error_; }
