@@ -111,12 +111,17 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       const double in_l = 0.5 * (row[a + kEdge] + row[a + kEdge + 1]);
       const double in_r = 0.5 * (row[b - kEdge - 1] + row[b - kEdge - 2]);
       if (bg_l - in_l < cfg.min_contrast_dn || bg_r - in_r < cfg.min_contrast_dn) continue;
+      int inner = 0;
+      for (int k = a + kEdge; k < b - kEdge; ++k) inner += row[k];
+      const double bg = 0.5 * (bg_l + bg_r);
+      const double darkness = inner / (static_cast<double>(b - a - 2 * kEdge) * bg);
+      if (darkness > cfg.max_band_to_background) continue;
       const double el = left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l);
       const double er = right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r);
       const double width = er - el;
       const double cx = 0.5 * (el + er);
       if (!widths.fits(cx, y, width)) continue;
-      out.points.push_back({Vec2(cx, y), width});
+      out.points.push_back({Vec2(cx, y), width, static_cast<float>(darkness)});
     }
   }
 }

@@ -94,6 +94,8 @@ struct PipeLocator::Candidate {
   long total = 0;
   PlaneIntersectionStatus plane = PlaneIntersectionStatus::invalid_input;
   const char* why = "";  // the check a rejected candidate failed
+  bool consistent = false;  // the pair is one pipe of the expected diameter in view (maybe outside the workspace)
+  int left_line = -1, right_line = -1;
 };
 
 PipeLocator::PipeLocator(const StereoModel& model, PipeLocatorConfig cfg)
@@ -245,6 +247,26 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
   }
 }
 
+void PipeLocator::mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const {
+  const double margin = 4.0 * std::max(1, cfg_.scan.row_step);
+  const double w = model_.image.width, h = model_.image.height;
+  for (Line2& line : lines) {
+    const BandPoint* top = nullptr;
+    const BandPoint* bottom = nullptr;
+    for (int i : line.inliers) {
+      const BandPoint& p = scan.points[static_cast<std::size_t>(i)];
+      if (!top || p.centre_px.y() < top->centre_px.y()) top = &p;
+      if (!bottom || p.centre_px.y() > bottom->centre_px.y()) bottom = &p;
+    }
+    // Off a side border: the scan skips bands within a few pixels of it.
+    auto at_side = [&](const BandPoint& p) {
+      return p.centre_px.x() - 0.5 * p.width_px < margin + 6.0 || p.centre_px.x() + 0.5 * p.width_px > w - 1.0 - margin - 6.0;
+    };
+    line.top_open = !top || top->centre_px.y() < margin || at_side(*top);
+    line.bottom_open = !bottom || bottom->centre_px.y() > h - 1.0 - margin || at_side(*bottom);
+  }
+}
+
 bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& scan_l,
                            const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m,
                            Candidate& out) const {
@@ -268,6 +290,25 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     Vec3 p;
     if (!meet(F_ * l.homogeneous(), lr.a, lr.b, r) || !triangulate_ideal(l, r, p) || !in_region(p)) {
       out.why = "outside the workspace";
+      return false;
+    }
+  }
+  // A pipe's end (or the edge of what hides it) lies on one epipolar line in
+  // both images: closed band ends at different rows mean the two bands are
+  // two different objects (vertical bands pair with anything along the
+  // nearly horizontal epipolar lines, so this is what tells them apart).
+  {
+    auto end_gap = [&](double y_left) {
+      const Vec2 l(ll.a + ll.b * y_left, y_left);
+      Vec2 r;
+      return meet(F_ * l.homogeneous(), lr.a, lr.b, r) ? r.y() : 1e9;
+    };
+    if (!ll.top_open && !lr.top_open && std::abs(end_gap(ll.y_min) - lr.y_min) > cfg_.end_tolerance_px) {
+      out.why = "band ends differ between the images";
+      return false;
+    }
+    if (!ll.bottom_open && !lr.bottom_open && std::abs(end_gap(ll.y_max) - lr.y_max) > cfg_.end_tolerance_px) {
+      out.why = "band ends differ between the images";
       return false;
     }
   }
@@ -365,6 +406,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     ratio_sum += ratio;
   }
   out.diameter_m = 0.5 * ratio_sum * cfg_.pipe_diameter_m;
+  out.consistent = true;  // a pipe of the right diameter, wherever it crosses the plane
 
   // {1} -> {0} (eq. 4-1) and Algorithm 4-1 with z0 = h0.
   out.axis_dir0 = torso_dir_to_base(theta1_rad, axis);
@@ -377,10 +419,11 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   }
   out.grab_point_m = hit.point;
   out.axis_point0 = hit.point;
-  // The grab point itself must be ahead of the torso within the region's reach.
-  const Vec3 g1 = base_to_torso(theta1_rad, hit.point);
+  // The grab point must be where pipes are presented (the workspace in {0}).
+  const Vec3& g = hit.point;
   out.why = "grab point outside the workspace";
-  return std::abs(g1.x()) <= cfg_.lateral_m && g1.z() >= cfg_.forward_m[0] && g1.z() <= cfg_.forward_m[1];
+  return g.x() >= cfg_.workspace_x0_m[0] && g.x() <= cfg_.workspace_x0_m[1] && g.y() >= cfg_.workspace_y0_m[0] &&
+         g.y() <= cfg_.workspace_y0_m[1];
 }
 
 PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, double theta1_rad,
@@ -411,31 +454,57 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     ideal[s].reserve(scans[s].points.size());
     for (const BandPoint& p : scans[s].points) ideal[s].push_back(undistort_observed(model_, side, p.centre_px));
     fit_lines(ideal[s], lines[s]);
+    mark_open_ends(scans[s], lines[s]);
   }
   PipeResult result;
   result.band_points_left = static_cast<int>(scans[0].points.size());
   result.band_points_right = static_cast<int>(scans[1].points.size());
+  auto no_band = [&](int s) {
+    PipeResult r =
+        refuse(PipeStatus::no_band, std::string("no dark band of the pipe's width in the ") + names[s] + " image");
+    r.band_points_left = result.band_points_left;
+    r.band_points_right = result.band_points_right;
+    return r;
+  };
   for (int s = 0; s < 2; ++s) {
-    if (lines[s].empty()) {
-      PipeResult r = refuse(PipeStatus::no_band, std::string("no dark band of the pipe's width in the ") + names[s] +
-                                                     " image");
-      r.band_points_left = result.band_points_left;
-      r.band_points_right = result.band_points_right;
-      return r;
-    }
+    if (lines[s].empty()) return no_band(s);
   }
 
   std::vector<Candidate> found;
   std::string rejected;
-  for (const Line2& ll : lines[0]) {
-    for (const Line2& lr : lines[1]) {
-      Candidate c;
-      if (evaluate(ideal[0], ideal[1], scans[0], scans[1], ll, lr, theta1_rad, plane_height_m, c)) {
-        found.push_back(c);
-      } else if (rejected.find(c.why) == std::string::npos) {
-        rejected += std::string(rejected.empty() ? "" : ", ") + c.why;
-      }
+  std::vector<Candidate> objects;  // every band pair that is a pipe in view, for the uniqueness check
+  auto consider = [&](const Line2& ll, const Line2& lr, int li, int ri) {
+    Candidate c;
+    c.left_line = li;
+    c.right_line = ri;
+    const bool ok = evaluate(ideal[0], ideal[1], scans[0], scans[1], ll, lr, theta1_rad, plane_height_m, c);
+    if (c.consistent) objects.push_back(c);
+    if (ok) {
+      found.push_back(c);
+    } else if (rejected.find(c.why) == std::string::npos) {
+      rejected += std::string(rejected.empty() ? "" : ", ") + c.why;
     }
+  };
+  for (std::size_t i = 0; i < lines[0].size(); ++i) {
+    for (std::size_t j = 0; j < lines[1].size(); ++j) {
+      consider(lines[0][i], lines[1][j], static_cast<int>(i), static_cast<int>(j));
+    }
+  }
+  // Vertical bands pair with anything along the near-horizontal epipolar
+  // lines: a band that makes a pipe of the right diameter with two different
+  // bands of the other image is explained twice, and its pairing in the
+  // workspace may be the phantom. Such a candidate is refused.
+  auto explained_twice = [&](const Candidate& c) {
+    for (const Candidate& o : objects) {
+      const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
+      if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m) return true;
+    }
+    return false;
+  };
+  {
+    const std::size_t before = found.size();
+    found.erase(std::remove_if(found.begin(), found.end(), explained_twice), found.end());
+    if (found.size() < before) rejected += std::string(rejected.empty() ? "" : ", ") + "a band pairs with two bands";
   }
   if (found.empty()) {
     PipeResult r = refuse(PipeStatus::no_stereo_match,

@@ -4,6 +4,7 @@
 // frames of clutter without a pipe; bad input refused with a reason.
 #include "render_fixtures.hpp"
 
+#include "tdh/sim/pipes.hpp"
 #include "tdh/vision/pipe_locator.hpp"
 
 #include <gtest/gtest.h>
@@ -36,42 +37,88 @@ class PipeAccuracy : public ::testing::Test {
   vision::PipeLocator locator{true_model(world)};
 };
 
+// The workspace of the default world (DESIGN.md section 5; the thesis'
+// widest accuracy area R3 of config/scenarios/default.yaml): grab points at
+// x0 in [-0.45, 0.45] m, y0 in [1.5, 2.0] m on the gripper plane, the pipe
+// tilted up to 0.05 rad (more than the scenario's 1 deg tilt plus sway), seen
+// with the torso anywhere in the validation range of theta1 (-27.8 to 5.6
+// deg), among the scenario's stands racked beside the workspace and the
+// fingerboard racks behind it. As in the LED validation (sim synth), a pose
+// the stereo pair cannot see is drawn again: a grab point that is not inside
+// both images (2 px margin). The pipe itself may still leave either image
+// through a side border above or below the grab point.
+struct WorkspacePose {
+  double theta1_rad;
+  PipeState pipe;
+};
+
+std::vector<WorkspacePose> workspace_poses(const World& w, int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  const auto& area = w.validation.areas.back();
+  std::uniform_real_distribution<double> x(area.x_m[0], area.x_m[1]), y(area.y_m[0], area.y_m[1]),
+      t1(w.validation.theta1_rad[0], w.validation.theta1_rad[1]), tilt(-0.05, 0.05);
+  std::vector<WorkspacePose> out;
+  while (static_cast<int>(out.size()) < n) {
+    WorkspacePose p{t1(rng), {}};
+    const double x0 = x(rng), y0 = y(rng), tx = tilt(rng), ty = tilt(rng);
+    p.pipe = testing::hanging_pipe(x0, y0, tx, ty);
+    const Vec3 g1 = vision::base_to_torso(p.theta1_rad, p.pipe.grab_point_m);
+    const auto l = vision::project(w.rig.left, g1);
+    const auto r = vision::project(w.rig.right, g1);
+    if (!l || !r || !w.rig.image.contains(*l, 2.0) || !w.rig.image.contains(*r, 2.0)) continue;
+    out.push_back(p);
+  }
+  return out;
+}
+
+std::vector<ClutterPipe> default_world_clutter() {
+  std::vector<ClutterPipe> c = default_pipes().clutter.racked;
+  for (const ClutterPipe& p : default_racked_pipes()) c.push_back(p);
+  return c;
+}
+
 TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndThreeAtWorst) {
+  ASSERT_EQ(world.validation.areas.back().name, "R3");
   StereoRenderer r(world, {}, 11);
-  std::mt19937 rng(2026);
-  std::uniform_real_distribution<double> lat(-0.45, 0.45), fwd(1.5, 2.0), tilt(-0.05, 0.05), t1(-0.25, 0.1);
-  const std::vector<ClutterPipe> racked = default_racked_pipes();
+  const std::vector<ClutterPipe> clutter = default_world_clutter();
+  const int n = 500;
+  const std::vector<WorkspacePose> poses = workspace_poses(world, n, 2026);
   double sum = 0.0, worst = 0.0;
   int found = 0;
-  const int n = 500;
   for (int i = 0; i < n; ++i) {
     WorldState s;
-    s.true_joints.theta1_rad = t1(rng);
-    const double l = lat(rng), f = fwd(rng), tx = tilt(rng), ty = tilt(rng);
-    s.pipes.push_back(pipe_ahead(s.true_joints.theta1_rad, l, f, tx, ty));
-    s.racked = racked;
+    s.true_joints.theta1_rad = poses[i].theta1_rad;
+    s.pipes.push_back(poses[i].pipe);
+    s.racked = clutter;
     const StereoPair img = r.render(s, static_cast<std::uint64_t>(i));
     const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
+    const Vec3& g = poses[i].pipe.grab_point_m;
     if (!res.found()) {
-      // A miss is "no pipe" with a reason (the pipe in front of equally dark
-      // clutter, or cut by the image border), never a wrong grab point; it
-      // must stay rare. Low-confidence axes are refused the same way.
+      // A miss is "no pipe" with a reason, never a wrong grab point.
       EXPECT_FALSE(res.reason.empty());
+      std::printf("pose %d not found: theta1 %.3f grab (%.3f, %.3f), band points %d/%d: %s\n", i,
+                  s.true_joints.theta1_rad, g.x(), g.y(), res.band_points_left, res.band_points_right,
+                  res.reason.c_str());
       continue;
     }
     ++found;
-    const double e = (res.grab_point_m - s.pipes[0].grab_point_m).norm();
+    const double e = (res.grab_point_m - g).norm();
     sum += e;
     worst = std::max(worst, e);
-    if (e > 0.02) {
-      std::printf("pose %d: error %.1f mm, theta1 %.3f lateral %.3f forward %.3f, points %ld, diameter %.4f, conf %.2f\n",
-                  i, e * 1e3, s.true_joints.theta1_rad, l, f, res.points, res.diameter_m, res.confidence);
+    if (e > 0.01) {
+      std::printf("pose %d: error %.1f mm, theta1 %.3f grab (%.3f, %.3f), points %ld, diameter %.4f, conf %.2f\n", i,
+                  e * 1e3, s.true_joints.theta1_rad, g.x(), g.y(), res.points, res.diameter_m, res.confidence);
     }
   }
-  EXPECT_GE(found, n * 93 / 100);  // measured: 474 of 500 (misses are refusals with a reason)
   ASSERT_GT(found, 0);
   const double mean = sum / found;
   std::printf("grab point error over %d of %d poses: mean %.2f mm, max %.2f mm\n", found, n, mean * 1e3, worst * 1e3);
+  // Measured 410 of 500 (the rest refused with a reason, none wrong): the
+  // misses are poses where in one image the pipe's band merges with dark
+  // clutter behind it (the scenario's stands beside the workspace, the
+  // monkey board) or leaves through the side border over most of its
+  // length, so that no band pair passes the diameter and end checks.
+  EXPECT_GE(found, 405);
   EXPECT_LT(mean, 0.01);
   EXPECT_LT(worst, 0.03);
 }
@@ -80,7 +127,7 @@ TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {
   StereoRenderer r(world, {}, 12);
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> t1(-0.6, 0.3);
-  std::vector<ClutterPipe> racked = default_racked_pipes();
+  std::vector<ClutterPipe> racked = default_world_clutter();
   // Some racked pipes stand nearer, inside the plausible depth range but of
   // another diameter: only the 3-D diameter check can tell.
   for (double x : {-0.35, 0.3}) {

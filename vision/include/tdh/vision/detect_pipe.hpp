@@ -39,12 +39,17 @@ struct WidthTable {
 struct BandScanConfig {
   int row_step = 2;          // rows scanned: 0, step, 2 step, ...
   int min_contrast_dn = 35;  // background minus band level, on both sides
+  // The pipe is dark steel (DESIGN.md section 5): its mean level across the
+  // band is at most this share of the background beside it. Lighter tubing
+  // of a plausible width (albedo 0.35 against the pipe's 0.12) is not a pipe.
+  double max_band_to_background = 0.35;
   ExposureLimits exposure;
 };
 
 struct BandPoint {
   Vec2 centre_px;         // midpoint of the two sub-pixel edges, observed pixels
   double width_px = 0.0;  // distance between the edges
+  float darkness = 0.0f;  // mean level across the band / background beside it
 };
 
 struct BandScan {

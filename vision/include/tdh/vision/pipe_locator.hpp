@@ -14,6 +14,7 @@
 // Clutter of another diameter, or no pipe, gives "no pipe" with a reason,
 // never a wrong grab point; two plausible pipes are ambiguous and refused.
 #include "tdh/vision/detect_pipe.hpp"
+#include "tdh/vision/geometry.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
 #include <Eigen/Core>
@@ -30,11 +31,18 @@ struct PipeLocatorConfig {
   double pipe_diameter_m = 0.073;
   double width_tolerance = 0.15;     // band width window around the model's prediction
   double diameter_tolerance = 0.12;  // |measured / expected - 1| of the 3-D diameter check
-  // Where a pipe can hang, in the torso frame {1} (the cameras turn with the
-  // torso, so the target is always ahead): |x1|, forward z1 and height z0 = -y1.
-  double lateral_m = 0.65;
-  std::array<double, 2> forward_m{1.3, 2.25};
+  // Where a pipe can be seen, in the torso frame {1} (the cameras turn with
+  // the torso): |x1|, forward z1 and height z0 = -y1. Bounds the expected band
+  // widths and the stereo points.
+  double lateral_m = 0.9;
+  std::array<double, 2> forward_m{1.2, 2.3};
   std::array<double, 2> height_m{-1.6, 1.4};
+  // Where a pipe is presented to the robot, in the base frame {0}: the grab
+  // point must fall in this box on the gripper plane. The default world's
+  // workspace (x0 within 0.45 m, y0 1.5-2.0 m; thesis area R3) with 10 cm
+  // of margin; stands racked in the fingers beside it are not targets.
+  std::array<double, 2> workspace_x0_m{-0.55, 0.55};
+  std::array<double, 2> workspace_y0_m{1.4, 2.1};
   double max_tilt_rad = 0.35;        // axis from the vertical
   BandScanConfig scan;
   int max_lines_per_image = 5;
@@ -42,6 +50,7 @@ struct PipeLocatorConfig {
   double line_inlier_px = 1.2;       // 2-D RANSAC inlier distance
   double max_image_slope = 0.6;      // |dx/dy| of a centre line
   double min_line_span_px = 80.0;    // rows covered by a centre line
+  double end_tolerance_px = 14.0;    // a band's closed end seen at rows this far apart in the two images: not one pipe
   int ransac_iterations = 64;
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
   int min_3d_points = 60;
@@ -95,11 +104,15 @@ class PipeLocator {
   struct Line2 {
     double a = 0.0, b = 0.0;  // x = a + b y, ideal pixels
     double y_min = 0.0, y_max = 0.0;
+    // Whether the band runs out of the image at its top / bottom end (or
+    // off a side border there); a closed end is the pipe's end or an occluder.
+    bool top_open = true, bottom_open = true;
     std::vector<int> inliers;  // indices into the image's points
   };
   struct Candidate;
 
   void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines) const;
+  void mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const;
   bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
                 const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, Candidate& out) const;
   bool triangulate_ideal(const Vec2& l, const Vec2& r, Vec3& p1) const;
