@@ -2,6 +2,7 @@
 // pair on disk. Exit 0 with a result (matched or not), 2 on bad input.
 #include "subcommand.hpp"
 
+#include "tdh/config/model_file.hpp"
 #include "tdh/vision/detect_leds.hpp"
 #include "tdh/vision/image_view.hpp"
 
@@ -10,28 +11,50 @@
 
 #include <iostream>
 #include <memory>
+#include <optional>
 
 namespace {
 
 struct Options {
-  std::string left, right;
+  std::string left, right, model;
   int expected = 4;
   bool json = false;
 };
 
 int run_leds(const Options& o) {
   using namespace tdh;
+  // The calibrated image size when a model is given; otherwise the two
+  // images must at least agree with each other.
+  std::optional<vision::ImageSize> calibrated;
+  if (!o.model.empty()) {
+    try {
+      calibrated = config::load_model(o.model).image;
+    } catch (const std::exception& e) {
+      std::cerr << "tdh-vision leds: " << e.what() << "\n";
+      return app::kExitUsage;
+    }
+  }
   cv::Mat imgs[2] = {cv::imread(o.left, cv::IMREAD_UNCHANGED), cv::imread(o.right, cv::IMREAD_UNCHANGED)};
   const std::string* paths[2] = {&o.left, &o.right};
-  vision::MonoImage mono[2];
   for (int i = 0; i < 2; ++i) {
     if (imgs[i].empty()) {
       std::cerr << "tdh-vision leds: cannot read image " << *paths[i] << " (missing, truncated or not an image)\n";
       return app::kExitUsage;
     }
-    mono[i] = vision::to_mono8(imgs[i], {imgs[0].cols, imgs[0].rows});
+  }
+  if (!calibrated && imgs[0].size() != imgs[1].size()) {
+    std::cerr << "tdh-vision leds: image sizes differ: " << o.left << " is " << imgs[0].cols << "x" << imgs[0].rows
+              << ", " << o.right << " is " << imgs[1].cols << "x" << imgs[1].rows << "\n";
+    return app::kExitUsage;
+  }
+  const vision::ImageSize expected = calibrated.value_or(vision::ImageSize{imgs[0].cols, imgs[0].rows});
+  vision::MonoImage mono[2];
+  for (int i = 0; i < 2; ++i) {
+    mono[i] = vision::to_mono8(imgs[i], expected);
     if (!mono[i].ok()) {
-      std::cerr << "tdh-vision leds: " << *paths[i] << ": " << vision::to_string(mono[i].status) << "\n";
+      std::cerr << "tdh-vision leds: " << *paths[i] << " (" << imgs[i].cols << "x" << imgs[i].rows
+                << "): " << vision::to_string(mono[i].status) << " (" << expected.width << "x" << expected.height
+                << ")\n";
       return app::kExitUsage;
     }
   }
@@ -71,6 +94,8 @@ const tdh::app::Subcommand reg{"leds", "Detect and match the calibration LEDs in
                                  auto o = std::make_shared<Options>();
                                  sub.add_option("--left", o->left, "left image (PNG)")->required();
                                  sub.add_option("--right", o->right, "right image (PNG)")->required();
+                                 sub.add_option("--model", o->model,
+                                                "stereo model file: the images must have its calibrated size");
                                  sub.add_option("--expected", o->expected, "LEDs on the bar (0 = any)");
                                  sub.add_flag("--json", o->json, "print one JSON object");
                                  return [o] { return run_leds(*o); };
