@@ -1,0 +1,196 @@
+// Camera pipeline figures, one thread, 640x480 pairs of the default world
+// (issue 5 targets):
+//   - LED detection and matching per pair (< 0.3 ms);
+//   - pipe detection plus the 3-D line and grab point per pair (< 0.5 ms);
+//   - rendering a pair (< 5 ms, so the simulator keeps 30 Hz).
+// Beside each detection figure: floor_us, the time to merely read both
+// images once (the memory-bandwidth floor, measured in the same run on the
+// same images), and x_floor, the detection time as a multiple of it.
+#include "tdh/sim/pipes.hpp"
+#include "tdh/sim/stereo_renderer.hpp"
+#include "tdh/vision/detect_leds.hpp"
+#include "tdh/vision/pipe_locator.hpp"
+
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <cstdint>
+#include <cstring>
+
+namespace {
+
+using namespace tdh;
+
+const sim::World& world() {
+  static const sim::World w = sim::default_world();
+  return w;
+}
+
+// Clutter of the default world: the scenario's stands racked beside the
+// workspace and the renderer's fingerboard racks behind it.
+std::vector<sim::ClutterPipe> clutter() {
+  std::vector<sim::ClutterPipe> c = sim::default_pipes().clutter.racked;
+  for (const sim::ClutterPipe& p : sim::default_racked_pipes()) c.push_back(p);
+  return c;
+}
+
+sim::WorldState led_state() {
+  const sim::World& w = world();
+  sim::WorldState s;
+  s.true_joints = {0.0, 0.85, -1.5708};
+  s.true_gripper_p0 = sim::true_gripper_point(w.robot, s.true_joints);
+  s.led_tool_mounted = true;
+  s.leds_on = true;
+  s.true_led_points_m = sim::true_led_points(w.robot, w.tool, s.true_joints);
+  s.racked = clutter();
+  return s;
+}
+
+sim::WorldState pipe_state() {
+  sim::WorldState s;
+  sim::PipeState p;
+  p.segment.axis_dir = vision::Vec3(0.02, -0.01, 1.0).normalized();
+  p.segment.bottom_m = vision::Vec3(0.1, 1.75, 0.0) - 3.0 * p.segment.axis_dir;
+  s.pipes.push_back(p);
+  s.racked = clutter();
+  return s;
+}
+
+vision::StereoModel true_model() {
+  vision::StereoModel m;
+  m.method = vision::ModelMethod::refined;
+  m.image = world().rig.image;
+  m.left = world().rig.left;
+  m.right = world().rig.right;
+  return m;
+}
+
+const sim::StereoPair& led_pair() {
+  static const sim::StereoPair p = sim::StereoRenderer(world()).render(led_state(), 1);
+  return p;
+}
+const sim::StereoPair& pipe_pair() {
+  static const sim::StereoPair p = sim::StereoRenderer(world()).render(pipe_state(), 1);
+  return p;
+}
+
+// Every byte of both images summed, 8 at a time: reading a pair once.
+std::uint64_t read_once(const sim::StereoPair& p) {
+  std::uint64_t acc = 0;
+  for (const cv::Mat* m : {&p.left, &p.right}) {
+    const std::size_t n = m->total() / 8;
+    for (std::size_t i = 0; i < n; ++i) {
+      std::uint64_t w;
+      std::memcpy(&w, m->data + 8 * i, 8);
+      acc += w;
+    }
+  }
+  return acc;
+}
+
+double floor_seconds(const sim::StereoPair& p) {
+  const int reps = 3000;
+  std::uint64_t sink = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < reps; ++i) {
+    sink += read_once(p);
+    benchmark::DoNotOptimize(sink);
+    benchmark::ClobberMemory();
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / reps;
+}
+
+// floor_us and x_floor from the measured wall time per iteration.
+template <typename F>
+void run_against_floor(benchmark::State& st, const sim::StereoPair& p, F&& body) {
+  const auto t0 = std::chrono::steady_clock::now();
+  for (auto _ : st) body();
+  const double per_iter =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(st.iterations());
+  const double floor = floor_seconds(p);
+  st.counters["floor_us"] = floor * 1e6;
+  st.counters["x_floor"] = per_iter / floor;
+}
+
+void BM_ReadPairOnce(benchmark::State& st) {
+  const sim::StereoPair& p = pipe_pair();
+  for (auto _ : st) benchmark::DoNotOptimize(read_once(p));
+  st.SetBytesProcessed(static_cast<std::int64_t>(st.iterations()) * 2 * 640 * 480);
+}
+BENCHMARK(BM_ReadPairOnce)->Unit(benchmark::kMicrosecond);
+
+void BM_LedDetectionPerPair(benchmark::State& st) {
+  const sim::StereoPair& p = led_pair();
+  vision::LedScratch sl, sr;
+  const vision::LedDetectorConfig cfg;
+  {
+    const vision::LedMatch m = vision::match_leds(vision::detect_leds(p.left, cfg, sl), vision::detect_leds(p.right, cfg, sr));
+    if (!m.ok() || m.pairs.size() != 4) {
+      st.SkipWithError("the LED pair does not give 4 matched LEDs");
+      return;
+    }
+  }
+  run_against_floor(st, p, [&] {
+    const vision::LedMatch m = vision::match_leds(vision::detect_leds(p.left, cfg, sl), vision::detect_leds(p.right, cfg, sr));
+    benchmark::DoNotOptimize(m.pairs.data());
+  });
+}
+BENCHMARK(BM_LedDetectionPerPair)->Unit(benchmark::kMicrosecond);
+
+void BM_PipeDetectionAnd3dLinePerPair(benchmark::State& st) {
+  const sim::StereoPair& p = pipe_pair();
+  const vision::PipeLocator loc(true_model());
+  {
+    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
+    if (!r.found()) {
+      st.SkipWithError(("pipe not found: " + r.reason).c_str());
+      return;
+    }
+  }
+  run_against_floor(st, p, [&] {
+    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
+    benchmark::DoNotOptimize(r.grab_point_m.data());
+  });
+}
+BENCHMARK(BM_PipeDetectionAnd3dLinePerPair)->Unit(benchmark::kMicrosecond);
+
+// A pair with clutter only: the cost of saying "no pipe".
+void BM_PipeDetectionNoPipePerPair(benchmark::State& st) {
+  sim::WorldState s;
+  s.racked = clutter();
+  const sim::StereoPair p = sim::StereoRenderer(world()).render(s, 1);
+  const vision::PipeLocator loc(true_model());
+  run_against_floor(st, p, [&] {
+    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
+    benchmark::DoNotOptimize(r.status);
+  });
+}
+BENCHMARK(BM_PipeDetectionNoPipePerPair)->Unit(benchmark::kMicrosecond);
+
+void BM_RenderPipePair(benchmark::State& st) {
+  const sim::StereoRenderer r(world());
+  const sim::WorldState s = pipe_state();
+  sim::StereoPair out;
+  std::uint64_t id = 0;
+  for (auto _ : st) {
+    r.render(s, id++, out);
+    benchmark::DoNotOptimize(out.left.data);
+  }
+}
+BENCHMARK(BM_RenderPipePair)->Unit(benchmark::kMicrosecond);
+
+void BM_RenderLedPair(benchmark::State& st) {
+  const sim::StereoRenderer r(world());
+  const sim::WorldState s = led_state();
+  sim::StereoPair out;
+  std::uint64_t id = 0;
+  for (auto _ : st) {
+    r.render(s, id++, out);
+    benchmark::DoNotOptimize(out.left.data);
+  }
+}
+BENCHMARK(BM_RenderLedPair)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
