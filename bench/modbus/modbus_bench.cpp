@@ -3,10 +3,10 @@
 //  - round trip of a full input-block read (FC04, the whole input block),
 //    p50 / p99 / p99.9 / max, with 1 and 4 clients each polling every 10 ms
 //    (random phases, like independent PLCs and HMIs) while a publisher swaps
-//    results into the register image at 100 Hz (target p99 < 300 us). Ours
-//    and bare alternate in short rounds so a change of the machine's load
-//    hits both; thousands of polls per server and configuration, so p99 is
-//    not the second-worst sample;
+//    results into the register image at 100 Hz (target p99 < 300 us). The
+//    same client threads poll both servers, back to back in each period, so
+//    a change of the machine's load hits both; thousands of polls per server
+//    and configuration, so p99 is not the second-worst sample;
 //  - requests/s of one client flat out against each (alternating rounds
 //    too), and the ratio of time per request ours / bare (target < 1.3);
 //  - the answer path alone, without any wake-up: one FC04 request answered
@@ -20,7 +20,7 @@
 // on this machine can answer in, wake-up jitter included.
 //
 // TDH_BENCH_POLL_SCALE=0.2 shortens the polling phases (quick look); the
-// default run takes about 50 s.
+// default run takes about 40 s.
 #include "tdh/drivers/modbus/client.hpp"
 #include "tdh/drivers/modbus/request.hpp"
 #include "tdh/drivers/modbus/server.hpp"
@@ -188,45 +188,63 @@ Percentiles percentiles(std::vector<double> v) {
   return p;
 }
 
-// `clients` threads, each connected to `port`, each reading the whole input
-// block every 10 ms from a random phase for `duration`; appends the round
-// trips in microseconds. Returns false if a client could not connect or a
-// read failed (a failed read is not a latency).
-bool poll_round(std::uint16_t port, int clients, Clock::duration duration, std::mt19937& rng,
-                std::vector<double>& out) {
-  std::vector<std::vector<double>> lat(static_cast<std::size_t>(clients));
+// `clients` threads, each with one connection to our server and one to the
+// bare one, each reading the whole input block from both every 10 ms (from a
+// random phase, the two reads back to back, which one first alternating
+// every period) for `duration`. So both servers see the same clients with
+// the same polling, and a burst of load from elsewhere on the machine (a
+// compile, tens of ms to seconds) hits both servers' samples alike: the
+// pairs separate the machine's wake-up jitter from the server's own cost.
+// Returns false if a client could not connect or a read failed (a failed
+// read is not a latency).
+bool poll_both(int clients, Clock::duration duration, std::mt19937& rng, std::vector<double>& out_ours,
+               std::vector<double>& out_bare) {
+  const std::size_t polls = static_cast<std::size_t>(duration / kPollPeriod) + 2;
+  std::vector<std::vector<double>> lat_ours(static_cast<std::size_t>(clients)),
+      lat_bare(static_cast<std::size_t>(clients));
   std::atomic<bool> failed{false};
   std::uniform_int_distribution<int> phase_us(0, 9999);
   std::vector<int> phases;
   for (int k = 0; k < clients; ++k) phases.push_back(phase_us(rng));
-  const auto start = Clock::now() + std::chrono::milliseconds(20);
+  const auto start = Clock::now() + std::chrono::milliseconds(50);
   const auto end = start + duration;
   std::vector<std::thread> threads;
   for (int k = 0; k < clients; ++k) {
     threads.emplace_back([&, k] {
-      auto& mine = lat[static_cast<std::size_t>(k)];
-      mine.reserve(static_cast<std::size_t>(duration / kPollPeriod) + 2);
-      auto c = drivers::modbus::Client::tcp("127.0.0.1", port);
-      c.set_response_timeout(1.0);
-      if (!c.connect().ok()) {
+      const auto ku = static_cast<std::size_t>(k);
+      lat_ours[ku].reserve(polls);
+      lat_bare[ku].reserve(polls);
+      auto c_ours = drivers::modbus::Client::tcp("127.0.0.1", kOurPort);
+      auto c_bare = drivers::modbus::Client::tcp("127.0.0.1", kBarePort);
+      c_ours.set_response_timeout(1.0);
+      c_bare.set_response_timeout(1.0);
+      if (!c_ours.connect().ok() || !c_bare.connect().ok()) {
         failed = true;
         return;
       }
       std::vector<std::uint16_t> w(product_map()->input_size());
-      for (auto next = start + std::chrono::microseconds(phases[static_cast<std::size_t>(k)]); next < end;
-           next += kPollPeriod) {
-        std::this_thread::sleep_until(next);
+      auto timed_read = [&](drivers::modbus::Client& c, std::vector<double>& lat) {
         const auto t0 = Clock::now();
-        if (!c.read_input(0, w).ok()) {
+        if (!c.read_input(0, w).ok()) return false;
+        lat.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+        return true;
+      };
+      bool ours_first = k % 2 == 0;
+      for (auto next = start + std::chrono::microseconds(phases[ku]); next < end; next += kPollPeriod) {
+        std::this_thread::sleep_until(next);
+        const bool ok = ours_first ? timed_read(c_ours, lat_ours[ku]) && timed_read(c_bare, lat_bare[ku])
+                                   : timed_read(c_bare, lat_bare[ku]) && timed_read(c_ours, lat_ours[ku]);
+        if (!ok) {
           failed = true;
           return;
         }
-        mine.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+        ours_first = !ours_first;
       }
     });
   }
   for (auto& t : threads) t.join();
-  for (auto& l : lat) out.insert(out.end(), l.begin(), l.end());
+  for (auto& l : lat_ours) out_ours.insert(out_ours.end(), l.begin(), l.end());
+  for (auto& l : lat_bare) out_bare.insert(out_bare.end(), l.begin(), l.end());
   return !failed;
 }
 
@@ -238,27 +256,19 @@ std::vector<PollFigures> g_poll;
 double g_ours_rps = 0, g_bare_rps = 0;
 std::string g_load_start;
 
-// Rounds alternate ours / bare (which one goes first alternates too).
 void BM_FullBlockRoundTrip_Poll10ms(benchmark::State& state) {
   ours();
   bare();
   const int clients = static_cast<int>(state.range(0));
-  // 1 client: 15 s per server (1500 polls); 4 clients: 6 s per server (2400 polls).
-  const double per_server_s = (clients == 1 ? 15.0 : 6.0) * poll_scale();
-  constexpr int kRounds = 6;
-  const auto round = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(per_server_s / kRounds));
+  // 1 client: 20 s (2000 polls of each server); 4 clients: 8 s (3200 polls of each).
+  const double duration_s = (clients == 1 ? 20.0 : 8.0) * poll_scale();
   std::mt19937 rng(static_cast<unsigned>(clients));
   std::vector<double> lat_ours, lat_bare;
   for (auto _ : state) {
-    for (int r = 0; r < kRounds; ++r) {
-      const bool ours_first = r % 2 == 0;
-      for (int half = 0; half < 2; ++half) {
-        const bool is_ours = (half == 0) == ours_first;
-        if (!poll_round(is_ours ? kOurPort : kBarePort, clients, round, rng, is_ours ? lat_ours : lat_bare)) {
-          state.SkipWithError(is_ours ? "a poll of our server failed" : "a poll of the bare server failed");
-          return;
-        }
-      }
+    if (!poll_both(clients, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(duration_s)),
+                   rng, lat_ours, lat_bare)) {
+      state.SkipWithError("a poll failed");
+      return;
     }
   }
   PollFigures f{clients, percentiles(lat_ours), percentiles(lat_bare)};
@@ -385,7 +395,7 @@ void print_summary() {
   std::printf("\nload average at start %s, at end %s (%u CPUs)\n", g_load_start.c_str(), load_average().c_str(),
               std::thread::hardware_concurrency());
   std::printf("FC04 round trip of the whole input block (%d registers), each client polling every 10 ms,\n"
-              "publisher swapping results at 100 Hz, ours and bare libmodbus alternating in rounds:\n",
+              "publisher swapping results at 100 Hz, the same clients polling ours and bare back to back:\n",
               product_map()->input_size());
   std::printf("%-8s %-6s %6s %8s %8s %9s %8s\n", "clients", "server", "polls", "p50_us", "p99_us", "p99.9_us", "max_us");
   for (const PollFigures& f : g_poll) {
