@@ -93,6 +93,7 @@ calibration:
   max_mae_m: 0.03            # accuracy test: a larger mean error fails the calibration
   samples_dir: /var/lib/tdh-vision/calibration   # raw samples, CSV in the tdh-calib schema
   estimate_k2: true
+  estimate_arm_sag: true     # arm sag (thesis 6.1.5) estimated with the cameras, linear in d2
 
 logging:
   level: info                # trace, debug, info, warn, error

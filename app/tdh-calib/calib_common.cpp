@@ -59,7 +59,7 @@ void residual_chunk(const vision::StereoModel& model, const std::vector<vision::
 }  // namespace
 
 vision::CalibrationSample to_sample(const config::SampleRow& r) {
-  return vision::CalibrationSample{r.p0, r.theta1_rad, r.left_px, r.right_px};
+  return vision::CalibrationSample{r.p0, r.theta1_rad, r.left_px, r.right_px, r.d2_m};
 }
 
 std::vector<vision::CalibrationSample> read_calibration_samples(const std::string& file) {
@@ -120,7 +120,7 @@ vision::StereoModel solve(const SolveRequest& req) {
     if (!r.ok()) throw InputError(what + r.reason);
     model = r.model;
   } else {
-    auto r = vision::refine_stereo(kept, req.image);
+    auto r = vision::refine_stereo(kept, req.image, req.refine);
     if (!r.ok()) throw InputError(what + r.reason);
     model = r.model;
   }

@@ -4,6 +4,7 @@
 #include "tdh/config/model_file.hpp"
 #include "tdh/config/samples_csv.hpp"
 #include "tdh/vision/calibration.hpp"
+#include "tdh/vision/refine.hpp"
 #include "tdh/vision/evaluation.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
@@ -30,6 +31,7 @@ struct SolveRequest {
   std::optional<config::DistortionPair> distortion;  // linear models only
   std::optional<std::string> holdout_file;           // the automatic accuracy test (thesis 6.2.1)
   vision::ImageSize image;
+  vision::RefineOptions refine;                      // refined only (arm sag order and reference)
 };
 
 // Solves the model, checks that every calibration point lies in front of both

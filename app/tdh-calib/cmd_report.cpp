@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <sstream>
 
@@ -128,6 +129,10 @@ int run_report(const Options& o) {
     if (corrected) req.distortion = dist;
     req.holdout_file = holdout;
     req.image = oracle.image;
+    // The world's arm does not sag at full extension: the refined model's
+    // sag estimate is pinned there, as the service pins it at the joint limit.
+    req.refine.arm_sag_reference_d2_m =
+        manifest.child("noise").get_or<double>("arm_sag_reference_d2_m", std::numeric_limits<double>::quiet_NaN());
     std::cerr << "tdh-calib report: solving " << label << "\n";
     models.push_back({id, label, tdh::calib::solve(req)});
   };
@@ -280,10 +285,12 @@ int run_report(const Options& o) {
     const double sag_m = noise.get<double>("arm_sag_max_drop_m");
     if (sag_m > 0.0) {
       md << " The calibration positions come from the nominal forward kinematics while the arm really sags by up "
-         << "to " << cm(sag_m, 1) << " cm (thesis 6.1.5); that bias is in every model fitted to them, so no method "
-         << "reaches the oracle here and the methods differ by little. With the arm error off (`tdh-calib synth "
-         << "--no-arm-sag`) every model comes within a few per cent of the oracle; `tests/calib` asserts both, and "
-         << "what wrong detections and stronger lens distortion do to each method.";
+         << "to " << cm(sag_m, 1) << " cm (thesis 6.1.5). The linear models fit that bias into their matrices and "
+         << "keep it; the refined model estimates the sag together with the cameras (linear in the retraction, "
+         << "zero at full extension; thesis 6.2.2 suggests fitting such a polynomial), so it alone comes near the "
+         << "oracle. With the arm error off (`tdh-calib synth --no-arm-sag`) every model comes within a few per cent "
+         << "of the oracle; `tests/calib` asserts both, and what wrong detections and stronger lens distortion do to "
+         << "each method.";
     }
     md << "\n\n";
   }

@@ -1,6 +1,6 @@
 // `tdh-calib solve`: a stereo model from a calibration sample CSV.
 //   tdh-calib solve --samples calib.csv --method dlt|sdlt|refined [--distortion dist.yaml]
-//                   [--holdout holdout.csv] --out model.yaml
+//                   [--holdout holdout.csv] [--no-sag] [--sag-reference-d2 M] --out model.yaml
 // Exit 0 with the model written atomically; 2 for bad usage, a bad file or a
 // data set that gives no model (nothing is written then).
 #include "calib_common.hpp"
@@ -8,6 +8,7 @@
 
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <memory>
 
 namespace {
@@ -15,6 +16,8 @@ namespace {
 struct Options {
   std::string samples, method, distortion, holdout, out;
   int width = 640, height = 480;
+  bool no_sag = false;
+  double sag_reference_d2_m = std::numeric_limits<double>::quiet_NaN();
 };
 
 int run_solve(const Options& o) {
@@ -24,6 +27,8 @@ int run_solve(const Options& o) {
   if (!o.distortion.empty()) req.distortion = tdh::config::load_distortion(o.distortion);
   if (!o.holdout.empty()) req.holdout_file = o.holdout;
   req.image = {o.width, o.height};
+  req.refine.estimate_arm_sag = !o.no_sag;
+  req.refine.arm_sag_reference_d2_m = o.sag_reference_d2_m;
   const tdh::vision::StereoModel model = tdh::calib::solve(req);
   tdh::config::save_model(o.out, model);
   const auto& f = model.figures;
@@ -33,6 +38,11 @@ int run_solve(const Options& o) {
     std::cout << std::setprecision(2) << "; holdout " << f.holdout_samples << " points: mean error "
               << f.mae_ed_m * 1000.0 << " mm, std " << f.std_ed_m * 1000.0 << " mm, max " << f.max_ed_m * 1000.0
               << " mm";
+  }
+  if (model.arm_sag) {
+    const auto& s = *model.arm_sag;
+    std::cout << std::setprecision(3) << "; arm sag " << s.drop_per_m * 1000.0 << " mm per m of retraction from d2 = "
+              << s.reference_d2_m << " m";
   }
   std::cout << "\n";
   return tdh::app::kExitOk;
@@ -48,6 +58,11 @@ const tdh::app::Subcommand reg{
       sub.add_option("--distortion", o->distortion, "separately measured lens distortion (dlt/sdlt only)");
       sub.add_option("--holdout", o->holdout, "held-out samples for the accuracy figures of the model file");
       sub.add_option("--out", o->out, "model file to write (YAML)")->required();
+      sub.add_flag("--no-sag", o->no_sag,
+                   "refined: do not estimate the arm sag (it is estimated when the samples have a d2 column)");
+      sub.add_option("--sag-reference-d2", o->sag_reference_d2_m,
+                     "refined: d2 where the arm does not sag, m (default: the largest d2 of the samples; the "
+                     "service uses the joint's full extension)");
       sub.add_option("--width", o->width, "image width, px")->check(CLI::Range(16, 16384));
       sub.add_option("--height", o->height, "image height, px")->check(CLI::Range(16, 16384));
       return [o] { return run_solve(*o); };

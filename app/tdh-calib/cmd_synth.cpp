@@ -38,7 +38,7 @@ std::string csv(const std::vector<tdh::sim::SynthRow>& rows) {
   std::string out = tdh::config::samples_csv_header(kExtraColumns);
   out.reserve(rows.size() * 220);
   for (const auto& r : rows) {
-    tdh::config::append_sample_row(out, {r.p0, r.theta1_rad, r.left_px, r.right_px},
+    tdh::config::append_sample_row(out, {r.p0, r.theta1_rad, r.left_px, r.right_px, r.d2_m},
                                    {r.true_p0.x(), r.true_p0.y(), r.true_p0.z(), r.true_theta1_rad,
                                     static_cast<double>(r.led), r.outlier_left ? 1.0 : 0.0,
                                     r.outlier_right ? 1.0 : 0.0});
@@ -63,6 +63,7 @@ std::string manifest(const Options& o, const tdh::sim::World& w, std::uint64_t s
      << "  outlier_fraction: " << n.outlier_fraction << "\n"
      << "  outlier_px: [" << n.outlier_min_px << ", " << n.outlier_max_px << "]\n"
      << "  arm_sag_max_drop_m: " << (n.arm_sag ? w.robot.sag.max_drop_m : 0.0) << "\n"
+     << "  arm_sag_reference_d2_m: " << w.robot.geometry.limits.d2_max_m << "\n"
      << "  k1: [" << w.rig.left.dist.k1 << ", " << w.rig.right.dist.k1 << "]\n"
      << "  k2: [" << w.rig.left.dist.k2 << ", " << w.rig.right.dist.k2 << "]\n"
      << "calibration: {file: calib.csv, rows: " << d.calib.size() << ", leds: " << w.tool.led_heights_m.size()

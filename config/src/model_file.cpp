@@ -171,6 +171,11 @@ std::string format_model(const vision::StereoModel& m) {
       write_camera(os, "    ", m.left);
       os << "  right:\n";
       write_camera(os, "    ", m.right);
+      if (m.arm_sag) {
+        // The arm sag the cameras were solved with (thesis 6.1.5).
+        os << "  arm_sag: {reference_d2_m: " << num(m.arm_sag->reference_d2_m)
+           << ", drop_per_m: " << num(m.arm_sag->drop_per_m) << "}\n";
+      }
       break;
   }
   if (m.method != vision::ModelMethod::refined && (m.correction_left || m.correction_right)) {
@@ -237,9 +242,17 @@ vision::StereoModel parse_model(const std::string& text, const std::string& name
       break;
     }
     case vision::ModelMethod::refined:
-      body.reject_unknown_keys({"left", "right"});
+      body.reject_unknown_keys({"left", "right", "arm_sag"});
       m.left = read_camera(body.child("left"));
       m.right = read_camera(body.child("right"));
+      if (auto sag = body.optional_child("arm_sag")) {
+        sag->reject_unknown_keys({"reference_d2_m", "drop_per_m"});
+        vision::ArmSag a;
+        a.reference_d2_m = sag->get<double>("reference_d2_m", {-100.0, 100.0});
+        // A sag of more than 0.5 m per m of retraction is no sag but wrong units.
+        a.drop_per_m = sag->get<double>("drop_per_m", {-0.5, 0.5});
+        m.arm_sag = a;
+      }
       break;
   }
   if (auto corr = root.optional_child("distortion_correction")) {

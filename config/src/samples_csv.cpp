@@ -78,6 +78,11 @@ SamplesCsvReader::SamplesCsvReader(std::string file) : file_(std::move(file)), i
     }
     index_[c] = *found;
   }
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (names[i] != kD2Column) continue;
+    if (d2_index_) throw ConfigError(file_, line_ref(line_), "column '" + std::string(kD2Column) + "' appears twice");
+    d2_index_ = i;
+  }
 }
 
 std::optional<SampleRow> SamplesCsvReader::next() {
@@ -99,25 +104,27 @@ std::optional<SampleRow> SamplesCsvReader::next() {
                       "expected " + std::to_string(field_count_) + " fields like the header, got " +
                           std::to_string(fields.size()));
   }
-  std::array<double, kSampleColumns.size()> v{};
-  for (std::size_t c = 0; c < kSampleColumns.size(); ++c) {
-    const std::string_view f = fields[index_[c]];
-    const std::string column(kSampleColumns[c]);
-    if (f.empty()) throw ConfigError(file_, line_ref(line_), "empty field in column '" + column + "'");
+  auto number = [&](std::string_view f, const char* column) {
+    if (f.empty()) throw ConfigError(file_, line_ref(line_), "empty field in column '" + std::string(column) + "'");
     double x = 0.0;
     const auto [ptr, ec] = std::from_chars(f.data(), f.data() + f.size(), x);
     if (ec != std::errc() || ptr != f.data() + f.size()) {
       throw ConfigError(file_, line_ref(line_),
-                        "column '" + column + "': expected a number, got '" + std::string(f) + "'");
+                        "column '" + std::string(column) + "': expected a number, got '" + std::string(f) + "'");
     }
     if (!std::isfinite(x)) {
       throw ConfigError(file_, line_ref(line_),
-                        "column '" + column + "': expected a finite number, got '" + std::string(f) + "'");
+                        "column '" + std::string(column) + "': expected a finite number, got '" + std::string(f) +
+                            "'");
     }
-    v[c] = x;
-  }
-  ++rows_;
+    return x;
+  };
+  std::array<double, kSampleColumns.size()> v{};
+  for (std::size_t c = 0; c < kSampleColumns.size(); ++c) v[c] = number(fields[index_[c]], kSampleColumns[c]);
   SampleRow row;
+  // d2 may be empty: a row whose radial joint is unknown (a validation target).
+  if (d2_index_ && !fields[*d2_index_].empty()) row.d2_m = number(fields[*d2_index_], kD2Column);
+  ++rows_;
   row.p0 = {v[0], v[1], v[2]};
   row.theta1_rad = v[3];
   row.left_px = {v[4], v[5]};
@@ -139,7 +146,7 @@ std::vector<SampleRow> read_samples(const std::string& file) {
 }
 
 std::string samples_csv_header(const std::vector<std::string>& extra) {
-  std::string out = required_list();
+  std::string out = required_list() + "," + kD2Column;
   for (const auto& e : extra) out += "," + e;
   return out + "\n";
 }
@@ -159,6 +166,8 @@ void append_sample_row(std::string& out, const SampleRow& row, const std::vector
     if (i) out += ',';
     append_double(out, v[i]);
   }
+  out += ',';
+  if (std::isfinite(row.d2_m)) append_double(out, row.d2_m);
   for (double e : extra) {
     out += ',';
     append_double(out, e);

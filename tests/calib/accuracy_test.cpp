@@ -25,7 +25,7 @@ using vision::StereoModel;
 std::vector<CalibrationSample> samples_of(const std::vector<SynthRow>& rows) {
   std::vector<CalibrationSample> out;
   out.reserve(rows.size());
-  for (const auto& r : rows) out.push_back({r.p0, r.theta1_rad, r.left_px, r.right_px});
+  for (const auto& r : rows) out.push_back({r.p0, r.theta1_rad, r.left_px, r.right_px, r.d2_m});
   return out;
 }
 
@@ -73,7 +73,9 @@ sim::World default_world_from_file() {
   return w;
 }
 
-Outcome run(const sim::World& w, const std::string& label, const vision::RefineOptions& ropt = {}) {
+Outcome run(const sim::World& w, const std::string& label, vision::RefineOptions ropt = {}) {
+  // As the service does: the arm sag is zero at the radial joint's full extension.
+  ropt.arm_sag_reference_d2_m = w.robot.geometry.limits.d2_max_m;
   sim::SynthOptions opt;
   opt.seed = w.seed;
   const sim::SynthData data = sim::synthesize(w, opt);
@@ -84,6 +86,12 @@ Outcome run(const sim::World& w, const std::string& label, const vision::RefineO
   EXPECT_TRUE(dlt.ok()) << dlt.reason;
   EXPECT_TRUE(sdlt.ok()) << sdlt.reason;
   EXPECT_TRUE(refined.ok()) << refined.reason;
+  if (refined.model.arm_sag) {
+    const auto& lim = w.robot.geometry.limits;
+    const double true_per_m = w.noise.arm_sag ? w.robot.sag.max_drop_m / (lim.d2_max_m - lim.d2_min_m) : 0.0;
+    std::printf("\n%s: arm sag estimated %.3f mm/m of retraction (true %.3f mm/m)", label.c_str(),
+                refined.model.arm_sag->drop_per_m * 1000.0, true_per_m * 1000.0);
+  }
   StereoModel oracle;
   oracle.method = vision::ModelMethod::refined;
   oracle.image = w.rig.image;
@@ -133,29 +141,25 @@ TEST(CalibrationAccuracy, WithoutArmErrorAndOutliersEveryMethodIsWithinFivePerce
 }
 
 // Under the default noise the arm sag (a bias of up to 10 mm in the encoder
-// positions, thesis 6.1.5) is in every model fitted to those positions and
-// dominates their error (about 240 % of the oracle's for all of them). The
-// refined model is clearly better than the DLT there (by many standard
-// errors of the paired difference), but NOT never worse than the SDLT: the
-// SDLT absorbs the bias slightly better, by up to 0.7 % of the error (about
-// 0.04 mm, several standard errors, in R1/R2 with seed 1). This test asserts
-// what holds, the refined model within 1 % of the SDLT, and prints the
-// paired differences; the strict requirement is reported as open.
-void expect_refined_beats_dlt_and_matches_sdlt(const Outcome& o) {
+// positions, thesis 6.1.5) is in every linear model fitted to those positions
+// (about 240 % of the oracle's error); the refined model estimates it with the
+// cameras. Refined must be better than each linear model in every area, by
+// more than three standard errors of the paired difference (the pairs share
+// the pixel noise), and close to the oracle.
+void expect_refined_beats_linear_models(const Outcome& o) {
   for (std::size_t a = 0; a < o.areas.size(); ++a) {
     for (Model lin : {kDlt, kSdlt}) {
       const auto [diff, se] = o.paired_difference(a, kRefined, lin);
-      std::printf("  %s: refined - %s = %+.4f mm (standard error %.4f mm)%s\n", o.areas[a].c_str(), kNames[lin],
-                  diff * 1000.0, se * 1000.0, diff > 0.0 ? "  <- refined worse" : "");
+      std::printf("  %s: refined - %s = %+.4f mm (standard error %.4f mm)\n", o.areas[a].c_str(), kNames[lin],
+                  diff * 1000.0, se * 1000.0);
+      EXPECT_LT(diff, -3.0 * se) << "refined not better than " << kNames[lin] << " in " << o.areas[a];
     }
-    const auto [diff_dlt, se_dlt] = o.paired_difference(a, kRefined, kDlt);
-    EXPECT_LT(diff_dlt, -2.0 * se_dlt) << "refined not better than DLT in " << o.areas[a];
-    EXPECT_LE(o.mae_ed_m[a][kRefined], 1.01 * o.mae_ed_m[a][kSdlt]) << "refined vs SDLT in " << o.areas[a];
+    EXPECT_LE(o.mae_ed_m[a][kRefined], 1.05 * o.mae_ed_m[a][kOracle]) << o.areas[a];
   }
 }
 
-TEST(CalibrationAccuracy, WithDefaultNoiseRefinedBeatsDltAndIsWithinOnePercentOfSdlt) {
-  expect_refined_beats_dlt_and_matches_sdlt(run(default_world_from_file(), "default noise"));
+TEST(CalibrationAccuracy, WithDefaultNoiseRefinedBeatsDltAndSdltInEveryArea) {
+  expect_refined_beats_linear_models(run(default_world_from_file(), "default noise"));
 }
 
 sim::World with_edge_distortion(sim::World w, double edge_px) {
@@ -183,12 +187,16 @@ TEST(CalibrationAccuracy, EdgeDistortionOfThreePixelsMovesTheImageCornersByThree
 
 // The distortion's effect is small next to the arm sag (most validation
 // pixels lie in the image centre, as thesis 5.2.5 observes), so it is
-// measured with the arm error off: the linear models then lose accuracy
-// the refined model does not.
+// measured alone: the arm error off in the world and its estimate off in the
+// refined model (estimating a sag that is not there costs 0.012 mm here, as
+// much as this test's margin). The linear models then
+// lose accuracy the refined model does not.
 TEST(CalibrationAccuracy, WithThreePixelEdgeDistortionRefinedIsClearlyBetter) {
   sim::World w = with_edge_distortion(default_world_from_file(), 3.0);
   w.noise.arm_sag = false;
-  const Outcome o = run(w, "3 px edge distortion, no arm sag");
+  vision::RefineOptions no_sag;
+  no_sag.estimate_arm_sag = false;
+  const Outcome o = run(w, "3 px edge distortion, no arm sag, no sag estimate", no_sag);
   for (std::size_t a = 0; a < o.areas.size(); ++a) {
     const double oracle = o.mae_ed_m[a][kOracle];
     const double refined_excess = o.mae_ed_m[a][kRefined] - oracle;
@@ -201,8 +209,8 @@ TEST(CalibrationAccuracy, WithThreePixelEdgeDistortionRefinedIsClearlyBetter) {
   }
 }
 
-TEST(CalibrationAccuracy, WithThreePixelEdgeDistortionAndDefaultNoiseRefinedBeatsDltAndMatchesSdlt) {
-  expect_refined_beats_dlt_and_matches_sdlt(
+TEST(CalibrationAccuracy, WithThreePixelEdgeDistortionAndDefaultNoiseRefinedBeatsDltAndSdlt) {
+  expect_refined_beats_linear_models(
       run(with_edge_distortion(default_world_from_file(), 3.0), "3 px edge distortion, default noise"));
 }
 
@@ -211,11 +219,9 @@ TEST(CalibrationAccuracy, WithThreePercentWrongDetectionsRefinedStaysWithinTwent
   w.noise.outlier_fraction = 0.03;
   w.noise.outlier_min_px = 5.0;
   w.noise.outlier_max_px = 25.0;
-  // Without the arm error, so that the figure measures robustness to wrong
-  // detections alone (the arm sag is a bias of the positions that no
-  // calibration from encoder positions can remove; see the default-noise test).
-  w.noise.arm_sag = false;
-  const Outcome o = run(w, "3 % wrong detections of 5-25 px, no arm sag");
+  // With the arm sag of the default noise: the refined model estimates it
+  // while the robust loss discards the wrong detections.
+  const Outcome o = run(w, "3 % wrong detections of 5-25 px, default noise");
   for (std::size_t a = 0; a < o.areas.size(); ++a) {
     EXPECT_LE(o.mae_ed_m[a][kRefined], 1.2 * o.mae_ed_m[a][kOracle]) << o.areas[a];
     // The linear least squares have no defence: they fall measurably behind.

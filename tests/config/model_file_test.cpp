@@ -142,6 +142,30 @@ TEST(ModelFile, NamesTheWrongKey) {
   EXPECT_NE(error_of(good + "dlt:\n  H_left: []\n").find("dlt: unknown key"), std::string::npos);
 }
 
+TEST(ModelFile, ArmSagOfARefinedModelRoundTripsAndIsValidated) {
+  StereoModel m = sample_model(ModelMethod::refined);
+  m.arm_sag = vision::ArmSag{1.4, 0.0088641234567890123};
+  const std::string text = format_model(m);
+  const StereoModel b = parse_model(text, "model.yaml");
+  ASSERT_TRUE(b.arm_sag);
+  EXPECT_EQ(b.arm_sag->reference_d2_m, 1.4);
+  EXPECT_EQ(b.arm_sag->drop_per_m, m.arm_sag->drop_per_m);
+  EXPECT_FALSE(parse_model(format_model(sample_model(ModelMethod::refined)), "model.yaml").arm_sag);
+  m.arm_sag = vision::ArmSag{1.5, 0.25};
+  const std::string simple = format_model(m);
+  auto replaced = [&](const std::string& from, const std::string& to) {
+    std::string t = simple;
+    const auto pos = t.find(from);
+    EXPECT_NE(pos, std::string::npos) << from;
+    return t.replace(pos, from.size(), to);
+  };
+  // 2 m of drop per m of retraction is a unit error, not a sag.
+  EXPECT_NE(error_of(replaced("drop_per_m: 0.25", "drop_per_m: 2")).find("refined.arm_sag.drop_per_m"),
+            std::string::npos);
+  EXPECT_NE(error_of(replaced("reference_d2_m", "ref_d2")).find("refined.arm_sag.ref_d2: unknown key"),
+            std::string::npos);
+}
+
 TEST(ModelFile, RejectsMatricesOfTheWrongShapeOrRank) {
   const std::string good = format_model(sample_model(ModelMethod::dlt));
   std::string t = good;

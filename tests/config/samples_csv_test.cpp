@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -54,6 +55,28 @@ TEST_F(SamplesCsv, RoundTripsEveryDoubleBitExactly) {
     EXPECT_EQ(back[i].left_px, rows[i].left_px);
     EXPECT_EQ(back[i].right_px, rows[i].right_px);
   }
+}
+
+TEST_F(SamplesCsv, TheOptionalD2ColumnRoundTripsAndMayBeEmpty) {
+  std::string text = samples_csv_header();
+  EXPECT_EQ(text, "x0,y0,z0,theta1,xl,yl,xr,yr,d2\n");
+  SampleRow known{{0.1, 1.7, 0.085}, 0.0, {1, 2}, {3, 4}, 0.87654321012345678};
+  SampleRow unknown{{0.2, 1.8, 0.085}, 0.0, {1, 2}, {3, 4}};
+  append_sample_row(text, known);
+  append_sample_row(text, unknown);
+  const auto back = read_samples(write("d2.csv", text));
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[0].d2_m, known.d2_m);
+  EXPECT_TRUE(std::isnan(back[1].d2_m));
+  // Files without the column (older tools, other people's) still read.
+  const auto old = read_samples(write("old.csv", "x0,y0,z0,theta1,xl,yl,xr,yr\n0,1.5,0,0,1,2,3,4\n"));
+  ASSERT_EQ(old.size(), 1u);
+  EXPECT_TRUE(std::isnan(old[0].d2_m));
+  EXPECT_NE(error_of("x0,y0,z0,theta1,xl,yl,xr,yr,d2\n0,1.5,0,0,1,2,3,4,far\n")
+                .find("line 2: column 'd2': expected a number, got 'far'"),
+            std::string::npos);
+  EXPECT_NE(error_of("x0,y0,z0,theta1,xl,yl,xr,yr,d2\n0,1.5,0,0,1,2,3,4,nan\n").find("column 'd2'"),
+            std::string::npos);
 }
 
 TEST_F(SamplesCsv, FindsColumnsByNameAndIgnoresExtraColumns) {

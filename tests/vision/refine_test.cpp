@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 
 namespace tdh::vision {
 namespace {
@@ -172,6 +174,103 @@ TEST(Refine, ThreePercentOutliersDoNotPullTheRefinedModel) {
   EXPECT_GT(kept, 0.95);
   EXPECT_LT(kept, 0.975);
   EXPECT_NEAR(r.model.figures.rms_reproj_px, kSigma * std::sqrt(2.0), 0.02);
+}
+
+// A sweep whose forward-kinematics positions do not know the arm sag: the
+// LEDs really are `drop` lower than the samples say (thesis 6.1.5). As on the
+// TDH arm the radial slide reaches out along y and carries a 1 m arm that
+// swings sideways: d2 = y - sqrt(1 - x^2) (+ 0.5 m). That d2 is not an affine
+// function of the position is what separates the sag from the cameras' pose
+// (a sag linear in an affine d2 is a shear, which the cameras partly absorb).
+struct SaggingSweep {
+  std::vector<CalibrationSample> fk;  // what the box records
+  std::vector<CalibrationSample> truth;
+};
+SaggingSweep sagging(const StereoRig& rig, const SweepOptions& o, const ArmSag& sag) {
+  SaggingSweep out;
+  out.truth = sweep(rig, o);
+  for (auto& s : out.truth) {
+    const Vec3 p = base_to_torso(s.theta1_rad, s.p0);
+    s.d2_m = p.y() - std::sqrt(1.0 - p.x() * p.x()) + 0.5;
+    CalibrationSample f = s;
+    f.p0.z() += sag.drop_m(s.d2_m);
+    out.fk.push_back(f);
+  }
+  return out;
+}
+
+TEST(Refine, EstimatesTheArmSagWithTheCamerasAndReachesTheOracle) {
+  const auto rig = make_rig(distorted());
+  SweepOptions o;
+  o.pixel_sigma_px = kSigma;
+  ArmSag sag;
+  sag.reference_d2_m = 1.4;
+  sag.drop_per_m = 0.0091;  // the default world's 10 mm over 1.1 m
+  const auto data = sagging(rig, o, sag);
+  SweepOptions v = o;
+  v.seed = 11;
+  v.positions = 500;
+  const auto val = sweep(rig, v);
+  RefineOptions ro;
+  ro.arm_sag_reference_d2_m = sag.reference_d2_m;
+  const auto r = refine_stereo(data.fk, rig.image, ro);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  ASSERT_TRUE(r.model.arm_sag);
+  EXPECT_EQ(r.model.arm_sag->reference_d2_m, 1.4);
+  EXPECT_NEAR(r.model.arm_sag->drop_per_m, sag.drop_per_m, 0.03 * sag.drop_per_m);
+  const double oracle = evaluate(testing::oracle_model(rig), val).mae_ed_m;
+  // Measured 103 %: this sweep's d2 is only mildly non-affine (x within
+  // +-0.4 m of a 1 m arm); the default world's sweep gives 101 %.
+  EXPECT_LT(evaluate(r.model, val).mae_ed_m, 1.05 * oracle);
+  // Without the estimate the physical cameras cannot absorb the sag's shear.
+  RefineOptions off = ro;
+  off.estimate_arm_sag = false;
+  const auto plain = refine_stereo(data.fk, rig.image, off);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_FALSE(plain.model.arm_sag);
+  EXPECT_GT(evaluate(plain.model, val).mae_ed_m, 1.2 * oracle);
+  // The held-out check of the service compares against FK lowered by the
+  // model's own sag: the sagging FK positions then test at the noise floor.
+  EXPECT_LT(evaluate(r.model, data.fk).mae_ed_m, 1.02 * evaluate(testing::oracle_model(rig), data.truth).mae_ed_m);
+}
+
+TEST(Refine, ArmSagIsNotEstimatedWithoutD2OrWithoutRadialMotion) {
+  const auto rig = make_rig(distorted());
+  SweepOptions o;
+  o.pixel_sigma_px = kSigma;
+  const auto no_d2 = sweep(rig, o);
+  const auto a = refine_stereo(no_d2, rig.image);
+  ASSERT_TRUE(a.ok());
+  EXPECT_FALSE(a.model.arm_sag);
+  EXPECT_NE(a.arm_sag_note.find("no d2"), std::string::npos) << a.arm_sag_note;
+  auto still = no_d2;
+  for (auto& s : still) s.d2_m = 0.9 + 1e-4 * s.p0.x();
+  const auto b = refine_stereo(still, rig.image);
+  ASSERT_TRUE(b.ok());
+  EXPECT_FALSE(b.model.arm_sag);
+  EXPECT_NE(b.arm_sag_note.find("less than"), std::string::npos) << b.arm_sag_note;
+}
+
+TEST(Refine, OptionsAreHonoured) {
+  // Fewer iterations and rounds change the result on data that start far
+  // from the minimum (distortion estimated from a distortion-free DLT).
+  const auto rig = make_rig(distorted());
+  SweepOptions o;
+  o.pixel_sigma_px = kSigma;
+  const auto data = sweep(rig, o);
+  const auto full = refine_stereo(data, rig.image);
+  RefineOptions one;
+  one.max_iterations = 1;
+  one.robust_rounds = 1;
+  const auto shallow = refine_stereo(data, rig.image, one);
+  ASSERT_TRUE(full.ok() && shallow.ok());
+  EXPECT_EQ(shallow.left.iterations, 1);
+  EXPECT_GT(full.left.iterations, 3);
+  EXPECT_GT(std::abs(full.model.left.dist.k1 - shallow.model.left.dist.k1), 1e-4);
+  RefineOptions k2;
+  k2.estimate_k2 = true;
+  EXPECT_EQ(full.model.left.dist.k2, 0.0);
+  EXPECT_NE(refine_stereo(data, rig.image, k2).model.left.dist.k2, 0.0);
 }
 
 TEST(Refine, TooFewSamplesAreRefused) {

@@ -42,8 +42,7 @@ Vec2 apply_distortion(const std::optional<DistortionCorrection>& c, const Vec2& 
   return distort_pixel(correction_camera(*c), ideal_px);
 }
 
-void DltAccumulator::add(const Vec3& p1, const Vec2& observed_px) {
-  const Vec2 px = apply_correction(correction_, observed_px);
+void DltAccumulator::add_corrected(const Vec3& p1, const Vec2& px) {
   const double u = px.x(), v = px.y(), w = u * u + v * v;
   const Eigen::Vector4d X4 = p1.homogeneous();
   // Blocks of the outer products of the two rows of eq. 3-24 (see the header).
@@ -99,9 +98,7 @@ DltSolution DltAccumulator::solve(const ExcitationLimits& lim) const {
   return out;
 }
 
-void SdltAccumulator::add(const Vec3& p1, const Vec2& left_observed_px, const Vec2& right_observed_px) {
-  const Vec2 l = apply_correction(left_, left_observed_px);
-  const Vec2 r = apply_correction(right_, right_observed_px);
+void SdltAccumulator::add_corrected(const Vec3& p1, const Vec2& l, const Vec2& r) {
   const double xl = l.x(), xr = r.x();
   const double y = 0.5 * (l.y() + r.y());  // the shared y of eq. 3-31
   const Eigen::Vector4d X4 = p1.homogeneous();
@@ -187,10 +184,14 @@ SdltSolution SdltAccumulator::solve(const ExcitationLimits& lim) const {
 }
 
 void StereoCalibrationAccumulator::add(const CalibrationSample& s) {
+  // Each pixel is corrected once (undistortion is iterative and dominates
+  // the cost of an add) and shared by the DLT and the SDLT sums.
   const Vec3 p1 = torso_point(s);
-  left_.add(p1, s.left_px);
-  right_.add(p1, s.right_px);
-  sdlt_.add(p1, s.left_px, s.right_px);
+  const Vec2 l = apply_correction(left_.correction(), s.left_px);
+  const Vec2 r = apply_correction(right_.correction(), s.right_px);
+  left_.add_corrected(p1, l);
+  right_.add_corrected(p1, r);
+  sdlt_.add_corrected(p1, l, r);
 }
 
 CalibrationResult solve_dlt(const DltAccumulator& left, const DltAccumulator& right, ImageSize image,

@@ -9,7 +9,8 @@ std::vector<ReprojectionResidual> reproject_samples(const StereoModel& model,
                                                     std::span<const CalibrationSample> samples) {
   std::vector<ReprojectionResidual> out(samples.size());
   for (std::size_t i = 0; i < samples.size(); ++i) {
-    const auto pred = project_model(model, torso_point(samples[i]));
+    const Vec3 p1 = base_to_torso(samples[i].theta1_rad, reference_position(samples[i], model.arm_sag));
+    const auto pred = project_model(model, p1);
     if (!pred) continue;
     auto& r = out[i];
     r.valid = true;
@@ -30,7 +31,7 @@ std::vector<PositionError> triangulate_samples(const StereoModel& model, std::sp
     if (!t.ok()) continue;
     // eq. 4-1: the torso angle at capture maps the point to {0}.
     e.estimate_p0 = torso_to_base(samples[i].theta1_rad, t.p1);
-    e.error_m = e.estimate_p0 - samples[i].p0;
+    e.error_m = e.estimate_p0 - reference_position(samples[i], model.arm_sag);
     e.ed_m = e.error_m.norm();
   }
   return out;

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 #include <vector>
 
 namespace tdh::vision {
@@ -178,71 +180,134 @@ bool reprojection_jacobian(const PinholeCamera& cam, const Vec3& p1, Vec2* predi
   return true;
 }
 
-CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec3> p1,
-                               std::span<const Vec2> obs, const RefineOptions& opt) {
-  CameraRefinement out;
-  out.camera = initial;
-  const std::size_t n = std::min(p1.size(), obs.size());
-  out.points = static_cast<long>(n);
-  p1 = p1.first(n);
-  obs = obs.first(n);
+namespace {
+
+// The joint problem: V cameras observing the same points, and optionally the
+// arm sag shared by all of them (the LED positions are p1 + drop(u) dir,
+// dir = d p1 / d drop, u the retraction of the sample).
+struct SagTerms {
+  int order = 0;  // 0: no sag parameter, 1: drop_per_m
+  std::vector<Vec3> dir;
+  std::vector<double> u;
+};
+
+struct JointOutcome {
+  RefineStatus status = RefineStatus::too_few_points;
+  std::string reason;
+  std::vector<CameraRefinement> cams;
+  Eigen::VectorXd sag;  // drop_per_m when order is 1
+};
+
+void sag_points(std::span<const Vec3> p1, const SagTerms& st, const Eigen::VectorXd& c, std::vector<Vec3>& out) {
+  out.assign(p1.begin(), p1.end());
+  if (st.order == 0) return;
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    out[i] += c(0) * st.u[i] * st.dir[i];
+  }
+}
+
+JointOutcome refine_joint(const std::vector<PinholeCamera>& initial, std::span<const Vec3> p1,
+                          const std::vector<std::span<const Vec2>>& obs, const SagTerms& st,
+                          const RefineOptions& opt) {
+  JointOutcome out;
+  const std::size_t views = initial.size();
+  const std::size_t n = p1.size();
+  const int K = st.order;
+  const Eigen::Index N = static_cast<Eigen::Index>(kParams * views) + K;
+  out.cams.resize(views);
+  for (std::size_t v = 0; v < views; ++v) {
+    out.cams[v].camera = initial[v];
+    out.cams[v].points = static_cast<long>(n);
+  }
   if (n < 8) {
     out.reason = "at least 8 points are needed to refine 12 parameters";
     return out;
   }
-  Residuals res = residuals(initial, p1, obs);
-  if (!res.all_in_front) {
-    out.status = RefineStatus::bad_initial_model;
-    out.reason = "the initial model puts calibration points behind the camera";
-    return out;
+  std::vector<PinholeCamera> cams = initial;
+  Eigen::VectorXd sag = Eigen::VectorXd::Zero(K);
+  std::vector<Vec3> pts;
+  sag_points(p1, st, sag, pts);
+  std::vector<Residuals> res(views);
+  for (std::size_t v = 0; v < views; ++v) {
+    res[v] = residuals(cams[v], pts, obs[v]);
+    if (!res[v].all_in_front) {
+      out.status = RefineStatus::bad_initial_model;
+      out.reason = "the initial model puts calibration points behind the camera";
+      return out;
+    }
   }
-  PinholeCamera cam = initial;
-  Eigen::Matrix<double, Eigen::Dynamic, kParams> Jw(static_cast<Eigen::Index>(2 * n), kParams);
-  Eigen::VectorXd rw(static_cast<Eigen::Index>(2 * n));
-  double scale = scale_from(res, opt.min_scale_px);
+  std::vector<double> scale(views), c2(views);
+  for (std::size_t v = 0; v < views; ++v) scale[v] = scale_from(res[v], opt.min_scale_px);
+  auto total_cost = [&](const std::vector<Residuals>& r) {
+    double c = 0.0;
+    for (std::size_t v = 0; v < views; ++v) c += robust_cost(r[v], c2[v]);
+    return c;
+  };
+  Eigen::MatrixXd A(N, N);
+  Eigen::VectorXd g(N);
   int total_it = 0;
   for (int round = 0; round < opt.robust_rounds; ++round) {
-    const double c = opt.cauchy_c_sigmas * scale;
-    const double c2 = c * c;
-    double cost = robust_cost(res, c2);
+    for (std::size_t v = 0; v < views; ++v) c2[v] = std::pow(opt.cauchy_c_sigmas * scale[v], 2);
+    double cost = total_cost(res);
     double lambda = 1e-3;
     for (int it = 0; it < opt.max_iterations; ++it) {
       ++total_it;
-      // IRLS: rows scaled by sqrt(w_i), w_i the Cauchy weight of point i.
+      // Normal equations of the IRLS step, point by point: each residual
+      // weighted by the Cauchy weight of its camera's scale.
+      A.setZero();
+      g.setZero();
       for (std::size_t i = 0; i < n; ++i) {
-        Vec2 pred;
-        Jacobian2x12 J;
-        const auto k = static_cast<Eigen::Index>(2 * i);
-        if (!reprojection_jacobian(cam, p1[i], &pred, &J)) {
-          Jw.middleRows<2>(k).setZero();
-          rw.segment<2>(k).setZero();
-          continue;
+        for (std::size_t v = 0; v < views; ++v) {
+          Vec2 pred;
+          Jacobian2x12 J;
+          if (!reprojection_jacobian(cams[v], pts[i], &pred, &J)) continue;
+          if (!opt.estimate_k2) J.col(5).setZero();
+          const Vec2 r = pred - obs[v][i];
+          const double w = cauchy_weight(r.squaredNorm(), c2[v]);
+          const auto b = static_cast<Eigen::Index>(kParams * v);
+          A.block<kParams, kParams>(b, b).noalias() += w * J.transpose() * J;
+          g.segment<kParams>(b).noalias() += w * J.transpose() * r;
+          if (K > 0) {
+            // d pred / d p1 = d pred / d t R (pc = R p1 + t).
+            const Eigen::MatrixXd Jc = J.block<2, 3>(0, 9) * cams[v].R * st.dir[i] * st.u[i];
+            const Eigen::Index s0 = N - K;
+            A.block(b, s0, kParams, K).noalias() += w * J.transpose() * Jc;
+            A.block(s0, s0, K, K).noalias() += w * Jc.transpose() * Jc;
+            g.tail(K).noalias() += w * Jc.transpose() * r;
+          }
         }
-        const Vec2 r = pred - obs[i];
-        const double sw = std::sqrt(cauchy_weight(r.squaredNorm(), c2));
-        Jw.middleRows<2>(k) = sw * J;
-        rw.segment<2>(k) = sw * r;
       }
-      if (!opt.estimate_k2) Jw.col(5).setZero();
-      Mat12 A = Mat12::Zero();
-      A.selfadjointView<Eigen::Lower>().rankUpdate(Jw.transpose());
-      A = A.selfadjointView<Eigen::Lower>();
-      const Vec12 g = Jw.transpose() * rw;
-      if (!opt.estimate_k2) A(5, 5) = 1.0;
+      A.triangularView<Eigen::StrictlyLower>() = A.transpose();
+      if (!opt.estimate_k2) {
+        for (std::size_t v = 0; v < views; ++v) A(static_cast<Eigen::Index>(kParams * v + 5), static_cast<Eigen::Index>(kParams * v + 5)) = 1.0;
+      }
       bool accepted = false;
       while (lambda < 1e12) {
         // Marquardt's damping on the diagonal: scale-invariant across the
         // parameters (pixels, dimensionless k, radians, metres).
-        Mat12 Ad = A;
+        Eigen::MatrixXd Ad = A;
         Ad.diagonal() *= (1.0 + lambda);
-        const Vec12 step = -Ad.ldlt().solve(g);
+        const Eigen::VectorXd step = -Ad.ldlt().solve(g);
         if (!step.allFinite()) break;
-        const PinholeCamera trial = apply_step(cam, step, opt.estimate_k2);
-        Residuals tr = residuals(trial, p1, obs);
-        const double tc = tr.all_in_front ? robust_cost(tr, c2) : 1e300;
+        std::vector<PinholeCamera> trial(views);
+        for (std::size_t v = 0; v < views; ++v) {
+          trial[v] = apply_step(cams[v], step.segment<kParams>(static_cast<Eigen::Index>(kParams * v)), opt.estimate_k2);
+        }
+        const Eigen::VectorXd trial_sag = sag + step.tail(K);
+        std::vector<Vec3> trial_pts;
+        sag_points(p1, st, trial_sag, trial_pts);
+        std::vector<Residuals> tr(views);
+        bool in_front = true;
+        for (std::size_t v = 0; v < views; ++v) {
+          tr[v] = residuals(trial[v], trial_pts, obs[v]);
+          in_front = in_front && tr[v].all_in_front;
+        }
+        const double tc = in_front ? total_cost(tr) : 1e300;
         if (tc < cost) {
           const double gain = (cost - tc) / std::max(cost, 1e-300);
-          cam = trial;
+          cams = std::move(trial);
+          sag = trial_sag;
+          pts = std::move(trial_pts);
           res = std::move(tr);
           cost = tc;
           lambda = std::max(lambda / 10.0, 1e-12);
@@ -254,26 +319,46 @@ CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec
       }
       if (!accepted) break;
     }
-    scale = scale_from(res, opt.min_scale_px);
+    for (std::size_t v = 0; v < views; ++v) scale[v] = scale_from(res[v], opt.min_scale_px);
   }
-  out.iterations = total_it;
-  out.scale_px = scale;
-  const double lim2 = std::pow(opt.inlier_sigmas * scale, 2);
-  double sum = 0.0;
-  for (double s : res.norm2) {
-    if (s >= 0.0 && s < lim2) {
-      ++out.inliers;
-      sum += s;
+  out.sag = sag;
+  for (std::size_t v = 0; v < views; ++v) {
+    CameraRefinement& cr = out.cams[v];
+    cr.iterations = total_it;
+    cr.scale_px = scale[v];
+    const double lim2 = std::pow(opt.inlier_sigmas * scale[v], 2);
+    double sum = 0.0;
+    for (double q : res[v].norm2) {
+      if (q >= 0.0 && q < lim2) {
+        ++cr.inliers;
+        sum += q;
+      }
     }
+    const PinholeCamera& cam = cams[v];
+    if (!cam.R.allFinite() || !(cam.fx > 0.0) || !(cam.fy > 0.0)) {
+      cr.status = RefineStatus::diverged;
+      cr.reason = "the refinement left the physical range (non-positive focal length)";
+      out.status = cr.status;
+      out.reason = cr.reason;
+      return out;
+    }
+    cr.rms_inlier_px = cr.inliers > 0 ? std::sqrt(sum / static_cast<double>(cr.inliers)) : 0.0;
+    cr.camera = cam;
+    cr.status = RefineStatus::ok;
   }
-  if (!cam.R.allFinite() || !(cam.fx > 0.0) || !(cam.fy > 0.0)) {
-    out.status = RefineStatus::diverged;
-    out.reason = "the refinement left the physical range (non-positive focal length)";
-    return out;
-  }
-  out.rms_inlier_px = out.inliers > 0 ? std::sqrt(sum / static_cast<double>(out.inliers)) : 0.0;
-  out.camera = cam;
   out.status = RefineStatus::ok;
+  return out;
+}
+
+}  // namespace
+
+CameraRefinement refine_camera(const PinholeCamera& initial, std::span<const Vec3> p1,
+                               std::span<const Vec2> obs, const RefineOptions& opt) {
+  const std::size_t n = std::min(p1.size(), obs.size());
+  JointOutcome j = refine_joint({initial}, p1.first(n), {obs.first(n)}, SagTerms{}, opt);
+  CameraRefinement out = std::move(j.cams[0]);
+  out.status = j.status;
+  out.reason = j.reason;
   return out;
 }
 
@@ -288,16 +373,41 @@ RefineResult refine_stereo(const StereoModel& dlt_model, std::span<const Calibra
     out.reason = std::string(!il ? "left" : "right") + " camera: the DLT matrix has a singular left 3x3";
     return out;
   }
-  out.left = refine_camera(*il, p1, l, opt);
-  if (!out.left.ok()) {
-    out.status = out.left.status;
-    out.reason = "left camera: " + out.left.reason;
-    return out;
+  // The arm sag is estimated when every sample says where the radial joint
+  // was and the sweep moved it far enough to tell a sag from the cameras' pose.
+  SagTerms st;
+  std::optional<ArmSag> sag;
+  if (opt.estimate_arm_sag && !samples.empty()) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    bool all = true;
+    for (const auto& s : samples) {
+      all = all && std::isfinite(s.d2_m);
+      lo = std::min(lo, s.d2_m);
+      hi = std::max(hi, s.d2_m);
+    }
+    if (!all) {
+      out.arm_sag_note = "not estimated: some samples carry no d2";
+    } else if (hi - lo < opt.arm_sag_min_span_m) {
+      out.arm_sag_note = "not estimated: the sweep moved d2 less than " + std::to_string(opt.arm_sag_min_span_m) + " m";
+    } else {
+      sag = ArmSag{};
+      sag->reference_d2_m = std::isfinite(opt.arm_sag_reference_d2_m) ? opt.arm_sag_reference_d2_m : hi;
+      st.order = 1;
+      st.dir.reserve(samples.size());
+      st.u.reserve(samples.size());
+      for (const auto& s : samples) {
+        // base_to_torso is affine: the image of a unit drop is a fixed vector.
+        st.dir.push_back(base_to_torso(s.theta1_rad, s.p0 - Vec3::UnitZ()) - base_to_torso(s.theta1_rad, s.p0));
+        st.u.push_back(sag->reference_d2_m - s.d2_m);
+      }
+    }
   }
-  out.right = refine_camera(*ir, p1, r, opt);
-  if (!out.right.ok()) {
-    out.status = out.right.status;
-    out.reason = "right camera: " + out.right.reason;
+  JointOutcome j = refine_joint({*il, *ir}, p1, {l, r}, st, opt);
+  out.left = std::move(j.cams[0]);
+  out.right = std::move(j.cams[1]);
+  if (j.status != RefineStatus::ok) {
+    out.status = j.status;
+    out.reason = j.reason;
     return out;
   }
   StereoModel& m = out.model;
@@ -305,6 +415,10 @@ RefineResult refine_stereo(const StereoModel& dlt_model, std::span<const Calibra
   m.image = dlt_model.image;
   m.left = out.left.camera;
   m.right = out.right.camera;
+  if (sag) {
+    sag->drop_per_m = j.sag(0);
+    m.arm_sag = sag;
+  }
   m.figures.samples = static_cast<long>(samples.size());
   // A sample is kept when both of its detections are inliers.
   const double ll = std::pow(opt.inlier_sigmas * out.left.scale_px, 2);
@@ -312,8 +426,9 @@ RefineResult refine_stereo(const StereoModel& dlt_model, std::span<const Calibra
   double sum = 0.0;
   long kept = 0;
   for (std::size_t i = 0; i < samples.size(); ++i) {
-    const auto pl = project(m.left, p1[i]);
-    const auto pr = project(m.right, p1[i]);
+    const Vec3 q = base_to_torso(samples[i].theta1_rad, reference_position(samples[i], m.arm_sag));
+    const auto pl = project(m.left, q);
+    const auto pr = project(m.right, q);
     if (!pl || !pr) continue;
     const double sl = (*pl - l[i]).squaredNorm(), sr = (*pr - r[i]).squaredNorm();
     if (sl < ll && sr < lr) {

@@ -13,6 +13,7 @@ vision::CalibrationSample to_sample(const vision::CalibrationPoint& p) {
   s.theta1_rad = p.joints.theta1_rad;
   s.left_px = p.left_px;
   s.right_px = p.right_px;
+  s.d2_m = p.joints.d2_m;
   return s;
 }
 

@@ -86,7 +86,7 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
 
 void parse_calibration(const config::YamlReader& r, CalibrationConfig& c) {
   r.reject_unknown_keys({"led_heights_m", "holdout_fraction", "target_frames", "max_frames", "min_fit_frames",
-                         "max_mae_m", "samples_dir", "estimate_k2"});
+                         "max_mae_m", "samples_dir", "estimate_k2", "estimate_arm_sag"});
   auto& s = c.session;
   if (r.has("led_heights_m")) {
     const auto n = r.child("led_heights_m").node().size();
@@ -104,6 +104,7 @@ void parse_calibration(const config::YamlReader& r, CalibrationConfig& c) {
   if (s.min_fit_frames > s.max_frames) r.fail("min_fit_frames", "must not exceed max_frames");
   c.samples_dir = r.get_or<std::string>("samples_dir", c.samples_dir);
   c.estimate_k2 = r.get_or("estimate_k2", c.estimate_k2);
+  c.estimate_arm_sag = r.get_or("estimate_arm_sag", c.estimate_arm_sag);
 }
 
 void parse_logging(const config::YamlReader& r, LoggingConfig& l) {

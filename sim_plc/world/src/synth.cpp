@@ -111,6 +111,7 @@ void sweep_raster(const World& w, const SynthOptions& opt, int rows_wanted, doub
         SynthRow row;
         row.p0 = nominal[static_cast<std::size_t>(led)];
         row.theta1_rad = q_encoder.theta1_rad;
+        row.d2_m = q_encoder.d2_m;
         row.true_p0 = truth[static_cast<std::size_t>(led)];
         row.true_theta1_rad = q_capture.theta1_rad;
         row.led = led;

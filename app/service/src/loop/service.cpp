@@ -237,6 +237,8 @@ class Service {
   std::unique_ptr<vision::CalibrationSession> make_session(const vision::CalibrationSessionConfig& sc) {
     vision::RefineOptions ro;
     ro.estimate_k2 = cfg_.calibration.estimate_k2;
+    ro.estimate_arm_sag = cfg_.calibration.estimate_arm_sag;
+    ro.arm_sag_reference_d2_m = cfg_.robot.geometry.limits.d2_max_m;
     return std::make_unique<vision::CalibrationSession>(sc, [this, ro] {
       return std::make_unique<StereoCalibrationSolver>(image_size_, ro);
     });
@@ -417,7 +419,7 @@ class Service {
     const auto& samples = session_->samples();
     if (samples.empty()) return;
     try {
-      const std::vector<std::string> extra{"frame", "led", "d2", "theta3", "time"};
+      const std::vector<std::string> extra{"frame", "led", "theta3", "time"};
       std::string fit = config::samples_csv_header(extra), hold = fit;
       for (const auto& p : samples) {
         config::SampleRow row;
@@ -425,9 +427,10 @@ class Service {
         row.theta1_rad = p.joints.theta1_rad;
         row.left_px = p.left_px;
         row.right_px = p.right_px;
+        row.d2_m = p.joints.d2_m;
         config::append_sample_row(p.holdout ? hold : fit, row,
-                                  {static_cast<double>(p.frame), static_cast<double>(p.led), p.joints.d2_m,
-                                   p.joints.theta3_rad, p.time_s});
+                                  {static_cast<double>(p.frame), static_cast<double>(p.led), p.joints.theta3_rad,
+                                   p.time_s});
       }
       char stamp[32];
       const std::time_t now = std::time(nullptr);

@@ -18,6 +18,8 @@
 #include "tdh/vision/least_squares.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
+#include <cmath>
+#include <limits>
 #include <optional>
 #include <span>
 #include <vector>
@@ -31,7 +33,17 @@ struct CalibrationSample {
   double theta1_rad = 0.0;     // torso angle at capture
   Vec2 left_px = Vec2::Zero();   // observed (distorted) pixels
   Vec2 right_px = Vec2::Zero();
+  // Radial joint at capture (encoders), for the arm-sag estimate of the
+  // refined model; NaN when unknown (a validation target, an old file).
+  double d2_m = std::numeric_limits<double>::quiet_NaN();
 };
+
+// Where the LED really was by a model's knowledge: p0 lowered by the arm sag
+// the model was solved with, when both the sag and d2 are known; else p0.
+inline Vec3 reference_position(const CalibrationSample& s, const std::optional<ArmSag>& sag) {
+  if (!sag || !std::isfinite(s.d2_m)) return s.p0;
+  return s.p0 - Vec3(0.0, 0.0, sag->drop_m(s.d2_m));
+}
 
 // p1 = inv(0T1(theta1)) p0.
 inline Vec3 torso_point(const CalibrationSample& s) { return base_to_torso(s.theta1_rad, s.p0); }
@@ -75,7 +87,10 @@ class DltAccumulator {
   explicit DltAccumulator(std::optional<DistortionCorrection> correction = std::nullopt)
       : correction_(std::move(correction)) {}
   // p1 in {1}, observed (distorted) pixels.
-  void add(const Vec3& p1, const Vec2& observed_px);
+  void add(const Vec3& p1, const Vec2& observed_px) { add_corrected(p1, apply_correction(correction_, observed_px)); }
+  // The same with the correction already applied (the stereo accumulator
+  // corrects each pixel once for both the DLT and the SDLT sums).
+  void add_corrected(const Vec3& p1, const Vec2& px);
   // Both accumulators must use the same correction (the merged sums would mix
   // pixel spaces otherwise); the caller guarantees it.
   DltAccumulator& operator+=(const DltAccumulator& o);
@@ -116,7 +131,10 @@ class SdltAccumulator {
   SdltAccumulator(std::optional<DistortionCorrection> left = std::nullopt,
                   std::optional<DistortionCorrection> right = std::nullopt)
       : left_(std::move(left)), right_(std::move(right)) {}
-  void add(const Vec3& p1, const Vec2& left_observed_px, const Vec2& right_observed_px);
+  void add(const Vec3& p1, const Vec2& left_observed_px, const Vec2& right_observed_px) {
+    add_corrected(p1, apply_correction(left_, left_observed_px), apply_correction(right_, right_observed_px));
+  }
+  void add_corrected(const Vec3& p1, const Vec2& left_px, const Vec2& right_px);
   SdltAccumulator& operator+=(const SdltAccumulator& o);
   long samples() const { return spread_.count(); }
   LsAccumulator<18> least_squares() const;

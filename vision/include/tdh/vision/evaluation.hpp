@@ -4,6 +4,10 @@
 //   model + pixels     -> triangulated points in {0} (torso_to_base with the
 //                         sample's theta1, eq. 4-1) and their errors.
 // The summary carries the figures of the thesis' Tables 5-3 to 5-6.
+// The known position of a sample is reference_position(): for a refined model
+// solved with an arm-sag estimate and a sample that carries d2 (a held-out
+// sweep sample), FK lowered by that sag; a validation target's position is
+// used as it is.
 #include "tdh/vision/calibration.hpp"
 #include "tdh/vision/stereo_model.hpp"
 #include "tdh/vision/triangulation.hpp"

@@ -12,6 +12,7 @@
 #include "tdh/vision/stereo_model.hpp"
 
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <span>
 #include <string>
@@ -36,6 +37,15 @@ struct RefineOptions {
   // of k1 is 9.5% with k2 estimated and 4.8% without it (2.5x worse for
   // both at k1 = 0.018), with the same 3-D accuracy.
   bool estimate_k2 = false;
+  // The arm sag (thesis 6.1.5, ArmSag) estimated with both cameras in one
+  // problem when every sample carries d2. Without it the sag's shear of the LED positions is
+  // something a projective model absorbs and a physical camera cannot, and
+  // the refined model inherits the bias (about 2.4 times the oracle's error
+  // with the default 10 mm sag).
+  bool estimate_arm_sag = true;
+  // Where the sag is taken as zero (ArmSag); NaN: the largest d2 of the samples.
+  double arm_sag_reference_d2_m = std::numeric_limits<double>::quiet_NaN();
+  double arm_sag_min_span_m = 0.05;  // a smaller d2 spread cannot separate sag from pose
 };
 
 enum class RefineStatus : std::uint8_t { ok = 0, too_few_points, bad_initial_model, diverged };
@@ -69,14 +79,15 @@ struct RefineResult {
   std::string reason;
   StereoModel model;  // method refined, figures filled (samples, rms_reproj_px, inliers)
   CameraRefinement left, right;
+  std::string arm_sag_note;  // why the sag was not estimated, when it was not
   bool ok() const { return status == RefineStatus::ok; }
 };
 
 // The refined stereo model from a sample set: DLT per camera (plain, on
-// observed pixels) for the start, decomposition, then robust LM per camera.
-// The two cameras are refined independently: the 3-D points are known, so the
-// residuals of the two cameras share no parameter and a joint refinement over
-// a rigid rig (left pose + relative pose) has the same minimum.
+// observed pixels) for the start, decomposition, then one robust LM over both
+// cameras and the arm sag they share. Without the sag the two cameras share no
+// parameter (the 3-D points are known), so a rigid-rig parametrisation (left
+// pose + relative pose) would have the same minimum.
 RefineResult refine_stereo(std::span<const CalibrationSample> samples, ImageSize image,
                            const RefineOptions& opt = {});
 // The same from an existing DLT model (its H_left/H_right as start).

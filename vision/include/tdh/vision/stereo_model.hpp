@@ -42,6 +42,22 @@ struct ModelFigures {
   double max_ed_m = 0.0;
 };
 
+// Systematic arm error estimated in situ (thesis 6.1.5 and 6.2.2): the
+// gripper drops below its forward-kinematics height as the radial joint
+// retracts. With the retraction u = reference_d2_m - d2 the drop is
+//   drop(u) = drop_per_m u   (m; true z = FK z - drop),
+// zero at the reference extension. A drop that is the same everywhere cannot
+// be told apart from the cameras sitting higher, so the reference (where
+// forward kinematics is taken as exact) pins it. Linear, as the polynomial a
+// 60 cm sweep determines well: a quadratic term traded off against the
+// cameras' intrinsics (26 % above the oracle's error in a unit test, against
+// 3 % for the linear term).
+struct ArmSag {
+  double reference_d2_m = 0.0;
+  double drop_per_m = 0.0;  // m of drop per m of retraction
+  double drop_m(double d2_m) const { return drop_per_m * (reference_d2_m - d2_m); }
+};
+
 struct StereoModel {
   ModelMethod method = ModelMethod::dlt;
   ImageSize image;
@@ -56,6 +72,9 @@ struct StereoModel {
   // Refined
   PinholeCamera left;
   PinholeCamera right;
+  // Refined only, when the sweep's samples carried d2: the arm sag it was
+  // solved with (the model's frame is the true {0}, not the sagging FK one).
+  std::optional<ArmSag> arm_sag;
   ModelFigures figures;
 };
 

@@ -62,6 +62,9 @@ struct CalibrationConfig {
   vision::CalibrationSessionConfig session;
   std::string samples_dir = "/var/lib/tdh-vision/calibration";  // raw samples CSV (tdh-calib schema)
   bool estimate_k2 = true;
+  // Arm sag estimated with the cameras (thesis 6.1.5), linear in the
+  // retraction and zero at the d2 joint limit (full extension).
+  bool estimate_arm_sag = true;
 };
 
 struct LoggingConfig {

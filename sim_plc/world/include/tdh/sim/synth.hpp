@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <string>
+#include <limits>
 #include <vector>
 
 namespace tdh::sim {
@@ -22,6 +23,7 @@ namespace tdh::sim {
 struct SynthRow {
   Vec3 p0 = Vec3::Zero();  // what the box records in {0}: nominal FK (calibration) or truth (validation)
   double theta1_rad = 0.0; // encoder theta1 as recorded
+  double d2_m = std::numeric_limits<double>::quiet_NaN();  // encoder d2 (sweep rows; NaN for validation)
   Vec2 left_px = Vec2::Zero();
   Vec2 right_px = Vec2::Zero();
   Vec3 true_p0 = Vec3::Zero();       // where the LED really was at capture
