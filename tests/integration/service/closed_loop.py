@@ -14,7 +14,14 @@ succeeded, grab-point error against the simulator's truth, the service's
 latency and update rate. Usage:
   TDH_SOURCE_DIR=. TDH_VISION=... TDH_REGS=... TDH_SIMPLC=... \\
     /usr/bin/python3 tests/integration/service/closed_loop.py [--model F] [--scenario S] [--pipes 10] [--port 15430]
-Exit status 0 when (calibration succeeded and) at least --min-grabs pipes were racked."""
+Exit status 0 when (calibration succeeded and) at least --min-grabs pipes were racked.
+
+The PLC's fieldbus (tests/integration/fieldbus_loop): --plc-vision URL is
+tdh-simplc's --vision (default Modbus TCP on --port), --service-set
+SECTION.KEY=VALUE edits the service's vision.yaml (e.g. modbus_rtu.enabled=true,
+can.iface=vcan0; VALUE is YAML), --scenario-set KEY.PATH=VALUE a copy of the
+scenario, --fps the camera rate. Modbus TCP on --port stays on for the test's
+own status reads."""
 import argparse
 import csv
 import math
@@ -37,9 +44,11 @@ def forward(theta1, d2, theta3, a3=1.0):
     return (math.cos(theta1) * u - math.sin(theta1) * v, math.sin(theta1) * u + math.cos(theta1) * v)
 
 
-def simplc(args, port, shm, log_path, timeout):
-    cmd = [TDH_SIMPLC, "--vision", f"tcp://127.0.0.1:{port}", "--camera-shm", shm,
+def simplc(args, port, shm, log_path, timeout, vision_url=None, fps=None):
+    cmd = [TDH_SIMPLC, "--vision", vision_url or f"tcp://127.0.0.1:{port}", "--camera-shm", shm,
            "--register-map", os.path.join(ROOT, "config", "register_map.yaml")] + args
+    if fps:
+        cmd += ["--fps", str(fps)]
     with open(log_path, "w") as log:
         try:
             return subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=timeout).returncode
@@ -89,11 +98,32 @@ def main():
     ap.add_argument("--calib-row-speed", type=float, default=None,
                     help="run the calibration sweep at this plc.calibration.row_speed_fraction (a scenario copy)")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--plc-vision", default=None, help="tdh-simplc's --vision URL (default tcp://127.0.0.1:PORT)")
+    ap.add_argument("--service-set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override a key of the service's vision.yaml (VALUE parsed as YAML); repeatable")
+    ap.add_argument("--scenario-set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                    help="override a key of the scenario (a copy; VALUE parsed as YAML); repeatable")
+    ap.add_argument("--fps", type=float, default=None, help="camera frame rate (default: the scenario's)")
+    ap.add_argument("--start-timeout", type=float, default=15.0, help="seconds for the service to serve on --port")
     a = ap.parse_args()
     if not TDH_SIMPLC:
         fail("TDH_SIMPLC is not set")
     out = a.out or tempfile.mkdtemp(prefix="tdh-closed-loop-")
     os.makedirs(out, exist_ok=True)
+    if a.scenario_set:
+        import yaml
+        with open(a.scenario) as f:
+            sc = yaml.safe_load(f)
+        for kv in a.scenario_set:
+            key, value = kv.split("=", 1)
+            *path, last = key.split(".")
+            node = sc
+            for k in path:
+                node = node.setdefault(k, {})
+            node[last] = yaml.safe_load(value)
+        a.scenario = os.path.join(out, "scenario.yaml")
+        with open(a.scenario, "w") as f:
+            yaml.safe_dump(sc, f)
     calib_scenario = a.scenario
     if a.calib_row_speed is not None:
         import yaml
@@ -106,14 +136,20 @@ def main():
     shm = f"/tdh_closed_loop_{a.port}_{os.getpid()}"
     if a.model:
         shutil.copyfile(a.model, os.path.join(out, "model.yaml"))
-    cfg = write_config(out, a.port, logging={"level": "info", "repeat_interval_s": 10.0},
-                       camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}})
+    overrides = {"logging": {"level": "info", "repeat_interval_s": 10.0},
+                 "camera": {"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}}}
+    for kv in a.service_set:
+        import yaml
+        key, value = kv.split("=", 1)
+        section, name = key.split(".", 1)
+        overrides.setdefault(section, {})[name] = yaml.safe_load(value)
+    cfg = write_config(out, a.port, **overrides)
     vision_log = os.path.join(out, "vision.log")
     proc = start_service(cfg, vision_log)
     t_start = time.time()
     acc = None
     try:
-        if not wait_port(a.port):
+        if not wait_port(a.port, a.start_timeout):
             fail("tdh-vision run does not serve on %d" % a.port)
         if a.model:
             check(status_bits(a.port)["calibrated"], "starts calibrated with the given model")
@@ -121,7 +157,8 @@ def main():
             check(not status_bits(a.port)["calibrated"], "starts with no model")
             t_cal = time.time()
             rc = simplc(["--scenario", calib_scenario, "--program", "calibrate"], a.port, shm,
-                        os.path.join(out, "calibrate.log"), timeout=a.calib_timeout)
+                        os.path.join(out, "calibrate.log"), timeout=a.calib_timeout, vision_url=a.plc_vision,
+                        fps=a.fps)
             if rc != 0:
                 print(tail(os.path.join(out, "calibrate.log")))
                 print(tail(vision_log))
@@ -134,7 +171,8 @@ def main():
         truth = os.path.join(out, "truth.csv")
         t_trip = time.time()
         rc = simplc(["--scenario", a.scenario, "--program", "tripout", "--pipes", str(a.pipes), "--truth-log", truth],
-                    a.port, shm, os.path.join(out, "tripout.log"), timeout=a.tripout_timeout)
+                    a.port, shm, os.path.join(out, "tripout.log"), timeout=a.tripout_timeout,
+                    vision_url=a.plc_vision, fps=a.fps)
         trip_s = time.time() - t_trip
     finally:
         stop(proc)
