@@ -173,6 +173,10 @@ BareServer& bare() {
 struct Percentiles {
   std::size_t n = 0;
   double p50 = 0, p99 = 0, p999 = 0, max = 0;
+  // Share of samples above the 300 us target: when the tail is made of
+  // preemptions by other processes, p99 jumps between the floor and the
+  // preempted population; this count moves smoothly (binomial error).
+  double over_target = 0;
 };
 
 Percentiles percentiles(std::vector<double> v) {
@@ -185,6 +189,8 @@ Percentiles percentiles(std::vector<double> v) {
   p.p99 = at(0.99);
   p.p999 = at(0.999);
   p.max = v.back();
+  const auto over = std::upper_bound(v.begin(), v.end(), 300.0);
+  p.over_target = static_cast<double>(v.end() - over) / static_cast<double>(v.size());
   return p;
 }
 
@@ -397,14 +403,16 @@ void print_summary() {
   std::printf("FC04 round trip of the whole input block (%d registers), each client polling every 10 ms,\n"
               "publisher swapping results at 100 Hz, the same clients polling ours and bare back to back:\n",
               product_map()->input_size());
-  std::printf("%-8s %-6s %6s %8s %8s %9s %8s\n", "clients", "server", "polls", "p50_us", "p99_us", "p99.9_us", "max_us");
+  std::printf("%-8s %-6s %6s %8s %8s %9s %8s %10s\n", "clients", "server", "polls", "p50_us", "p99_us", "p99.9_us",
+              "max_us", ">300us_%");
   for (const PollFigures& f : g_poll) {
     for (const auto& [name, p] : {std::pair{"ours", f.ours}, std::pair{"bare", f.bare}}) {
-      std::printf("%-8d %-6s %6zu %8.0f %8.0f %9.0f %8.0f\n", f.clients, name, p.n, p.p50, p.p99, p.p999, p.max);
+      std::printf("%-8d %-6s %6zu %8.0f %8.0f %9.0f %8.0f %10.2f\n", f.clients, name, p.n, p.p50, p.p99, p.p999, p.max,
+                  100.0 * p.over_target);
     }
     if (f.bare.p50 > 0 && f.bare.p99 > 0) {
-      std::printf("%-8d %-6s %6s %8.2f %8.2f %9.2f   (ours/bare; target p99 < 300 us)\n", f.clients, "ratio", "",
-                  f.ours.p50 / f.bare.p50, f.ours.p99 / f.bare.p99, f.ours.p999 / f.bare.p999);
+      std::printf("%-8d %-6s %6s %8.2f %8.2f %9.2f %8s %10s (ours/bare; target p99 < 300 us)\n", f.clients, "ratio",
+                  "", f.ours.p50 / f.bare.p50, f.ours.p99 / f.bare.p99, f.ours.p999 / f.bare.p999, "", "");
     }
   }
   if (!g_answer.empty()) {
