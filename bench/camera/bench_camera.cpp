@@ -5,7 +5,8 @@
 //   - rendering a pair (< 5 ms, so the simulator keeps 30 Hz).
 // Beside each detection figure: floor_us, the time to merely read both
 // images once (the memory-bandwidth floor, measured in the same run on the
-// same images), and x_floor, the detection time as a multiple of it.
+// same images), and x_floor, the detection time as a multiple of it (both in
+// this thread's CPU time, so that other load on the machine cancels out).
 #include "tdh/sim/pipes.hpp"
 #include "tdh/sim/stereo_renderer.hpp"
 #include "tdh/vision/detect_leds.hpp"
@@ -13,7 +14,7 @@
 
 #include <benchmark/benchmark.h>
 
-#include <chrono>
+#include <ctime>
 #include <cstdint>
 #include <cstring>
 
@@ -88,25 +89,32 @@ std::uint64_t read_once(const sim::StereoPair& p) {
   return acc;
 }
 
+// This thread's CPU time: the machine running the benchmarks is shared, and
+// wall time then counts other processes' slices too.
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 double floor_seconds(const sim::StereoPair& p) {
   const int reps = 3000;
   std::uint64_t sink = 0;
-  const auto t0 = std::chrono::steady_clock::now();
+  const double t0 = thread_cpu_s();
   for (int i = 0; i < reps; ++i) {
     sink += read_once(p);
     benchmark::DoNotOptimize(sink);
     benchmark::ClobberMemory();
   }
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / reps;
+  return (thread_cpu_s() - t0) / reps;
 }
 
-// floor_us and x_floor from the measured wall time per iteration.
+// floor_us and x_floor (CPU time per iteration over the floor's CPU time).
 template <typename F>
 void run_against_floor(benchmark::State& st, const sim::StereoPair& p, F&& body) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const double t0 = thread_cpu_s();
   for (auto _ : st) body();
-  const double per_iter =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(st.iterations());
+  const double per_iter = (thread_cpu_s() - t0) / static_cast<double>(st.iterations());
   const double floor = floor_seconds(p);
   st.counters["floor_us"] = floor * 1e6;
   st.counters["x_floor"] = per_iter / floor;

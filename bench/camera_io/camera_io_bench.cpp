@@ -67,6 +67,32 @@ void BM_ShmWriteThenRead640x480(benchmark::State& state) {
 }
 BENCHMARK(BM_ShmWriteThenRead640x480)->Unit(benchmark::kMicrosecond);
 
+// The same with a fresh frame for every read, as every read was before
+// ShmSource reused the caller's images: two 300 kB allocations (and their
+// page faults) per read on top of the copies. The difference to the figure
+// above is what the reuse saves.
+void BM_ShmWriteThenReadIntoFreshFrame640x480(benchmark::State& state) {
+  const std::string name = ring_name("wf");
+  ShmRingWriter w(name, 640, 480, 4);
+  ShmSource r(ShmSourceConfig{name, 10000ms});
+  if (!w.ok() || !r.open().ok || !r.start().ok) {
+    state.SkipWithError("cannot create or open the ring");
+    return;
+  }
+  StereoFrame f = make_frame(640, 480);
+  for (auto _ : state) {
+    ++f.frame_id;
+    w.write(f);
+    StereoFrame out;
+    if (r.read(out, 0ms) != ReadStatus::ok) {
+      state.SkipWithError("read did not return the frame just written");
+      return;
+    }
+    benchmark::DoNotOptimize(out.left.data);
+  }
+}
+BENCHMARK(BM_ShmWriteThenReadIntoFreshFrame640x480)->Unit(benchmark::kMicrosecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();

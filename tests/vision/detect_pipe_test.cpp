@@ -44,6 +44,28 @@ TEST(DetectPipe, BandsOfAnotherWidthOrTouchingTheBorderAreNotPipes) {
   EXPECT_TRUE(scan_dark_bands(band(300, 330), nowhere).points.empty());
 }
 
+TEST(DetectPipe, ALighterBandOfThePipesWidthIsNotAPipe) {
+  // Dark steel at 35 DN on a 160 DN backdrop (0.22 of it) is a pipe; tubing
+  // at 70 DN (0.44) has the contrast and the width but not the darkness.
+  const BandScan dark = scan_dark_bands(band(300, 327.5, 160.0, 35.0), uniform(20, 40));
+  ASSERT_EQ(dark.points.size(), 240u);
+  EXPECT_NEAR(dark.points[0].darkness, 35.0 / 160.0, 0.01);
+  EXPECT_TRUE(scan_dark_bands(band(300, 327.5, 160.0, 70.0), uniform(20, 40)).points.empty());
+}
+
+TEST(DetectPipe, BandsAreFoundAtEveryColumnOffsetOfTheSixteenPixelSkip) {
+  // The scan skips backdrop 16 pixels at a time: a band starting anywhere in
+  // such a chunk, or close after another band, is still found exactly.
+  for (int start = 100; start < 132; ++start) {
+    cv::Mat img = band(start + 0.3, start + 26.6);
+    img.colRange(start + 40, start + 66).setTo(cv::Scalar(35));  // a second band 14 px after the first
+    const BandScan s = scan_dark_bands(img, uniform(20, 40));
+    ASSERT_EQ(s.points.size(), 480u) << start;
+    EXPECT_NEAR(s.points[0].centre_px.x(), start + 0.3 + 13.15, 0.05) << start;
+    EXPECT_NEAR(s.points[1].centre_px.x(), start + 40 + 12.5, 0.05) << start;
+  }
+}
+
 TEST(DetectPipe, OverexposedBlackAndFlatFramesAreJudgedBeforeScanning) {
   EXPECT_EQ(scan_dark_bands(cv::Mat(480, 640, CV_8UC1, cv::Scalar(255)), uniform(20, 40)).exposure,
             ExposureVerdict::overexposed);

@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace tdh::vision {
 
 WidthTable::WidthTable(const ImageSize& image, int bin)
@@ -50,10 +54,25 @@ double right_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, d
 
 namespace {
 
-inline std::uint8_t min16(const std::uint8_t* p) {
-  std::uint8_t m = 255;
-  for (int i = 0; i < 16; ++i) m = std::min(m, p[i]);
-  return m;
+// The first x in [from, W) whose pixel is at or above t (bright = true) or
+// below it (bright = false); W when there is none. Sixteen pixels per step
+// with SSE2 where available: a row is mostly long runs of one kind.
+inline int find_pixel(const std::uint8_t* row, int from, int W, std::uint8_t t, bool bright) {
+  int x = from;
+#if defined(__SSE2__)
+  const __m128i tv = _mm_set1_epi8(static_cast<char>(t));
+  for (; x + 16 <= W; x += 16) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x));
+    // Bit i set where row[x + i] >= t (max(v, t) == v).
+    const unsigned at_least = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_max_epu8(v, tv), v)));
+    const unsigned hit = bright ? at_least : (~at_least & 0xFFFFu);
+    if (hit != 0) return x + __builtin_ctz(hit);
+  }
+#endif
+  for (; x < W; ++x) {
+    if ((row[x] >= t) == bright) return x;
+  }
+  return W;
 }
 
 }  // namespace
@@ -92,16 +111,10 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
     const std::uint8_t* row = img.ptr<std::uint8_t>(y);
     int x = 0;
     while (x < W) {
-      if (x + 16 <= W && min16(row + x) >= t8) {
-        x += 16;
-        continue;
-      }
-      if (row[x] >= t8) {
-        ++x;
-        continue;
-      }
+      x = find_pixel(row, x, W, t8, false);
+      if (x >= W) break;
       const int a = x;  // first dark pixel
-      while (x < W && row[x] < t8) ++x;
+      x = find_pixel(row, x, W, t8, true);
       const int b = x;  // first bright pixel after the run
       const int w = b - a;
       if (a < kEdge + 3 || b > W - kEdge - 3 || w + 2 < wmin || w - 2 > wmax || w < 2 * kEdge + 2) continue;

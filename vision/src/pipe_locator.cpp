@@ -75,6 +75,15 @@ bool meet(const Eigen::Vector3d& l, double a, double b, Vec2& out) {
   return true;
 }
 
+// Adaptive RANSAC stop: the draws of two points needed to have drawn an
+// all-inlier pair with 99.9 % probability at the inlier share seen so far
+// (at least 8, so that a lucky early pair is still challenged).
+int ransac_iterations_needed(double inlier_share) {
+  const double w2 = std::clamp(inlier_share * inlier_share, 1e-6, 1.0 - 1e-9);
+  const double n = std::log(1e-3) / std::log(1.0 - w2);
+  return std::max(8, static_cast<int>(std::ceil(std::min(n, 1e6))));
+}
+
 PipeResult refuse(PipeStatus s, std::string reason) {
   PipeResult r;
   r.status = s;
@@ -197,7 +206,8 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
     if (static_cast<int>(free_idx.size()) < cfg_.min_line_points) return;
     int best_count = 0;
     double best_a = 0, best_b = 0;
-    for (int it = 0; it < cfg_.ransac_iterations; ++it) {
+    int needed = cfg_.ransac_iterations;
+    for (int it = 0; it < needed; ++it) {
       const Vec2& p = pts[static_cast<std::size_t>(free_idx[static_cast<std::size_t>(rng.below(static_cast<int>(free_idx.size())))])];
       const Vec2& q = pts[static_cast<std::size_t>(free_idx[static_cast<std::size_t>(rng.below(static_cast<int>(free_idx.size())))])];
       const double dy = q.y() - p.y();
@@ -215,6 +225,7 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
         best_count = count;
         best_a = a;
         best_b = b;
+        needed = std::min(needed, ransac_iterations_needed(static_cast<double>(count) / free_idx.size()));
       }
     }
     if (best_count < cfg_.min_line_points) return;
@@ -312,14 +323,20 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       return false;
     }
   }
-  for (int i : ll.inliers) {
+  // At most about 160 stereo points per image: the line fit gains little
+  // from more, and each costs a triangulation.
+  const std::size_t stride_l = std::max<std::size_t>(1, ll.inliers.size() / 160);
+  const std::size_t stride_r = std::max<std::size_t>(1, lr.inliers.size() / 160);
+  for (std::size_t k = 0; k < ll.inliers.size(); k += stride_l) {
+    const int i = ll.inliers[k];
     const Vec2& l = il[static_cast<std::size_t>(i)];
     Vec2 r;
     if (!meet(F_ * l.homogeneous(), lr.a, lr.b, r)) continue;
     if (r.y() < lr.y_min - margin || r.y() > lr.y_max + margin) continue;
     add(l, r, i);
   }
-  for (int i : lr.inliers) {
+  for (std::size_t k = 0; k < lr.inliers.size(); k += stride_r) {
+    const int i = lr.inliers[k];
     const Vec2& r = ir[static_cast<std::size_t>(i)];
     Vec2 l;
     if (!meet(F_.transpose() * r.homogeneous(), ll.a, ll.b, l)) continue;
@@ -337,7 +354,9 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   const int n = static_cast<int>(pts.size());
   int best = 0;
   Vec3 best_p = Vec3::Zero(), best_d = Vec3::UnitY();
-  for (int it = 0; it < cfg_.ransac_iterations; ++it) {
+  const double tol2 = cfg_.inlier_3d_m * cfg_.inlier_3d_m;
+  int needed = cfg_.ransac_iterations;
+  for (int it = 0; it < needed; ++it) {
     const Vec3& a = pts[static_cast<std::size_t>(rng.below(n))];
     const Vec3& b = pts[static_cast<std::size_t>(rng.below(n))];
     const Vec3 d = b - a;
@@ -345,12 +364,13 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     const Vec3 u = d.normalized();
     int count = 0;
     for (const Vec3& p : pts) {
-      if ((p - a).cross(u).norm() < cfg_.inlier_3d_m) ++count;
+      if ((p - a).cross(u).squaredNorm() < tol2) ++count;
     }
     if (count > best) {
       best = count;
       best_p = a;
       best_d = u;
+      needed = std::min(needed, ransac_iterations_needed(static_cast<double>(best) / n));
     }
   }
   if (best < cfg_.min_3d_points) {
@@ -382,7 +402,8 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   // ratio. A left line paired with the wrong right line triangulates at a
   // wrong depth, which at least one of the two images then contradicts.
   std::vector<double> ratios[2];
-  for (std::size_t i = 0; i < inl.size(); i += 2) {
+  const std::size_t stride = std::max<std::size_t>(1, inl.size() / 80);  // about 80 width samples are plenty for a median
+  for (std::size_t i = 0; i < inl.size(); i += stride) {
     const int src = inl_left[i];
     const int side = src >= 0 ? 0 : 1;
     const Vec3 foot = out.axis1.point + axis * axis.dot(inl[i] - out.axis1.point);

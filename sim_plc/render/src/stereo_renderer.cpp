@@ -163,25 +163,55 @@ class Painter {
     const double diffuse = 0.55;
     const double flat_shade = t.albedo * 255.0 * (ambient + diffuse * std::max(0.0, s0.nv));
     const double t_max = last ? 1.0 + 1e-9 : 1.0;
+    const double hw_max = std::max(s0.hw, s1.hw) + 0.5;
+    const double inv_len2 = 1.0 / len2;
+    const double dtt = dir.x() * inv_len2;
+    const double dhw = s1.hw - s0.hw;
+    const float ns = static_cast<float>(s0.ns), nv = static_cast<float>(s0.nv);
+    const double albedo_dn = t.albedo * 255.0;
     for (int y = y0; y <= y1; ++y) {
       std::uint8_t* row = img_.ptr<std::uint8_t>(y);
       const float* gain = cache_.gain.data() + static_cast<std::size_t>(y) * size_.width;
       const double dy = y - s0.c.y();
-      for (int x = x0; x <= x1; ++x) {
-        const double dx = x - s0.c.x();
-        const double tt = (dx * dir.x() + dy * dir.y()) / len2;
+      // Along a row both tt and e are linear in x: only the columns where
+      // 0 <= tt <= 1 and |e| <= the larger half-width are visited (the
+      // bounding box of a steep segment is mostly outside it).
+      double lo = x0 - 1.0, hi = x1 + 1.0;
+      auto clamp_linear = [&](double alpha, double beta, double a_lo, double a_hi) {
+        if (std::abs(beta) < 1e-12) {
+          if (alpha < a_lo || alpha > a_hi) hi = lo - 1.0;
+          return;
+        }
+        double u = (a_lo - alpha) / beta, v = (a_hi - alpha) / beta;
+        if (u > v) std::swap(u, v);
+        lo = std::max(lo, u);
+        hi = std::min(hi, v);
+      };
+      clamp_linear((-s0.c.x() * dir.x() + dy * dir.y()) / len2, dir.x() / len2, 0.0, 1.0);
+      clamp_linear(-s0.c.x() * nrm.x() + dy * nrm.y(), nrm.x(), -hw_max, hw_max);
+      const int xa = std::max(x0, static_cast<int>(std::floor(lo)) - 1);
+      const int xb = std::min(x1, static_cast<int>(std::ceil(hi)) + 1);
+      // tt and e step linearly along the row.
+      const double dx0 = xa - s0.c.x();
+      double tt = (dx0 * dir.x() + dy * dir.y()) * inv_len2;
+      double e = dx0 * nrm.x() + dy * nrm.y();
+      // The half-width changes by well under a thousandth of itself across
+      // one row of a segment: one reciprocal per row serves the shading.
+      const double tt_mid = std::clamp(tt + 0.5 * (xb - xa) * dtt, 0.0, 1.0);
+      const float lat_scale = static_cast<float>(side_sign / (s0.hw + tt_mid * dhw));
+      for (int x = xa; x <= xb; ++x, tt += dtt, e += nrm.x()) {
         if (tt < 0.0 || tt >= t_max) continue;
-        const double e = dx * nrm.x() + dy * nrm.y();
-        const double hw = s0.hw + tt * (s1.hw - s0.hw);
+        const double hw = s0.hw + tt * dhw;
         const double cov = std::clamp(hw - std::abs(e) + 0.5, 0.0, 1.0);
         if (cov <= 0.0) continue;
         double shade = flat_shade;
         if (t.round) {
-          const double lat = std::clamp(side_sign * e / hw, -1.0, 1.0);
-          const double lit = lat * s0.ns + std::sqrt(1.0 - lat * lat) * s0.nv;
-          shade = t.albedo * 255.0 * (ambient + diffuse * std::max(0.0, lit));
+          // Lambert shading across the cylinder, in float (a grey level needs no more).
+          const float lat = std::clamp(static_cast<float>(e) * lat_scale, -1.0f, 1.0f);
+          const float lit = lat * ns + std::sqrt(1.0f - lat * lat) * nv;
+          shade = albedo_dn * (ambient + diffuse * std::max(0.0f, lit));
         }
-        const double v = row[x] * (1.0 - cov) + shade * gain[x] * cov;
+        const double v = cov >= 1.0 ? shade * gain[x] : row[x] * (1.0 - cov) + shade * gain[x] * cov;
         row[x] = static_cast<std::uint8_t>(std::clamp(v + 0.5, 0.0, 255.0));
       }
     }

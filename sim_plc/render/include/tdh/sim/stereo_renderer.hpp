@@ -13,7 +13,9 @@
 // Geometry is projected, not ray-traced: each object's axis is clipped to
 // the view, sampled every few pixels and projected exactly (distortion
 // included); the silhouette is then filled per pixel between the samples with
-// analytic edge coverage. A pair costs about a millisecond.
+// analytic edge coverage, visiting per row only the columns a segment covers.
+// A pair of the default world with its clutter costs about 5 ms of CPU
+// (bench/camera, BM_RenderPipePair).
 //
 // The cameras are rigid in {1} and turn with the torso: a point is drawn at
 // project(camera, base_to_torso(theta1_true, p0)).
