@@ -4,8 +4,10 @@
 #include "tdh/config/model_file.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <filesystem>
 
 namespace tdh::service {
@@ -63,15 +65,68 @@ TEST_F(ModelStoreTest, FallsBackToTheBackupWhenTheActiveFileIsDamaged) {
   EXPECT_DOUBLE_EQ(config::load_model(s.backup_path()).left.fx, 800.0);
 }
 
-TEST_F(ModelStoreTest, AFailedInstallLeavesTheActiveModel) {
+int temporaries(const fs::path& dir) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) n += e.path().filename().string().find(".tmp") != std::string::npos;
+  return n;
+}
+
+// Root ignores directory permissions, so the failures are made another way:
+// the backup's name taken by a directory (rename refuses it), and the disk
+// "full" half-way through the new model (RLIMIT_FSIZE binds root too).
+TEST_F(ModelStoreTest, AFailedBackupLeavesTheActiveModel) {
   const ModelStore s = store();
   ASSERT_EQ(s.install(model(800.0)), "");
-  fs::permissions(dir / "sub", fs::perms::owner_read | fs::perms::owner_exec);
+  fs::create_directories(fs::path(s.backup_path()) / "occupied");
   const std::string err = s.install(model(900.0));
-  fs::permissions(dir / "sub", fs::perms::owner_all);
-  if (::geteuid() == 0) GTEST_SKIP() << "root ignores directory permissions";
-  EXPECT_FALSE(err.empty());
-  EXPECT_DOUBLE_EQ(s.load().model->left.fx, 800.0);
+  EXPECT_NE(err.find("model.yaml.bak"), std::string::npos) << err;
+  EXPECT_DOUBLE_EQ(config::load_model(s.path()).left.fx, 800.0);
+  EXPECT_EQ(temporaries(dir / "sub"), 0);
+}
+
+TEST_F(ModelStoreTest, AWriteFailureHalfWayLeavesTheActiveModelAndItsBackup) {
+  const ModelStore s = store();
+  const vision::StereoModel old_model = model(800.0);
+  vision::StereoModel new_model = model(900.123456789);
+  new_model.right.fx = 901.987654321;
+  const std::size_t old_size = config::format_model(old_model).size();
+  const std::size_t new_size = config::format_model(new_model).size();
+  ASSERT_GT(new_size, old_size + 8);
+  ASSERT_EQ(s.install(old_model), "");
+  // Files may grow to just over the old model's size: the backup copy fits,
+  // the new model's write fails with EFBIG part-way through.
+  ::rlimit saved{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
+  const auto previous_handler = std::signal(SIGXFSZ, SIG_IGN);
+  ::rlimit limited = saved;
+  limited.rlim_cur = static_cast<rlim_t>(old_size + 4);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &limited), 0);
+  const std::string err = s.install(new_model);
+  ::setrlimit(RLIMIT_FSIZE, &saved);
+  std::signal(SIGXFSZ, previous_handler);
+  EXPECT_NE(err.find("write failed"), std::string::npos) << err;
+  EXPECT_DOUBLE_EQ(config::load_model(s.path()).left.fx, 800.0);
+  EXPECT_DOUBLE_EQ(config::load_model(s.backup_path()).left.fx, 800.0);
+  EXPECT_EQ(temporaries(dir / "sub"), 0);
+}
+
+TEST_F(ModelStoreTest, StaleTemporariesOfAKilledInstallAreRemovedAtLoad) {
+  const ModelStore s = store();
+  ASSERT_EQ(s.install(model(800.0)), "");
+  const fs::path sub = dir / "sub";
+  for (const char* name : {".model.yaml.tmpAb12Cd", ".model.yaml.bak.tmpXy34Zw"}) config::write_file_atomic((sub / name).string(), "half a mod");
+  // Not ours: another file's temporary, a name of the wrong length, a directory.
+  for (const char* name : {".other.yaml.tmpAb12Cd", ".model.yaml.tmpAb12Cd7", "notes.txt"}) config::write_file_atomic((sub / name).string(), "x");
+  fs::create_directories(sub / ".model.yaml.tmpDir123");
+  const LoadedModel l = s.load();
+  ASSERT_TRUE(l.model);
+  EXPECT_DOUBLE_EQ(l.model->left.fx, 800.0);
+  EXPECT_FALSE(fs::exists(sub / ".model.yaml.tmpAb12Cd"));
+  EXPECT_FALSE(fs::exists(sub / ".model.yaml.bak.tmpXy34Zw"));
+  for (const char* name : {".other.yaml.tmpAb12Cd", ".model.yaml.tmpAb12Cd7", "notes.txt", ".model.yaml.tmpDir123"}) {
+    EXPECT_TRUE(fs::exists(sub / name)) << name;
+  }
+  EXPECT_EQ(s.remove_stale_temporaries(), 0);
 }
 
 }  // namespace

@@ -20,7 +20,28 @@ const char* to_string(ModelSource s) {
 ModelStore::ModelStore(std::string path, std::string backup_path)
     : path_(std::move(path)), backup_path_(std::move(backup_path)) {}
 
+int ModelStore::remove_stale_temporaries() const {
+  int removed = 0;
+  for (const std::string& target : {path_, backup_path_}) {
+    const std::filesystem::path t(target);
+    const std::filesystem::path dir = t.parent_path().empty() ? std::filesystem::path(".") : t.parent_path();
+    // config::write_file_atomic's mkstemp template: ".<name>.tmpXXXXXX".
+    const std::string prefix = "." + t.filename().string() + ".tmp";
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+      const std::string name = e.path().filename().string();
+      if (name.size() != prefix.size() + 6 || name.compare(0, prefix.size(), prefix) != 0) continue;
+      std::error_code type_ec;
+      if (!e.is_regular_file(type_ec)) continue;
+      std::error_code rm_ec;
+      if (std::filesystem::remove(e.path(), rm_ec)) ++removed;
+    }
+  }
+  return removed;
+}
+
 LoadedModel ModelStore::load() const {
+  (void)remove_stale_temporaries();
   LoadedModel r;
   std::error_code ec;
   if (std::filesystem::exists(path_, ec)) {
@@ -47,6 +68,7 @@ std::string ModelStore::install(const vision::StereoModel& model) const {
   try {
     const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
     if (!dir.empty()) std::filesystem::create_directories(dir);
+    (void)remove_stale_temporaries();
     std::error_code ec;
     if (std::filesystem::exists(path_, ec)) {
       // Only a readable model is worth keeping as the backup.
