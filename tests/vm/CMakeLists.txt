@@ -6,6 +6,8 @@
 #   set_property(GLOBAL APPEND PROPERTY TDH_VM_TESTS "<name> <command> [args...]")
 #   set_property(GLOBAL APPEND PROPERTY TDH_VM_BINS "<extra program the test calls>")
 #   set_property(GLOBAL APPEND PROPERTY TDH_VM_FILES "<host path>:<path in the VM>")
+#   set_property(GLOBAL PROPERTY TDH_VM_SMP 2)       # vCPUs (default 1; TCG runs them on host threads)
+#   set_property(GLOBAL PROPERTY TDH_VM_MEM_MB 768)  # memory (default 512)
 # <command> may be a generator expression such as $<TARGET_FILE:my_test>; it is
 # copied into the VM with its shared libraries. Inside the VM, vcan0 and vcan1
 # are up, TDH_SOURCE_DIR=/tdh/src holds config/, and TDH_IN_VM=1 is set.
@@ -36,6 +38,14 @@ function(tdh_vm_finalize)
   foreach(f IN LISTS files)
     list(APPEND args --file ${f})
   endforeach()
+  get_property(smp GLOBAL PROPERTY TDH_VM_SMP)
+  get_property(mem GLOBAL PROPERTY TDH_VM_MEM_MB)
+  if(smp)
+    list(APPEND args --smp ${smp})
+  endif()
+  if(mem)
+    list(APPEND args --mem ${mem})
+  endif()
   list(APPEND args --host-dir ${TDH_SOURCE_DIR})
   string(FIND "${CMAKE_BINARY_DIR}/" "${TDH_SOURCE_DIR}/" build_in_source)
   if(NOT build_in_source EQUAL 0)

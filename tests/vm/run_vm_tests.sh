@@ -4,6 +4,7 @@
 # and their shared libraries, and reads the results from the serial console.
 #   run_vm_tests.sh --cache DIR --work DIR --manifest FILE
 #                   [--bin HOST_PATH]... [--file HOST_PATH:VM_PATH]... [--host-dir DIR]...
+#                   [--smp N] [--mem MB]   (default 1 CPU, 512 MB)
 # The host's /usr and every --host-dir (the source and build trees) are shared
 # read-only over virtio-9p; init.sh mounts them under /host with the usual
 # merged-/usr links, so a test can run host programs with all their libraries
@@ -14,7 +15,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cache="" work="" manifest=""
-bins=() files=() host_dirs=(/usr)
+bins=() files=() host_dirs=(/usr) smp=1 mem=512
 while (($#)); do
   case "$1" in
     --cache) cache=$2; shift 2 ;;
@@ -23,6 +24,8 @@ while (($#)); do
     --bin) bins+=("$2"); shift 2 ;;
     --file) files+=("$2"); shift 2 ;;
     --host-dir) host_dirs+=("$(cd "$2" && pwd)"); shift 2 ;;
+    --smp) smp=$2; shift 2 ;;
+    --mem) mem=$2; shift 2 ;;
     *) echo "run_vm_tests: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -103,7 +106,7 @@ t1=$(date +%s.%N)
 # saves boot time under TCG; the serial port is the only I/O. Speculation
 # mitigations only slow an emulated guest that runs nothing untrusted.
 set +e
-timeout 300 qemu-system-x86_64 -accel "$accel" -m 512 -smp 1 -nodefaults -no-reboot \
+timeout 300 qemu-system-x86_64 -accel "$accel" -m "$mem" -smp "$smp" -nodefaults -no-reboot \
   -display none -serial stdio -monitor none "${virtfs[@]}" \
   -kernel "$cache/vmlinuz" -initrd "$initrd" \
   -append "console=ttyS0 panic=-1 quiet loglevel=3 mitigations=off rdinit=/init" </dev/null | tee "$console"

@@ -18,7 +18,7 @@ Exit status 0 when (calibration succeeded and) at least --min-grabs pipes were r
 
 The PLC's fieldbus (tests/integration/fieldbus_loop): --plc-vision URL is
 tdh-simplc's --vision (default Modbus TCP on --port), --service-set
-SECTION.KEY=VALUE edits the service's vision.yaml (e.g. modbus_rtu.enabled=true,
+KEY.PATH=VALUE edits the service's vision.yaml (e.g. modbus_rtu.enabled=true,
 can.iface=vcan0; VALUE is YAML), --scenario-set KEY.PATH=VALUE a copy of the
 scenario, --fps the camera rate. Modbus TCP on --port stays on for the test's
 own status reads."""
@@ -54,6 +54,22 @@ def simplc(args, port, shm, log_path, timeout, vision_url=None, fps=None):
             return subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=timeout).returncode
         except subprocess.TimeoutExpired:
             return "timeout"
+
+
+def set_keys(path, assignments):
+    """Edits a YAML file in place: each "dotted.key.path=VALUE" (VALUE parsed as YAML)."""
+    import yaml
+    with open(path) as f:
+        doc = yaml.safe_load(f)
+    for kv in assignments:
+        key, value = kv.split("=", 1)
+        *parents, last = key.split(".")
+        node = doc
+        for k in parents:
+            node = node.setdefault(k, {})
+        node[last] = yaml.safe_load(value)
+    with open(path, "w") as f:
+        yaml.safe_dump(doc, f)
 
 
 def tail(path, n=15):
@@ -99,7 +115,7 @@ def main():
                     help="run the calibration sweep at this plc.calibration.row_speed_fraction (a scenario copy)")
     ap.add_argument("--out", default=None)
     ap.add_argument("--plc-vision", default=None, help="tdh-simplc's --vision URL (default tcp://127.0.0.1:PORT)")
-    ap.add_argument("--service-set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+    ap.add_argument("--service-set", action="append", default=[], metavar="KEY.PATH=VALUE",
                     help="override a key of the service's vision.yaml (VALUE parsed as YAML); repeatable")
     ap.add_argument("--scenario-set", action="append", default=[], metavar="KEY.PATH=VALUE",
                     help="override a key of the scenario (a copy; VALUE parsed as YAML); repeatable")
@@ -111,19 +127,9 @@ def main():
     out = a.out or tempfile.mkdtemp(prefix="tdh-closed-loop-")
     os.makedirs(out, exist_ok=True)
     if a.scenario_set:
-        import yaml
-        with open(a.scenario) as f:
-            sc = yaml.safe_load(f)
-        for kv in a.scenario_set:
-            key, value = kv.split("=", 1)
-            *path, last = key.split(".")
-            node = sc
-            for k in path:
-                node = node.setdefault(k, {})
-            node[last] = yaml.safe_load(value)
+        shutil.copyfile(a.scenario, os.path.join(out, "scenario.yaml"))
         a.scenario = os.path.join(out, "scenario.yaml")
-        with open(a.scenario, "w") as f:
-            yaml.safe_dump(sc, f)
+        set_keys(a.scenario, a.scenario_set)
     calib_scenario = a.scenario
     if a.calib_row_speed is not None:
         import yaml
@@ -136,14 +142,10 @@ def main():
     shm = f"/tdh_closed_loop_{a.port}_{os.getpid()}"
     if a.model:
         shutil.copyfile(a.model, os.path.join(out, "model.yaml"))
-    overrides = {"logging": {"level": "info", "repeat_interval_s": 10.0},
-                 "camera": {"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}}}
-    for kv in a.service_set:
-        import yaml
-        key, value = kv.split("=", 1)
-        section, name = key.split(".", 1)
-        overrides.setdefault(section, {})[name] = yaml.safe_load(value)
-    cfg = write_config(out, a.port, **overrides)
+    cfg = write_config(out, a.port, logging={"level": "info", "repeat_interval_s": 10.0},
+                       camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}})
+    if a.service_set:
+        set_keys(cfg, a.service_set)
     vision_log = os.path.join(out, "vision.log")
     proc = start_service(cfg, vision_log)
     t_start = time.time()
