@@ -44,6 +44,25 @@ TEST(DetectPipe, BandsOfAnotherWidthOrTouchingTheBorderAreNotPipes) {
   EXPECT_TRUE(scan_dark_bands(band(300, 330), nowhere).points.empty());
 }
 
+TEST(DetectPipe, RunsThatAreNotBandsKeepTheirGoodEdgesForTheStereoFallback) {
+  // Too wide (a pipe merged with dark clutter): both outer edges, with the side the dark run is on.
+  const BandScan wide = scan_dark_bands(band(300.4, 360.2), uniform(20, 40));
+  EXPECT_TRUE(wide.points.empty());
+  ASSERT_EQ(wide.edges.size(), 480u);
+  EXPECT_NEAR(wide.edges[0].edge_px.x(), 300.4, 0.03);
+  EXPECT_EQ(wide.edges[0].dark_side, +1);
+  EXPECT_NEAR(wide.edges[1].edge_px.x(), 360.2, 0.03);
+  EXPECT_EQ(wide.edges[1].dark_side, -1);
+  // Cut by the left border: only the edge inside the image.
+  const BandScan cut = scan_dark_bands(band(-5, 20.7), uniform(20, 40));
+  EXPECT_TRUE(cut.points.empty());
+  ASSERT_EQ(cut.edges.size(), 240u);
+  EXPECT_NEAR(cut.edges[0].edge_px.x(), 20.7, 0.03);
+  EXPECT_EQ(cut.edges[0].dark_side, -1);
+  // A light run keeps no edge: it is not pipe-dark next to it.
+  EXPECT_TRUE(scan_dark_bands(band(300, 360, 160.0, 75.0), uniform(20, 40)).edges.empty());
+}
+
 TEST(DetectPipe, ALighterBandOfThePipesWidthIsNotAPipe) {
   // Dark steel at 35 DN on a 160 DN backdrop (0.22 of it) is a pipe; tubing
   // at 70 DN (0.44) has the contrast and the width but not the darkness.

@@ -85,6 +85,7 @@ BandScan scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const Ban
 
 void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out) {
   out.points.clear();
+  out.edges.clear();
   out.rows_scanned = 0;
   out.threshold_dn = 0;
   if (img.empty() || img.type() != CV_8UC1) {
@@ -117,13 +118,26 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       x = find_pixel(row, x, W, t8, true);
       const int b = x;  // first bright pixel after the run
       const int w = b - a;
-      if (a < kEdge + 3 || b > W - kEdge - 3 || w + 2 < wmin || w - 2 > wmax || w < 2 * kEdge + 2) continue;
+      if (w < 2 * kEdge + 2) continue;
+      const bool left_in = a >= kEdge + 3;
+      const bool right_in = b <= W - kEdge - 3;
+      if (left_in && right_in && w + 2 < wmin) continue;
       // Background beside each edge and the band's own level next to each edge.
-      const double bg_l = 0.5 * (row[a - kEdge - 1] + row[a - kEdge - 2]);
-      const double bg_r = 0.5 * (row[b + kEdge] + row[b + kEdge + 1]);
+      const double bg_l = left_in ? 0.5 * (row[a - kEdge - 1] + row[a - kEdge - 2]) : 0.0;
+      const double bg_r = right_in ? 0.5 * (row[b + kEdge] + row[b + kEdge + 1]) : 0.0;
       const double in_l = 0.5 * (row[a + kEdge] + row[a + kEdge + 1]);
       const double in_r = 0.5 * (row[b - kEdge - 1] + row[b - kEdge - 2]);
-      if (bg_l - in_l < cfg.min_contrast_dn || bg_r - in_r < cfg.min_contrast_dn) continue;
+      const bool left_ok = left_in && bg_l - in_l >= cfg.min_contrast_dn;
+      const bool right_ok = right_in && bg_r - in_r >= cfg.min_contrast_dn;
+      if (!left_ok || !right_ok || w - 2 > wmax) {
+        if (left_ok && in_l <= cfg.max_band_to_background * bg_l) {
+          out.edges.push_back({Vec2(left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l), y), +1});
+        }
+        if (right_ok && in_r <= cfg.max_band_to_background * bg_r) {
+          out.edges.push_back({Vec2(right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r), y), -1});
+        }
+        continue;
+      }
       int inner = 0;
       for (int k = a + kEdge; k < b - kEdge; ++k) inner += row[k];
       const double bg = 0.5 * (bg_l + bg_r);

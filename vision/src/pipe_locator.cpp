@@ -278,6 +278,66 @@ void PipeLocator::mark_open_ends(const BandScan& scan, std::vector<Line2>& lines
   }
 }
 
+void PipeLocator::edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
+                                   const cv::Mat& bad_img, std::vector<BandPoint>& out,
+                                   std::vector<double>& hidden_step) const {
+  out.clear();
+  hidden_step.clear();
+  // Band width along the good line, w = w0 + w1 y (it changes with depth down the image).
+  double sy = 0, sw = 0, syy = 0, syw = 0;
+  for (int i : line.inliers) {
+    const BandPoint& p = good.points[static_cast<std::size_t>(i)];
+    sy += p.centre_px.y();
+    sw += p.width_px;
+    syy += p.centre_px.y() * p.centre_px.y();
+    syw += p.centre_px.y() * p.width_px;
+  }
+  const double n = static_cast<double>(line.inliers.size());
+  const double den = n * syy - sy * sy;
+  if (n < 2 || std::abs(den) < 1e-9) return;
+  const double w1 = (n * syw - sy * sw) / den;
+  const double w0 = (sw - w1 * sy) / n;
+  const double margin = 20.0;
+  for (const EdgePoint& e : edges) {
+    const double y = e.edge_px.y();
+    if (y < line.y_min - margin || y > line.y_max + margin) continue;
+    const double w = w0 + w1 * y;
+    // The hidden edge: clutter level just outside it minus the pipe's just inside.
+    const int xh = static_cast<int>(std::lround(e.edge_px.x() + e.dark_side * w));
+    double step = 0.0;
+    if (xh - 5 >= 0 && xh + 5 < bad_img.cols) {
+      const std::uint8_t* row = bad_img.ptr<std::uint8_t>(static_cast<int>(y));
+      for (int k = 2; k <= 4; ++k) step += (row[xh + e.dark_side * k] - row[xh - e.dark_side * k]) / 3.0;
+    }
+    out.push_back({Vec2(e.edge_px.x() + 0.5 * e.dark_side * w, y), w, 0.0f});
+    hidden_step.push_back(step);
+  }
+}
+
+bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, int thr_left, int thr_right,
+                                  const LineFit& axis1) const {
+  // The fitted axis projected into both images every 2 cm along the pipe:
+  // where it is in view, its centre and 3 px either side (inside any band of
+  // this pipe) must be darker than the scan threshold.
+  int in_view = 0, dark = 0;
+  const int W = model_.image.width, H = model_.image.height;
+  for (double t = -4.0; t <= 4.0; t += 0.02) {
+    const auto m = project_model(model_, axis1.point + t * axis1.direction);
+    if (!m) continue;
+    for (int side = 0; side < 2; ++side) {
+      const Vec2& px = side == 0 ? m->first : m->second;
+      const int x = static_cast<int>(std::lround(px.x()));
+      const int y = static_cast<int>(std::lround(px.y()));
+      if (x < 8 || x >= W - 8 || y < 0 || y >= H) continue;
+      const std::uint8_t* row = (side == 0 ? left : right).ptr<std::uint8_t>(y);
+      const int thr = side == 0 ? thr_left : thr_right;
+      ++in_view;
+      if (row[x] < thr && row[x - 3] < thr && row[x + 3] < thr) ++dark;
+    }
+  }
+  return in_view >= 40 && dark >= 0.9 * in_view;
+}
+
 bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& scan_l,
                            const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m,
                            Candidate& out) const {
@@ -494,12 +554,17 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
   std::vector<Candidate> found;
   std::string rejected;
   std::vector<Candidate> objects;  // every band pair that is a pipe in view, for the uniqueness check
-  auto consider = [&](const Line2& ll, const Line2& lr, int li, int ri) {
+  auto consider_with = [&](const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& sl,
+                           const BandScan& sr, const Line2& ll, const Line2& lr, int li, int ri, bool from_edges) {
     Candidate c;
     c.left_line = li;
     c.right_line = ri;
-    const bool ok = evaluate(ideal[0], ideal[1], scans[0], scans[1], ll, lr, theta1_rad, plane_height_m, c);
-    if (c.consistent) objects.push_back(c);
+    bool ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, c);
+    if (c.consistent && !from_edges) objects.push_back(c);
+    if (ok && from_edges && !dark_along_axis(*imgs[0], *imgs[1], scans[0].threshold_dn, scans[1].threshold_dn, c.axis1)) {
+      ok = false;
+      c.why = "the pixels along the axis are not pipe-dark in both images";
+    }
     if (ok) {
       found.push_back(c);
     } else if (rejected.find(c.why) == std::string::npos) {
@@ -508,7 +573,8 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
   };
   for (std::size_t i = 0; i < lines[0].size(); ++i) {
     for (std::size_t j = 0; j < lines[1].size(); ++j) {
-      consider(lines[0][i], lines[1][j], static_cast<int>(i), static_cast<int>(j));
+      consider_with(ideal[0], ideal[1], scans[0], scans[1], lines[0][i], lines[1][j], static_cast<int>(i),
+                    static_cast<int>(j), false);
     }
   }
   // Vertical bands pair with anything along the near-horizontal epipolar
@@ -526,6 +592,51 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     const std::size_t before = found.size();
     found.erase(std::remove_if(found.begin(), found.end(), explained_twice), found.end());
     if (found.size() < before) rejected += std::string(rejected.empty() ? "" : ", ") + "a band pairs with two bands";
+  }
+  // No band pair is the pipe: in one image it may show one good edge only,
+  // its other edge against clutter that is dark too (a run too wide to be a
+  // band) or off the border. Its centre there is that edge moved by half the
+  // width the other image measures at the same rows (parallel optical axes:
+  // equal depth, equal width; thesis 4.2.1). The hidden edge must still show
+  // as a step from the darker pipe to the lighter clutter on average (else
+  // the edge may be the clutter's own, and the pair a phantom), the axis must
+  // be pipe-dark in both images, and the pair goes through the same checks.
+  if (found.empty()) {
+    for (int good = 0; good < 2; ++good) {
+      const int bad = 1 - good;
+      const CameraSide bad_side = bad == 0 ? CameraSide::left : CameraSide::right;
+      for (std::size_t gi = 0; gi < lines[good].size(); ++gi) {
+        const Line2& lg = lines[good][gi];
+        const bool taken = std::any_of(objects.begin(), objects.end(), [&](const Candidate& o) {
+          return (good == 0 ? o.left_line : o.right_line) == static_cast<int>(gi);
+        });
+        if (taken) continue;  // explained by a pipe with a band of the other image
+        BandScan pseudo;
+        std::vector<double> hidden_step;
+        edge_band_points(scans[good], lg, scans[bad].edges, *imgs[bad], pseudo.points, hidden_step);
+        std::vector<Vec2> ideal_b;
+        ideal_b.reserve(pseudo.points.size());
+        for (const BandPoint& p : pseudo.points) ideal_b.push_back(undistort_observed(model_, bad_side, p.centre_px));
+        std::vector<Line2> lb;
+        fit_lines(ideal_b, lb);
+        mark_open_ends(pseudo, lb);
+        for (const Line2& l2 : lb) {
+          double step = 0.0;
+          for (int i : l2.inliers) step += hidden_step[static_cast<std::size_t>(i)];
+          if (step < cfg_.min_hidden_step_dn * static_cast<double>(l2.inliers.size())) {
+            if (rejected.find("hidden edge") == std::string::npos) {
+              rejected += std::string(rejected.empty() ? "" : ", ") + "no hidden edge behind a single-edge band";
+            }
+            continue;
+          }
+          if (good == 0) {
+            consider_with(ideal[0], ideal_b, scans[0], pseudo, lg, l2, -1, -1, true);
+          } else {
+            consider_with(ideal_b, ideal[1], pseudo, scans[1], l2, lg, -1, -1, true);
+          }
+        }
+      }
+    }
   }
   if (found.empty()) {
     PipeResult r = refuse(PipeStatus::no_stereo_match,

@@ -113,12 +113,12 @@ TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndTh
   ASSERT_GT(found, 0);
   const double mean = sum / found;
   std::printf("grab point error over %d of %d poses: mean %.2f mm, max %.2f mm\n", found, n, mean * 1e3, worst * 1e3);
-  // Measured 410 of 500 (the rest refused with a reason, none wrong): the
-  // misses are poses where in one image the pipe's band merges with dark
-  // clutter behind it (the scenario's stands beside the workspace, the
-  // monkey board) or leaves through the side border over most of its
-  // length, so that no band pair passes the diameter and end checks.
-  EXPECT_GE(found, 405);
+  // Measured 431 of 500 (the rest refused with a reason, none wrong). Most
+  // misses are grab points at x0 = 0.35-0.45 m with the torso turned, where
+  // in one image the pipe stands before the scenario's dark 114 mm stand at
+  // x0 = 0.64 m and the right image border: the band pair fails the checks
+  // and the single-edge fallback finds no hidden edge to confirm it.
+  EXPECT_GE(found, 425);
   EXPECT_LT(mean, 0.01);
   EXPECT_LT(worst, 0.03);
 }

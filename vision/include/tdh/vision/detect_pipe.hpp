@@ -52,11 +52,20 @@ struct BandPoint {
   float darkness = 0.0f;  // mean level across the band / background beside it
 };
 
+// One sub-pixel edge of a dark run that is not a band (wider than a pipe,
+// without contrast on its other side, or cut by the border): the pipe
+// locator pairs these with a band in the other image.
+struct EdgePoint {
+  Vec2 edge_px;        // observed pixels
+  int dark_side = +1;  // +1: the run lies right of the edge (a left edge); -1: left of it
+};
+
 struct BandScan {
   ExposureVerdict exposure = ExposureVerdict::ok;
   int threshold_dn = 0;
   int rows_scanned = 0;
   std::vector<BandPoint> points;  // every band of a plausible width, row by row
+  std::vector<EdgePoint> edges;   // the good edges of dark runs that are not bands
 };
 
 // Reusable output storage keeps a detection loop free of allocations.

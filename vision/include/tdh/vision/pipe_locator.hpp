@@ -50,6 +50,7 @@ struct PipeLocatorConfig {
   double line_inlier_px = 1.2;       // 2-D RANSAC inlier distance
   double max_image_slope = 0.6;      // |dx/dy| of a centre line
   double min_line_span_px = 80.0;    // rows covered by a centre line
+  double min_hidden_step_dn = 7.0;   // a single-edge band's hidden edge: mean step from pipe to clutter
   double end_tolerance_px = 14.0;    // a band's closed end seen at rows this far apart in the two images: not one pipe
   int ransac_iterations = 64;
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
@@ -113,6 +114,9 @@ class PipeLocator {
 
   void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines) const;
   void mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const;
+  void edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
+                        const cv::Mat& bad_img, std::vector<BandPoint>& out, std::vector<double>& hidden_step) const;
+  bool dark_along_axis(const cv::Mat& left, const cv::Mat& right, int thr_left, int thr_right, const LineFit& axis1) const;
   bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
                 const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, Candidate& out) const;
   bool triangulate_ideal(const Vec2& l, const Vec2& r, Vec3& p1) const;
