@@ -69,6 +69,12 @@ filter:
     capacity: 256
     max_extrapolation_s: 0.05
     max_gap_s: 0.2
+    # How old the encoder values are when the PLC's write of them leaves: the
+    # encoders' latency plus the PLC's output delay (a program that writes a
+    # scan's outputs at the start of the next scan adds one scan period).
+    # The soft PLC: 4 ms encoders + one 10 ms scan. Samples are stamped by
+    # the PLC's scan line fitted to their arrivals (encoder_clock.hpp).
+    latency_s: 0.014
 
 # Online health.
 health:

@@ -60,10 +60,11 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
   f.lead_s = r.get_or("lead_s", f.lead_s, {0.0, 1.0});
   if (f.lead_s > g.max_prediction_s) r.fail("lead_s", "must not exceed max_prediction_s");
   if (auto e = r.optional_child("encoder_history")) {
-    e->reject_unknown_keys({"capacity", "max_extrapolation_s", "max_gap_s"});
+    e->reject_unknown_keys({"capacity", "max_extrapolation_s", "max_gap_s", "latency_s"});
     f.encoders.capacity = e->get_or<unsigned long>("capacity", f.encoders.capacity, {2, 1e6});
     f.encoders.max_extrapolation_s = e->get_or("max_extrapolation_s", f.encoders.max_extrapolation_s, {0.0, 1.0});
     f.encoders.max_gap_s = e->get_or("max_gap_s", f.encoders.max_gap_s, {0.001, 10.0});
+    f.encoder_clock.latency_s = e->get_or("latency_s", f.encoder_clock.latency_s, {0.0, 0.5});
   }
 }
 

@@ -118,7 +118,13 @@ TEST(WorldTimeline, InterpolatesBetweenScansAndRefusesTheUnknown) {
   EXPECT_NEAR(m->pipes.front().grab_point_m.y(), 1.755, 1e-9);
   EXPECT_DOUBLE_EQ(m->t_s, 1.055);
   EXPECT_FALSE(tl.at(1.0));           // older than the history kept
-  EXPECT_TRUE(tl.at(1.09 + 0.04));    // zero-order hold after the newest
+  // After the newest scan the world moves on at the last scan's velocity
+  // (a camera exposes between scans), for at most the hold time.
+  const auto ahead = tl.at(1.09 + 0.004);
+  ASSERT_TRUE(ahead);
+  EXPECT_NEAR(ahead->true_joints.theta1_rad, 0.94, 1e-9);
+  EXPECT_NEAR(ahead->pipes.front().grab_point_m.y(), 1.794, 1e-9);
+  EXPECT_TRUE(tl.at(1.09 + 0.04));
   EXPECT_FALSE(tl.at(1.09 + 0.06));
 }
 

@@ -124,10 +124,17 @@ class Service {
         log_(cfg_.logging.repeat_interval_s),
         filter_(cfg_.filter.grab),
         encoders_(cfg_.filter.encoders),
+        encoder_clock_(cfg_.filter.encoder_clock),
         epipolar_(cfg_.health.epipolar) {
     const config::YamlReader contract = root.child("plc_contract");
     map_ = plc::load_register_map(resolve(root.file(), contract.get<std::string>("register_map")));
     image_ = std::make_unique<plc::RegisterImage>(map_);
+    if (const plc::Entry* c = map_->find(names::encoder_counter)) {
+      // The counter wraps at the width the contract gives it.
+      vision::EncoderClockConfig ec = cfg_.filter.encoder_clock;
+      ec.counter_bits = (c->type == plc::ValueType::u32 || c->type == plc::ValueType::i32) ? 32 : 16;
+      encoder_clock_ = vision::EncoderClock(ec);
+    }
     plc::HandshakeConfig hs;
     if (auto h = contract.optional_child("handshake")) hs = plc::load_handshake_config(*h);
     handshake_ = plc::Handshake(hs);
@@ -281,7 +288,8 @@ class Service {
     }
   }
 
-  // Fieldbus thread: keep the encoder samples with their arrival time.
+  // Fieldbus thread: keep the encoder samples with the time they were taken,
+  // from the PLC's scan line fitted to the arrivals (encoder_clock.hpp).
   void on_holding_write(const plc::HoldingWrite& w) {
     const auto& snap = *w.snapshot;
     bool encoder = false;
@@ -294,10 +302,10 @@ class Service {
                        t3 = snap.get(names::encoder_theta3), c = snap.get(names::encoder_counter);
     if (!t1.valid() || !d2.valid() || !t3.valid() || !c.valid()) return;
     vision::EncoderSample s;
-    s.time_s = static_cast<double>(w.rx_time_ns) * 1e-9;
     s.joints = {t1.value, d2.value, t3.value};
     s.counter = c.code;
     std::lock_guard lock(encoder_mutex_);
+    s.time_s = encoder_clock_.stamp(static_cast<double>(w.rx_time_ns) * 1e-9, s.counter);
     encoders_.push(s);
   }
 
@@ -645,6 +653,7 @@ class Service {
   vision::GrabPointFilter filter_;
   std::mutex encoder_mutex_;
   vision::EncoderHistory encoders_;
+  vision::EncoderClock encoder_clock_;  // guarded by encoder_mutex_ like encoders_
   vision::EpipolarMonitor epipolar_;
   bool encoder_ok_ = false;
   double gripper_height_m_ = 0.0;

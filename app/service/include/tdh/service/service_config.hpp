@@ -14,6 +14,7 @@
 // Every key is optional (defaults below are the product's); unknown keys are
 // errors, so a typo fails at start-up rather than being silently ignored.
 #include "tdh/vision/calibration_session.hpp"
+#include "tdh/vision/encoder_clock.hpp"
 #include "tdh/vision/encoder_history.hpp"
 #include "tdh/vision/epipolar_monitor.hpp"
 #include "tdh/vision/kalman.hpp"
@@ -50,6 +51,9 @@ struct FilterConfig {
   // motion controller acts on them (its poll period plus a scan, on average).
   double lead_s = 0.02;
   vision::EncoderHistoryConfig encoders;
+  // Encoder writes are stamped by the PLC's scan line, not by their arrival
+  // (encoder_clock.hpp); latency_s is the encoders' own (commissioning).
+  vision::EncoderClockConfig encoder_clock;
 };
 
 struct HealthConfig {

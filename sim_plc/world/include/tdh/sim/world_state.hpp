@@ -88,8 +88,9 @@ WorldState interpolate(const WorldState& a, const WorldState& b, double t_s);
 class WorldTimeline {
  public:
   // capacity: samples kept (at 10 ms scans, 512 is about 5 s of history).
-  // hold_s: how far past the newest sample a request is still answered
-  // with the newest state (zero-order hold; covers the time to the next scan).
+  // hold_s: how far past the newest sample a request is still answered,
+  // extrapolated at the velocity of the last scan (covers the time to the
+  // next scan; the discrete fields are the newest state's).
   explicit WorldTimeline(std::size_t capacity = 512, double hold_s = 0.05);
 
   void push(WorldState s);  // t_s must not decrease; an older sample is dropped

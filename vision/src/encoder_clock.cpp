@@ -1,0 +1,68 @@
+#include "tdh/vision/encoder_clock.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace tdh::vision {
+
+EncoderClock::EncoderClock(EncoderClockConfig cfg) : cfg_(cfg) {
+  cfg_.window = std::max<std::size_t>(cfg_.window, 4);
+  cfg_.min_samples = std::clamp<std::size_t>(cfg_.min_samples, 4, cfg_.window);
+  cfg_.counter_bits = std::clamp(cfg_.counter_bits, 2u, 32u);
+}
+
+double EncoderClock::stamp(double arrival_s, std::uint32_t counter) {
+  const std::uint64_t modulus = std::uint64_t{1} << cfg_.counter_bits;
+  counter = static_cast<std::uint32_t>(counter % modulus);
+  if (!window_.empty()) {
+    if (counter == last_counter_) return last_stamp_s_;
+    const std::uint64_t delta = (counter + modulus - last_counter_) % modulus;
+    const double gap = arrival_s - window_.back().arrival_s;
+    // A counter that went backwards (more than half the range ahead) or a long
+    // silence: the PLC restarted or the link was lost; the old line is void.
+    if (delta > modulus / 2 || !std::isfinite(gap) || gap > cfg_.max_gap_s) {
+      window_.clear();
+      period_s_ = 0.0;
+    } else {
+      n_ += static_cast<double>(delta);
+    }
+  }
+  if (window_.empty()) n_ = 0.0;
+  last_counter_ = counter;
+  window_.push_back({n_, arrival_s});
+  if (window_.size() > cfg_.window) window_.pop_front();
+  refit();
+  double t = arrival_s;
+  if (period_s_ > 0.0) t = std::min(arrival_s, offset_s_ + period_s_ * n_);
+  last_stamp_s_ = t - cfg_.latency_s;
+  return last_stamp_s_;
+}
+
+void EncoderClock::refit() {
+  period_s_ = 0.0;
+  if (window_.size() < cfg_.min_samples) return;
+  const Point& first = window_.front();
+  const Point& last = window_.back();
+  if (!(last.n > first.n)) return;
+  // Slope through the ends, then through the lowest point of each half under
+  // it: both lie on the lower envelope, far apart, so jitter hardly tilts it.
+  const double t0 = (last.arrival_s - first.arrival_s) / (last.n - first.n);
+  const std::size_t half = window_.size() / 2;
+  auto lowest = [&](std::size_t from, std::size_t to) {
+    std::size_t best = from;
+    for (std::size_t i = from; i < to; ++i) {
+      if (window_[i].arrival_s - t0 * window_[i].n < window_[best].arrival_s - t0 * window_[best].n) best = i;
+    }
+    return window_[best];
+  };
+  const Point a = lowest(0, half), b = lowest(half, window_.size());
+  const double slope = b.n > a.n ? (b.arrival_s - a.arrival_s) / (b.n - a.n) : t0;
+  if (!(slope > 0.0) || !std::isfinite(slope)) return;
+  double offset = std::numeric_limits<double>::infinity();
+  for (const Point& p : window_) offset = std::min(offset, p.arrival_s - slope * p.n);
+  period_s_ = slope;
+  offset_s_ = offset;
+}
+
+}  // namespace tdh::vision
