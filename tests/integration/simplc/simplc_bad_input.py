@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Bad input to tdh-simplc gives a clear error and exit code, never a hang:
 an invalid scenario (exit 2, names the file and key), a malformed --vision URL
-(exit 2), and an unreachable vision box (exit 1 within the connect timeout)."""
+(exit 2, also can: without an interface), and an unreachable vision box (exit 1
+within the connect timeout, on Modbus TCP and on a CAN interface that is not there)."""
 import argparse
 import os
 import subprocess
@@ -46,6 +47,16 @@ def main():
                       , "--vision", "tcp://127.0.0.1:%d" % a.port], 10)
     if rc != 1 or "cannot reach the vision box" not in out:
         fail("unreachable box: rc %d, output:\n%s" % (rc, out))
+
+    # CAN: a missing interface name is bad input; an interface that does not
+    # exist (or a kernel without CAN, as on the test hosts) is an unreachable box.
+    rc, out, _ = run([a.simplc, "--scenario", "config/scenarios/default.yaml", "--vision", "can:"], 10)
+    if rc != 2 or "missing CAN interface" not in out:
+        fail("bad CAN URL: rc %d, output:\n%s" % (rc, out))
+    rc, out, took = run([a.simplc, "--scenario", "config/scenarios/default.yaml", "--program", "tripout",
+                         "--vision", "can:tdhnone0"], 10)
+    if rc != 1 or "tdhnone0" not in out or took > 5.0:
+        fail("unreachable CAN interface: rc %d after %.1f s, output:\n%s" % (rc, took, out))
 
     rc, out, _ = run([a.simplc, "--scenario", "config/scenarios/default.yaml", "--program", "dance"], 10)
     if rc != 2:
