@@ -21,10 +21,12 @@ set_tests_properties(fieldbus_loop_rtu PROPERTIES LABELS integration TIMEOUT 150
 # reduced: 3 pipes (2 must be racked) at 2 frames/s instead of 30, the sway
 # halved (1 cm). The timings that assume 30 Hz follow the frame rate: the
 # service's camera timeout, result age, encoder age and filter gap; the PLC's
-# counter-stall limit (2 s) and settle time before closing (0.5 s). It passed
-# 2 of 4 runs here on a loaded 2-core host (3/3 racked, grab miss vs truth
-# 5-13 mm), so it is opt-in: -DTDH_VM_CLOSED_LOOP=ON adds it to vm_socketcan
-# (and gives the VM 2 vCPUs and 768 MB).
+# counter-stall limit (2 s) and settle time before closing (0.5 s). With these
+# settings it passed 2 of 3 runs on this loaded 2-core host (3/3 racked, grab
+# miss vs truth mean 5.2-5.3 mm, max 7.4 mm, 64-71 s in the VM; vm_socketcan
+# 144 s in all); the third stalled with the torso stopped and results invalid.
+# So it is opt-in: -DTDH_VM_CLOSED_LOOP=ON adds it to vm_socketcan (and gives
+# the VM 2 vCPUs and 768 MB).
 option(TDH_VM_CLOSED_LOOP "Run the CAN closed loop inside the SocketCAN test VM (slow, load sensitive)" OFF)
 if(TDH_VM_CLOSED_LOOP)
   set(vm_env "TDH_VISION=$<TARGET_FILE:tdh-vision>" "TDH_REGS=$<TARGET_FILE:tdh-regs>"

@@ -80,8 +80,11 @@ def main():
             for name in ("tripout.log", "vision.log"):
                 path = os.path.join(work, "loop", name)
                 if os.path.exists(path):
-                    print(f"--- {name} (end)")
-                    print(closed_loop.tail(path, 25))
+                    lines = open(path).read().splitlines()
+                    events = [l for l in lines if not l.startswith("t=") and "overrun" not in l]
+                    status = [l for l in lines if l.startswith("t=")]
+                    print(f"--- {name}: the last events and status lines")
+                    print("\n".join(events[-40:] + status[-3:]))
         raise
     finally:
         if socat is not None:
