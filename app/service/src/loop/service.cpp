@@ -11,6 +11,7 @@
 #include "tdh/service/calibration_solver.hpp"
 #include "tdh/service/model_store.hpp"
 #include "tdh/service/sd_notify.hpp"
+#include "tdh/service/setpoints.hpp"
 #include "tdh/service/state_log.hpp"
 #include "tdh/vision/geometry.hpp"
 #include "tdh/vision/triangulation.hpp"
@@ -102,10 +103,8 @@ struct LoopStats {
 struct Published {
   bool camera_left_ok = false, camera_right_ok = false;
   bool have_result = false;  // the last frame gave a grab point
-  bool target_in_reach = false;
   vision::Vec3 grab_m = vision::Vec3::Zero();
-  vision::Joints setpoint;
-  bool setpoint_ok = false;
+  vision::IkResult ik;  // set-points of the grab point (solve_setpoints)
   vision::Vec3 axis0 = vision::Vec3::UnitZ();
   double quality = 0.0;
   int stereo_points = 0;
@@ -517,13 +516,10 @@ class Service {
       filter_.update(f.capture_time_s, xy);
       if (auto e = filter_.predict(publish_s)) xy = e->position_m;
     }
-    const vision::IkResult ik = vision::inverse(cfg_.robot.geometry, xy, cfg_.robot.theta3_grab_rad);
+    pub_.ik = solve_setpoints(cfg_.robot, xy);
     pub_.have_result = true;
     pub_.grab_m = {xy.x(), xy.y(), gripper_height_m_};
     pub_.axis0 = d0.normalized();
-    pub_.setpoint_ok = ik.ok();
-    pub_.target_in_reach = ik.ok();
-    pub_.setpoint = ik.joints;
     pub_.quality = pipe.quality;
     pub_.stereo_points = pipe.stereo_points;
     pub_.fit_rms_m = pipe.fit_rms_m;
@@ -543,7 +539,7 @@ class Service {
     const bool link = handshake_.plc_link_ok(t);
     const bool calibrating = session_->state() == vision::CalibrationState::collecting ||
                              session_->state() == vision::CalibrationState::solving;
-    const bool valid_result = new_frame && pub_.have_result && pub_.setpoint_ok && cam_fresh && link && enc_fresh &&
+    const bool valid_result = new_frame && pub_.have_result && pub_.ik.ok() && cam_fresh && link && enc_fresh &&
                               model_.has_value() && !calibrating;
     if (new_frame) handshake_.on_result(valid_result, pub_.capture_time_s, t);
 
@@ -571,7 +567,6 @@ class Service {
       u.set_bit(names::status, names::bit_camera_left_ok, left_ok);
       u.set_bit(names::status, names::bit_camera_right_ok, right_ok);
       u.set_bit(names::status, names::bit_calibrated, model_.has_value());
-      u.set_bit(names::status, names::bit_target_in_reach, pub_.have_result && pub_.target_in_reach);
       u.set_bit(names::status, names::bit_calibrating, calibrating);
       u.set_bit(names::status, names::bit_calibration_done,
                 state == vision::CalibrationState::completed || state == vision::CalibrationState::accepted);
@@ -597,13 +592,8 @@ class Service {
             u.set_invalid(n);
           u.set(names::stereo_points, 0);
         }
-        if (pub_.have_result && pub_.setpoint_ok) {
-          u.set(names::setpoint_theta1, pub_.setpoint.theta1_rad);
-          u.set(names::setpoint_d2, pub_.setpoint.d2_m);
-          u.set(names::setpoint_theta3, pub_.setpoint.theta3_rad);
-        } else {
-          for (auto n : {names::setpoint_theta1, names::setpoint_d2, names::setpoint_theta3}) u.set_invalid(n);
-        }
+        // The same code path as link-test: IK set-points and target_in_reach.
+        write_setpoints(u, pub_.have_result ? &pub_.ik : nullptr);
         u.set(names::capture_time, pub_.capture_time_s);
         u.set(names::processing_latency, pub_.processing_s);
       }
