@@ -21,6 +21,10 @@ Status Client::connect() {
   if (modbus_connect(ctx_.get()) != 0) {
     return {Status::Kind::comm_error, 0, "connect: " + modbus_error_text(errno)};
   }
+  // A serial line keeps what arrived while nobody listened (the reply to a
+  // request that timed out before a reconnect): the next request would read
+  // it as its answer and fail as invalid data, again and again.
+  modbus_flush(ctx_.get());
   return {};
 }
 
@@ -36,6 +40,9 @@ Status Client::result(int rc) const {
   if (rc >= 0) return {};
   const int err = errno;
   if (int code = exception_code_of(err); code != 0) return {Status::Kind::exception, code, modbus_error_text(err)};
+  // After a timeout or a garbled reply, drop whatever is still on the line so
+  // that the next request is not answered by this one's late reply.
+  modbus_flush(ctx_.get());
   return {Status::Kind::comm_error, 0, modbus_error_text(err)};
 }
 
