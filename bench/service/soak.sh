@@ -6,18 +6,26 @@
 # Starts, as real processes on 127.0.0.1 (port PORT of the service range):
 #   tdh-vision run   with the default world's true model (`tdh-calib synth`),
 #                    camera = the simulator's shared-memory ring;
-#   tdh-simplc       default scenario, --program tripout (no pipe limit),
-#                    --camera-shm at --fps (30), rendering the stereo pairs.
+#   tdh-simplc       default scenario, --program tripout, --camera-shm at
+#                    --fps (30), rendering the stereo pairs; restarted every
+#                    --round-pipes (10) racked pipes, because the simulator
+#                    renders every pipe it has racked and after ~50 of them
+#                    can no longer render 30 fps on a loaded 2-core machine
+#                    (0: one run without end). The service sees each restart
+#                    as a camera and PLC reconnect.
 # After --warmup seconds (first-frame allocations are not growth) it samples
 # /proc/PID/stat (utime + stime) and /proc/PID/status (VmRSS) of both every
 # --interval seconds for --duration seconds and prints
 #   CPU % of one core of the service and, separately, of the simulator
 #   (which renders the images, so it costs far more than the service);
 #   the service's RSS after warm-up, at the end, the growth and the peak;
-#   the service's last `stats:` line (update rate, latencies) and the load average.
+#   the service's mean update rate over the measured time (its `stats:`
+#   lines) and the CPU time per frame, so the figure at 30 Hz can be read
+#   even when the simulator delivered fewer frames; the last `stats:` line
+#   (latencies), pipes racked, and the load average.
 #
 #   bench/service/soak.sh [--build DIR] [--duration S] [--warmup S] [--interval S]
-#                         [--fps HZ] [--port P] [--keep]
+#                         [--fps HZ] [--round-pipes N] [--port P] [--keep]
 # Defaults: --build build/release (what scripts/bench.sh builds), --duration 600,
 # --warmup 30, --interval 5, --fps 30, --port 15470. On a shared machine run it
 # under `nice -n 10`; the figures are per process, so other load changes them
@@ -25,7 +33,7 @@
 # directory it names with --keep.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
-build="$root/build/release"; duration=600; warmup=30; interval=5; fps=30; port=15470; keep=0
+build="$root/build/release"; duration=600; warmup=30; interval=5; fps=30; port=15470; keep=0; round_pipes=10
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build) build=$(cd "$2" && pwd); shift 2 ;;
@@ -34,8 +42,9 @@ while [[ $# -gt 0 ]]; do
     --interval) interval=$2; shift 2 ;;
     --fps) fps=$2; shift 2 ;;
     --port) port=$2; shift 2 ;;
+    --round-pipes) round_pipes=$2; shift 2 ;;
     --keep) keep=1; shift ;;
-    -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,35p' "$0"; exit 0 ;;
     *) echo "soak.sh: unknown option $1 (--help)" >&2; exit 2 ;;
   esac
 done
@@ -46,9 +55,17 @@ done
 scenario="$root/config/scenarios/default.yaml"
 work=$(mktemp -d /tmp/tdh-soak-XXXXXX)
 shm="/tdh_soak_${port}_$$"
-vpid=""; spid=""
+vpid=""; rpid=""
+rounds="$work/rounds.txt"  # user and system seconds of each finished simulator run
+: >"$rounds"
+# The simulator now running: the child of /usr/bin/time in the rounds loop.
+simplc_pid() { local t; t=$(pgrep -P "$rpid" | head -1); [[ -n "$t" ]] && pgrep -P "$t" | head -1; }
 cleanup() {
-  [[ -n "$spid" ]] && kill "$spid" 2>/dev/null || true
+  touch "$work/stop"
+  if [[ -n "$rpid" ]]; then
+    local s; s=$(simplc_pid || true)
+    [[ -n "$s" ]] && kill "$s" 2>/dev/null || true
+  fi
   [[ -n "$vpid" ]] && kill "$vpid" 2>/dev/null || true
   wait 2>/dev/null || true
   if [[ $keep == 1 ]]; then echo "logs in $work"; else rm -rf "$work"; fi
@@ -75,30 +92,40 @@ for _ in $(seq 100); do
   sleep 0.1
 done
 run_s=$(awk -v w="$warmup" -v d="$duration" 'BEGIN {print w + d + 30}')
-"$simplc" --scenario "$scenario" --vision "tcp://127.0.0.1:$port" --register-map "$root/config/register_map.yaml" \
-  --program tripout --pipes 0 --camera-shm "$shm" --fps "$fps" --duration "$run_s" --status-period 10 \
-  >"$work/simplc.log" 2>&1 &
-spid=$!
+(
+  while [[ ! -e "$work/stop" ]]; do
+    /usr/bin/time -f "%U %S" -a -o "$rounds" "$simplc" --scenario "$scenario" --vision "tcp://127.0.0.1:$port" \
+      --register-map "$root/config/register_map.yaml" --program tripout --pipes "$round_pipes" \
+      --camera-shm "$shm" --fps "$fps" --duration "$run_s" --status-period 10 >>"$work/simplc.log" 2>&1 || true
+  done
+) &
+rpid=$!
 
 hz=$(getconf CLK_TCK)
-ticks() { awk '{print $14 + $15}' "/proc/$1/stat"; }       # utime + stime, clock ticks
+ticks() { awk '{print $14 + $15}' "/proc/$1/stat" 2>/dev/null || echo 0; }  # utime + stime, clock ticks
+# The simulator's ticks over all its runs: the finished ones and the current one.
+sim_ticks() {
+  local s; s=$(simplc_pid || true)
+  echo $(( $(awk -v hz="$hz" '{t += ($1 + $2) * hz} END {printf "%.0f", t}' "$rounds") + $( [[ -n "$s" ]] && ticks "$s" || echo 0) ))
+}
 rss_kb() { awk '/^VmRSS:/ {print $2}' "/proc/$1/status"; }
-alive() { kill -0 "$vpid" 2>/dev/null && kill -0 "$spid" 2>/dev/null; }
+alive() { kill -0 "$vpid" 2>/dev/null && kill -0 "$rpid" 2>/dev/null; }
 now() { date +%s.%N; }
 pct() { awk -v a="$1" -v b="$2" -v t="$3" -v hz="$hz" 'BEGIN {printf "%.1f", (b - a) / hz / t * 100}'; }
 
-echo "soak: tdh-vision run (pid $vpid) + tdh-simplc tripout at $fps fps (pid $spid), warm-up ${warmup} s, ${duration} s measured"
+echo "soak: tdh-vision run (pid $vpid) + tdh-simplc tripout at $fps fps ($round_pipes pipes a run), warm-up ${warmup} s, ${duration} s measured"
 echo "load average at start: $(cut -d' ' -f1-3 /proc/loadavg) on $(nproc) cores"
 sleep "$warmup"
 alive || { echo "soak.sh: a process died during the warm-up"; tail -5 "$work/vision.log" "$work/simplc.log"; exit 1; }
-t0=$(now); v0=$(ticks "$vpid"); s0=$(ticks "$spid"); rss0=$(rss_kb "$vpid"); peak=$rss0
+t0=$(now); v0=$(ticks "$vpid"); s0=$(sim_ticks); rss0=$(rss_kb "$vpid"); peak=$rss0
+t0_log=$(date -d "@${t0%.*}" '+%F %T')
 tp=$t0; vp=$v0; sp=$s0
 printf '%8s %10s %14s %14s\n' t_s rss_kb service_cpu_% simplc_cpu_%
 end=$(awk -v t="$t0" -v d="$duration" 'BEGIN {printf "%.3f", t + d}')
 while awk -v n="$(now)" -v e="$end" 'BEGIN {exit !(n < e)}'; do
   sleep "$interval"
   alive || { echo "soak.sh: a process died"; tail -5 "$work/vision.log" "$work/simplc.log"; exit 1; }
-  t=$(now); v=$(ticks "$vpid"); s=$(ticks "$spid"); rss=$(rss_kb "$vpid")
+  t=$(now); v=$(ticks "$vpid"); s=$(sim_ticks); rss=$(rss_kb "$vpid")
   (( rss > peak )) && peak=$rss
   dt=$(awk -v a="$tp" -v b="$t" 'BEGIN {print b - a}')
   printf '%8.0f %10d %14s %14s\n' "$(awk -v a="$t0" -v b="$t" 'BEGIN {print b - a}')" "$rss" \
@@ -107,9 +134,15 @@ while awk -v n="$(now)" -v e="$end" 'BEGIN {exit !(n < e)}'; do
 done
 total=$(awk -v a="$t0" -v b="$tp" 'BEGIN {print b - a}')
 echo
-echo "service CPU: $(pct "$v0" "$vp" "$total") % of one core over ${total%.*} s (target < 10 % at 30 Hz)"
+# Mean of the service's update rate lines ("stats: 29.1 Hz, ...", every 10 s) logged while measuring.
+hz_mean=$(awk -v t0="$t0_log" '/stats: / && ($1 " " $2) >= t0 {for (i = 1; i < NF; ++i) if ($i == "stats:") {s += $(i + 1); n++}}
+  END {if (n) printf "%.1f", s / n; else print 0}' "$work/vision.log")
+echo "service CPU: $(pct "$v0" "$vp" "$total") % of one core over ${total%.*} s at a mean $hz_mean Hz (target < 10 % at 30 Hz)"
+awk -v a="$v0" -v b="$vp" -v t="$total" -v f="$hz_mean" -v fps="$fps" -v hz="$hz" 'BEGIN {
+  if (f > 0) printf "service CPU per frame: %.2f ms; at %s Hz that is %.1f %% of one core\n",
+    (b - a) / hz / (t * f) * 1e3, fps, (b - a) / hz / (t * f) * fps * 100 }'
 echo "simulator CPU: $(pct "$s0" "$sp" "$total") % of one core (renders both cameras; not the box's cost)"
 echo "service RSS: ${rss0} kB after warm-up, ${rss} kB at the end, growth $(( rss - rss0 )) kB, peak ${peak} kB (target growth < 1024 kB)"
 echo "service $(grep 'stats:' "$work/vision.log" | tail -1 | sed 's/.*stats: /stats: /')"
-echo "simulator: $(grep '^t=' "$work/simplc.log" | tail -1)"
+echo "simulator: $(wc -l <"$rounds") runs finished, $(grep -o 'pipes racked [0-9]*' "$work/simplc.log" | awk '{s += $3} END {print s + 0}') pipes racked in them; now $(grep '^t=' "$work/simplc.log" | tail -1)"
 echo "load average at end: $(cut -d' ' -f1-3 /proc/loadavg)"
