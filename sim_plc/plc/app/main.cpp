@@ -75,6 +75,9 @@ struct Options {
   std::string log_level = "info";
   std::string camera_shm;  // empty: no rendering
   double fps = 0.0;        // 0: the scenario's camera_feed.frame_rate_hz
+  // Fault injection for the commissioning tests (seconds after start; < 0 never).
+  double stop_camera_at_s = -1.0;     // the camera feed stops, as a camera that dies
+  double freeze_heartbeat_at_s = -1.0;  // the PLC heartbeat stops changing, as a PLC task that hangs
 };
 
 std::optional<Joints> parse_jog(const std::string& s) {
@@ -201,12 +204,27 @@ int run(const Options& o) {
   double next_status_s = t0;
   int exit_code = kExitOk;
   std::uint64_t overruns_logged = 0;
+  std::optional<std::uint16_t> frozen_heartbeat;
 
   while (!g_stop) {
     clock.begin_work();
     const double t = monotonic_now_s();
     const VisionInput in = link->exchange(t, out);
     out = plc.scan(t, in);
+    if (o.freeze_heartbeat_at_s >= 0.0 && t - t0 >= o.freeze_heartbeat_at_s) {
+      if (!frozen_heartbeat) {
+        frozen_heartbeat = out.plc_heartbeat;
+        spdlog::warn("fault injection: PLC heartbeat frozen at {}", *frozen_heartbeat);
+      }
+      out.plc_heartbeat = *frozen_heartbeat;
+    }
+#ifdef TDH_SIMPLC_CAMERA_FEED
+    if (camera && o.stop_camera_at_s >= 0.0 && t - t0 >= o.stop_camera_at_s) {
+      camera->stop();
+      camera.reset();
+      spdlog::warn("fault injection: camera feed stopped");
+    }
+#endif
     const WorldState w = plc.world_state();
     timeline.push(w);
     if (truth) truth->write(plc, w);
@@ -296,6 +314,12 @@ int main(int argc, char** argv) {
   app.add_option("--camera-shm", o.camera_shm, "Render the cameras into shared-memory ring NAME (default: none)");
   app.add_option("--fps", o.fps, "Camera frame rate (default: the scenario's camera_feed.frame_rate_hz)")
       ->check(CLI::Range(0.5, 200.0));
+  app.add_option("--stop-camera-at", o.stop_camera_at_s,
+                 "Fault injection: stop the camera feed S seconds after start (the robot must stop)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--freeze-heartbeat-at", o.freeze_heartbeat_at_s,
+                 "Fault injection: stop changing the PLC heartbeat S seconds after start (the robot must stop)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--log-level", o.log_level, "spdlog level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();

@@ -19,7 +19,23 @@ endforeach()
 # The closed loops run three real-time processes (renderer at 30 Hz, service,
 # soft PLC): on a 2-core machine they must not share the CPU with each other
 # or with the emulated VM.
-foreach(name IN ITEMS closed_loop_truth_test closed_loop_calibration_test)
+# A dead camera and a hung PLC heartbeat stop the robot (about 6 s each).
+if(closed_loop_truth_test IN_LIST tests)
+  foreach(fault IN ITEMS camera heartbeat)
+    if(fault STREQUAL "camera")
+      set(port 15450)
+    else()
+      set(port 15451)
+    endif()
+    add_test(NAME fault_stop_${fault}_test
+             COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/fault_stop_test.py ${fault} ${port}
+             WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+    set_tests_properties(fault_stop_${fault}_test PROPERTIES LABELS integration TIMEOUT 90 ENVIRONMENT "${env}")
+    list(APPEND tests fault_stop_${fault}_test)
+  endforeach()
+endif()
+foreach(name IN ITEMS closed_loop_truth_test closed_loop_calibration_test fault_stop_camera_test
+                      fault_stop_heartbeat_test)
   if(name IN_LIST tests)
     set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
   endif()
