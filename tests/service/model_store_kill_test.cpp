@@ -89,13 +89,35 @@ TEST(ModelStoreKillTest, SigkillAtRandomMomentsOfInstallsLeavesTheOldOrTheNewMod
   int active = 1;
   int backup = 0;
 
-  // One install's duration on this file system sets the range of delays.
-  const auto t0 = Clock::now();
-  ASSERT_EQ(store.install(model(2)), "");
-  const auto install_time = Clock::now() - t0;
-  active = 2;
-  backup = 1;
-  const double max_delay_s = std::max(3.0 * std::chrono::duration<double>(install_time).count(), 1e-4);
+  // One install's duration in a forked child sets the range of delays: a
+  // child pays copy-on-write faults the parent does not (many more under
+  // AddressSanitizer, whose shadow memory is copied too).
+  Clock::duration install_time{};
+  {
+    int fds[2];
+    ASSERT_EQ(::pipe(fds), 0);
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      ::close(fds[0]);
+      install_forever(store, 2, fds[1]);
+    }
+    ::close(fds[1]);
+    int msg = 0;
+    ASSERT_EQ(::read(fds[0], &msg, sizeof msg), static_cast<ssize_t>(sizeof msg));
+    const auto t0 = Clock::now();
+    ASSERT_EQ(::read(fds[0], &msg, sizeof msg), static_cast<ssize_t>(sizeof msg));
+    install_time = Clock::now() - t0;
+    ASSERT_EQ(msg, 2);
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, nullptr, 0);
+    ::close(fds[0]);
+    const LoadedModel l = store.load();
+    ASSERT_TRUE(l.model);
+    active = serial_of(store.path());
+    backup = serial_of(store.backup_path());
+  }
+  const double max_delay_s = std::max(2.0 * std::chrono::duration<double>(install_time).count(), 1e-4);
 
   // Half the delays log-uniform (as many in the first microseconds of an
   // install as in its last milliseconds), half uniform (in proportion to how
@@ -103,7 +125,11 @@ TEST(ModelStoreKillTest, SigkillAtRandomMomentsOfInstallsLeavesTheOldOrTheNewMod
   std::mt19937 rng(20261214);
   std::uniform_real_distribution<double> log_delay(std::log(1e-6), std::log(max_delay_s));
   std::uniform_real_distribution<double> uniform_delay(0.0, max_delay_s);
+#ifdef __SANITIZE_ADDRESS__
+  constexpr int kKills = 100;  // each fork copies the shadow memory: keep the sanitizer build's run short
+#else
   constexpr int kKills = 200;
+#endif
   int kills_with_temporary = 0, kills_between_steps = 0, kills_after_unreported_rename = 0, installs = 0;
   for (int i = 0; i < kKills; ++i) {
     int fds[2];
