@@ -57,14 +57,16 @@ robot:
 # each frame's capture time.
 filter:
   enabled: true
-  accel_sigma_mps2: 0.5      # process noise: how fast the swaying pipe may change speed
-  meas_sigma_m: 0.01         # grab-point measurement noise
+  # Tuned on the fast-sway scenario (6 cm at 0.6 Hz, about 0.85 m/s^2 at the
+  # turns): the pipe's acceleration, and the grab point's noise (about 1-3 mm).
+  accel_sigma_mps2: 2.0      # process noise: how fast the swaying pipe may change speed
+  meas_sigma_m: 0.003        # grab-point measurement noise
   initial_vel_sigma_mps: 0.5
   gate_chi2: 13.8            # Mahalanobis^2 gate (2 dof, 99.9 %)
   max_consecutive_outliers: 5
   max_gap_s: 0.5             # no accepted measurement for this long: the track is dropped
   max_prediction_s: 0.2
-  lead_s: 0.02               # set-points are predicted to publish time + lead_s
+  lead_s: 0.04               # set-points are predicted to publish time + lead_s (PLC poll + scan + drive)
   encoder_history:
     capacity: 256
     max_extrapolation_s: 0.05

@@ -14,8 +14,11 @@ TEST(GrabPointFilter, PredictionCancelsLatencyOnAMovingPipe) {
   // A grab point moving at 0.2 m/s, measured with 5 mm noise at 30 Hz; the
   // set-point is used 60 ms after the capture. The raw (latest) measurement
   // is then 12 mm behind; the prediction must be well within that.
+  // A steady pipe: the filter tuned for it (sigma_a 0.5 m/s^2; the service's
+  // default of 2 m/s^2 is tuned for a fast sway and trusts the data more).
   GrabFilterConfig cfg;
   cfg.meas_sigma_m = 0.005;
+  cfg.accel_sigma_mps2 = 0.5;
   GrabPointFilter f(cfg);
   std::mt19937 rng(7);
   std::normal_distribution<double> noise(0.0, 0.005);

@@ -24,16 +24,18 @@ void Axis::integrate(double v_new, double dt_s) {
   }
 }
 
-void Axis::track(double target, double dt_s, double speed_fraction) {
+void Axis::track(double target, double dt_s, double speed_fraction, double target_velocity) {
   if (!(dt_s > 0.0)) return;
   const double vmax = lim_.max_velocity * std::clamp(speed_fraction, 1e-3, 1.0);
   const double amax = lim_.max_acceleration;
   const double e = clamp(target) - s_.position;
+  const double vff = std::isfinite(target_velocity) ? std::clamp(target_velocity, -vmax, vmax) : 0.0;
+  // In the target's moving frame the gap is closed as for a fixed target.
   // The braking curve is evaluated one step ahead (|e| less one step of
-  // travel) so that discretisation never asks for more than a_max to stop.
-  const double dist = std::max(std::abs(e) - std::abs(s_.velocity) * dt_s, 0.0);
-  double v_star = std::min({vmax, std::sqrt(2.0 * amax * dist), std::abs(e) / dt_s});
-  v_star = std::copysign(v_star, e);
+  // relative travel) so that discretisation never asks for more than a_max.
+  const double dist = std::max(std::abs(e) - std::abs(s_.velocity - vff) * dt_s, 0.0);
+  const double v_rel = std::min({vmax, std::sqrt(2.0 * amax * dist), std::abs(e) / dt_s});
+  const double v_star = std::clamp(vff + std::copysign(v_rel, e), -vmax, vmax);
   const double dv = std::clamp(v_star - s_.velocity, -amax * dt_s, amax * dt_s);
   integrate(s_.velocity + dv, dt_s);
 }
@@ -69,11 +71,11 @@ Joints MotionController::clamp(const Joints& q) const {
   return {axes_[0].clamp(q.theta1_rad), axes_[1].clamp(q.d2_m), axes_[2].clamp(q.theta3_rad)};
 }
 
-void MotionController::track(const Joints& target, double dt_s, double speed_fraction) {
+void MotionController::track(const Joints& target, double dt_s, double speed_fraction, const Joints& v) {
   target_ = clamp(target);
-  axes_[0].track(target_.theta1_rad, dt_s, speed_fraction);
-  axes_[1].track(target_.d2_m, dt_s, speed_fraction);
-  axes_[2].track(target_.theta3_rad, dt_s, speed_fraction);
+  axes_[0].track(target_.theta1_rad, dt_s, speed_fraction, v.theta1_rad);
+  axes_[1].track(target_.d2_m, dt_s, speed_fraction, v.d2_m);
+  axes_[2].track(target_.theta3_rad, dt_s, speed_fraction, v.theta3_rad);
   mode_ = MotionMode::tracking;
 }
 

@@ -38,7 +38,7 @@ PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in) {
 
   // 1. The plant over (t_prev, t].
   if (apply_ == Apply::track) {
-    plant_.motion().track(apply_target_, dt, apply_speed_);
+    plant_.motion().track(apply_target_, dt, apply_speed_, apply_velocity_);
   } else {
     plant_.motion().stop(dt);
   }
@@ -70,6 +70,10 @@ PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in) {
   // 3. The program, then the gate on its motion request.
   ProgramOutput out = program_->step(ctx);
   bool follow_now = false;
+  if (out.motion != MotionKind::follow_vision || !ctx.gate.usable) {
+    recent_sp_.clear();
+    apply_velocity_ = {0.0, 0.0, 0.0};
+  }
   switch (out.motion) {
     case MotionKind::hold:
       apply_ = Apply::stop;
@@ -82,6 +86,25 @@ PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in) {
     case MotionKind::follow_vision:
       if (ctx.gate.usable) {
         const Joints& sp = in.setpoint;
+        // The set-points' own velocity over the last results (about 100 ms:
+        // the scan's 10 ms arrival quantisation is a few per cent of that).
+        if (recent_sp_.empty() || in.result_counter != last_result_) {
+          recent_sp_.push_back({t_s, sp});
+          last_result_ = in.result_counter;
+          while (recent_sp_.size() > 4 || (recent_sp_.size() > 1 && t_s - recent_sp_.front().t_s > 0.25))
+            recent_sp_.pop_front();
+        }
+        apply_velocity_ = {0.0, 0.0, 0.0};
+        if (recent_sp_.size() >= 3) {
+          const SetpointSample& a = recent_sp_.front();
+          const SetpointSample& b = recent_sp_.back();
+          const double span = b.t_s - a.t_s;
+          if (span > 0.03) {
+            apply_velocity_ = {out.follow[0] ? (b.q.theta1_rad - a.q.theta1_rad) / span : 0.0,
+                               out.follow[1] ? (b.q.d2_m - a.q.d2_m) / span : 0.0,
+                               out.follow[2] ? (b.q.theta3_rad - a.q.theta3_rad) / span : 0.0};
+          }
+        }
         apply_target_ = {out.follow[0] ? sp.theta1_rad : out.target.theta1_rad,
                          out.follow[1] ? sp.d2_m : out.target.d2_m, out.follow[2] ? sp.theta3_rad : out.target.theta3_rad};
         apply_ = Apply::track;

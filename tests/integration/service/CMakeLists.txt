@@ -19,6 +19,14 @@ endforeach()
 # The closed loops run three real-time processes (renderer at 30 Hz, service,
 # soft PLC): on a 2-core machine they must not share the CPU with each other
 # or with the emulated VM.
+# The fast-sway scenario (6 cm at 0.6 Hz) with the true model, 10 pipes.
+if(closed_loop_truth_test IN_LIST tests)
+  add_test(NAME closed_loop_fast_sway_test
+           COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/closed_loop_truth_test.py fast_sway 15441
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(closed_loop_fast_sway_test PROPERTIES LABELS integration TIMEOUT 150 ENVIRONMENT "${env}")
+  list(APPEND tests closed_loop_fast_sway_test)
+endif()
 # A dead camera and a hung PLC heartbeat stop the robot (about 6 s each).
 if(closed_loop_truth_test IN_LIST tests)
   foreach(fault IN ITEMS camera heartbeat)
@@ -34,7 +42,7 @@ if(closed_loop_truth_test IN_LIST tests)
     list(APPEND tests fault_stop_${fault}_test)
   endforeach()
 endif()
-foreach(name IN ITEMS closed_loop_truth_test closed_loop_calibration_test fault_stop_camera_test
+foreach(name IN ITEMS closed_loop_truth_test closed_loop_fast_sway_test closed_loop_calibration_test fault_stop_camera_test
                       fault_stop_heartbeat_test)
   if(name IN_LIST tests)
     set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)

@@ -1,12 +1,9 @@
 """The closed loop end to end with the TRUE model of the default world (the
 rig `tdh-calib synth` writes as truth.yaml): tdh-vision run + tdh-simplc
 --program tripout with its camera feed, as real processes on 127.0.0.1.
-At least 9 of 10 pipes must be grabbed and racked (issue 7). ctest runs the
-default scenario; another is run by name:
-    closed_loop_truth_test.py [SCENARIO_NAME PORT]
-The fast-sway scenario (6 cm at 0.6 Hz) does not pass yet: 1 of 10 racked,
-set-points 9.6 mm mean / 22 mm max off the true crossing while following,
-so it is not registered (issue 7 is open on it)."""
+At least 9 of 10 pipes must be grabbed and racked (issue 7), in the default
+scenario and in the fast-sway one (6 cm at 0.6 Hz):
+    closed_loop_truth_test.py [SCENARIO_NAME PORT]"""
 import os
 import subprocess
 import sys

@@ -32,6 +32,31 @@ TEST(Axis, StepResponseRespectsVelocityAndAccelerationLimits) {
   EXPECT_NEAR(steps * kDt, 2.5, 0.1);
 }
 
+// A target moving at 0.2 m/s (a swaying pipe's speed): chased as a fixed
+// point the axis trails it by about v^2 / 2a (20 mm at 1 m/s^2); told the
+// target's velocity it closes the gap and follows within one scan's travel
+// (2 mm), still within its acceleration limit.
+TEST(Axis, VelocityFeedForwardFollowsAMovingTargetWithoutLag) {
+  for (bool ff : {false, true}) {
+    Axis a({0.0, 2.0, 0.5, 1.0}, 0.5);
+    double target = 0.5, v_prev = 0.0, max_dv = 0.0, lag = 0.0;
+    for (int k = 0; k < 300; ++k) {
+      target += 0.2 * kDt;
+      a.track(target, kDt, 1.0, ff ? 0.2 : 0.0);
+      max_dv = std::max(max_dv, std::abs(a.state().velocity - v_prev));
+      v_prev = a.state().velocity;
+      lag = target - a.state().position;
+    }
+    EXPECT_LE(max_dv, 1.0 * kDt + 1e-12) << ff;
+    if (ff) {
+      EXPECT_LE(std::abs(lag), 0.2 * kDt + 1e-9);
+      EXPECT_NEAR(a.state().velocity, 0.2, 1e-6);
+    } else {
+      EXPECT_NEAR(lag, 0.2 * 0.2 / 2.0, 0.006);
+    }
+  }
+}
+
 TEST(Axis, ShortStepNeverReachesCruiseSpeed) {
   // 0.1 m at 1 m/s^2: a triangle profile with a peak of sqrt(a d) = 0.316 m/s.
   Axis a({0.0, 2.0, 0.5, 1.0}, 0.0);

@@ -22,8 +22,8 @@
 namespace tdh::vision {
 
 struct GrabFilterConfig {
-  double accel_sigma_mps2 = 0.5;        // white-noise acceleration (process noise), 1 sigma
-  double meas_sigma_m = 0.01;           // grab-point measurement noise, 1 sigma per axis
+  double accel_sigma_mps2 = 2.0;        // white-noise acceleration (process noise), 1 sigma
+  double meas_sigma_m = 0.003;          // grab-point measurement noise, 1 sigma per axis
   double initial_vel_sigma_mps = 0.5;   // velocity uncertainty at initialisation
   double gate_chi2 = 13.8;              // Mahalanobis^2 gate, 2 dof (13.8: 99.9 %)
   int max_consecutive_outliers = 5;     // then re-initialise on the measurement

@@ -49,7 +49,7 @@ struct FilterConfig {
   vision::GrabFilterConfig grab;
   // Set-points are predicted to publish time + lead_s: the time the PLC's
   // motion controller acts on them (its poll period plus a scan, on average).
-  double lead_s = 0.02;
+  double lead_s = 0.04;
   vision::EncoderHistoryConfig encoders;
   // Encoder writes are stamped by the PLC's scan line, not by their arrival
   // (encoder_clock.hpp); latency_s is the encoders' own (commissioning).

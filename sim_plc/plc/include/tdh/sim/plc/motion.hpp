@@ -31,7 +31,11 @@ class Axis {
  public:
   explicit Axis(AxisLimits lim, double position = 0.0);
   // One step towards `target` (clamped to the limits) with speed scaled by speed_fraction (0, 1].
-  void track(double target, double dt_s, double speed_fraction = 1.0);
+  // target_velocity: how fast the target itself moves (velocity feed-
+  // forward): the axis closes the gap on top of it, so a target moving at a
+  // steady speed is followed without the lag of chasing a fixed point
+  // (v^2 / 2a behind: 25 mm at 0.22 m/s and 1 m/s^2).
+  void track(double target, double dt_s, double speed_fraction = 1.0, double target_velocity = 0.0);
   // One step of a controlled stop: decelerate at max acceleration to zero velocity.
   void stop(double dt_s);
   const AxisState& state() const { return s_; }
@@ -51,7 +55,8 @@ const char* to_string(MotionMode m);
 class MotionController {
  public:
   MotionController(const RobotSpec& robot, const Joints& start);
-  void track(const Joints& target, double dt_s, double speed_fraction = 1.0);
+  void track(const Joints& target, double dt_s, double speed_fraction = 1.0,
+             const Joints& target_velocity = {0.0, 0.0, 0.0});
   void stop(double dt_s);
   Joints position() const;
   Joints velocity() const;

@@ -16,6 +16,7 @@
 #include "tdh/sim/scenario_plc.hpp"
 
 #include <memory>
+#include <deque>
 #include <string>
 #include <vector>
 
@@ -69,6 +70,15 @@ class SoftPlc {
   // The motion command applied over the next interval.
   enum class Apply : std::uint8_t { stop, track } apply_ = Apply::stop;
   Joints apply_target_;
+  // Velocity feed-forward while following vision: the set-points of the
+  // last few new results (time of arrival, joints), differenced over them.
+  struct SetpointSample {
+    double t_s;
+    Joints q;
+  };
+  std::deque<SetpointSample> recent_sp_;
+  std::uint32_t last_result_ = 0;
+  Joints apply_velocity_{0.0, 0.0, 0.0};
   double apply_speed_ = 1.0;
   bool followed_last_scan_ = false;
   double next_pipe_at_s_ = -1.0;
