@@ -50,6 +50,9 @@ ip link add dev vcan1 type vcan && ip link set up vcan1
 # host_run.sh can chroot there. vcan0/vcan1 are the same in the chroot.
 if [ -s /tdh/host_dirs ]; then
   mkdir -p /host/etc /host/tmp /host/proc /host/sys /host/dev /host/run
+  # The fresh /tmp first: a project tree that lives under the host's /tmp (a
+  # CI clone) is mounted on top of it, not hidden by it.
+  mount -t tmpfs tmpfs /host/tmp
   while read -r tag dir; do
     mkdir -p "/host$dir"
     mount -t 9p -o trans=virtio,version=9p2000.L,ro,cache=loose,msize=262144 "$tag" "/host$dir" ||
@@ -60,7 +63,6 @@ if [ -s /tdh/host_dirs ]; then
   [ -d /tdh/alternatives ] && cp -a /tdh/alternatives /host/etc/alternatives
   echo "root:x:0:0:root:/tmp:/bin/sh" >/host/etc/passwd
   echo "root:x:0:" >/host/etc/group
-  mount -t tmpfs tmpfs /host/tmp
   mount -t proc proc /host/proc
   mount -t sysfs sysfs /host/sys
   mount -t devtmpfs devtmpfs /host/dev
