@@ -189,7 +189,7 @@ TEST_F(TcpServerTest, ClientsOverTheMaximumAreRefusedAndIdleOnesClosed) {
 // Four clients read the whole block while a publisher swaps results whose
 // fields all change together: every reply must come from one result.
 TEST_F(TcpServerTest, ConcurrentClientsNeverSeeATornResult) {
-  std::atomic<bool> stop{false};
+  std::atomic<bool> stop{false}, published{false};
   std::thread publisher([&] {
     for (int i = 0; !stop; ++i) {
       const double v = (i % 2) ? 6.5536 : -6.5537;  // every word of the i32 differs
@@ -198,8 +198,12 @@ TEST_F(TcpServerTest, ConcurrentClientsNeverSeeATornResult) {
         u.set(n::grab_y, v);
         u.set(n::grab_z, v);
       });
+      published = true;
     }
   });
+  // The readers start after the first of these results: the fixture's own
+  // earlier result (other values in each field) is not a torn one.
+  while (!published) std::this_thread::yield();
   std::atomic<int> torn{0}, reads{0};
   std::vector<std::thread> readers;
   for (int k = 0; k < 3; ++k) {
