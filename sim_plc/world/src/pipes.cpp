@@ -2,6 +2,7 @@
 
 #include "tdh/config/yaml_reader.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -170,6 +171,16 @@ void PipeField::release_to_rack() {
   if (!current_.visible || !current_.held) return;
   ClutterPipe c;
   c.segment = state_at(0.0).segment;
+  // One stand per place in the fingers: a stand racked where an earlier one
+  // of this run stands replaces it (the rack program cycles through its
+  // slots), so a long run does not pile up stands for the renderer to draw.
+  const auto first_of_run = racked_.begin() + static_cast<std::ptrdiff_t>(scenario_.clutter.racked.size());
+  racked_.erase(std::remove_if(first_of_run, racked_.end(),
+                               [&](const ClutterPipe& r) {
+                                 return (r.segment.bottom_m - c.segment.bottom_m).head<2>().norm() <
+                                        c.segment.diameter_m;
+                               }),
+                racked_.end());
   racked_.push_back(c);
   current_.visible = false;
   current_.held = false;

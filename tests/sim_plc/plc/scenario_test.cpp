@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -63,6 +65,30 @@ TEST(Pipes, HangNearVerticalThroughTheWorkspaceAndSwayAsConfigured) {
     EXPECT_NEAR(s1.segment.bottom_m.z() - s0.segment.bottom_m.z(), p.pipe.lift_speed_m_s * 1.0, 0.002);
     EXPECT_NEAR(f.state_at(50.0 + 10.0 * k + 9.0).segment.bottom_m.z(), -(p.pipe.below_plane_m - p.pipe.lift_travel_m),
                 0.002);
+  }
+}
+
+// A long trip-out racks stand after stand into the same few slots: each place
+// in the fingers holds one stand, so the clutter the renderer draws stays bounded.
+TEST(Pipes, RackingIntoAnOccupiedSlotReplacesTheStandThere) {
+  const PipesScenario p = default_pipes();
+  PipeField f(p, 3);
+  const std::size_t scenario_stands = f.racked().size();
+  const std::array<Vec3, 2> slots{Vec3(-0.90, 1.90, 0.0), Vec3(-0.98, 1.90, 0.0)};
+  for (int k = 0; k < 12; ++k) {
+    const double t = 10.0 * k;
+    f.present_next(t);
+    const Vec3 g = f.state_at(t).grab_point_m;
+    bool caught = false;
+    f.try_grab(t, g, 0.02, &caught);
+    ASSERT_TRUE(caught);
+    f.update_held(slots[static_cast<std::size_t>(k) % slots.size()], 0.5);
+    f.release_to_rack();
+    EXPECT_EQ(f.racked().size(), scenario_stands + std::min<std::size_t>(k + 1, slots.size())) << k;
+  }
+  // The scenario's own stands are never removed.
+  for (std::size_t i = 0; i < scenario_stands; ++i) {
+    EXPECT_EQ(f.racked()[i].segment.bottom_m, p.clutter.racked[i].segment.bottom_m);
   }
 }
 
