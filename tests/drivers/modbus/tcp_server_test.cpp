@@ -180,8 +180,13 @@ TEST_F(TcpServerTest, ClientsOverTheMaximumAreRefusedAndIdleOnesClosed) {
   EXPECT_TRUE(closed_by_peer(extra, 1.0));
   ::close(extra);
   EXPECT_EQ(server->stats().refused, 1u);
-  // After the idle timeout (0.5 s) the silent clients are closed.
-  std::this_thread::sleep_for(std::chrono::milliseconds(900));
+  // After the idle timeout (0.5 s) the silent clients are closed; polled for
+  // up to 3 s, as the server thread may run late on a loaded machine.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+  while ((server->stats().idle_closed < 3u || server->stats().active != 0u) &&
+         std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   EXPECT_GE(server->stats().idle_closed, 3u);
   EXPECT_EQ(server->stats().active, 0u);
 }
