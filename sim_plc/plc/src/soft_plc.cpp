@@ -94,8 +94,10 @@ PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in) {
           while (recent_sp_.size() > 4 || (recent_sp_.size() > 1 && t_s - recent_sp_.front().t_s > 0.25))
             recent_sp_.pop_front();
         }
+        // No new result for 100 ms (three frames): the pipe's motion is not
+        // known any more, so the axis only closes on the last set-point.
         apply_velocity_ = {0.0, 0.0, 0.0};
-        if (recent_sp_.size() >= 3) {
+        if (recent_sp_.size() >= 3 && t_s - recent_sp_.back().t_s < 0.1) {
           const SetpointSample& a = recent_sp_.front();
           const SetpointSample& b = recent_sp_.back();
           const double span = b.t_s - a.t_s;

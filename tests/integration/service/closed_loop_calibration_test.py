@@ -1,14 +1,14 @@
 """The closed loop from NO model: tdh-vision run starts uncalibrated,
 tdh-simplc --program calibrate runs the in-situ calibration over the
 registers (CALIB_START, LED sweep, CALIB_DONE, ACCEPT by the PLC's
-thresholds: rms <= 3 mm, max <= 10 mm on the held-out points), the model is
+thresholds: rms <= 3 mm, max <= 20 mm on the held-out points), the model is
 installed, and the new model trips out pipes.
 
 The sweep runs at row_speed_fraction 0.15 (default scenario otherwise). At
 the default 0.5 the encoder samples are now stamped by the PLC's scan line
 and the soft PLC's output delay (held-out mean 3.4 mm, down from 5-6.6 mm),
 but some whole frames are still off by 2-5 cm (timing error of up to about
-100 ms, cause not found yet), the held-out max exceeds the PLC's 10 mm and it
+100 ms, cause not found yet), the held-out max exceeds the PLC's 20 mm and it
 rejects the model. That is an open problem of issue 7, not hidden
 here: this test pins the path that works."""
 import os

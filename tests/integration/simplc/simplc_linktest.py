@@ -195,7 +195,11 @@ def main():
     print("last good %s t=%.4f, controlled stop commanded t=%.4f (%s): %.1f ms, %d scans after (limit 2 scans)"
           % ("read" if a.transport != "can" else "scan (fresh heartbeat and status frames)", t_last_good, t_stop,
              stops[0]["events"], dt * 1000, scans_after))
-    if scans_after > 2 or (not os.environ.get("TDH_IN_VM") and dt > 2 * SCAN_S + 0.002):
+    # A serial line says nothing when its peer dies: the scan that finds out
+    # waits one response timeout (the scenario's plc.link.response_timeout_s,
+    # 50 ms) inside its read, so on RTU the stop may come that much later.
+    allowance = 2 * SCAN_S + 0.002 + (0.05 if a.transport == "rtu" else 0.0)
+    if scans_after > 2 or (not os.environ.get("TDH_IN_VM") and dt > allowance):
         fail("stop came %.1f ms (%d scans) after the data went stale (limit two scans)" % (dt * 1000, scans_after))
     if a.transport == "can":
         # The CAN data goes stale 2.5 frame periods after the last frame; the
