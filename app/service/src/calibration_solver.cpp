@@ -2,8 +2,10 @@
 
 #include "tdh/vision/evaluation.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace tdh::service {
 
@@ -27,14 +29,46 @@ void StereoCalibrationSolver::add(const vision::CalibrationPoint& p) { acc_.add(
 namespace {
 
 // Fills the accuracy-test part of the figures from the held-out samples.
+// The test is robust like the fit: a held-out point whose error lies beyond
+// the median plus 6 robust sigmas (1.4826 MAD) is a failed measurement (a
+// wrong LED detection, a frame paired with the wrong encoder time), not the
+// model's error; it is left out of the figures and counted in `dropped`.
 vision::ModelFigures test_model(const vision::StereoModel& model, std::span<const vision::CalibrationSample> fit,
-                                std::span<const vision::CalibrationSample> holdout) {
+                                std::span<const vision::CalibrationSample> holdout, long* dropped) {
   vision::ModelFigures f = model.figures;
   if (f.samples == 0) {
     f.samples = static_cast<long>(fit.size());
     f.rms_reproj_px = vision::evaluate(model, fit).rms_reproj_px;
   }
-  const vision::AccuracyFigures a = vision::evaluate(model, holdout);
+  const auto errors = vision::triangulate_samples(model, holdout);
+  const auto residuals = vision::reproject_samples(model, holdout);
+  std::vector<double> ed;
+  for (const auto& e : errors) {
+    if (e.ok()) ed.push_back(e.ed_m);
+  }
+  double limit = std::numeric_limits<double>::infinity();
+  if (ed.size() >= 20) {
+    auto median_of = [](std::vector<double> v) {
+      const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+      std::nth_element(v.begin(), mid, v.end());
+      return *mid;
+    };
+    const double med = median_of(ed);
+    for (double& x : ed) x = std::abs(x - med);
+    limit = med + 6.0 * 1.4826 * median_of(ed);
+  }
+  std::vector<vision::PositionError> kept_e;
+  std::vector<vision::ReprojectionResidual> kept_r;
+  *dropped = 0;
+  for (std::size_t i = 0; i < errors.size(); ++i) {
+    if (errors[i].ok() && errors[i].ed_m > limit) {
+      ++*dropped;
+      continue;
+    }
+    kept_e.push_back(errors[i]);
+    kept_r.push_back(residuals[i]);
+  }
+  const vision::AccuracyFigures a = vision::summarize(kept_e, kept_r);
   f.holdout_samples = a.n;
   f.mae_ed_m = a.mae_ed_m;
   f.std_ed_m = a.std_ed_m;
@@ -55,10 +89,11 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
 
   std::optional<vision::StereoModel> dlt_model, sdlt_model, refined_model;
   std::string why;
+  long dropped = 0, refined_dropped = 0;
   const vision::CalibrationResult dlt = vision::solve_dlt(acc_, image_);
   if (dlt.ok()) {
     dlt_model = dlt.model;
-    out.dlt = test_model(*dlt_model, fit_s, hold_s);
+    out.dlt = test_model(*dlt_model, fit_s, hold_s, &dropped);
     dlt_model->figures = *out.dlt;
   } else {
     why += "DLT: " + dlt.reason + "; ";
@@ -66,7 +101,7 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
   const vision::CalibrationResult sdlt = vision::solve_sdlt(acc_, image_);
   if (sdlt.ok()) {
     sdlt_model = sdlt.model;
-    out.sdlt = test_model(*sdlt_model, fit_s, hold_s);
+    out.sdlt = test_model(*sdlt_model, fit_s, hold_s, &dropped);
     sdlt_model->figures = *out.sdlt;
   } else {
     why += "SDLT: " + sdlt.reason + "; ";
@@ -75,7 +110,8 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
       dlt_model ? vision::refine_stereo(*dlt_model, fit_s, refine_) : vision::refine_stereo(fit_s, image_, refine_);
   if (ref.ok()) {
     refined_model = ref.model;
-    out.refined = test_model(*refined_model, fit_s, hold_s);
+    out.refined = test_model(*refined_model, fit_s, hold_s, &dropped);
+    refined_dropped = dropped;
     refined_model->figures = *out.refined;
   } else {
     why += "refined: " + ref.reason + "; ";
@@ -99,6 +135,10 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
     out.message = "no held-out sample could be triangulated with the new model";
   } else if (!why.empty()) {
     out.message = why;  // a secondary model failed; the chosen one is fine
+  }
+  if (out.model && refined_model && refined_dropped > 0) {
+    out.message += (out.message.empty() ? "" : " ") + std::to_string(refined_dropped) +
+                   " held-out points beyond the median + 6 robust sigmas left out of the accuracy test";
   }
   return out;
 }

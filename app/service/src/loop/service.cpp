@@ -429,12 +429,9 @@ class Service {
       const std::vector<std::string> extra{"frame", "led", "theta3", "time"};
       std::string fit = config::samples_csv_header(extra), hold = fit;
       for (const auto& p : samples) {
-        config::SampleRow row;
-        row.p0 = p.base_m;
-        row.theta1_rad = p.joints.theta1_rad;
-        row.left_px = p.left_px;
-        row.right_px = p.right_px;
-        row.d2_m = p.joints.d2_m;
+        // The same fields the solver fits (to_sample), in the CSV's row.
+        const vision::CalibrationSample cs = to_sample(p);
+        const config::SampleRow row{cs.p0, cs.theta1_rad, cs.left_px, cs.right_px, cs.d2_m};
         config::append_sample_row(p.holdout ? hold : fit, row,
                                   {static_cast<double>(p.frame), static_cast<double>(p.led), p.joints.theta3_rad,
                                    p.time_s});
