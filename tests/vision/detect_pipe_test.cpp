@@ -63,6 +63,68 @@ TEST(DetectPipe, RunsThatAreNotBandsKeepTheirGoodEdgesForTheStereoFallback) {
   EXPECT_TRUE(scan_dark_bands(band(300, 360, 160.0, 75.0), uniform(20, 40)).edges.empty());
 }
 
+// Paints a vertical band [l, r) of `level` over what the image shows (the
+// nearer object last), with exact pixel coverage at its edges.
+void paint(cv::Mat& img, double l, double r, double level) {
+  for (int x = 0; x < img.cols; ++x) {
+    const double cov = std::clamp(std::min(x + 0.5, r) - std::max(x - 0.5, l), 0.0, 1.0);
+    if (cov <= 0.0) continue;
+    const double v = img.at<std::uint8_t>(0, x) * (1 - cov) + level * cov;
+    img.col(x).setTo(cv::Scalar(std::round(v)));
+  }
+}
+
+TEST(DetectPipe, APipeBeforeDarkClutterIsTheBandBetweenTheRunsInternalSteps) {
+  // The pipe (25 DN) before a wider stand (45 DN) that shows 6 px on its left
+  // and 8 px on its right: one dark run, 41.4 px wide, whose pipe part
+  // lies between the steps from 45 to 25 and back.
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(160));
+  paint(img, 294.3, 335.7, 45.0);
+  paint(img, 300.3, 327.7, 25.0);
+  const BandScan s = scan_dark_bands(img, uniform(20, 40));
+  ASSERT_EQ(s.points.size(), 240u);
+  EXPECT_NEAR(s.points[0].centre_px.x(), 314.0, 0.05);
+  EXPECT_NEAR(s.points[0].width_px, 27.4, 0.1);
+  EXPECT_NEAR(s.points[0].darkness, 25.0 / 160.0, 0.01);
+  // The run's outer edges stay for the single-edge fallback.
+  ASSERT_EQ(s.edges.size(), 480u);
+  EXPECT_NEAR(s.edges[0].edge_px.x(), 294.3, 0.05);
+  EXPECT_NEAR(s.edges[1].edge_px.x(), 335.7, 0.05);
+}
+
+TEST(DetectPipe, APipeBesideClutterIsFoundWhicheverSideIsLighter) {
+  // The stand's shadowed side (15 DN) against the pipe's lit side (40 DN): the
+  // step up into the pipe bounds it as well as a step down would.
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(160));
+  paint(img, 240.0, 290.0, 15.0);  // behind the pipe, so edge pixels mix the two
+  paint(img, 280.6, 308.1, 40.0);
+  const BandScan s = scan_dark_bands(img, uniform(24, 34));
+  ASSERT_EQ(s.points.size(), 240u);
+  EXPECT_NEAR(s.points[0].centre_px.x(), 0.5 * (280.6 + 308.1), 0.05);
+  EXPECT_NEAR(s.points[0].width_px, 27.5, 0.1);
+}
+
+TEST(DetectPipe, StepsBelowTheThresholdDoNotSplitARun) {
+  // 25 against 31 DN: a change the shading of one object could make. The
+  // run stays whole; too wide for a band, it leaves its two edges.
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(160));
+  paint(img, 294.3, 329.7, 31.0);
+  paint(img, 300.3, 327.7, 25.0);
+  const BandScan s = scan_dark_bands(img, uniform(20, 34));
+  EXPECT_TRUE(s.points.empty());
+  EXPECT_EQ(s.edges.size(), 480u);
+  // Noise alone (2 DN) never splits a band of one level.
+  cv::Mat noisy = band(300.3, 327.7);
+  cv::Mat noise(noisy.size(), CV_16SC1);
+  cv::randn(noise, 0, 2.0);
+  cv::Mat n16;
+  noisy.convertTo(n16, CV_16SC1);
+  cv::add(n16, noise, n16);
+  n16.convertTo(noisy, CV_8UC1);
+  const BandScan sn = scan_dark_bands(noisy, uniform(20, 34));
+  EXPECT_EQ(sn.points.size(), 240u);
+}
+
 TEST(DetectPipe, ALighterBandOfThePipesWidthIsNotAPipe) {
   // Dark steel at 35 DN on a 160 DN backdrop (0.22 of it) is a pipe; tubing
   // at 70 DN (0.44) has the contrast and the width but not the darkness.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -25,6 +26,17 @@ std::size_t WidthTable::index(double x, double y) const {
 float WidthTable::overall_min() const {
   float m = 1e9f;
   for (std::size_t i = 0; i < min_px.size(); ++i) {
+    if (min_px[i] <= max_px[i]) m = std::min(m, min_px[i]);
+  }
+  return m;
+}
+
+float WidthTable::local_min(int x0, int x1, int y) const {
+  const int r = std::clamp(y / bin_px, 0, rows - 1);
+  const int c0 = std::clamp(x0 / bin_px, 0, cols - 1), c1 = std::clamp(x1 / bin_px, 0, cols - 1);
+  float m = 1e9f;
+  for (int c = c0; c <= c1; ++c) {
+    const std::size_t i = static_cast<std::size_t>(r) * cols + c;
     if (min_px[i] <= max_px[i]) m = std::min(m, min_px[i]);
   }
   return m;
@@ -75,7 +87,130 @@ inline int find_pixel(const std::uint8_t* row, int from, int W, std::uint8_t t, 
   return W;
 }
 
+constexpr int kEdge = 2;  // edge window: kEdge px either side of the crossing
+
+// D(x) = row[x] + row[x+1] + row[x+2] - row[x-3] - row[x-2] - row[x-1] for x
+// in [x_lo, x_hi] into D[x - x_lo] (room for 8 more), and in hot[k] a bit
+// (two, with SSE2) per x of the block 8k .. 8k+7 where |D| reaches t3.
+// Returns the number of blocks. Eight pixels per step with SSE2: every dark
+// run of every scanned row goes through it. `row_width` bounds the reads.
+int step_profile(const std::uint8_t* row, int row_width, int x_lo, int x_hi, int t3, std::int16_t* D,
+                 std::uint16_t* hot) {
+  const int m = x_hi - x_lo + 1;
+  const int blocks = (m + 7) / 8;
+  int x = x_lo;
+#if defined(__SSE2__)
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i hi = _mm_set1_epi16(static_cast<short>(t3 - 1)), lo = _mm_set1_epi16(static_cast<short>(1 - t3));
+  auto load8 = [&](int at) {
+    return _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row + at)), zero);
+  };
+  // A block reads row[x - 3 .. x + 9]; the last one may run past x_hi (its
+  // extra lanes are masked off) while that stays inside the row.
+  for (int k = 0; k < blocks && x + 9 < row_width; ++k, x += 8) {
+    const __m128i r = _mm_add_epi16(_mm_add_epi16(load8(x), load8(x + 1)), load8(x + 2));
+    const __m128i l = _mm_add_epi16(_mm_add_epi16(load8(x - 3), load8(x - 2)), load8(x - 1));
+    const __m128i d = _mm_sub_epi16(r, l);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(D + (x - x_lo)), d);
+    unsigned mask = static_cast<unsigned>(_mm_movemask_epi8(_mm_or_si128(_mm_cmpgt_epi16(d, hi), _mm_cmplt_epi16(d, lo))));
+    const int valid = m - 8 * k;
+    if (valid < 8) mask &= (1u << (2 * valid)) - 1u;
+    hot[k] = static_cast<std::uint16_t>(mask);
+  }
+#endif
+  for (; x <= x_hi; ++x) {
+    const int i = x - x_lo;
+    const int d = static_cast<int>(row[x]) + row[x + 1] + row[x + 2] - row[x - 3] - row[x - 2] - row[x - 1];
+    D[i] = static_cast<std::int16_t>(d);
+    if (i % 8 == 0) hot[i / 8] = 0;
+    if (d >= t3 || d <= -t3) hot[i / 8] = static_cast<std::uint16_t>(hot[i / 8] | (3u << (2 * (i % 8))));
+  }
+  return blocks;
+}
+
 }  // namespace
+
+bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b, bool left_ok, bool right_ok, double bg_l, double bg_r,
+                    const WidthTable& widths, const BandScanConfig& cfg, std::vector<BandPoint>& out) {
+  // Internal steps: D(x) = sum(row[x..x+2]) - sum(row[x-3..x-1]), the change
+  // across the boundary between x-1 and x, at its local extremum; 4 px inside
+  // the run so that the levels either side of a step stay inside it.
+  constexpr int kMaxSteps = 8;
+  constexpr int kMaxRun = 2048;
+  int step_x[kMaxSteps + 2];
+  int n = 0;
+  step_x[n++] = a;
+  const int t3 = 3 * cfg.min_internal_step_dn;
+  const int x_lo = a + 4, x_hi = b - 4;  // D is evaluated on [x_lo, x_hi]
+  if (x_hi < x_lo || x_hi - x_lo >= kMaxRun) return false;
+  std::int16_t D[kMaxRun + 8];
+  std::uint16_t hot[kMaxRun / 8 + 1];
+  const int blocks = step_profile(row, row_width, x_lo, x_hi, t3, D, hot);
+  const int m = x_hi - x_lo + 1;
+  // Each step is the extremum of its cluster of consecutive same-sign
+  // positions where |D| reaches t3 (outside the cluster |D| is smaller).
+  int best_i = -1, best_abs = 0, last_i = -2, sign = 0;
+  auto close_cluster = [&] {
+    if (best_i >= 0 && n <= kMaxSteps) step_x[n++] = x_lo + best_i;
+    best_i = -1;
+  };
+  for (int k = 0; k < blocks; ++k) {
+    for (unsigned mask = hot[k]; mask != 0;) {
+      const int lane = __builtin_ctz(mask) / 2;
+      mask &= ~(3u << (2 * lane));
+      const int i = 8 * k + lane;
+      const int d = D[i];
+      const int sg = d > 0 ? 1 : -1;
+      if (i != last_i + 1 || sg != sign) close_cluster();
+      if (best_i < 0 || std::abs(d) > best_abs) {
+        best_i = i;
+        best_abs = std::abs(d);
+      }
+      last_i = i;
+      sign = sg;
+    }
+  }
+  close_cluster();
+  (void)m;
+  if (n == 1) return false;  // no internal step: one object
+  step_x[n++] = b;
+  const double bg = bg_l > 0.0 && bg_r > 0.0 ? 0.5 * (bg_l + bg_r) : std::max(bg_l, bg_r);
+  if (bg <= 0.0) return true;
+  auto level = [&](int x0, int x1) {  // mean over [x0, x1)
+    int sum = 0;
+    for (int x = x0; x < x1; ++x) sum += row[x];
+    return x1 > x0 ? static_cast<double>(sum) / (x1 - x0) : 0.0;
+  };
+  for (int i = 0; i + 1 < n; ++i) {
+    const int s0 = step_x[i], s1 = step_x[i + 1];
+    if (s1 - s0 < 2 * kEdge + 2) continue;
+    const bool outer_l = i == 0, outer_r = i + 2 == n;
+    if ((outer_l && !left_ok) || (outer_r && !right_ok)) continue;
+    const double inner = level(s0 + kEdge, s1 - kEdge);
+    if (inner > cfg.max_band_to_background * bg) continue;
+    // Each edge by the area of its profile between the two levels it separates.
+    double el, er;
+    if (outer_l) {
+      el = left_edge_subpixel(row, s0 - kEdge, s0 + kEdge - 1, bg_l, 0.5 * (row[s0 + kEdge] + row[s0 + kEdge + 1]));
+    } else {
+      const double u = 0.5 * (row[s0 - 4] + row[s0 - 3]), v = 0.5 * (row[s0 + 2] + row[s0 + 3]);
+      if (std::abs(u - v) < cfg.min_internal_step_dn) continue;
+      el = left_edge_subpixel(row, s0 - 2, s0 + 1, u, v);
+    }
+    if (outer_r) {
+      er = right_edge_subpixel(row, s1 - kEdge, s1 + kEdge - 1, bg_r, 0.5 * (row[s1 - kEdge - 1] + row[s1 - kEdge - 2]));
+    } else {
+      const double u = 0.5 * (row[s1 - 4] + row[s1 - 3]), v = 0.5 * (row[s1 + 2] + row[s1 + 3]);
+      if (std::abs(u - v) < cfg.min_internal_step_dn) continue;
+      er = right_edge_subpixel(row, s1 - 2, s1 + 1, v, u);
+    }
+    const double width = er - el;
+    const double cx = 0.5 * (el + er);
+    if (!(width > 0.0) || !widths.fits(cx, y, width)) continue;
+    out.push_back({Vec2(cx, y), width, static_cast<float>(inner / bg)});
+  }
+  return true;
+}
 
 BandScan scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg) {
   BandScan out;
@@ -106,7 +241,6 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
   const double wmax = widths.overall_max();
   if (wmax < 0.0) return;
   const int step = std::max(1, cfg.row_step);
-  constexpr int kEdge = 2;  // edge window: kEdge px either side of the crossing
   for (int y = 0; y < img.rows; y += step) {
     ++out.rows_scanned;
     const std::uint8_t* row = img.ptr<std::uint8_t>(y);
@@ -122,6 +256,8 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       const bool left_in = a >= kEdge + 3;
       const bool right_in = b <= W - kEdge - 3;
       if (left_in && right_in && w + 2 < wmin) continue;
+      // Narrower than any pipe could be here: not a pipe, nor one beside clutter.
+      if (left_in && right_in && w + 2 < widths.local_min(a, b, y)) continue;
       // Background beside each edge and the band's own level next to each edge.
       const double bg_l = left_in ? 0.5 * (row[a - kEdge - 1] + row[a - kEdge - 2]) : 0.0;
       const double bg_r = right_in ? 0.5 * (row[b + kEdge] + row[b + kEdge + 1]) : 0.0;
@@ -129,25 +265,37 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       const double in_r = 0.5 * (row[b - kEdge - 1] + row[b - kEdge - 2]);
       const bool left_ok = left_in && bg_l - in_l >= cfg.min_contrast_dn;
       const bool right_ok = right_in && bg_r - in_r >= cfg.min_contrast_dn;
-      if (!left_ok || !right_ok || w - 2 > wmax) {
+      auto push_edges = [&] {
         if (left_ok && in_l <= cfg.max_band_to_background * bg_l) {
           out.edges.push_back({Vec2(left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l), y), +1});
         }
         if (right_ok && in_r <= cfg.max_band_to_background * bg_r) {
           out.edges.push_back({Vec2(right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r), y), -1});
         }
+      };
+      // A run with internal steps is more than one object (the pipe before
+      // or beside dark clutter): the bands are the parts between the steps.
+      // Its outer edges, and those of any run that is not a band, serve the
+      // single-edge fallback of the pipe locator.
+      // A run wider than three of the widest bands is a horizontal structure
+      // (the monkey board): not split, a pipe before it shows above and below.
+      if ((w <= 3.0 * wmax && split_dark_run(row, W, y, a, b, left_ok, right_ok, bg_l, bg_r, widths, cfg, out.points)) ||
+          !left_ok || !right_ok || w - 2 > wmax) {
+        push_edges();
         continue;
       }
       int inner = 0;
       for (int k = a + kEdge; k < b - kEdge; ++k) inner += row[k];
       const double bg = 0.5 * (bg_l + bg_r);
       const double darkness = inner / (static_cast<double>(b - a - 2 * kEdge) * bg);
-      if (darkness > cfg.max_band_to_background) continue;
       const double el = left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l);
       const double er = right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r);
       const double width = er - el;
       const double cx = 0.5 * (el + er);
-      if (!widths.fits(cx, y, width)) continue;
+      if (darkness > cfg.max_band_to_background || !widths.fits(cx, y, width)) {
+        push_edges();
+        continue;
+      }
       out.points.push_back({Vec2(cx, y), width, static_cast<float>(darkness)});
     }
   }

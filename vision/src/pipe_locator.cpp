@@ -5,6 +5,10 @@
 
 #include <Eigen/SVD>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -84,6 +88,32 @@ int ransac_iterations_needed(double inlier_share) {
   return std::max(8, static_cast<int>(std::ceil(std::min(n, 1e6))));
 }
 
+// How many of the points (xs[i], ys[i]) lie within tol of x = a + b y: the
+// inner loop of the 2-D RANSAC, four points per step with SSE2.
+int count_near(const float* xs, const float* ys, int n, float a, float b, float tol) {
+  int count = 0, i = 0;
+#if defined(__SSE2__)
+  const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(b), vt = _mm_set1_ps(tol), sign = _mm_set1_ps(-0.0f);
+  __m128i acc = _mm_setzero_si128();
+  for (; i + 4 <= n; i += 4) {
+    const __m128 r = _mm_sub_ps(_mm_loadu_ps(xs + i), _mm_add_ps(va, _mm_mul_ps(vb, _mm_loadu_ps(ys + i))));
+    // A true lane of the compare is all ones, -1 as an integer.
+    acc = _mm_sub_epi32(acc, _mm_castps_si128(_mm_cmplt_ps(_mm_andnot_ps(sign, r), vt)));
+  }
+  alignas(16) int lanes[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(lanes), acc);
+  count = lanes[0] + lanes[1] + lanes[2] + lanes[3];
+#endif
+  for (; i < n; ++i) {
+    if (std::abs(xs[i] - (a + b * ys[i])) < tol) ++count;
+  }
+  return count;
+}
+
+// Stereo points per image of a band pair: a coarse pass, then the final fit.
+constexpr int kCoarsePoints = 20;
+constexpr int kFinePoints = 160;
+
 PipeResult refuse(PipeStatus s, std::string reason) {
   PipeResult r;
   r.status = s;
@@ -101,6 +131,7 @@ struct PipeLocator::Candidate {
   Vec3 axis_dir0 = Vec3::UnitZ();
   long inliers = 0;
   long total = 0;
+  double grab_sigma_m = 0.0;  // standard error of the fitted axis where it crosses the plane
   PlaneIntersectionStatus plane = PlaneIntersectionStatus::invalid_input;
   const char* why = "";  // the check a rejected candidate failed
   bool consistent = false;  // the pair is one pipe of the expected diameter in view (maybe outside the workspace)
@@ -198,34 +229,38 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
   std::vector<char> used(pts.size(), 0);
   XorShift rng{0x9E3779B97F4A7C15ULL};
   std::vector<int> inl;
+  std::vector<int> free_idx;
+  std::vector<float> fx, fy;  // the free points, contiguous for the inlier count
   for (int k = 0; k < cfg_.max_lines_per_image; ++k) {
-    std::vector<int> free_idx;
+    free_idx.clear();
+    fx.clear();
+    fy.clear();
     for (std::size_t i = 0; i < pts.size(); ++i) {
-      if (!used[i]) free_idx.push_back(static_cast<int>(i));
+      if (used[i]) continue;
+      free_idx.push_back(static_cast<int>(i));
+      fx.push_back(static_cast<float>(pts[i].x()));
+      fy.push_back(static_cast<float>(pts[i].y()));
     }
-    if (static_cast<int>(free_idx.size()) < cfg_.min_line_points) return;
+    const int n_free = static_cast<int>(free_idx.size());
+    if (n_free < cfg_.min_line_points) return;
     int best_count = 0;
     double best_a = 0, best_b = 0;
     int needed = cfg_.ransac_iterations;
     for (int it = 0; it < needed; ++it) {
-      const Vec2& p = pts[static_cast<std::size_t>(free_idx[static_cast<std::size_t>(rng.below(static_cast<int>(free_idx.size())))])];
-      const Vec2& q = pts[static_cast<std::size_t>(free_idx[static_cast<std::size_t>(rng.below(static_cast<int>(free_idx.size())))])];
-      const double dy = q.y() - p.y();
+      const int ip = rng.below(n_free), iq = rng.below(n_free);
+      const double dy = fy[static_cast<std::size_t>(iq)] - fy[static_cast<std::size_t>(ip)];
       if (std::abs(dy) < 20.0) continue;
-      const double b = (q.x() - p.x()) / dy;
+      const double b = (fx[static_cast<std::size_t>(iq)] - fx[static_cast<std::size_t>(ip)]) / dy;
       if (std::abs(b) > cfg_.max_image_slope) continue;
-      const double a = p.x() - b * p.y();
+      const double a = fx[static_cast<std::size_t>(ip)] - b * fy[static_cast<std::size_t>(ip)];
       const double tol = cfg_.line_inlier_px * std::sqrt(1.0 + b * b);
-      int count = 0;
-      for (int i : free_idx) {
-        const Vec2& s = pts[static_cast<std::size_t>(i)];
-        if (std::abs(s.x() - (a + b * s.y())) < tol) ++count;
-      }
+      const int count = count_near(fx.data(), fy.data(), n_free, static_cast<float>(a), static_cast<float>(b),
+                                   static_cast<float>(tol));
       if (count > best_count) {
         best_count = count;
         best_a = a;
         best_b = b;
-        needed = std::min(needed, ransac_iterations_needed(static_cast<double>(count) / free_idx.size()));
+        needed = std::min(needed, ransac_iterations_needed(static_cast<double>(count) / n_free));
       }
     }
     if (best_count < cfg_.min_line_points) return;
@@ -275,6 +310,17 @@ void PipeLocator::mark_open_ends(const BandScan& scan, std::vector<Line2>& lines
     };
     line.top_open = !top || top->centre_px.y() < margin || at_side(*top);
     line.bottom_open = !bottom || bottom->centre_px.y() > h - 1.0 - margin || at_side(*bottom);
+  }
+}
+
+void PipeLocator::set_darkness(const BandScan& scan, std::vector<Line2>& lines) {
+  std::vector<float> v;
+  for (Line2& line : lines) {
+    v.clear();
+    for (int i : line.inliers) v.push_back(scan.points[static_cast<std::size_t>(i)].darkness);
+    if (v.empty()) continue;
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+    line.darkness = v[v.size() / 2];
   }
 }
 
@@ -340,7 +386,7 @@ bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, int
 
 bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& scan_l,
                            const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m,
-                           Candidate& out) const {
+                           int per_image, Candidate& out) const {
   std::vector<Vec3> pts;
   pts.reserve(ll.inliers.size() + lr.inliers.size());
   // Where each point came from, for the width checks: index into scan_l.points
@@ -353,7 +399,13 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     pts.push_back(p);
     from_left.push_back(left_index);
   };
-  // Quick rejection first: the line pair's middle point must be a point of the region.
+  // Quick rejections first: the two bands equally dark, and the line pair's
+  // middle point a point of the region.
+  if (ll.darkness > 0.0f && lr.darkness > 0.0f &&
+      std::max(ll.darkness, lr.darkness) > cfg_.max_darkness_ratio * std::min(ll.darkness, lr.darkness)) {
+    out.why = "bands of different darkness";
+    return false;
+  }
   {
     const double ym = 0.5 * (ll.y_min + ll.y_max);
     const Vec2 l(ll.a + ll.b * ym, ym);
@@ -383,10 +435,13 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       return false;
     }
   }
-  // At most about 160 stereo points per image: the line fit gains little
-  // from more, and each costs a triangulation.
-  const std::size_t stride_l = std::max<std::size_t>(1, ll.inliers.size() / 160);
-  const std::size_t stride_r = std::max<std::size_t>(1, lr.inliers.size() / 160);
+  // At most about per_image stereo points per image (160 for the final fit:
+  // it gains little from more, and each costs a triangulation; about 20 for
+  // the coarse pass that turns most wrong pairs away cheaply). The point
+  // counts required scale with it.
+  const std::size_t stride_l = std::max<std::size_t>(1, ll.inliers.size() / static_cast<std::size_t>(per_image));
+  const std::size_t stride_r = std::max<std::size_t>(1, lr.inliers.size() / static_cast<std::size_t>(per_image));
+  const long min_points = std::max<long>(6, static_cast<long>(cfg_.min_3d_points) * std::min(per_image, kFinePoints) / kFinePoints);
   for (std::size_t k = 0; k < ll.inliers.size(); k += stride_l) {
     const int i = ll.inliers[k];
     const Vec2& l = il[static_cast<std::size_t>(i)];
@@ -404,7 +459,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     add(l, r, -1 - i);
   }
   out.total = static_cast<long>(pts.size());
-  if (out.total < cfg_.min_3d_points) {
+  if (out.total < min_points) {
     out.why = "too few stereo points";
     return false;
   }
@@ -433,7 +488,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       needed = std::min(needed, ransac_iterations_needed(static_cast<double>(best) / n));
     }
   }
-  if (best < cfg_.min_3d_points) {
+  if (best < min_points) {
     out.why = "too few points on one 3-D line";
     return false;
   }
@@ -473,7 +528,9 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     if (expected > 0.0) ratios[side].push_back(measured / expected);
   }
   double ratio_sum = 0.0;
-  for (auto& r : ratios) {
+  double side_ratio[2] = {0.0, 0.0};
+  for (int side = 0; side < 2; ++side) {
+    auto& r = ratios[side];
     if (r.size() < 5) {
       out.why = "too few width samples";
       return false;
@@ -485,6 +542,13 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       return false;
     }
     ratio_sum += ratio;
+    side_ratio[side] = ratio;
+  }
+  // Both images measure the same pipe: a band that takes in a sliver of the
+  // clutter behind it in one image is wider there, and its centre off.
+  if (std::abs(side_ratio[0] - side_ratio[1]) > cfg_.max_width_ratio_gap) {
+    out.why = "the images measure different diameters";
+    return false;
   }
   out.diameter_m = 0.5 * ratio_sum * cfg_.pipe_diameter_m;
   out.consistent = true;  // a pipe of the right diameter, wherever it crosses the plane
@@ -500,6 +564,19 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   }
   out.grab_point_m = hit.point;
   out.axis_point0 = hit.point;
+  // The fitted line's lateral standard error at the grab point: the point
+  // noise over sqrt(n) at the points' centroid, growing with the distance of
+  // the grab point from it along the axis (a pipe seen only above or below
+  // the plane is extrapolated).
+  {
+    const Vec3& c = out.axis1.point;
+    const Vec3& d = out.axis1.direction;
+    double spread = 0.0;
+    for (const Vec3& p : inl) spread += std::pow(d.dot(p - c), 2);
+    const double tg = d.dot(base_to_torso(theta1_rad, hit.point) - c);
+    const double n_in = static_cast<double>(inl.size());
+    out.grab_sigma_m = out.axis1.rms_residual_m * std::sqrt(1.0 / n_in + tg * tg / std::max(spread, 1e-12));
+  }
   // The grab point must be where pipes are presented (the workspace in {0}).
   const Vec3& g = hit.point;
   out.why = "grab point outside the workspace";
@@ -536,6 +613,7 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     for (const BandPoint& p : scans[s].points) ideal[s].push_back(undistort_observed(model_, side, p.centre_px));
     fit_lines(ideal[s], lines[s]);
     mark_open_ends(scans[s], lines[s]);
+    set_darkness(scans[s], lines[s]);
   }
   PipeResult result;
   result.band_points_left = static_cast<int>(scans[0].points.size());
@@ -559,7 +637,16 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     Candidate c;
     c.left_line = li;
     c.right_line = ri;
-    bool ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, c);
+    // The coarse pass decides; the fine one fits the axis of a candidate in
+    // the workspace (a pipe outside it only needs its rough place, for the
+    // uniqueness check below).
+    bool ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kCoarsePoints, c);
+    if (ok) {
+      c = Candidate{};
+      c.left_line = li;
+      c.right_line = ri;
+      ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kFinePoints, c);
+    }
     if (c.consistent && !from_edges) objects.push_back(c);
     if (ok && from_edges && !dark_along_axis(*imgs[0], *imgs[1], scans[0].threshold_dn, scans[1].threshold_dn, c.axis1)) {
       ok = false;
@@ -669,12 +756,14 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
   }
   result.grab_point_m = c.grab_point_m;
   // Confidence: the share of triangulated points on the axis, how many there
-  // are (100 or more is a well-supported line), and the residual against a
-  // 2 mm scale (the point noise of a clean detection is well below it).
+  // are (100 or more is a well-supported line), and how well the grab point
+  // is pinned: the axis' standard error there against a 0.5 mm scale (a clean
+  // detection: well under 0.2 mm; the point noise and the extrapolation of a
+  // pipe seen on one side of the plane only both enter through it).
   const double share = static_cast<double>(c.inliers) / std::max<long>(1, c.total);
   const double support = std::min(1.0, static_cast<double>(c.inliers) / 100.0);
-  const double resid = 1.0 / (1.0 + std::pow(c.axis1.rms_residual_m / 0.002, 2));
-  result.confidence = share * support * resid;
+  const double pinned = 1.0 / (1.0 + std::pow(c.grab_sigma_m / 0.0005, 2));
+  result.confidence = share * support * pinned;
   if (result.confidence < cfg_.min_confidence) {
     result.status = PipeStatus::low_confidence;
     char buf[96];

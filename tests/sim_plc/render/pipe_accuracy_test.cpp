@@ -113,12 +113,13 @@ TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndTh
   ASSERT_GT(found, 0);
   const double mean = sum / found;
   std::printf("grab point error over %d of %d poses: mean %.2f mm, max %.2f mm\n", found, n, mean * 1e3, worst * 1e3);
-  // Measured 431 of 500 (the rest refused with a reason, none wrong). Most
-  // misses are grab points at x0 = 0.35-0.45 m with the torso turned, where
-  // in one image the pipe stands before the scenario's dark 114 mm stand at
-  // x0 = 0.64 m and the right image border: the band pair fails the checks
-  // and the single-edge fallback finds no hidden edge to confirm it.
-  EXPECT_GE(found, 425);
+  // Measured 487 of 500 (mean 0.54 mm, max 5.2 mm); over five other pose
+  // seeds 474-487, max 2.9-19.4 mm. The misses are refused with a reason,
+  // none wrong: in one image the pipe covers a stand as dark as itself
+  // (the default world's 73 mm stands at x0 = -0.62 and -0.71 m, and the
+  // 114 mm one at 0.64 m) so closely that neither of its edges shows, or it
+  // leaves the image after too few rows.
+  EXPECT_GE(found, 475);
   EXPECT_LT(mean, 0.01);
   EXPECT_LT(worst, 0.03);
 }

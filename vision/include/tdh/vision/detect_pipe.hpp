@@ -33,6 +33,9 @@ struct WidthTable {
   }
   // Smallest and largest width anywhere (for the scan's cheap first test).
   float overall_min() const;
+  // Smallest width of a band centred anywhere in [x0, x1] on row y (1e9 when
+  // no pipe can appear there).
+  float local_min(int x0, int x1, int y) const;
   float overall_max() const;
 };
 
@@ -43,6 +46,12 @@ struct BandScanConfig {
   // band is at most this share of the background beside it. Lighter tubing
   // of a plausible width (albedo 0.35 against the pipe's 0.12) is not a pipe.
   double max_band_to_background = 0.35;
+  // A dark run that is not one band (the pipe in front of, or beside, dark
+  // clutter) is split at its internal steps: a change of at least this many
+  // DN between the 3-pixel means either side of a point. Shading inside one
+  // object changes by 1-2 DN per pixel; the noise of a 3-pixel mean is about
+  // 1.2 DN at the default 2 DN.
+  int min_internal_step_dn = 10;
   ExposureLimits exposure;
 };
 
@@ -71,6 +80,14 @@ struct BandScan {
 // Reusable output storage keeps a detection loop free of allocations.
 BandScan scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg = {});
 void scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out);
+
+// The bands inside one dark run [a, b) of a row that is not itself a band:
+// the parts between its internal steps (and its outer edges when they have
+// contrast) whose width fits and whose level is pipe-dark against the
+// background beside the run. Appends to `out` and returns whether the run has
+// internal steps at all (false: it is one object); for scan_dark_bands and tests.
+bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b, bool left_ok, bool right_ok, double bg_l, double bg_r,
+                    const WidthTable& widths, const BandScanConfig& cfg, std::vector<BandPoint>& out);
 
 // Sub-pixel edge of a dark run by the area of its edge profile: over a window
 // [x0, x1] the covered fraction of each pixel is (bg - v) / (bg - dark), and

@@ -31,6 +31,7 @@ struct PipeLocatorConfig {
   double pipe_diameter_m = 0.073;
   double width_tolerance = 0.15;     // band width window around the model's prediction
   double diameter_tolerance = 0.12;  // |measured / expected - 1| of the 3-D diameter check
+  double max_width_ratio_gap = 0.05; // ...and at most this apart between the two images
   // Where a pipe can be seen, in the torso frame {1} (the cameras turn with
   // the torso): |x1|, forward z1 and height z0 = -y1. Bounds the expected band
   // widths and the stereo points.
@@ -51,7 +52,10 @@ struct PipeLocatorConfig {
   double max_image_slope = 0.6;      // |dx/dy| of a centre line
   double min_line_span_px = 80.0;    // rows covered by a centre line
   double min_hidden_step_dn = 7.0;   // a single-edge band's hidden edge: mean step from pipe to clutter
-  double end_tolerance_px = 14.0;    // a band's closed end seen at rows this far apart in the two images: not one pipe
+  double end_tolerance_px = 14.0;
+  // One pipe is equally dark in both images (the cameras see the same side
+  // of it): band levels differing by more than this factor are two objects.
+  double max_darkness_ratio = 1.4;    // a band's closed end seen at rows this far apart in the two images: not one pipe
   int ransac_iterations = 64;
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
   int min_3d_points = 60;
@@ -108,17 +112,22 @@ class PipeLocator {
     // Whether the band runs out of the image at its top / bottom end (or
     // off a side border there); a closed end is the pipe's end or an occluder.
     bool top_open = true, bottom_open = true;
+    // Median level across the band relative to the background beside it;
+    // 0 for a band made from single edges (no level measured).
+    float darkness = 0.0f;
     std::vector<int> inliers;  // indices into the image's points
   };
   struct Candidate;
 
   void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines) const;
   void mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const;
+  static void set_darkness(const BandScan& scan, std::vector<Line2>& lines);
   void edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
                         const cv::Mat& bad_img, std::vector<BandPoint>& out, std::vector<double>& hidden_step) const;
   bool dark_along_axis(const cv::Mat& left, const cv::Mat& right, int thr_left, int thr_right, const LineFit& axis1) const;
   bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
-                const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, Candidate& out) const;
+                const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, int per_image,
+                Candidate& out) const;
   bool triangulate_ideal(const Vec2& l, const Vec2& r, Vec3& p1) const;
   double expected_row_width(const Vec3& p1, const Vec3& axis1, double slope, int side) const;
   bool in_region(const Vec3& p1) const;
