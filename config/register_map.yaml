@@ -405,7 +405,7 @@ register_map:
       range: [0, 65535]
       initial: 0
       update: every PLC scan
-      description: Increment with every new encoder sample; the box time-stamps the sample when the write arrives.
+      description: Increment with every new encoder sample (once per scan). Without encoder_time the box times samples by fitting the counter to the scan period under their arrivals.
     - name: encoder_time
       address: 12
       type: u32
@@ -414,7 +414,7 @@ register_map:
       access: RW
       range: [0, 4294967.294]
       update: every PLC scan (optional)
-      description: PLC clock of the encoder sample (ms). Optional; if written, the box uses the differences between samples to reduce network jitter.
+      description: PLC clock (ms) of the scan that latched this encoder sample. Optional; if written, the box times every sample by it (clock offset from the earliest arrivals), which removes network jitter and survives skipped or stretched scans; otherwise it fits the counter to a fixed scan period.
     - name: gripper_height
       address: 14
       type: i32
@@ -536,7 +536,7 @@ can:
       direction: rx
       dlc: 8
       period_ms: 10
-      description: Encoder feedback (0.2 mrad, 0.5 mm steps) with its sample counter; the box time-stamps the sample at reception.
+      description: Encoder feedback (0.2 mrad, 0.5 mm steps) with its sample counter; the box times the samples by the counter (one per scan at a fixed period) under their arrivals.
       signals:
         - {name: encoder_theta1, start_bit: 0, length: 16, scale: 0.0002, unit: rad}
         - {name: encoder_d2, start_bit: 16, length: 16, scale: 0.0005, unit: m}

@@ -74,8 +74,9 @@ filter:
     # How old the encoder values are when the PLC's write of them leaves: the
     # encoders' latency plus the PLC's output delay (a program that writes a
     # scan's outputs at the start of the next scan adds one scan period).
-    # The soft PLC: 4 ms encoders + one 10 ms scan. Samples are stamped by
-    # the PLC's scan line fitted to their arrivals (encoder_clock.hpp).
+    # The soft PLC: 4 ms encoders + one 10 ms scan. Samples are timed by
+    # the PLC's clock (encoder_time) when it writes one, else by its scan
+    # line fitted to their arrivals (encoder_clock.hpp).
     latency_s: 0.014
 
 # Online health.
@@ -102,6 +103,8 @@ calibration:
   samples_dir: /var/lib/tdh-vision/calibration   # raw samples, CSV in the tdh-calib schema
   estimate_k2: true
   estimate_arm_sag: true     # arm sag (thesis 6.1.5) estimated with the cameras, linear in d2
+  encoder_fit_samples: 3     # a frame's joints: a line through this many encoder samples either side
+  max_pending_s: 0.5         # a frame waits this long at most for the samples after it
 
 logging:
   level: info                # trace, debug, info, warn, error

@@ -23,9 +23,7 @@ rm -rf "$out" && mkdir -p "$out"
 cat docs/accuracy/README.md
 echo
 echo "## Closed loop: tdh-simplc + tdh-vision run on 127.0.0.1, no model, in-situ calibration, 10 pipes"
-# The sweep runs at row_speed_fraction 0.15: at the scenario's 0.5 the in-situ
-# samples carry a motion/timing error and the PLC rejects the model (issue 7, open).
 TDH_SOURCE_DIR="$PWD" TDH_VISION="$build/app/tdh-vision/tdh-vision" TDH_REGS="$build/app/tdh-regs/tdh-regs" \
-  TDH_SIMPLC="$build/sim_plc/plc/tdh-simplc" PYTHONDONTWRITEBYTECODE=1 \
+  TDH_SIMPLC="$build/sim_plc/plc/tdh-simplc" TDH_CALIB="$build/app/tdh-calib/tdh-calib" PYTHONDONTWRITEBYTECODE=1 \
   /usr/bin/python3 tests/integration/service/closed_loop.py --scenario config/scenarios/default.yaml \
-  --calib-row-speed 0.15 --pipes 10 --min-grabs 9 --port 15490 --out "$out/closed_loop"
+  --pipes 10 --min-grabs 9 --max-oracle-ratio 1.10 --port 15490 --out "$out/closed_loop"

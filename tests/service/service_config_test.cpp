@@ -26,7 +26,8 @@ model: {path: /tmp/m.yaml}
 robot: {a3_m: 1.2, theta3_grab_deg: -80, limits: {d2_m: [0.2, 1.5]}}
 filter: {lead_s: 0.03, meas_sigma_m: 0.004, encoder_history: {capacity: 64}}
 health: {camera_timeout_s: 0.05, epipolar: {degrade_px: 3.0, recover_px: 2.0}}
-calibration: {led_heights_m: [0.1, 0.2, 0.3], target_frames: 900, samples_dir: /tmp/s}
+calibration: {led_heights_m: [0.1, 0.2, 0.3], target_frames: 900, samples_dir: /tmp/s, encoder_fit_samples: 2,
+              max_pending_s: 0.3}
 logging: {level: debug, repeat_interval_s: 5}
 )");
   EXPECT_DOUBLE_EQ(c.camera.timeout_s, 0.05);
@@ -40,6 +41,8 @@ logging: {level: debug, repeat_interval_s: 5}
   EXPECT_DOUBLE_EQ(c.health.epipolar.degrade_px, 3.0);
   EXPECT_EQ(c.calibration.session.led_heights_m.size(), 3u);
   EXPECT_EQ(c.calibration.session.target_frames, 900);
+  EXPECT_EQ(c.calibration.encoder_fit_samples, 2u);
+  EXPECT_DOUBLE_EQ(c.calibration.max_pending_s, 0.3);
   EXPECT_EQ(c.logging.level, "debug");
 }
 
@@ -60,6 +63,10 @@ TEST(ServiceConfig, ErrorsNameTheFileAndTheKey) {
   EXPECT_NE(message("calibration: {led_heights_m: [0.1, 0.1]}\n").find("calibration.led_heights_m"),
             std::string::npos);
   EXPECT_NE(message("health: {camera_timeout_s: 0}\n").find("health.camera_timeout_s"), std::string::npos);
+  EXPECT_NE(message("calibration: {encoder_fit_samples: 0}\n").find("calibration.encoder_fit_samples"),
+            std::string::npos);
+  EXPECT_NE(message("calibration: {encoder_fit_samples: 2.5}\n").find("calibration.encoder_fit_samples"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -76,5 +76,70 @@ TEST(EncoderClock, APlcRestartOrALongSilenceStartsTheFitAgain) {
   EXPECT_EQ(clock.samples(), 1u);
 }
 
+// The soft PLC's scan clock after an overrun: the missed deadlines are
+// skipped, so the counter goes on by one while the time jumps by several scans.
+struct StallingPlc : Plc {
+  long stall_at = 1000, skipped = 10;  // a 100 ms stall
+  double scan_time(long k) const { return t0_s + period_s * static_cast<double>(k >= stall_at ? k + skipped : k); }
+  double sample_time_k(long k) const { return scan_time(k) - latency_s; }
+  double arrival_k(long k) {
+    last_s = std::max(last_s, scan_time(k) + transport_s + jitter(gen));
+    return last_s;
+  }
+};
+
+TEST(EncoderClock, SkippedScansMoveTheCounterLineWithinAFewSamples) {
+  StallingPlc plc;
+  EncoderClockConfig cfg;
+  cfg.latency_s = plc.latency_s;
+  EncoderClock clock(cfg);
+  double worst_after = 0.0, worst_during = 0.0;
+  for (long k = 0; k < 2000; ++k) {
+    const double e = std::abs(clock.stamp(plc.arrival_k(k), static_cast<std::uint32_t>(k)) - plc.sample_time_k(k));
+    if (k < 300) continue;
+    if (k >= plc.stall_at && k < plc.stall_at + 20) {
+      worst_during = std::max(worst_during, e);
+    } else {
+      worst_after = std::max(worst_after, e);
+    }
+  }
+  // The old line would put every sample of the next 2.5 s 100 ms early; it is
+  // laid again after regrid_samples (8) late ones.
+  std::printf("stall of 100 ms: worst %.1f ms in the 20 samples after it, %.2f ms elsewhere\n", 1e3 * worst_during,
+              1e3 * worst_after);
+  EXPECT_LT(worst_after, 0.003);
+  EXPECT_NEAR(clock.period_s(), 0.010, 2e-4);
+}
+
+TEST(EncoderClock, ThePlcsOwnClockTimesEverySampleThroughStallsAndWraps) {
+  StallingPlc plc;
+  EncoderClockConfig cfg;
+  cfg.latency_s = 0.0003 + plc.latency_s;  // transport floor + encoder, from the PLC clock of the measurement
+  EncoderClock clock(cfg);
+  // The PLC's clock runs 4294950 s ahead of the box's (its u32 ms register
+  // wraps 17 s into the run) and stamps the scan it latched the sample in.
+  const double plc_offset = 4294950.0 - plc.t0_s, wrap = 4294967.296;
+  double worst = 0.0, sum = 0.0;
+  long n = 0;
+  for (long k = 0; k < 3000; ++k) {
+    const double plc_time = std::fmod(plc.scan_time(k) + plc_offset, wrap);
+    const double t = clock.stamp(plc.arrival_k(k), static_cast<std::uint32_t>(k), plc_time);
+    EXPECT_TRUE(clock.using_plc_time());
+    if (k < 300) continue;
+    const double e = std::abs(t - plc.sample_time_k(k));
+    worst = std::max(worst, e);
+    sum += e;
+    ++n;
+  }
+  std::printf("PLC clock: stamp error mean %.3f ms, max %.3f ms (with a 100 ms stall and a wrap)\n",
+              1e3 * sum / static_cast<double>(n), 1e3 * worst);
+  EXPECT_LT(sum / static_cast<double>(n), 0.0005);
+  EXPECT_LT(worst, 0.0015);
+  // A PLC that leaves the register at a constant is not timing its samples.
+  EncoderClock counter_only(cfg);
+  for (long k = 0; k < 50; ++k) counter_only.stamp(10.0 + 0.01 * static_cast<double>(k), static_cast<std::uint32_t>(k), 0.0);
+  EXPECT_FALSE(counter_only.using_plc_time());
+}
+
 }  // namespace
 }  // namespace tdh::vision

@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+#include <random>
+
 namespace tdh::vision {
 namespace {
 
@@ -73,6 +77,47 @@ TEST(EncoderHistory, WrapsTheRingManyTimesWithoutLosingOrder) {
     ASSERT_EQ(a.status, EncoderLookup::interpolated) << t;
     EXPECT_NEAR(a.joints.theta1_rad, 0.1 * t, 1e-9);
   }
+}
+
+TEST(EncoderHistory, ALineThroughTheSamplesAroundAFrameAveragesTheEncodersTimingJitter) {
+  // The joint moves at 0.5 rad/s; each sample is stamped on the PLC's 10 ms
+  // grid but was measured up to a few ms off it (the encoders' latency
+  // jitter, 2 ms sigma): the two neighbours alone carry that error.
+  EncoderHistory h;
+  std::mt19937 gen(5);
+  std::normal_distribution<double> jitter(0.0, 0.002);
+  for (std::uint32_t k = 0; k < 200; ++k) {
+    const double grid = 0.01 * k, measured = grid + jitter(gen);
+    h.push(sample(grid, 0.5 * measured, k + 1));
+  }
+  double sum_near = 0.0, sum_fit = 0.0;
+  int n = 0;
+  for (double t = 0.2; t < 1.8; t += 0.0037) {
+    const EncoderAt near = h.at(t), fit = h.fitted_at(t, 3);
+    ASSERT_EQ(fit.status, EncoderLookup::interpolated);
+    sum_near += std::abs(near.joints.theta1_rad - 0.5 * t);
+    sum_fit += std::abs(fit.joints.theta1_rad - 0.5 * t);
+    EXPECT_NEAR(fit.joints.d2_m - fit.joints.theta1_rad, 0.8, 1e-9);  // every joint by the same line
+    ++n;
+  }
+  std::printf("mean error: neighbours %.3f mrad, 3 either side %.3f mrad\n", 1e3 * sum_near / n, 1e3 * sum_fit / n);
+  EXPECT_LT(sum_fit, 0.6 * sum_near);
+  // Three samples after the frame are needed: too_new until they are there.
+  EXPECT_EQ(h.fitted_at(1.975, 3).status, EncoderLookup::too_new);
+  EXPECT_EQ(h.fitted_at(1.955, 3).status, EncoderLookup::interpolated);
+  EXPECT_EQ(h.fitted_at(-0.1, 3).status, EncoderLookup::too_old);
+  EXPECT_EQ(h.fitted_at(1.975, 1).status, EncoderLookup::interpolated);  // 1: the neighbours, at()
+}
+
+TEST(EncoderHistory, TheFittedLookupRefusesSamplesAcrossAGap) {
+  EncoderHistoryConfig cfg;
+  cfg.max_gap_s = 0.1;
+  EncoderHistory h(cfg);
+  for (std::uint32_t k = 0; k < 10; ++k) h.push(sample(0.01 * k, 0.01 * k, k + 1));
+  for (std::uint32_t k = 0; k < 10; ++k) h.push(sample(1.0 + 0.01 * k, 1.0 + 0.01 * k, k + 20));
+  EXPECT_EQ(h.fitted_at(0.995, 3).status, EncoderLookup::gap);
+  EXPECT_EQ(h.fitted_at(1.045, 3).status, EncoderLookup::interpolated);
+  EXPECT_NEAR(h.fitted_at(1.045, 3).joints.theta1_rad, 1.045, 1e-9);
 }
 
 }  // namespace

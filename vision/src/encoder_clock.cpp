@@ -10,9 +10,35 @@ EncoderClock::EncoderClock(EncoderClockConfig cfg) : cfg_(cfg) {
   cfg_.window = std::max<std::size_t>(cfg_.window, 4);
   cfg_.min_samples = std::clamp<std::size_t>(cfg_.min_samples, 4, cfg_.window);
   cfg_.counter_bits = std::clamp(cfg_.counter_bits, 2u, 32u);
+  cfg_.regrid_samples = std::clamp<std::size_t>(cfg_.regrid_samples, 2, cfg_.window);
 }
 
-double EncoderClock::stamp(double arrival_s, std::uint32_t counter) {
+bool EncoderClock::stamp_plc(double arrival_s, double plc_time_s, double& t) {
+  if (!std::isfinite(plc_time_s)) return false;
+  if (std::isfinite(plc_last_raw_s_)) {
+    double d = plc_time_s - plc_last_raw_s_;
+    if (cfg_.plc_time_wrap_s > 0.0 && d < -0.5 * cfg_.plc_time_wrap_s) d += cfg_.plc_time_wrap_s;
+    const double gap = plc_window_.empty() ? 0.0 : arrival_s - (plc_window_.back().first + plc_window_.back().second);
+    // A clock that stands still is not written (or not a clock); one that
+    // jumps back, or a long silence, starts the offset afresh.
+    if (d == 0.0) return false;
+    if (d < 0.0 || d > cfg_.max_gap_s || gap > cfg_.max_gap_s) {
+      plc_window_.clear();
+    } else {
+      plc_unwrapped_s_ += d;
+    }
+  }
+  if (plc_window_.empty()) plc_unwrapped_s_ = plc_time_s;
+  plc_last_raw_s_ = plc_time_s;
+  plc_window_.emplace_back(plc_unwrapped_s_, arrival_s - plc_unwrapped_s_);
+  if (plc_window_.size() > cfg_.window) plc_window_.pop_front();
+  double offset = std::numeric_limits<double>::infinity();
+  for (const auto& p : plc_window_) offset = std::min(offset, p.second);
+  t = plc_unwrapped_s_ + offset;
+  return true;
+}
+
+double EncoderClock::stamp(double arrival_s, std::uint32_t counter, double plc_time_s) {
   const std::uint64_t modulus = std::uint64_t{1} << cfg_.counter_bits;
   counter = static_cast<std::uint32_t>(counter % modulus);
   if (!window_.empty()) {
@@ -24,6 +50,7 @@ double EncoderClock::stamp(double arrival_s, std::uint32_t counter) {
     if (delta > modulus / 2 || !std::isfinite(gap) || gap > cfg_.max_gap_s) {
       window_.clear();
       period_s_ = 0.0;
+      late_run_ = 0;
     } else {
       n_ += static_cast<double>(delta);
     }
@@ -34,14 +61,38 @@ double EncoderClock::stamp(double arrival_s, std::uint32_t counter) {
   if (window_.size() > cfg_.window) window_.pop_front();
   refit();
   double t = arrival_s;
-  if (period_s_ > 0.0) t = std::min(arrival_s, offset_s_ + period_s_ * n_);
+  if (period_s_ > 0.0) {
+    const double line = offset_s_ + period_s_ * n_;
+    // Later than the line by more than half a scan, sample after sample: the
+    // PLC skipped scans and its grid moved; lay the line through these.
+    late_run_ = arrival_s - line > 0.5 * period_s_ ? late_run_ + 1 : 0;
+    if (late_run_ >= cfg_.regrid_samples) {
+      window_.erase(window_.begin(), window_.end() - static_cast<std::ptrdiff_t>(late_run_));
+      late_run_ = 0;
+      refit();
+    }
+    if (period_s_ > 0.0) t = std::min(arrival_s, offset_s_ + period_s_ * n_);
+  }
+  double tp = 0.0;
+  used_plc_time_ = stamp_plc(arrival_s, plc_time_s, tp);
+  if (used_plc_time_) t = tp;
   last_stamp_s_ = t - cfg_.latency_s;
   return last_stamp_s_;
 }
 
 void EncoderClock::refit() {
+  const double previous = period_s_;
   period_s_ = 0.0;
-  if (window_.size() < cfg_.min_samples) return;
+  if (window_.size() < cfg_.min_samples) {
+    // Just after a regrid: the period is the PLC's still; only the offset moved.
+    if (previous > 0.0 && window_.size() >= 2) {
+      double offset = std::numeric_limits<double>::infinity();
+      for (const Point& p : window_) offset = std::min(offset, p.arrival_s - previous * p.n);
+      period_s_ = previous;
+      offset_s_ = offset;
+    }
+    return;
+  }
   const Point& first = window_.front();
   const Point& last = window_.back();
   if (!(last.n > first.n)) return;

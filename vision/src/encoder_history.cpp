@@ -98,4 +98,65 @@ EncoderAt EncoderHistory::at(double time_s) const {
   return r;
 }
 
+EncoderAt EncoderHistory::fitted_at(double time_s, std::size_t each_side) const {
+  if (each_side <= 1) return at(time_s);
+  EncoderAt r;
+  if (size_ == 0) return r;
+  r.age_s = time_s - newest().time_s;
+  if (time_s < oldest().time_s) {
+    r.status = EncoderLookup::too_old;
+    return r;
+  }
+  // The first sample newer than time_s.
+  std::size_t hi = size_;
+  {
+    std::size_t lo = 0, h = size_;
+    while (lo < h) {
+      const std::size_t mid = (lo + h) / 2;
+      if (nth(mid).time_s <= time_s)
+        lo = mid + 1;
+      else
+        h = mid;
+    }
+    hi = lo;
+  }
+  if (hi + each_side > size_) {
+    r.status = EncoderLookup::too_new;  // wait for the samples after it
+    return r;
+  }
+  if (hi < each_side) {
+    r.status = EncoderLookup::too_old;
+    return r;
+  }
+  const std::size_t first = hi - each_side, end = hi + each_side;
+  for (std::size_t i = first + 1; i < end; ++i) {
+    if (nth(i).time_s - nth(i - 1).time_s > cfg_.max_gap_s) {
+      r.status = EncoderLookup::gap;
+      return r;
+    }
+  }
+  // Least squares q = q0 + v (t - time_s) per joint; q0 is the answer.
+  double st = 0, stt = 0, n = 0;
+  double sq[3] = {0, 0, 0}, stq[3] = {0, 0, 0};
+  for (std::size_t i = first; i < end; ++i) {
+    const EncoderSample& s = nth(i);
+    const double dt = s.time_s - time_s;
+    const double q[3] = {s.joints.theta1_rad, s.joints.d2_m, s.joints.theta3_rad};
+    st += dt;
+    stt += dt * dt;
+    n += 1.0;
+    for (int k = 0; k < 3; ++k) {
+      sq[k] += q[k];
+      stq[k] += dt * q[k];
+    }
+  }
+  const double den = n * stt - st * st;
+  if (!(den > 0.0)) return at(time_s);
+  double q0[3];
+  for (int k = 0; k < 3; ++k) q0[k] = (stt * sq[k] - st * stq[k]) / den;
+  r.joints = {q0[0], q0[1], q0[2]};
+  r.status = EncoderLookup::interpolated;
+  return r;
+}
+
 }  // namespace tdh::vision

@@ -87,7 +87,8 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
 
 void parse_calibration(const config::YamlReader& r, CalibrationConfig& c) {
   r.reject_unknown_keys({"led_heights_m", "holdout_fraction", "target_frames", "max_frames", "min_fit_frames",
-                         "max_mae_m", "samples_dir", "estimate_k2", "estimate_arm_sag"});
+                         "max_mae_m", "samples_dir", "estimate_k2", "estimate_arm_sag", "encoder_fit_samples",
+                         "max_pending_s"});
   auto& s = c.session;
   if (r.has("led_heights_m")) {
     const auto n = r.child("led_heights_m").node().size();
@@ -106,6 +107,9 @@ void parse_calibration(const config::YamlReader& r, CalibrationConfig& c) {
   c.samples_dir = r.get_or<std::string>("samples_dir", c.samples_dir);
   c.estimate_k2 = r.get_or("estimate_k2", c.estimate_k2);
   c.estimate_arm_sag = r.get_or("estimate_arm_sag", c.estimate_arm_sag);
+  c.encoder_fit_samples =
+      static_cast<std::size_t>(r.get_or("encoder_fit_samples", static_cast<int>(c.encoder_fit_samples), {1, 20}));
+  c.max_pending_s = r.get_or("max_pending_s", c.max_pending_s, {0.05, 5.0});
 }
 
 void parse_logging(const config::YamlReader& r, LoggingConfig& l) {

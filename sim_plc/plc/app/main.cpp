@@ -210,7 +210,7 @@ int run(const Options& o) {
     clock.begin_work();
     const double t = monotonic_now_s();
     const VisionInput in = link->exchange(t, out);
-    out = plc.scan(t, in);
+    out = plc.scan(t, in, clock.deadline_s());
     if (o.freeze_heartbeat_at_s >= 0.0 && t - t0 >= o.freeze_heartbeat_at_s) {
       if (!frozen_heartbeat) {
         frozen_heartbeat = out.plc_heartbeat;

@@ -52,6 +52,7 @@ EncoderReading Encoders::read(double t_s) {
   }
   EncoderReading r;
   r.sample_time_s = t_s - latency;
+  r.read_time_s = t_s;
   Joints q = at(r.sample_time_s);
   if (cfg_.noise_counts > 0.0) {
     std::normal_distribution<double> n(0.0, cfg_.noise_counts);

@@ -31,7 +31,7 @@ bool SoftPlc::needs_vision() const {
   return n == "tripout" || n == "calibrate";
 }
 
-PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in) {
+PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in, double latch_s) {
   ScanRecord rec;
   rec.t_s = t_s;
   const double dt = std::max(t_s - t_prev_, 0.0);
@@ -56,7 +56,7 @@ PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in) {
   ctx.dt_s = dt;
   ctx.vision = in;
   ctx.gate = sup_.update(t_s, in);
-  ctx.encoders = enc_.read(t_s);
+  ctx.encoders = enc_.read(std::isfinite(latch_s) ? std::min(latch_s, t_s) : t_s);
   ctx.gripper = plant_.gripper();
   ctx.grab = plant_.take_grab_outcome();
   ctx.motion_at_rest = plant_.motion().at_rest();
@@ -159,7 +159,10 @@ PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in) {
   o.plc_heartbeat = ++heartbeat_;
   o.encoder = ctx.encoders.joints;
   o.encoder_counter = ctx.encoders.counter;
-  o.encoder_time_s = ctx.encoders.sample_time_s;
+  // The PLC knows when its scan latched the encoders (its cycle's nominal
+  // start), not when they measured (their latency and its jitter are
+  // theirs): encoder_time is the latch on the PLC's clock.
+  o.encoder_time_s = ctx.encoders.read_time_s;
   o.command = out.command;
   o.command_seq = out.command_seq;
   o.gripper_height_m = 0.0;

@@ -24,6 +24,7 @@ scenario, --fps the camera rate. Modbus TCP on --port stays on for the test's
 own status reads."""
 import argparse
 import csv
+import json
 import math
 import os
 import shutil
@@ -33,6 +34,8 @@ import tempfile
 import time
 
 from service_common import ROOT, check, fail, read, start_service, status_bits, stop, wait_port, write_config
+
+TDH_CALIB = os.environ.get("TDH_CALIB", "")
 
 TDH_SIMPLC = os.environ.get("TDH_SIMPLC", "")
 
@@ -102,6 +105,26 @@ def summarise_truth(truth):
     }
 
 
+def validate_against_truth(model, scenario, out):
+    """The model on the scenario's validation areas (one LED moved over R1-R3
+    while the torso turns; tdh-calib synth, the same true rig as the
+    simulator), next to the true rig triangulating the same pixels: the floor
+    for that pixel noise. {area: (model figures, true rig figures)}."""
+    data = os.path.join(out, "validation")
+    subprocess.run([TDH_CALIB, "synth", "--scenario", scenario, "--out", data], check=True, stdout=subprocess.DEVNULL)
+    result = {}
+    for name in sorted(os.listdir(data)):
+        if not (name.startswith("val_") and name.endswith(".csv")):
+            continue
+        figures = []
+        for m in (model, os.path.join(data, "truth.yaml")):
+            p = subprocess.run([TDH_CALIB, "eval", "--model", m, "--samples", os.path.join(data, name), "--json"],
+                               check=True, capture_output=True, text=True)
+            figures.append(json.loads(p.stdout))
+        result[name[4:-4]] = tuple(figures)
+    return result
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenario", default=os.path.join(ROOT, "config", "scenarios", "default.yaml"))
@@ -114,6 +137,9 @@ def main():
     ap.add_argument("--calib-row-speed", type=float, default=None,
                     help="run the calibration sweep at this plc.calibration.row_speed_fraction (a scenario copy)")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--max-oracle-ratio", type=float, default=None,
+                    help="after the in-situ calibration, check the installed model on the default world's validation "
+                         "areas (tdh-calib synth, true positions): mean error at most this times the true rig's")
     ap.add_argument("--plc-vision", default=None, help="tdh-simplc's --vision URL (default tcp://127.0.0.1:PORT)")
     ap.add_argument("--service-set", action="append", default=[], metavar="KEY.PATH=VALUE",
                     help="override a key of the service's vision.yaml (VALUE parsed as YAML); repeatable")
@@ -150,6 +176,7 @@ def main():
     proc = start_service(cfg, vision_log)
     t_start = time.time()
     acc = None
+    validation = None
     try:
         if not wait_port(a.port, a.start_timeout):
             fail("tdh-vision run does not serve on %d" % a.port)
@@ -158,7 +185,8 @@ def main():
         else:
             check(not status_bits(a.port)["calibrated"], "starts with no model")
             t_cal = time.time()
-            rc = simplc(["--scenario", calib_scenario, "--program", "calibrate"], a.port, shm,
+            rc = simplc(["--scenario", calib_scenario, "--program", "calibrate", "--truth-log",
+                         os.path.join(out, "calibration_truth.csv")], a.port, shm,
                         os.path.join(out, "calibrate.log"), timeout=a.calib_timeout, vision_url=a.plc_vision,
                         fps=a.fps)
             if rc != 0:
@@ -169,6 +197,8 @@ def main():
             check(os.path.exists(os.path.join(out, "model.yaml")), "model installed at model.yaml")
             check(status_bits(a.port)["calibrated"], "calibrated after ACCEPT")
         acc = read(a.port, "accuracy_points", "accuracy_mae", "accuracy_max", "accuracy_rms")
+        if not a.model and a.max_oracle_ratio:
+            validation = validate_against_truth(os.path.join(out, "model.yaml"), a.scenario, out)
 
         truth = os.path.join(out, "truth.csv")
         t_trip = time.time()
@@ -191,6 +221,14 @@ def main():
         print("|---|---|---|---|---|")
         print(f"| {'refined (in situ)' if not a.model else 'given model'} | {v['accuracy_points']:.0f} | "
               f"{v['accuracy_mae']*1e3:.2f} | {v['accuracy_max']*1e3:.2f} | {v['accuracy_rms']*1e3:.2f} |")
+    if validation:
+        print()
+        print("| validation (true positions) | in-situ model mean mm | true rig mean mm | ratio | in-situ max mm |")
+        print("|---|---|---|---|---|")
+        for area, (m, o) in validation.items():
+            print(f"| {area} | {m['mae_ed_m']*1e3:.2f} | {o['mae_ed_m']*1e3:.2f} | {m['mae_ed_m']/o['mae_ed_m']:.3f} | "
+                  f"{m['max_ed_m']*1e3:.2f} |")
+        print()
     print(f"grabs: attempted {s['attempts']}, caught {s['caught']}, pipes racked {s['racked']} of {a.pipes}; "
           f"safety stops {s['safety_stops']} (tripout {trip_s:.1f} s, tdh-simplc exit {rc})")
     if s["misses_m"]:
@@ -206,6 +244,11 @@ def main():
     for l in summary:
         print("tdh-simplc", l.strip())
     print(f"total {time.time() - t_start:.1f} s; logs in {out}")
+    if validation:
+        for area, (m, o) in validation.items():
+            check(m["mae_ed_m"] <= a.max_oracle_ratio * o["mae_ed_m"],
+                  f"in-situ model on {area}: mean {m['mae_ed_m']*1e3:.2f} mm within {a.max_oracle_ratio:.2f} x "
+                  f"the true rig's {o['mae_ed_m']*1e3:.2f} mm")
     check(s["racked"] >= a.min_grabs, f"at least {a.min_grabs} of {a.pipes} pipes racked (got {s['racked']})")
 
 

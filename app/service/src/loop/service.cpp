@@ -27,7 +27,9 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <ctime>
+#include <deque>
 #include <filesystem>
 #include <future>
 #include <mutex>
@@ -207,6 +209,7 @@ class Service {
       handle_commands(now_s());
       poll_solve();
       if (got) process(frame);
+      if (!pending_calib_.empty()) drain_calibration_frames(now_s(), false);
       const double t2 = now_s();
       // The watchdogs run whether or not a frame came: camera-ok and
       // results-valid must drop within 100 ms of the last frame.
@@ -303,8 +306,14 @@ class Service {
     vision::EncoderSample s;
     s.joints = {t1.value, d2.value, t3.value};
     s.counter = c.code;
+    // The PLC's own clock of the sample, when it writes one (optional).
+    double plc_time_s = std::numeric_limits<double>::quiet_NaN();
+    if (map_->find(names::encoder_time)) {
+      const plc::Decoded et = snap.get(names::encoder_time);
+      if (et.valid()) plc_time_s = et.value;
+    }
     std::lock_guard lock(encoder_mutex_);
-    s.time_s = encoder_clock_.stamp(static_cast<double>(w.rx_time_ns) * 1e-9, s.counter);
+    s.time_s = encoder_clock_.stamp(static_cast<double>(w.rx_time_ns) * 1e-9, s.counter, plc_time_s);
     encoders_.push(s);
   }
 
@@ -329,6 +338,7 @@ class Service {
           handshake_.refuse(req->seq, CommandError::busy);
           return;
         }
+        pending_calib_.clear();
         auto sc = cfg_.calibration.session;
         if (req->param > 0) {
           // The parameter counts samples (LED detections); the session counts frames.
@@ -343,6 +353,7 @@ class Service {
         break;
       }
       case Command::calib_done: {
+        drain_calibration_frames(t, true);
         if (session_->done() != R::ok) {
           handshake_.refuse(req->seq, CommandError::not_allowed_now);
           return;
@@ -390,6 +401,7 @@ class Service {
         log_.change("calibration", "rejected");
         break;
       case Command::calib_abort:
+        pending_calib_.clear();
         session_->abort();
         handshake_.completed(req->seq);
         log_.change("calibration", "aborted");
@@ -475,6 +487,29 @@ class Service {
       spdlog::info("model healthy again: epipolar residual median {:.2f} px", epipolar_.status().median_px);
   }
 
+  // Calibration frames whose encoder samples have come: each takes the
+  // joints at its capture time from a line through the samples around it.
+  // A frame waits at most max_pending_s (final: no more waiting, at DONE).
+  void drain_calibration_frames(double t, bool final) {
+    while (!pending_calib_.empty()) {
+      const PendingCalibFrame& p = pending_calib_.front();
+      vision::EncoderAt q;
+      {
+        std::lock_guard lock(encoder_mutex_);
+        q = encoders_.fitted_at(p.capture_time_s, cfg_.calibration.encoder_fit_samples);
+      }
+      if (q.status == vision::EncoderLookup::too_new && !final && t - p.capture_time_s < cfg_.calibration.max_pending_s)
+        return;  // its samples are on their way
+      if (q.ok() && session_->state() == vision::CalibrationState::collecting) {
+        session_->add_frame(p.capture_time_s, q.joints, p.leds.left_px, p.leds.right_px);
+      } else if (!q.ok()) {
+        log_.repeat("calibration frame", std::string("dropped, no encoder samples around its capture time: ") +
+                                             vision::to_string(q.status));
+      }
+      pending_calib_.pop_front();
+    }
+  }
+
   void process(const StereoFrame& f) {
     const double t0 = now_s();
     pub_.capture_time_s = f.capture_time_s;
@@ -484,17 +519,17 @@ class Service {
     if (!q.ok()) log_.repeat("encoders", std::string("no joints at the capture time: ") + vision::to_string(q.status));
     pub_.have_result = false;
     if (session_->state() == vision::CalibrationState::collecting) {
-      // Calibration mode: LEDs instead of the pipe (thesis 3.6.2).
-      if (q.ok()) {
-        const int n = static_cast<int>(session_->config().led_heights_m.size());
-        const LedObservation leds = leds_->locate(f.left, f.right, n);
-        if (leds.ok) {
-          session_->add_frame(f.capture_time_s, q.joints, leds.left_px, leds.right_px);
-          if (model_) feed_epipolar(led_epipolar_px(leds));
-        } else {
-          log_.repeat("calibration frame", "LEDs not used: " + leds.why, spdlog::level::debug);
-        }
+      // Calibration mode: LEDs instead of the pipe (thesis 3.6.2). The frame
+      // waits for the encoder samples after it (drain_calibration_frames).
+      const int n = static_cast<int>(session_->config().led_heights_m.size());
+      LedObservation leds = leds_->locate(f.left, f.right, n);
+      if (leds.ok) {
+        if (model_) feed_epipolar(led_epipolar_px(leds));
+        pending_calib_.push_back({f.capture_time_s, std::move(leds)});
+      } else {
+        log_.repeat("calibration frame", "LEDs not used: " + leds.why, spdlog::level::debug);
       }
+      drain_calibration_frames(now_s(), false);
       pub_.processing_s = now_s() - t0;
       return;
     }
@@ -528,11 +563,13 @@ class Service {
     const bool left_ok = cam_fresh && camera_->left_ok();
     const bool right_ok = cam_fresh && camera_->right_ok();
     log_.flag("camera ok", cam_fresh, cam_fresh ? spdlog::level::info : spdlog::level::warn);
-    bool enc_fresh;
+    bool enc_fresh, plc_clock;
     {
       std::lock_guard lock(encoder_mutex_);
       enc_fresh = !encoders_.empty() && t - encoders_.newest().time_s <= cfg_.health.encoder_max_age_s;
+      plc_clock = encoder_clock_.using_plc_time();
     }
+    if (enc_fresh) log_.flag("encoder samples timed by the PLC clock (encoder_time)", plc_clock);
     const bool link = handshake_.plc_link_ok(t);
     const bool calibrating = session_->state() == vision::CalibrationState::collecting ||
                              session_->state() == vision::CalibrationState::solving;
@@ -641,6 +678,11 @@ class Service {
   std::mutex encoder_mutex_;
   vision::EncoderHistory encoders_;
   vision::EncoderClock encoder_clock_;  // guarded by encoder_mutex_ like encoders_
+  struct PendingCalibFrame {
+    double capture_time_s;
+    LedObservation leds;
+  };
+  std::deque<PendingCalibFrame> pending_calib_;  // loop thread only
   vision::EpipolarMonitor epipolar_;
   bool encoder_ok_ = false;
   double gripper_height_m_ = 0.0;

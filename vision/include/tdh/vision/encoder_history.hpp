@@ -59,6 +59,13 @@ class EncoderHistory {
   // (the encoders are sampled much faster than the joints change speed).
   // Extrapolation uses the slope of the two newest samples.
   EncoderAt at(double time_s) const;
+  // Joints at time_s from a straight line fitted, joint by joint, to the
+  // `each_side` samples before and after it (least squares): the encoders'
+  // own timing jitter and noise averaged out, for the in-situ calibration,
+  // which can wait for the samples after a frame. too_new until that many
+  // samples after time_s have arrived; gap when the samples used span more
+  // than max_gap_s between neighbours; each_side 1 is at().
+  EncoderAt fitted_at(double time_s, std::size_t each_side) const;
 
   std::size_t size() const { return size_; }
   bool empty() const { return size_ == 0; }

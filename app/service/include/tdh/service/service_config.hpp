@@ -69,6 +69,12 @@ struct CalibrationConfig {
   // Arm sag estimated with the cameras (thesis 6.1.5), linear in the
   // retraction and zero at the d2 joint limit (full extension).
   bool estimate_arm_sag = true;
+  // A calibration frame waits for the encoder samples after its capture time
+  // and takes its joints from a line through this many samples either side
+  // (encoder_history.hpp, fitted_at): interpolated, never extrapolated, with
+  // the encoders' timing jitter averaged. 1: the two neighbours only.
+  std::size_t encoder_fit_samples = 3;
+  double max_pending_s = 0.5;  // a frame still without its samples after this is dropped
 };
 
 struct LoggingConfig {

@@ -29,6 +29,7 @@ struct EncoderReading {
   Joints joints;             // quantised, delayed, noisy
   std::uint32_t counter = 0; // increments with every reading
   double sample_time_s = 0.0;  // when the joints had this value (t - latency)
+  double read_time_s = 0.0;    // the scan that latched them (t): the PLC's clock of the sample
 };
 
 // Quantisation to the nearest multiple of resolution (resolution 0: none).

@@ -15,6 +15,7 @@
 #include "tdh/sim/plc/supervisor.hpp"
 #include "tdh/sim/scenario_plc.hpp"
 
+#include <limits>
 #include <memory>
 #include <deque>
 #include <string>
@@ -45,7 +46,10 @@ class SoftPlc {
           const Joints& start, unsigned seed, double t0_s);
 
   // One scan at t_s (> previous t_s).
-  PlcOutputs scan(double t_s, const VisionInput& in);
+  // latch_s: the scan's nominal start on its cycle grid (a PLC's cyclic task
+  // latches its inputs there and its clock says so), at or before t_s; the
+  // encoders are read as of it and encoder_time reports it. NaN: t_s.
+  PlcOutputs scan(double t_s, const VisionInput& in, double latch_s = std::numeric_limits<double>::quiet_NaN());
 
   const ScanRecord& last() const { return last_; }
   const Plant& plant() const { return plant_; }
