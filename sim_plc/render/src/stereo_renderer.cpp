@@ -6,7 +6,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace tdh::sim {
 
@@ -30,6 +35,25 @@ std::uint64_t splitmix64(std::uint64_t x) {
   x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
   x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
   return x ^ (x >> 31);
+}
+
+// row[x] + noise[x], clamped to 0..255. With SSE2, 16 pixels at a time: the
+// pixel offset by -128 is a signed byte, and the signed saturating add then
+// clamps exactly where the unsigned sum would leave 0..255.
+void add_noise(std::uint8_t* row, const std::int8_t* noise, int n) {
+  int x = 0;
+#if defined(__SSE2__)
+  const __m128i bias = _mm_set1_epi8(static_cast<char>(0x80));
+  for (; x + 16 <= n; x += 16) {
+    const __m128i p = _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x)), bias);
+    const __m128i d = _mm_loadu_si128(reinterpret_cast<const __m128i*>(noise + x));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(row + x), _mm_xor_si128(_mm_adds_epi8(p, d), bias));
+  }
+#endif
+  for (; x < n; ++x) {
+    const int v = row[x] + noise[x];
+    row[x] = static_cast<std::uint8_t>(v < 0 ? 0 : (v > 255 ? 255 : v));
+  }
 }
 
 // Clips the segment a + s (b - a), s in [0, 1], given in camera coordinates, to
@@ -68,6 +92,132 @@ bool clip_to_view(const PinholeCamera& cam, const vision::ImageSize& img, const 
   }
   return s1 > s0;
 }
+
+// Lambert shading across a cylinder (ambient plus diffuse), from the lateral
+// position lat = e / hw across it, in float (a grey level needs no more).
+constexpr double kAmbient = 0.55;
+constexpr double kDiffuse = 0.55;
+inline double round_shade(float lat_raw, float ns, float nv, double albedo_dn) {
+  const float lat = std::clamp(lat_raw, -1.0f, 1.0f);
+  const float lit = lat * ns + std::sqrt(1.0f - lat * lat) * nv;
+  return albedo_dn * (kAmbient + kDiffuse * std::max(0.0f, lit));
+}
+
+// A grey level, rounded and clamped to a byte.
+inline std::uint8_t to_dn(double v) { return static_cast<std::uint8_t>(std::clamp(v + 0.5, 0.0, 255.0)); }
+
+// One row across a round tube: lat = e lat_scale, e = (x - cx) nx + e0.
+struct RoundRow {
+  double cx;
+  double nx;
+  double e0;
+  float lat_scale;
+  float ns;
+  float nv;
+  double albedo_dn;
+};
+
+#if defined(__SSE2__)
+// Four doubles (two pairs) to four bytes: v + 1/2 clamped to 0..255, truncated.
+inline void store_dn4(std::uint8_t* out, __m128d v01, __m128d v23) {
+  const __m128d half = _mm_set1_pd(0.5), lo = _mm_setzero_pd(), hi = _mm_set1_pd(255.0);
+  v01 = _mm_min_pd(_mm_max_pd(_mm_add_pd(v01, half), lo), hi);
+  v23 = _mm_min_pd(_mm_max_pd(_mm_add_pd(v23, half), lo), hi);
+  const __m128i i = _mm_unpacklo_epi64(_mm_cvttpd_epi32(v01), _mm_cvttpd_epi32(v23));
+  const __m128i b = _mm_packus_epi16(_mm_packs_epi32(i, i), _mm_setzero_si128());
+  const int four = _mm_cvtsi128_si32(b);
+  std::memcpy(out, &four, sizeof four);
+}
+#endif
+
+// The fully covered columns xa..xb of a round tube's row: shaded, vignetted.
+// With SSE2 four columns at a time, by the same operations in the same
+// precisions as round_shade and to_dn, hence the same grey levels.
+void fill_round(std::uint8_t* row, const float* gain, int xa, int xb, const RoundRow& r) {
+  int x = xa;
+#if defined(__SSE2__)
+  const __m128d cx = _mm_set1_pd(r.cx), nx = _mm_set1_pd(r.nx), e0 = _mm_set1_pd(r.e0);
+  const __m128 scale = _mm_set1_ps(r.lat_scale), ns = _mm_set1_ps(r.ns), nv = _mm_set1_ps(r.nv);
+  const __m128 one = _mm_set1_ps(1.0f), minus_one = _mm_set1_ps(-1.0f), zero = _mm_setzero_ps();
+  const __m128d ambient = _mm_set1_pd(kAmbient), diffuse = _mm_set1_pd(kDiffuse);
+  const __m128d albedo = _mm_set1_pd(r.albedo_dn);
+  for (; x + 3 <= xb; x += 4) {
+    const __m128d x01 = _mm_cvtepi32_pd(_mm_set_epi32(0, 0, x + 1, x));
+    const __m128d x23 = _mm_cvtepi32_pd(_mm_set_epi32(0, 0, x + 3, x + 2));
+    const __m128d e01 = _mm_add_pd(_mm_mul_pd(_mm_sub_pd(x01, cx), nx), e0);
+    const __m128d e23 = _mm_add_pd(_mm_mul_pd(_mm_sub_pd(x23, cx), nx), e0);
+    const __m128 e = _mm_movelh_ps(_mm_cvtpd_ps(e01), _mm_cvtpd_ps(e23));
+    const __m128 lat = _mm_min_ps(_mm_max_ps(_mm_mul_ps(e, scale), minus_one), one);
+    const __m128 root = _mm_sqrt_ps(_mm_sub_ps(one, _mm_mul_ps(lat, lat)));
+    const __m128 lit = _mm_max_ps(_mm_add_ps(_mm_mul_ps(lat, ns), _mm_mul_ps(root, nv)), zero);
+    const __m128d l01 = _mm_cvtps_pd(lit), l23 = _mm_cvtps_pd(_mm_movehl_ps(lit, lit));
+    const __m128 g = _mm_loadu_ps(gain + x);
+    const __m128d g01 = _mm_cvtps_pd(g), g23 = _mm_cvtps_pd(_mm_movehl_ps(g, g));
+    const __m128d s01 = _mm_mul_pd(albedo, _mm_add_pd(ambient, _mm_mul_pd(diffuse, l01)));
+    const __m128d s23 = _mm_mul_pd(albedo, _mm_add_pd(ambient, _mm_mul_pd(diffuse, l23)));
+    store_dn4(row + x, _mm_mul_pd(s01, g01), _mm_mul_pd(s23, g23));
+  }
+#endif
+  for (; x <= xb; ++x) {
+    const double e = (x - r.cx) * r.nx + r.e0;
+    row[x] = to_dn(round_shade(static_cast<float>(e) * r.lat_scale, r.ns, r.nv, r.albedo_dn) * gain[x]);
+  }
+}
+
+// The fully covered columns xa..xb of a flat bar's row: one grey, vignetted.
+void fill_flat(std::uint8_t* row, const float* gain, int xa, int xb, double shade) {
+  int x = xa;
+#if defined(__SSE2__)
+  const __m128d s = _mm_set1_pd(shade);
+  for (; x + 3 <= xb; x += 4) {
+    const __m128 g = _mm_loadu_ps(gain + x);
+    store_dn4(row + x, _mm_mul_pd(s, _mm_cvtps_pd(g)), _mm_mul_pd(s, _mm_cvtps_pd(_mm_movehl_ps(g, g))));
+  }
+#endif
+  for (; x <= xb; ++x) row[x] = to_dn(shade * gain[x]);
+}
+
+// A constraint a0 + ay dy + b dx >= 0 on the columns of one row (dx = x - cx,
+// dy the row's offset): for b != 0 a lower or upper bound on x linear in dy,
+// for a flat one (|b| < flat) a test of the whole row.
+class RowBound {
+ public:
+  RowBound(double a0, double ay, double b, double cx, double flat = 1e-13) {
+    if (std::abs(b) < flat) {
+      kind_ = 0;
+      p_ = a0;
+      q_ = ay;
+    } else {
+      kind_ = b > 0.0 ? 1 : -1;
+      p_ = cx - a0 / b;
+      q_ = -ay / b;
+    }
+  }
+  // Narrows [lo, hi] for the row at dy (empty: lo > hi).
+  void apply(double dy, double& lo, double& hi) const {
+    const double v = p_ + q_ * dy;
+    if (kind_ > 0) {
+      lo = std::max(lo, v);
+    } else if (kind_ < 0) {
+      hi = std::min(hi, v);
+    } else if (v < 0.0) {
+      hi = lo - 1.0;
+    }
+  }
+
+ private:
+  int kind_;
+  double p_;
+  double q_;
+};
+
+// floor and ceil of a column bound already clipped to the image and its
+// margin (-2 < v < 642): the sum with 1024 is positive, so truncation floors
+// (std::floor is a long instruction sequence without SSE4.1, twice per
+// bound and row). The sum may round a bound within 2e-13 of a whole column
+// onto it: the bounds carry margins far wider than that.
+inline int floor_px(double v) { return static_cast<int>(v + 1024.0) - 1024; }
+inline int ceil_px(double v) { return -floor_px(-v); }
 
 struct Sample {
   Vec2 c;          // projected axis point, observed pixels
@@ -156,64 +306,94 @@ class Painter {
     const double reach = std::max(s0.hw, s1.hw) + 1.5;
     const int x0 = std::max(0, static_cast<int>(std::floor(std::min(s0.c.x(), s1.c.x()) - reach)));
     const int x1 = std::min(size_.width - 1, static_cast<int>(std::ceil(std::max(s0.c.x(), s1.c.x()) + reach)));
-    const int y0 = std::max(0, static_cast<int>(std::floor(std::min(s0.c.y(), s1.c.y()) - reach)));
-    const int y1 = std::min(size_.height - 1, static_cast<int>(std::ceil(std::max(s0.c.y(), s1.c.y()) + reach)));
-    if (x0 > x1 || y0 > y1) return;
-    const double ambient = 0.55;
-    const double diffuse = 0.55;
-    const double flat_shade = t.albedo * 255.0 * (ambient + diffuse * std::max(0.0, s0.nv));
-    const double t_max = last ? 1.0 + 1e-9 : 1.0;
+    // Every pixel drawn lies in the rectangle 0 <= tt <= 1, |e| <= hw_max
+    // about the segment: its rows span the ends' rows widened by hw_max |nrm.y|
+    // only (a steep segment's bounding box, widened by the full reach, has
+    // several times the rows, each costing the column clipping below).
     const double hw_max = std::max(s0.hw, s1.hw) + 0.5;
+    const double y_reach = hw_max * std::abs(nrm.y()) + 1.0;
+    const int y0 = std::max(0, static_cast<int>(std::floor(std::min(s0.c.y(), s1.c.y()) - y_reach)));
+    const int y1 = std::min(size_.height - 1, static_cast<int>(std::ceil(std::max(s0.c.y(), s1.c.y()) + y_reach)));
+    if (x0 > x1 || y0 > y1) return;
+    const double flat_shade = t.albedo * 255.0 * (kAmbient + kDiffuse * std::max(0.0, s0.nv));
+    const double t_max = last ? 1.0 + 1e-9 : 1.0;
     const double inv_len2 = 1.0 / len2;
     const double dtt = dir.x() * inv_len2;
     const double dhw = s1.hw - s0.hw;
     const float ns = static_cast<float>(s0.ns), nv = static_cast<float>(s0.nv);
     const double albedo_dn = t.albedo * 255.0;
+    // Along a row tt, e and the half-width are linear in x, and so is every
+    // bound below in the row (dx = x - c0.x, dy = y - c0.y):
+    //   tt = dx tx + dy ty,  e = dx nx + dy ny,  hw = hw0 + tt dhw.
+    // Each constraint a0 + ay dy + b dx >= 0 is turned once per segment into
+    // a bound on x linear in dy, so a row costs a few multiply-adds.
+    const double tx = dir.x() * inv_len2, ty = dir.y() * inv_len2;
+    const double nx = nrm.x(), ny = nrm.y();
+    const double c0x = s0.c.x();
+    const double bm = tx * dhw - nx, bp = tx * dhw + nx;  // slopes of hw -/+ e
+    const double hy = ty * dhw;                           // hw's change with dy
+    // The columns where 0 <= tt <= 1 and |e| <= the larger half-width,
+    // widened by one (flat below 1e-12 as ever): they set the row's shading
+    // scale, so the grey levels are those of the per-pixel fill this replaced.
+    const RowBound reach_b[4] = {
+        RowBound(0.0, ty, tx, c0x, 1e-12), RowBound(1.0, -ty, -tx, c0x, 1e-12),
+        RowBound(hw_max, ny, nx, c0x, 1e-12), RowBound(hw_max, -ny, -nx, c0x, 1e-12)};
+    // The columns that may be drawn at all: 0 <= tt < t_max, hw - |e| > -1/2
+    // (a margin outwards) ...
+    const RowBound outer_b[4] = {
+        RowBound(1e-9, ty, tx, c0x), RowBound(t_max + 1e-9, -ty, -tx, c0x),
+        RowBound(s0.hw + 0.5 + 1e-6, hy - ny, bm, c0x), RowBound(s0.hw + 0.5 + 1e-6, hy + ny, bp, c0x)};
+    // ... and those certainly covered fully, hw - |e| >= 1/2 (a margin inwards).
+    const RowBound inner_b[4] = {
+        RowBound(-1e-9, ty, tx, c0x), RowBound(1.0 - 1e-9, -ty, -tx, c0x),
+        RowBound(s0.hw - 0.5 - 1e-6, hy - ny, bm, c0x), RowBound(s0.hw - 0.5 - 1e-6, hy + ny, bp, c0x)};
     for (int y = y0; y <= y1; ++y) {
-      std::uint8_t* row = img_.ptr<std::uint8_t>(y);
-      const float* gain = cache_.gain.data() + static_cast<std::size_t>(y) * size_.width;
       const double dy = y - s0.c.y();
-      // Along a row both tt and e are linear in x: only the columns where
-      // 0 <= tt <= 1 and |e| <= the larger half-width are visited (the
-      // bounding box of a steep segment is mostly outside it).
       double lo = x0 - 1.0, hi = x1 + 1.0;
-      auto clamp_linear = [&](double alpha, double beta, double a_lo, double a_hi) {
-        if (std::abs(beta) < 1e-12) {
-          if (alpha < a_lo || alpha > a_hi) hi = lo - 1.0;
-          return;
-        }
-        double u = (a_lo - alpha) / beta, v = (a_hi - alpha) / beta;
-        if (u > v) std::swap(u, v);
-        lo = std::max(lo, u);
-        hi = std::min(hi, v);
-      };
-      clamp_linear((-s0.c.x() * dir.x() + dy * dir.y()) / len2, dir.x() / len2, 0.0, 1.0);
-      clamp_linear(-s0.c.x() * nrm.x() + dy * nrm.y(), nrm.x(), -hw_max, hw_max);
-      const int xa = std::max(x0, static_cast<int>(std::floor(lo)) - 1);
-      const int xb = std::min(x1, static_cast<int>(std::ceil(hi)) + 1);
-      // tt and e step linearly along the row.
-      const double dx0 = xa - s0.c.x();
-      double tt = (dx0 * dir.x() + dy * dir.y()) * inv_len2;
-      double e = dx0 * nrm.x() + dy * nrm.y();
+      for (const RowBound& b : reach_b) b.apply(dy, lo, hi);
+      if (!(lo <= hi)) continue;
+      const int xa = std::max(x0, floor_px(lo) - 1);
+      const int xb = std::min(x1, ceil_px(hi) + 1);
+      if (xa > xb) continue;
+      double glo = xa - 0.5, ghi = xb + 0.5;
+      for (const RowBound& b : outer_b) b.apply(dy, glo, ghi);
+      if (!(glo <= ghi)) continue;
+      const int ga = std::max(xa, floor_px(glo));
+      const int gb = std::min(xb, ceil_px(ghi));
+      double ilo = ga, ihi = gb;
+      for (const RowBound& b : inner_b) b.apply(dy, ilo, ihi);
+      int ia = gb + 1, ib = gb;
+      if (ilo <= ihi) {
+        ia = std::max(ga, ceil_px(ilo));
+        ib = std::min(gb, floor_px(ihi));
+        if (ia > ib) ia = gb + 1, ib = gb;
+      }
       // The half-width changes by well under a thousandth of itself across
       // one row of a segment: one reciprocal per row serves the shading.
-      const double tt_mid = std::clamp(tt + 0.5 * (xb - xa) * dtt, 0.0, 1.0);
+      const double tt_a = ((xa - c0x) * dir.x() + dy * dir.y()) * inv_len2;
+      const double tt_mid = std::clamp(tt_a + 0.5 * (xb - xa) * dtt, 0.0, 1.0);
       const float lat_scale = static_cast<float>(side_sign / (s0.hw + tt_mid * dhw));
-      for (int x = xa; x <= xb; ++x, tt += dtt, e += nrm.x()) {
-        if (tt < 0.0 || tt >= t_max) continue;
+      std::uint8_t* row = img_.ptr<std::uint8_t>(y);
+      const float* gain = cache_.gain.data() + static_cast<std::size_t>(y) * size_.width;
+      const double tt_y = dy * ty, e_y = dy * ny;
+      auto edge_pixel = [&](int x) {
+        const double dx = x - c0x;
+        const double tt = dx * tx + tt_y;
+        if (tt < 0.0 || tt >= t_max) return;
         const double hw = s0.hw + tt * dhw;
+        const double e = dx * nx + e_y;
         const double cov = std::clamp(hw - std::abs(e) + 0.5, 0.0, 1.0);
-        if (cov <= 0.0) continue;
-        double shade = flat_shade;
-        if (t.round) {
-          // Lambert shading across the cylinder, in float (a grey level needs no more).
-          const float lat = std::clamp(static_cast<float>(e) * lat_scale, -1.0f, 1.0f);
-          const float lit = lat * ns + std::sqrt(1.0f - lat * lat) * nv;
-          shade = albedo_dn * (ambient + diffuse * std::max(0.0f, lit));
-        }
-        const double v = cov >= 1.0 ? shade * gain[x] : row[x] * (1.0 - cov) + shade * gain[x] * cov;
-        row[x] = static_cast<std::uint8_t>(std::clamp(v + 0.5, 0.0, 255.0));
+        if (cov <= 0.0) return;
+        const double shade = t.round ? round_shade(static_cast<float>(e) * lat_scale, ns, nv, albedo_dn) : flat_shade;
+        row[x] = to_dn(cov >= 1.0 ? shade * gain[x] : row[x] * (1.0 - cov) + shade * gain[x] * cov);
+      };
+      for (int x = ga; x < std::min(ia, gb + 1); ++x) edge_pixel(x);
+      if (t.round) {
+        fill_round(row, gain, ia, ib, {c0x, nx, e_y, lat_scale, ns, nv, albedo_dn});
+      } else {
+        fill_flat(row, gain, ia, ib, flat_shade);
       }
+      for (int x = std::max(ib + 1, ga); x <= gb; ++x) edge_pixel(x);
     }
   }
 
@@ -362,10 +542,7 @@ void StereoRenderer::render_one(const vision::PinholeCamera& cam, const CameraCa
     for (int y = 0; y < size.height; ++y) {
       std::uint8_t* row = img.ptr<std::uint8_t>(y);
       const std::int8_t* nrow = noise + static_cast<std::size_t>(y) * size.width;
-      for (int x = 0; x < size.width; ++x) {
-        const int v = row[x] + nrow[x];
-        row[x] = static_cast<std::uint8_t>(v < 0 ? 0 : (v > 255 ? 255 : v));
-      }
+      add_noise(row, nrow, size.width);
     }
   }
 }

@@ -5,7 +5,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <set>
 
 namespace tdh::sim {
 namespace {
@@ -69,6 +71,66 @@ TEST(StereoRenderer, PipeSilhouetteHasPerspectiveWidthAndSitsOnTheProjectedAxis)
   EXPECT_GT(expected_width, 20.0);
   EXPECT_LT(inner, 60.0);
   EXPECT_GT(bg, 120.0);
+}
+
+// The silhouette is filled row by row between axis samples a few pixels
+// apart, fully covered columns apart from the anti-aliased edge columns:
+// every row a tilted pipe crosses is dark on its projected axis (no seam
+// between samples or rows), and its edge follows a shift of the pipe by a
+// quarter of a pixel (edge coverage, not edges snapped to whole pixels).
+TEST(StereoRenderer, SilhouetteHasNoSeamsAndItsEdgeMovesInQuarterPixelSteps) {
+  const World w = default_world();
+  RenderOptions o;
+  o.noise_sigma_dn = 0.0;
+  o.draw_rig_clutter = false;
+  StereoRenderer r(w, o, 1);
+  const double x0 = 0.1, y0 = 1.8;
+  auto pipe_at = [&](double dx_m) { return testing::hanging_pipe(x0 + dx_m, y0, 0.06, 0.03); };
+  auto render_at = [&](double dx_m) {
+    WorldState s;
+    s.pipes.push_back(pipe_at(dx_m));
+    return r.render(s, 0);
+  };
+  const StereoPair base = render_at(0.0);
+  const PipeState pipe = pipe_at(0.0);
+  std::set<int> rows;
+  for (double sm = 0.0; sm <= pipe.segment.length_m; sm += 0.001) {
+    const auto c = vision::project(w.rig.left, vision::base_to_torso(0.0, pipe.segment.bottom_m + sm * pipe.segment.axis_dir));
+    if (!c || !w.rig.image.contains(*c, 3.0)) continue;
+    const int y = static_cast<int>(std::lround(c->y()));
+    EXPECT_LT(base.left.at<std::uint8_t>(y, static_cast<int>(std::lround(c->x()))), 60) << "row " << y;
+    rows.insert(y);
+  }
+  EXPECT_GT(rows.size(), 460u);
+
+  // The left edge on the grab point's row, from the coverage summed over the
+  // columns around it: u = last column + 1/2 - sum of coverage.
+  const auto g = vision::project(w.rig.left, vision::base_to_torso(0.0, pipe.grab_point_m));
+  ASSERT_TRUE(g);
+  const int y = static_cast<int>(std::lround(g->y()));
+  const std::uint8_t* row0 = base.left.ptr<std::uint8_t>(y);
+  const int cx = static_cast<int>(std::lround(g->x()));
+  int inside = cx;
+  while (row0[inside - 1] < 100) --inside;  // the first dark column from the left, roughly
+  const int from = inside - 4, to = inside + 3;
+  const double bg = row0[from - 2], dark = row0[to + 2];
+  ASSERT_GT(bg - dark, 80.0);
+  auto left_edge = [&](const cv::Mat& img) {
+    const std::uint8_t* row = img.ptr<std::uint8_t>(y);
+    double cov = 0.0;
+    for (int x = from; x <= to; ++x) cov += std::clamp((bg - row[x]) / (bg - dark), 0.0, 1.0);
+    return to + 0.5 - cov;
+  };
+  const double u0 = left_edge(base.left);
+  // A pipe shift that moves its image by a quarter of a pixel.
+  const double px_per_m =
+      (vision::project(w.rig.left, vision::base_to_torso(0.0, pipe_at(0.001).grab_point_m))->x() - g->x()) / 0.001;
+  ASSERT_GT(px_per_m, 100.0);
+  for (int k = 1; k <= 4; ++k) {
+    const double shift_px = 0.25 * k;
+    const double u = left_edge(render_at(shift_px / px_per_m).left);
+    EXPECT_NEAR(u - u0, shift_px, 0.05) << "shift " << shift_px << " px";
+  }
 }
 
 TEST(StereoRenderer, LedToolDrawsBrightSpotsAtTheProjectedLeds) {

@@ -12,10 +12,12 @@
 //
 // Geometry is projected, not ray-traced: each object's axis is clipped to
 // the view, sampled every few pixels and projected exactly (distortion
-// included); the silhouette is then filled per pixel between the samples with
-// analytic edge coverage, visiting per row only the columns a segment covers.
-// A pair of the default world with its clutter costs about 5 ms of CPU
-// (bench/camera, BM_RenderPipePair).
+// included); the silhouette is then filled row by row between the samples:
+// per row only the columns a segment covers, fully covered ones four at a
+// time (SSE2), the anti-aliased edge columns with analytic edge coverage.
+// A pair of the default world with its clutter costs about 2.3 ms of CPU
+// (bench/camera, BM_RenderPipePair and BM_RenderLedPair, 2.1-2.4 ms with the
+// 2-core machine lightly loaded; 4.1-4.4 ms before the row-wise fill).
 //
 // The cameras are rigid in {1} and turn with the torso: a point is drawn at
 // project(camera, base_to_torso(theta1_true, p0)).
