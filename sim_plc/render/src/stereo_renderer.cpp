@@ -179,7 +179,8 @@ void fill_flat(std::uint8_t* row, const float* gain, int xa, int xb, double shad
 
 // A constraint a0 + ay dy + b dx >= 0 on the columns of one row (dx = x - cx,
 // dy the row's offset): for b != 0 a lower or upper bound on x linear in dy,
-// for a flat one (|b| < flat) a test of the whole row.
+// for a flat one (|b| < flat) a test of the whole row (|b dx| < 1e-10 then,
+// far inside the margins the bounds carry).
 class RowBound {
  public:
   RowBound(double a0, double ay, double b, double cx, double flat = 1e-13) {
@@ -213,9 +214,9 @@ class RowBound {
 
 // floor and ceil of a column bound already clipped to the image and its
 // margin (-2 < v < 642): the sum with 1024 is positive, so truncation floors
-// (std::floor is a long instruction sequence without SSE4.1, twice per
-// bound and row). The sum may round a bound within 2e-13 of a whole column
-// onto it: the bounds carry margins far wider than that.
+// (std::floor is a long instruction sequence without SSE4.1, and a row takes
+// six). The sum may round a bound within 2e-13 of a whole column onto it:
+// the bounds carry margins far wider than that.
 inline int floor_px(double v) { return static_cast<int>(v + 1024.0) - 1024; }
 inline int ceil_px(double v) { return -floor_px(-v); }
 
@@ -309,9 +310,10 @@ class Painter {
     // Every pixel drawn lies in the rectangle 0 <= tt <= 1, |e| <= hw_max
     // about the segment: its rows span the ends' rows widened by hw_max |nrm.y|
     // only (a steep segment's bounding box, widened by the full reach, has
-    // several times the rows, each costing the column clipping below).
+    // several times the rows, each costing the column clipping below). The
+    // margin only guards the rounding of the extent.
     const double hw_max = std::max(s0.hw, s1.hw) + 0.5;
-    const double y_reach = hw_max * std::abs(nrm.y()) + 1.0;
+    const double y_reach = hw_max * std::abs(nrm.y()) + 1e-6;
     const int y0 = std::max(0, static_cast<int>(std::floor(std::min(s0.c.y(), s1.c.y()) - y_reach)));
     const int y1 = std::min(size_.height - 1, static_cast<int>(std::ceil(std::max(s0.c.y(), s1.c.y()) + y_reach)));
     if (x0 > x1 || y0 > y1) return;
@@ -387,13 +389,19 @@ class Painter {
         const double shade = t.round ? round_shade(static_cast<float>(e) * lat_scale, ns, nv, albedo_dn) : flat_shade;
         row[x] = to_dn(cov >= 1.0 ? shade * gain[x] : row[x] * (1.0 - cov) + shade * gain[x] * cov);
       };
-      for (int x = ga; x < std::min(ia, gb + 1); ++x) edge_pixel(x);
-      if (t.round) {
-        fill_round(row, gain, ia, ib, {c0x, nx, e_y, lat_scale, ns, nv, albedo_dn});
-      } else {
-        fill_flat(row, gain, ia, ib, flat_shade);
+      // One loop with one call of edge_pixel, which the compiler then inlines.
+      for (int x = ga; x <= gb; ++x) {
+        if (x == ia) {
+          if (t.round) {
+            fill_round(row, gain, ia, ib, {c0x, nx, e_y, lat_scale, ns, nv, albedo_dn});
+          } else {
+            fill_flat(row, gain, ia, ib, flat_shade);
+          }
+          x = ib;
+          continue;
+        }
+        edge_pixel(x);
       }
-      for (int x = std::max(ib + 1, ga); x <= gb; ++x) edge_pixel(x);
     }
   }
 
