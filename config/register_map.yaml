@@ -510,6 +510,14 @@ can:
         - {name: accuracy_mae, start_bit: 24, length: 16}
         - {name: accuracy_max, start_bit: 40, length: 16}
         - {name: accuracy_points, start_bit: 56, length: 8, range: [0, 254]}
+    - name: vision_accuracy
+      id: 0x192
+      direction: tx
+      dlc: 2
+      period_ms: 500
+      description: RMS of the accuracy test of the active model, which a PLC's accept rule needs beside the mean and the maximum of vision_calibration.
+      signals:
+        - {name: accuracy_rms, start_bit: 0, length: 16}
     - name: vision_heartbeat
       id: 0x701
       direction: tx

@@ -98,6 +98,22 @@ TEST_F(CanFixture, TheBoxFramesDecodeToWhatModbusGivesWithinTheCanResolution) {
   EXPECT_EQ(c.cmd_state, CommandState::completed);
 }
 
+TEST_F(CanFixture, TheAccuracyTestReachesThePlcWithItsRmsForTheAcceptRule) {
+  // The PLC's ACCEPT rule reads rms and max (scenario accept_max_rms_mm,
+  // accept_max_error_mm): over CAN both must arrive, not only over Modbus.
+  publish(3, 0.1, 0.8, -1.5);
+  box.update_input([&](tdh::plc::InputUpdate& u) {
+    u.set(names::accuracy_mae, 0.00045);
+    u.set(names::accuracy_max, 0.00191);
+    u.set(names::accuracy_rms, 0.00053);
+  });
+  receive_all(4.0);
+  const VisionInput in = frames.decode(4.0);
+  EXPECT_NEAR(in.accuracy_mae_m, 0.00045, 1e-5);
+  EXPECT_NEAR(in.accuracy_max_m, 0.00191, 1e-5);
+  EXPECT_NEAR(in.accuracy_rms_m, 0.00053, 1e-5);
+}
+
 TEST_F(CanFixture, InvalidAndOutOfRangeSetPointsAreNotObeyed) {
   // NaN on the box: the invalid code on the wire.
   publish(7, std::nan(""), 0.8, -1.5);
