@@ -3,27 +3,18 @@ talk to them over 127.0.0.1 only, stop them."""
 import json
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from itest_common import check, fail, forward as fk, port_open, stop  # noqa: E402,F401
 
 ROOT = os.environ["TDH_SOURCE_DIR"]
 TDH_VISION = os.environ["TDH_VISION"]
 TDH_REGS = os.environ["TDH_REGS"]
 MAP = os.path.join(ROOT, "config", "register_map.yaml")
 CONFIG = os.path.join(ROOT, "config", "vision.yaml")
-
-
-def fail(msg):
-    print("FAIL:", msg)
-    sys.exit(1)
-
-
-def check(cond, msg):
-    if not cond:
-        fail(msg)
-    print("ok:", msg)
 
 
 def start_link_test(extra, config=CONFIG):
@@ -42,24 +33,9 @@ def start_link_test(extra, config=CONFIG):
     fail("link-test did not print its snapshot: " + " ".join(cmd))
 
 
-def stop(proc):
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-
-
 def wait_port(port, timeout=10.0):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                return
-        except OSError:
-            time.sleep(0.05)
-    fail("nothing listens on 127.0.0.1:%d" % port)
+    if not port_open(port, timeout):
+        fail("nothing listens on 127.0.0.1:%d" % port)
 
 
 def map_entries():
@@ -124,10 +100,8 @@ def robot_of(config_path):
 
 
 def forward(robot, t1, d2, t3):
-    """Gripper point (x0, y0) of the TDH chain, thesis eq. 2-1 (0T3 = A1 A2 A3)."""
-    u = robot["a3"] * math.cos(t3)
-    v = d2 - robot["a3"] * math.sin(t3)
-    return (math.cos(t1) * u - math.sin(t1) * v, math.sin(t1) * u + math.cos(t1) * v)
+    """Gripper point (x0, y0) of this robot (thesis eq. 2-1)."""
+    return fk(t1, d2, t3, robot["a3"])
 
 
 def inverse(robot, x, y):

@@ -33,18 +33,12 @@ import sys
 import tempfile
 import time
 
+from itest_common import forward
 from service_common import ROOT, check, fail, read, start_service, status_bits, stop, wait_port, write_config
 
 TDH_CALIB = os.environ.get("TDH_CALIB", "")
 
 TDH_SIMPLC = os.environ.get("TDH_SIMPLC", "")
-
-
-def forward(theta1, d2, theta3, a3=1.0):
-    # thesis Table 2-1 (vision/kinematics.hpp)
-    u = a3 * math.cos(theta3)
-    v = d2 - a3 * math.sin(theta3)
-    return (math.cos(theta1) * u - math.sin(theta1) * v, math.sin(theta1) * u + math.cos(theta1) * v)
 
 
 def simplc(args, port, shm, log_path, timeout, vision_url=None, fps=None):

@@ -3,30 +3,18 @@ port of 15400-15499, `tdh-vision run` as a real process, tdh-regs as the
 PLC side, everything on 127.0.0.1."""
 import json
 import os
-import signal
-import socket
 import subprocess
 import sys
-import tempfile
-import time
 
 import yaml
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from itest_common import check, fail, port_open, stop  # noqa: E402,F401
 
 ROOT = os.environ["TDH_SOURCE_DIR"]
 TDH_VISION = os.environ["TDH_VISION"]
 TDH_REGS = os.environ["TDH_REGS"]
 MAP = os.path.join(ROOT, "config", "register_map.yaml")
-
-
-def fail(msg):
-    print("FAIL:", msg)
-    sys.exit(1)
-
-
-def check(cond, msg):
-    if not cond:
-        fail(msg)
-    print("ok:", msg)
 
 
 def write_config(workdir, port, **overrides):
@@ -48,14 +36,7 @@ def write_config(workdir, port, **overrides):
 
 
 def wait_port(port, timeout=15.0):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                return True
-        except OSError:
-            time.sleep(0.05)
-    return False
+    return port_open(port, timeout)
 
 
 def start_service(config, log_path, extra_env=None):
@@ -88,13 +69,3 @@ def write(port, name, value):
 
 def status_bits(port):
     return read(port, "status")["status"]["bits"]
-
-
-def stop(proc, timeout=5):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
