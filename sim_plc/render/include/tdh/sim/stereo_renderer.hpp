@@ -16,8 +16,9 @@
 // per row only the columns a segment covers, fully covered ones four at a
 // time (SSE2), the anti-aliased edge columns with analytic edge coverage.
 // A pair of the default world with its clutter costs about 2.3 ms of CPU
-// (bench/camera, BM_RenderPipePair and BM_RenderLedPair, 2.1-2.4 ms with the
-// 2-core machine lightly loaded; 4.1-4.4 ms before the row-wise fill).
+// (bench/camera, BM_RenderPipePair and BM_RenderLedPair: 2.1-2.4 ms with the
+// shared 2-core machine lightly loaded, 3.0-3.3 ms when it is busy; before
+// the row-wise fill 4.1-4.4 and 5.5-6.3 ms in the same runs).
 //
 // The cameras are rigid in {1} and turn with the torso: a point is drawn at
 // project(camera, base_to_torso(theta1_true, p0)).
