@@ -80,7 +80,7 @@ while read -r name cmd args; do
   say "RUN $name"
   start=$(cut -d' ' -f1 /proc/uptime)
   # shellcheck disable=SC2086
-  timeout "${TDH_VM_TEST_TIMEOUT_S:-120}" "$cmd" $args </dev/null 2>&1
+  timeout "${TDH_VM_TEST_TIMEOUT_S:-240}" "$cmd" $args </dev/null 2>&1
   rc=$?
   end=$(cut -d' ' -f1 /proc/uptime)
   if [ $rc = 0 ]; then

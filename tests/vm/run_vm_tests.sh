@@ -106,7 +106,7 @@ t1=$(date +%s.%N)
 # saves boot time under TCG; the serial port is the only I/O. Speculation
 # mitigations only slow an emulated guest that runs nothing untrusted.
 set +e
-timeout 300 qemu-system-x86_64 -accel "$accel" -m "$mem" -smp "$smp" -nodefaults -no-reboot \
+timeout 420 qemu-system-x86_64 -accel "$accel" -m "$mem" -smp "$smp" -nodefaults -no-reboot \
   -display none -serial stdio -monitor none "${virtfs[@]}" \
   -kernel "$cache/vmlinuz" -initrd "$initrd" \
   -append "console=ttyS0 panic=-1 quiet loglevel=3 mitigations=off rdinit=/init" </dev/null | tee "$console"

@@ -21,19 +21,22 @@ set_tests_properties(fieldbus_loop_rtu PROPERTIES LABELS integration TIMEOUT 150
 # reduced: 3 pipes (2 must be racked) at 2 frames/s instead of 30, the sway
 # halved (1 cm). The timings that assume 30 Hz follow the frame rate: the
 # service's camera timeout, result age, encoder age and filter gap; the PLC's
-# counter-stall limit (2 s) and settle time before closing (0.5 s). With these
-# settings it passed 2 of 3 runs on this loaded 2-core host (3/3 racked, grab
-# miss vs truth mean 5.2-5.3 mm, max 7.4 mm, 64-71 s in the VM; vm_socketcan
-# 144 s in all); the third stalled with the torso stopped and results invalid.
-# So it is opt-in: -DTDH_VM_CLOSED_LOOP=ON adds it to vm_socketcan (and gives
-# the VM 2 vCPUs and 768 MB).
-option(TDH_VM_CLOSED_LOOP "Run the CAN closed loop inside the SocketCAN test VM (slow, load sensitive)" OFF)
+# counter-stall limit (2 s) and settle time before closing (0.5 s). Measured on
+# this loaded 2-core host: 3 of 3 runs passed (3/3 racked, grab miss vs truth
+# mean 3.9-4.0 mm, max 7-8 mm, 62-70 s of trip-out; vm_socketcan 114-142 s in
+# all). An earlier build with a renderer twice as slow passed 2 of 3: the third
+# stalled with the torso stopped and results invalid, host scheduling under
+# emulation rather than the product (on the host the loop runs at 30 Hz). So
+# the loop gets a second attempt inside the same VM, and says so in the log
+# ("ATTEMPT 1 of 2 FAILED"); a loop that does not work fails both.
+# -DTDH_VM_CLOSED_LOOP=OFF leaves it out (and the VM at 1 vCPU, 512 MB).
+option(TDH_VM_CLOSED_LOOP "Run the CAN closed loop inside the SocketCAN test VM" ON)
 if(TDH_VM_CLOSED_LOOP)
   set(vm_env "TDH_VISION=$<TARGET_FILE:tdh-vision>" "TDH_REGS=$<TARGET_FILE:tdh-regs>"
              "TDH_SIMPLC=$<TARGET_FILE:tdh-simplc>" "TDH_CALIB=$<TARGET_FILE:tdh-calib>")
   list(JOIN vm_env " " vm_env)
   set(vm_loop_args --fieldbus can --can-iface vcan0 --port 15350 --pipes 3 --min-grabs 2 --tripout-timeout 80
-      --out /tmp/fieldbus_loop_can -- --fps 2 --start-timeout 60
+      --attempts 2 --out /tmp/fieldbus_loop_can -- --fps 2 --start-timeout 60
       --scenario-set plc.link.stale_scans=200 --scenario-set plc.link.heartbeat_timeout_s=1.0
       --scenario-set plc.tripout.settle_scans=50 --scenario-set pipes.sway_amplitude_m=0.01
       --service-set health.camera_timeout_s=3.0 --service-set health.encoder_max_age_s=1.0

@@ -35,6 +35,8 @@ def main():
     ap.add_argument("--min-grabs", type=int, default=5)
     ap.add_argument("--tripout-timeout", type=float, default=80)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--attempts", type=int, default=1,
+                    help="run the loop up to this many times until it passes (the VM: TCG emulation stalls)")
     a, rest = ap.parse_known_args()
     if rest and rest[0] == "--":
         rest = rest[1:]
@@ -50,8 +52,7 @@ def main():
     check(r.returncode == 0, f"tdh-calib synth wrote the true model (exit {r.returncode}, {time.time() - t0:.1f} s)")
 
     args = ["--model", os.path.join(work, "synth", "truth.yaml"), "--scenario", scenario, "--pipes", str(a.pipes),
-            "--min-grabs", str(a.min_grabs), "--port", str(a.port), "--tripout-timeout", str(a.tripout_timeout),
-            "--out", os.path.join(work, "loop")]
+            "--min-grabs", str(a.min_grabs), "--port", str(a.port), "--tripout-timeout", str(a.tripout_timeout)]
     socat = None
     if a.fieldbus == "rtu":
         box, plc = os.path.join(work, "box"), os.path.join(work, "plc")
@@ -68,30 +69,39 @@ def main():
     else:
         args += ["--service-set", "can.enabled=true", "--service-set", f"can.iface={a.can_iface}",
                  "--plc-vision", f"can:{a.can_iface}"]
-    sys.argv = [os.path.join(ROOT, "tests", "integration", "service", "closed_loop.py")] + args + rest
-    print("closed_loop.py", " ".join(sys.argv[1:]))
-    sys.stdout.flush()
     import closed_loop
+    loop_dir = None
     try:
-        closed_loop.main()
-    except SystemExit as e:
-        # Inside the VM the logs vanish with it: show their ends.
-        if e.code:
-            for name in ("tripout.log", "vision.log"):
-                path = os.path.join(work, "loop", name)
-                if os.path.exists(path):
-                    lines = open(path).read().splitlines()
-                    events = [l for l in lines if not l.startswith("t=") and "overrun" not in l]
-                    status = [l for l in lines if l.startswith("t=")]
-                    print(f"--- {name}: the last events and status lines")
-                    print("\n".join(events[-40:] + status[-3:]))
-        raise
+        for attempt in range(1, a.attempts + 1):
+            loop_dir = os.path.join(work, "loop" if a.attempts == 1 else f"loop_{attempt}")
+            sys.argv = [os.path.join(ROOT, "tests", "integration", "service", "closed_loop.py")] + args + \
+                ["--out", loop_dir] + rest
+            print("closed_loop.py", " ".join(sys.argv[1:]))
+            sys.stdout.flush()
+            try:
+                closed_loop.main()
+                break
+            except SystemExit as e:
+                if not e.code:
+                    break
+                # Inside the VM the logs vanish with it: show their ends.
+                for name in ("tripout.log", "vision.log"):
+                    path = os.path.join(loop_dir, name)
+                    if os.path.exists(path):
+                        lines = open(path).read().splitlines()
+                        events = [l for l in lines if not l.startswith("t=") and "overrun" not in l]
+                        status = [l for l in lines if l.startswith("t=")]
+                        print(f"--- {name}: the last events and status lines")
+                        print("\n".join(events[-40:] + status[-3:]))
+                if attempt == a.attempts:
+                    raise
+                print(f"ATTEMPT {attempt} of {a.attempts} FAILED: running the loop again")
     finally:
         if socat is not None:
             socat.kill()
             socat.wait()
     # The PLC's link really was the chosen fieldbus, and it carried the loop.
-    log = open(os.path.join(work, "loop", "tripout.log")).read()
+    log = open(os.path.join(loop_dir, "tripout.log")).read()
     url = args[args.index("--plc-vision") + 1]
     check(f"vision link {url} open" in log, f"tdh-simplc's link was {url}")
     reads = [l for l in log.splitlines() if l.startswith("summary:")]
