@@ -33,8 +33,8 @@ import sys
 import tempfile
 import time
 
-from itest_common import forward
 from service_common import ROOT, check, fail, read, start_service, status_bits, stop, wait_port, write_config
+from itest_common import forward  # noqa: E402 (service_common puts tests/integration on the path)
 
 TDH_CALIB = os.environ.get("TDH_CALIB", "")
 
