@@ -7,12 +7,11 @@
 #   tdh-vision run   with the default world's true model (`tdh-calib synth`),
 #                    camera = the simulator's shared-memory ring;
 #   tdh-simplc       default scenario, --program tripout, --camera-shm at
-#                    --fps (30), rendering the stereo pairs; restarted every
-#                    --round-pipes (10) racked pipes, because the simulator
-#                    renders every pipe it has racked and after ~50 of them
-#                    can no longer render 30 fps on a loaded 2-core machine
-#                    (0: one run without end). The service sees each restart
-#                    as a camera and PLC reconnect.
+#                    --fps (30), rendering the stereo pairs; one run without
+#                    end (--round-pipes 0, the default), or restarted every N
+#                    racked pipes (--round-pipes N; the service sees each
+#                    restart as a camera and PLC reconnect). Restarts were
+#                    needed while the simulator drew every pipe it had racked.
 # After --warmup seconds (first-frame allocations are not growth) it samples
 # /proc/PID/stat (utime + stime) and /proc/PID/status (VmRSS) of both every
 # --interval seconds for --duration seconds and prints
@@ -33,7 +32,7 @@
 # directory it names with --keep.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
-build="$root/build/release"; duration=600; warmup=30; interval=5; fps=30; port=15470; keep=0; round_pipes=10
+build="$root/build/release"; duration=600; warmup=30; interval=5; fps=30; port=15470; keep=0; round_pipes=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build) build=$(cd "$2" && pwd); shift 2 ;;

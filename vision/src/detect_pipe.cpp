@@ -146,12 +146,17 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
   std::int16_t D[kMaxRun + 8];
   std::uint16_t hot[kMaxRun / 8 + 1];
   const int blocks = step_profile(row, row_width, x_lo, x_hi, t3, D, hot);
-  const int m = x_hi - x_lo + 1;
   // Each step is the extremum of its cluster of consecutive same-sign
   // positions where |D| reaches t3 (outside the cluster |D| is smaller).
   int best_i = -1, best_abs = 0, last_i = -2, sign = 0;
+  bool textured = false;  // more steps than kMaxSteps: not a few objects side by side
   auto close_cluster = [&] {
-    if (best_i >= 0 && n <= kMaxSteps) step_x[n++] = x_lo + best_i;
+    if (best_i >= 0) {
+      if (n <= kMaxSteps)
+        step_x[n++] = x_lo + best_i;
+      else
+        textured = true;
+    }
     best_i = -1;
   };
   for (int k = 0; k < blocks; ++k) {
@@ -171,8 +176,8 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
     }
   }
   close_cluster();
-  (void)m;
   if (n == 1) return false;  // no internal step: one object
+  if (textured) return true;  // its parts cannot be told apart: no band, edges only
   step_x[n++] = b;
   const double bg = bg_l > 0.0 && bg_r > 0.0 ? 0.5 * (bg_l + bg_r) : std::max(bg_l, bg_r);
   if (bg <= 0.0) return true;
