@@ -208,6 +208,7 @@ class Service {
       }
       handle_commands(now_s());
       poll_solve();
+      poll_install();
       if (got) process(frame);
       if (!pending_calib_.empty()) drain_calibration_frames(now_s(), false);
       const double t2 = now_s();
@@ -331,6 +332,12 @@ class Service {
     if (!req) return;
     spdlog::info("command: {} (seq {}, param {})", plc::to_string(req->command), req->seq, req->param);
     using R = vision::CommandResult;
+    // A model is being written: the calibration commands wait for it (it
+    // takes a few tens of ms; the PLC sees busy and sends again).
+    if (install_.valid() && req->command != Command::reset_faults) {
+      handshake_.refuse(req->seq, CommandError::busy);
+      return;
+    }
     switch (req->command) {
       case Command::calib_start: {
         if (session_->state() == vision::CalibrationState::collecting ||
@@ -378,18 +385,11 @@ class Service {
           return;
         }
         handshake_.executing(req->seq);
-        const std::string err = store_.install(*m);
-        if (!err.empty()) {
-          spdlog::error("model install: {}", err);
-          model_file_error_ = true;
-          handshake_.failed(req->seq, CommandError::execution_failed);
-          return;
-        }
-        model_file_error_ = false;
-        activate(*m);
-        session_->accept();
-        handshake_.completed(req->seq);
-        log_.change("calibration", "accepted; model installed at " + store_.path());
+        // Two atomic file writes with fsyncs (model_store.hpp): on a worker,
+        // so the loop keeps publishing with the old model meanwhile.
+        install_seq_ = req->seq;
+        install_model_ = *m;
+        install_ = std::async(std::launch::async, [this] { return store_.install(*install_model_); });
         break;
       }
       case Command::calib_reject:
@@ -413,6 +413,25 @@ class Service {
       case Command::none:
         break;
     }
+  }
+
+  // The model install started by ACCEPT, once its writes are done.
+  void poll_install() {
+    if (!install_.valid() || install_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
+    const std::string err = install_.get();
+    if (!err.empty()) {
+      spdlog::error("model install: {}", err);
+      model_file_error_ = true;
+      handshake_.failed(install_seq_, CommandError::execution_failed);
+      install_model_.reset();
+      return;
+    }
+    model_file_error_ = false;
+    activate(*install_model_);
+    install_model_.reset();
+    session_->accept();
+    handshake_.completed(install_seq_);
+    log_.change("calibration", "accepted; model installed at " + store_.path());
   }
 
   void poll_solve() {
@@ -669,6 +688,11 @@ class Service {
   std::unique_ptr<LedLocator> leds_;
   std::unique_ptr<vision::CalibrationSession> session_;
   std::future<std::pair<std::uint64_t, vision::CalibrationOutcome>> solve_;
+  // After store_ and the model it writes: destroyed first, so a stop during
+  // an install waits for its writes to finish.
+  std::optional<vision::StereoModel> install_model_;
+  std::uint16_t install_seq_ = 0;
+  std::future<std::string> install_;
   std::uint16_t done_seq_ = 0;
   std::optional<vision::StereoModel> model_;
   Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();
