@@ -108,7 +108,29 @@ TEST(EncoderClock, SkippedScansMoveTheCounterLineWithinAFewSamples) {
   std::printf("stall of 100 ms: worst %.1f ms in the 20 samples after it, %.2f ms elsewhere\n", 1e3 * worst_during,
               1e3 * worst_after);
   EXPECT_LT(worst_after, 0.003);
+  // Only the samples before the regrid (8) are off by the stall.
+  EXPECT_LT(worst_during, 0.105);
   EXPECT_NEAR(clock.period_s(), 0.010, 2e-4);
+}
+
+TEST(EncoderClock, AQueueOfDelayedWritesDrainingIsJitterNotAMovedGrid) {
+  // One write held up 200 ms (a TCP retransmit): the 20 writes queued behind
+  // it arrive together, each less late than the one before. The PLC's grid
+  // did not move; the line must stay.
+  Plc plc;
+  EncoderClockConfig cfg;
+  cfg.latency_s = plc.latency_s;
+  EncoderClock clock(cfg);
+  double worst = 0.0;
+  for (long k = 0; k < 1600; ++k) {
+    double a = plc.arrival(k);
+    if (k == 1000) plc.last_s = a = std::max(a, plc.t0_s + plc.period_s * static_cast<double>(k) + 0.2);
+    const double e = std::abs(clock.stamp(a, static_cast<std::uint32_t>(k)) - plc.sample_time(k));
+    if (k >= 300) worst = std::max(worst, e);
+  }
+  std::printf("200 ms write delay: worst stamp error %.2f ms\n", 1e3 * worst);
+  EXPECT_LT(worst, 0.003);
+  EXPECT_NEAR(clock.period_s(), 0.010, 1e-4);
 }
 
 TEST(EncoderClock, ThePlcsOwnClockTimesEverySampleThroughStallsAndWraps) {

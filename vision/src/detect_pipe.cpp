@@ -176,11 +176,11 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
     }
   }
   close_cluster();
-  if (n == 1) return false;  // no internal step: one object
-  if (textured) return true;  // its parts cannot be told apart: no band, edges only
+  if (n == 1 || textured) return false;  // one object, or parts that cannot be told apart
   step_x[n++] = b;
   const double bg = bg_l > 0.0 && bg_r > 0.0 ? 0.5 * (bg_l + bg_r) : std::max(bg_l, bg_r);
-  if (bg <= 0.0) return true;
+  if (bg <= 0.0) return false;
+  const std::size_t before = out.size();
   auto level = [&](int x0, int x1) {  // mean over [x0, x1)
     int sum = 0;
     for (int x = x0; x < x1; ++x) sum += row[x];
@@ -212,9 +212,9 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
     const double width = er - el;
     const double cx = 0.5 * (el + er);
     if (!(width > 0.0) || !widths.fits(cx, y, width)) continue;
-    out.push_back({Vec2(cx, y), width, static_cast<float>(inner / bg)});
+    out.push_back({Vec2(cx, y), width, static_cast<float>(inner / bg), static_cast<float>(inner)});
   }
-  return true;
+  return out.size() > before;
 }
 
 BandScan scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg) {
@@ -239,6 +239,7 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
   // bright end is the backdrop even when dark clutter fills most of the view.
   const int thr = std::min(stats.p98 - cfg.min_contrast_dn, (stats.p02 + stats.p98) / 2);
   out.threshold_dn = thr;
+  out.backdrop_dn = stats.p98;
   if (thr <= 0) return;
   const std::uint8_t t8 = static_cast<std::uint8_t>(thr);
   const int W = img.cols;
@@ -280,8 +281,9 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       };
       // A run with internal steps is more than one object (the pipe before
       // or beside dark clutter): the bands are the parts between the steps.
-      // Its outer edges, and those of any run that is not a band, serve the
-      // single-edge fallback of the pipe locator.
+      // When no part is one (a highlight down a pipe, strong side light), the
+      // run is judged whole. Its outer edges, and those of any run that is
+      // not a band, serve the single-edge fallback of the pipe locator.
       // A run wider than three of the widest bands is a horizontal structure
       // (the monkey board): not split, a pipe before it shows above and below.
       if ((w <= 3.0 * wmax && split_dark_run(row, W, y, a, b, left_ok, right_ok, bg_l, bg_r, widths, cfg, out.points)) ||
@@ -301,7 +303,7 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
         push_edges();
         continue;
       }
-      out.points.push_back({Vec2(cx, y), width, static_cast<float>(darkness)});
+      out.points.push_back({Vec2(cx, y), width, static_cast<float>(darkness), static_cast<float>(darkness * bg)});
     }
   }
 }

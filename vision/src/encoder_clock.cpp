@@ -63,9 +63,21 @@ double EncoderClock::stamp(double arrival_s, std::uint32_t counter, double plc_t
   double t = arrival_s;
   if (period_s_ > 0.0) {
     const double line = offset_s_ + period_s_ * n_;
-    // Later than the line by more than half a scan, sample after sample: the
-    // PLC skipped scans and its grid moved; lay the line through these.
-    late_run_ = arrival_s - line > 0.5 * period_s_ ? late_run_ + 1 : 0;
+    // Later than the line by more than half a scan, sample after sample, by
+    // the same amount and spaced like scans: the PLC skipped scans and its
+    // grid moved; lay the line through these. A queue of delayed writes
+    // draining (a TCP retransmit) is late too, but by less and less, its
+    // samples bunched together: that is jitter, the line stays.
+    const double lateness = arrival_s - line;
+    const double spacing = window_.size() >= 2 ? arrival_s - window_[window_.size() - 2].arrival_s : 0.0;
+    if (lateness > 0.5 * period_s_ && spacing > 0.5 * period_s_ * static_cast<double>(n_ - window_[window_.size() - 2].n)) {
+      if (late_run_ == 0) late_min_ = late_max_ = lateness;
+      late_min_ = std::min(late_min_, lateness);
+      late_max_ = std::max(late_max_, lateness);
+      late_run_ = late_max_ - late_min_ < 0.5 * period_s_ ? late_run_ + 1 : 0;
+    } else {
+      late_run_ = 0;
+    }
     if (late_run_ >= cfg_.regrid_samples) {
       window_.erase(window_.begin(), window_.end() - static_cast<std::ptrdiff_t>(late_run_));
       late_run_ = 0;
@@ -110,9 +122,13 @@ void EncoderClock::refit() {
   const Point a = lowest(0, half), b = lowest(half, window_.size());
   const double slope = b.n > a.n ? (b.arrival_s - a.arrival_s) / (b.n - a.n) : t0;
   if (!(slope > 0.0) || !std::isfinite(slope)) return;
+  // A PLC's scan period does not change: a fit of a short window (after a
+  // regrid) far from the previous one, bunched arrivals, keeps the period.
+  const bool short_window = window_.size() < cfg_.window / 2;
+  const double period = short_window && previous > 0.0 && std::abs(slope / previous - 1.0) > 0.05 ? previous : slope;
   double offset = std::numeric_limits<double>::infinity();
-  for (const Point& p : window_) offset = std::min(offset, p.arrival_s - slope * p.n);
-  period_s_ = slope;
+  for (const Point& p : window_) offset = std::min(offset, p.arrival_s - period * p.n);
+  period_s_ = period;
   offset_s_ = offset;
 }
 

@@ -112,7 +112,7 @@ int count_near(const float* xs, const float* ys, int n, float a, float b, float 
 
 // Stereo points per image of a band pair: a coarse pass, then the final fit.
 constexpr int kCoarsePoints = 20;
-constexpr int kFinePoints = 160;
+constexpr int kFinePoints = 128;
 
 PipeResult refuse(PipeStatus s, std::string reason) {
   PipeResult r;
@@ -224,14 +224,14 @@ double PipeLocator::expected_row_width(const Vec3& p1, const Vec3& axis1, double
   return w * std::sqrt(1.0 + slope * slope);
 }
 
-void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& lines) const {
+void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& lines, int max_lines) const {
   lines.clear();
   std::vector<char> used(pts.size(), 0);
   XorShift rng{0x9E3779B97F4A7C15ULL};
   std::vector<int> inl;
   std::vector<int> free_idx;
   std::vector<float> fx, fy;  // the free points, contiguous for the inlier count
-  for (int k = 0; k < cfg_.max_lines_per_image; ++k) {
+  for (int k = 0; k < max_lines; ++k) {
     free_idx.clear();
     fx.clear();
     fy.clear();
@@ -314,13 +314,16 @@ void PipeLocator::mark_open_ends(const BandScan& scan, std::vector<Line2>& lines
 }
 
 void PipeLocator::set_darkness(const BandScan& scan, std::vector<Line2>& lines) {
+  // Against the image's backdrop, not the background beside each band: by
+  // parallax the two cameras often see different things beside the pipe.
+  if (scan.backdrop_dn <= 0) return;
   std::vector<float> v;
   for (Line2& line : lines) {
     v.clear();
-    for (int i : line.inliers) v.push_back(scan.points[static_cast<std::size_t>(i)].darkness);
+    for (int i : line.inliers) v.push_back(scan.points[static_cast<std::size_t>(i)].level_dn);
     if (v.empty()) continue;
     std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-    line.darkness = v[v.size() / 2];
+    line.darkness = v[v.size() / 2] / static_cast<float>(scan.backdrop_dn);
   }
 }
 
@@ -435,13 +438,14 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       return false;
     }
   }
-  // At most about per_image stereo points per image (160 for the final fit:
+  // At most about per_image stereo points per image (128 for the final fit:
   // it gains little from more, and each costs a triangulation; about 20 for
   // the coarse pass that turns most wrong pairs away cheaply). The point
   // counts required scale with it.
   const std::size_t stride_l = std::max<std::size_t>(1, ll.inliers.size() / static_cast<std::size_t>(per_image));
   const std::size_t stride_r = std::max<std::size_t>(1, lr.inliers.size() / static_cast<std::size_t>(per_image));
   const long min_points = std::max<long>(6, static_cast<long>(cfg_.min_3d_points) * std::min(per_image, kFinePoints) / kFinePoints);
+  const bool coarse = per_image < kFinePoints;
   for (std::size_t k = 0; k < ll.inliers.size(); k += stride_l) {
     const int i = ll.inliers[k];
     const Vec2& l = il[static_cast<std::size_t>(i)];
@@ -537,7 +541,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     }
     std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
     const double ratio = r[r.size() / 2];
-    if (std::abs(ratio - 1.0) > cfg_.diameter_tolerance) {
+    if (std::abs(ratio - 1.0) > (coarse ? 1.5 : 1.0) * cfg_.diameter_tolerance) {
       out.why = "diameter differs from the pipe's";
       return false;
     }
@@ -546,7 +550,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   }
   // Both images measure the same pipe: a band that takes in a sliver of the
   // clutter behind it in one image is wider there, and its centre off.
-  if (std::abs(side_ratio[0] - side_ratio[1]) > cfg_.max_width_ratio_gap) {
+  if (std::abs(side_ratio[0] - side_ratio[1]) > (coarse ? 1.5 : 1.0) * cfg_.max_width_ratio_gap) {
     out.why = "the images measure different diameters";
     return false;
   }
@@ -580,8 +584,9 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   // The grab point must be where pipes are presented (the workspace in {0}).
   const Vec3& g = hit.point;
   out.why = "grab point outside the workspace";
-  return g.x() >= cfg_.workspace_x0_m[0] && g.x() <= cfg_.workspace_x0_m[1] && g.y() >= cfg_.workspace_y0_m[0] &&
-         g.y() <= cfg_.workspace_y0_m[1];
+  const double slack = coarse ? 0.05 : 0.0;
+  return g.x() >= cfg_.workspace_x0_m[0] - slack && g.x() <= cfg_.workspace_x0_m[1] + slack &&
+         g.y() >= cfg_.workspace_y0_m[0] - slack && g.y() <= cfg_.workspace_y0_m[1] + slack;
 }
 
 PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, double theta1_rad,
@@ -611,7 +616,7 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     const CameraSide side = s == 0 ? CameraSide::left : CameraSide::right;
     ideal[s].reserve(scans[s].points.size());
     for (const BandPoint& p : scans[s].points) ideal[s].push_back(undistort_observed(model_, side, p.centre_px));
-    fit_lines(ideal[s], lines[s]);
+    fit_lines(ideal[s], lines[s], cfg_.max_lines_per_image);
     mark_open_ends(scans[s], lines[s]);
     set_darkness(scans[s], lines[s]);
   }
@@ -637,9 +642,10 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     Candidate c;
     c.left_line = li;
     c.right_line = ri;
-    // The coarse pass decides; the fine one fits the axis of a candidate in
-    // the workspace (a pipe outside it only needs its rough place, for the
-    // uniqueness check below).
+    // The coarse pass, with its tolerances widened for its few points, only
+    // turns away pairs that are clearly not one pipe; every pair it lets
+    // through is decided by the fine pass, for the answer and for the
+    // uniqueness check alike.
     bool ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kCoarsePoints, c);
     if (ok) {
       c = Candidate{};
@@ -705,7 +711,8 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
         ideal_b.reserve(pseudo.points.size());
         for (const BandPoint& p : pseudo.points) ideal_b.push_back(undistort_observed(model_, bad_side, p.centre_px));
         std::vector<Line2> lb;
-        fit_lines(ideal_b, lb);
+        // The hidden pipe beside this one band: one or two lines at most.
+        fit_lines(ideal_b, lb, 2);
         mark_open_ends(pseudo, lb);
         for (const Line2& l2 : lb) {
           double step = 0.0;

@@ -3,10 +3,13 @@
 tdh-vision run starts with a model (the true rig, from tdh-calib synth),
 tdh-simplc --program calibrate runs a short in-situ calibration over the
 registers and sends ACCEPT by its thresholds. The moment the service logs
-the ACCEPT command (the install starts right after, on the same thread) it
-is killed with SIGKILL after a delay drawn from 0-40 ms, which covers the
-install's two atomic writes (backup, then the new model: each a temporary,
-fsync, rename, fsync of the directory). The service is started again on the
+the ACCEPT command (the install starts right after, on its worker) it is
+killed with SIGKILL after a delay drawn from 0-40 ms, which covers the
+install's two atomic writes on a disk (backup, then the new model: each a
+temporary, fsync, rename, fsync of the directory). Where the writes are much
+faster (tmpfs) most kills come after them; the test says how many came
+before. ModelStoreKillTest (tests/service) kills the same install code 200
+times at random instants inside it. The service is started again on the
 same files, and must:
   - start calibrated: the active model, or its backup, loads;
   - hold in model.yaml either the old model byte for byte or a complete new

@@ -206,9 +206,9 @@ class Service {
       } else {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
       }
+      poll_install();
       handle_commands(now_s());
       poll_solve();
-      poll_install();
       if (got) process(frame);
       if (!pending_calib_.empty()) drain_calibration_frames(now_s(), false);
       const double t2 = now_s();
@@ -325,6 +325,17 @@ class Service {
 
   void handle_commands(double t) {
     const auto holding = image_->holding();
+    if (install_.valid()) {
+      // A new command while ACCEPT's model is still being written (a PLC
+      // that did not wait for the acknowledgement): ACCEPT completes first,
+      // so its acknowledgement is not superseded unseen. The wait is the
+      // rest of the install's writes, a few ms.
+      const plc::Decoded seq = holding->get(names::command_seq);
+      if (seq.valid() && static_cast<std::uint16_t>(seq.code) != install_seq_) {
+        install_.wait();
+        poll_install();
+      }
+    }
     const auto req = handshake_.on_holding(*holding, t);
     log_.flag("plc link", handshake_.plc_link_ok(t), handshake_.plc_link_ok(t) ? spdlog::level::info : spdlog::level::warn);
     const plc::Decoded h0 = holding->get(names::gripper_height);
@@ -332,12 +343,6 @@ class Service {
     if (!req) return;
     spdlog::info("command: {} (seq {}, param {})", plc::to_string(req->command), req->seq, req->param);
     using R = vision::CommandResult;
-    // A model is being written: the calibration commands wait for it (it
-    // takes a few tens of ms; the PLC sees busy and sends again).
-    if (install_.valid() && req->command != Command::reset_faults) {
-      handshake_.refuse(req->seq, CommandError::busy);
-      return;
-    }
     switch (req->command) {
       case Command::calib_start: {
         if (session_->state() == vision::CalibrationState::collecting ||

@@ -59,6 +59,7 @@ struct BandPoint {
   Vec2 centre_px;         // midpoint of the two sub-pixel edges, observed pixels
   double width_px = 0.0;  // distance between the edges
   float darkness = 0.0f;  // mean level across the band / background beside it
+  float level_dn = 0.0f;  // mean level across the band
 };
 
 // One sub-pixel edge of a dark run that is not a band (wider than a pipe,
@@ -72,6 +73,7 @@ struct EdgePoint {
 struct BandScan {
   ExposureVerdict exposure = ExposureVerdict::ok;
   int threshold_dn = 0;
+  int backdrop_dn = 0;  // the image's bright end (98th percentile): the sky behind the rig
   int rows_scanned = 0;
   std::vector<BandPoint> points;  // every band of a plausible width, row by row
   std::vector<EdgePoint> edges;   // the good edges of dark runs that are not bands
@@ -84,8 +86,8 @@ void scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandS
 // The bands inside one dark run [a, b) of a row that is not itself a band:
 // the parts between its internal steps (and its outer edges when they have
 // contrast) whose width fits and whose level is pipe-dark against the
-// background beside the run. Appends to `out` and returns whether the run has
-// internal steps at all (false: it is one object); for scan_dark_bands and tests.
+// background beside the run. Appends to `out` and returns whether it found
+// any (false: one object, or no part is a band); for scan_dark_bands and tests.
 bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b, bool left_ok, bool right_ok, double bg_l, double bg_r,
                     const WidthTable& widths, const BandScanConfig& cfg, std::vector<BandPoint>& out);
 

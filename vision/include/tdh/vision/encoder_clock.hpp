@@ -72,7 +72,8 @@ class EncoderClock {
   double last_stamp_s_ = 0.0;
   double period_s_ = 0.0;
   double offset_s_ = 0.0;  // t0 + smallest transport delay
-  std::size_t late_run_ = 0;  // consecutive samples later than the line by > T/2
+  std::size_t late_run_ = 0;  // consecutive samples later than the line by > T/2, by about the same
+  double late_min_ = 0.0, late_max_ = 0.0;  // lateness range of that run
   // PLC clock: (unwrapped PLC time, arrival - PLC time) of recent samples.
   std::deque<std::pair<double, double>> plc_window_;
   double plc_last_raw_s_ = std::numeric_limits<double>::quiet_NaN();

@@ -112,14 +112,14 @@ class PipeLocator {
     // Whether the band runs out of the image at its top / bottom end (or
     // off a side border there); a closed end is the pipe's end or an occluder.
     bool top_open = true, bottom_open = true;
-    // Median level across the band relative to the background beside it;
-    // 0 for a band made from single edges (no level measured).
+    // Median level across the band relative to the image's backdrop; 0 for
+    // a band made from single edges (no level measured).
     float darkness = 0.0f;
     std::vector<int> inliers;  // indices into the image's points
   };
   struct Candidate;
 
-  void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines) const;
+  void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines, int max_lines) const;
   void mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const;
   static void set_darkness(const BandScan& scan, std::vector<Line2>& lines);
   void edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
