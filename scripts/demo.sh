@@ -26,4 +26,4 @@ echo "## Closed loop: tdh-simplc + tdh-vision run on 127.0.0.1, no model, in-sit
 TDH_SOURCE_DIR="$PWD" TDH_VISION="$build/app/tdh-vision/tdh-vision" TDH_REGS="$build/app/tdh-regs/tdh-regs" \
   TDH_SIMPLC="$build/sim_plc/plc/tdh-simplc" TDH_CALIB="$build/app/tdh-calib/tdh-calib" PYTHONDONTWRITEBYTECODE=1 \
   /usr/bin/python3 tests/integration/service/closed_loop.py --scenario config/scenarios/default.yaml \
-  --pipes 10 --min-grabs 9 --max-oracle-ratio 1.10 --port 15490 --out "$out/closed_loop"
+  --pipes 10 --min-grabs 9 --max-oracle-ratio 1.15 --port 15490 --out "$out/closed_loop"

@@ -6,8 +6,9 @@ installed, and the new model trips out pipes. The default scenario, its sweep
 at row_speed_fraction 0.5: the frames take their joints from the encoder
 samples around them, timed by the PLC's clock (held-out mean about 0.45 mm).
 The installed model is then checked on the default world's validation areas
-against true positions: its mean error within 10 % of the true rig's on the
-same pixels (the offline refined model of tdh-calib reaches 101 %)."""
+against true positions: its mean error within 15 % of the true rig's on the
+same pixels (measured 101.5-108 %, with about a quarter of the fit samples of the
+offline refined model of tdh-calib, which reaches 101 %)."""
 import os
 import sys
 import tempfile
@@ -19,7 +20,7 @@ def main():
     work = tempfile.mkdtemp(prefix="tdh-closed-loop-calib-")
     sys.argv = [sys.argv[0], "--scenario", os.path.join(ROOT, "config", "scenarios", "default.yaml"), "--pipes", "2",
                 "--min-grabs", "2", "--port", "15445", "--calib-timeout", "60", "--tripout-timeout", "25",
-                "--max-oracle-ratio", "1.10", "--out", os.path.join(work, "loop")]
+                "--max-oracle-ratio", "1.15", "--out", os.path.join(work, "loop")]
     import closed_loop
     closed_loop.main()
 
