@@ -52,10 +52,10 @@ struct PipeLocatorConfig {
   double max_image_slope = 0.6;      // |dx/dy| of a centre line
   double min_line_span_px = 80.0;    // rows covered by a centre line
   double min_hidden_step_dn = 7.0;   // a single-edge band's hidden edge: mean step from pipe to clutter
-  double end_tolerance_px = 14.0;
+  double end_tolerance_px = 14.0;    // a band's closed end seen at rows this far apart in the two images: not one pipe
   // One pipe is equally dark in both images (the cameras see the same side
   // of it): band levels differing by more than this factor are two objects.
-  double max_darkness_ratio = 1.4;    // a band's closed end seen at rows this far apart in the two images: not one pipe
+  double max_darkness_ratio = 1.4;
   int ransac_iterations = 64;
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
   int min_3d_points = 60;
@@ -74,7 +74,7 @@ enum class PipeStatus : std::uint8_t {
   no_stereo_match,    // bands in both images, but no pair is a pipe of the expected diameter in the workspace
   ambiguous,          // more than one plausible pipe
   parallel_to_plane,  // Algorithm 4-1: the axis does not cross the plane
-  low_confidence,     // an axis was fitted but its support or residual is too weak to act on
+  low_confidence,     // an axis was fitted but its support or its precision at the grab point is too weak to act on
 };
 const char* to_string(PipeStatus s);
 
@@ -84,7 +84,7 @@ struct PipeResult {
   Vec3 axis_point_m = Vec3::Zero(); // a point of the axis in {0} (the grab point when found)
   Vec3 axis_direction = Vec3::UnitZ();  // unit, pointing up, in {0}
   Vec3 grab_point_m = Vec3::Zero(); // axis crossing z0 = plane height, {0}
-  double confidence = 0.0;          // 0..1, from inliers and residual
+  double confidence = 0.0;          // 0..1: inlier share, support, and the axis' standard error at the grab point
   long points = 0;                  // 3-D points on the fitted axis
   double rms_residual_m = 0.0;
   double diameter_m = 0.0;          // from the band widths and the fitted depth
