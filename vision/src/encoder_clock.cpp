@@ -51,6 +51,7 @@ double EncoderClock::stamp(double arrival_s, std::uint32_t counter, double plc_t
       window_.clear();
       period_s_ = 0.0;
       late_run_ = 0;
+      after_regrid_ = false;
     } else {
       n_ += static_cast<double>(delta);
     }
@@ -81,6 +82,7 @@ double EncoderClock::stamp(double arrival_s, std::uint32_t counter, double plc_t
     if (late_run_ >= cfg_.regrid_samples) {
       window_.erase(window_.begin(), window_.end() - static_cast<std::ptrdiff_t>(late_run_));
       late_run_ = 0;
+      after_regrid_ = true;
       refit();
     }
     if (period_s_ > 0.0) t = std::min(arrival_s, offset_s_ + period_s_ * n_);
@@ -124,8 +126,8 @@ void EncoderClock::refit() {
   if (!(slope > 0.0) || !std::isfinite(slope)) return;
   // A PLC's scan period does not change: a fit of a short window (after a
   // regrid) far from the previous one, bunched arrivals, keeps the period.
-  const bool short_window = window_.size() < cfg_.window / 2;
-  const double period = short_window && previous > 0.0 && std::abs(slope / previous - 1.0) > 0.05 ? previous : slope;
+  if (window_.size() >= cfg_.window / 2) after_regrid_ = false;
+  const double period = after_regrid_ && previous > 0.0 && std::abs(slope / previous - 1.0) > 0.05 ? previous : slope;
   double offset = std::numeric_limits<double>::infinity();
   for (const Point& p : window_) offset = std::min(offset, p.arrival_s - period * p.n);
   period_s_ = period;

@@ -74,6 +74,7 @@ class EncoderClock {
   double offset_s_ = 0.0;  // t0 + smallest transport delay
   std::size_t late_run_ = 0;  // consecutive samples later than the line by > T/2, by about the same
   double late_min_ = 0.0, late_max_ = 0.0;  // lateness range of that run
+  bool after_regrid_ = false;  // the window was cut by a regrid and is still short
   // PLC clock: (unwrapped PLC time, arrival - PLC time) of recent samples.
   std::deque<std::pair<double, double>> plc_window_;
   double plc_last_raw_s_ = std::numeric_limits<double>::quiet_NaN();
