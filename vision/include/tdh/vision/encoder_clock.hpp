@@ -21,7 +21,9 @@
 //    two lowest points of the window's halves, t0 from the lowest point under
 //    that slope). A PLC that skips scans (an overrun) moves its grid: when
 //    several samples in a row arrive later than the line by more than half a
-//    period, the line is laid again through them.
+//    period, by about the same amount and spaced like scans, the line is laid
+//    again through them (a queue of delayed writes draining is not: its
+//    samples come bunched, each less late than the one before).
 // Either way the configured latency is then taken off: from the encoder's
 // measurement to the earliest arrival of its write (the encoders' own, plus
 // the PLC's output delay: a scan whose outputs go out at the next scan adds a
