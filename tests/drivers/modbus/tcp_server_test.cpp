@@ -34,7 +34,8 @@ class TcpServerTest : public ::testing::Test {
         {"ExceptionCodes", 15023}, {"GarbageOnOneConnectionLeavesTheOtherServed", 15024},
         {"TruncatedFrameIsDroppedAfterTheFrameTimeout", 15025}, {"WrongLengthFrameIsDropped", 15026},
         {"ClientsOverTheMaximumAreRefusedAndIdleOnesClosed", 15027}, {"ConcurrentClientsNeverSeeATornResult", 15028}};
-    port = ports.at(::testing::UnitTest::GetInstance()->current_test_info()->name());
+    const std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    port = ports.at(name);
     image.update_input([](plc::InputUpdate& u) {
       u.set(n::grab_x, 1.2345);
       u.set(n::grab_y, -0.5);
@@ -43,7 +44,10 @@ class TcpServerTest : public ::testing::Test {
     cfg.bind = "127.0.0.1";
     cfg.port = port;
     cfg.max_clients = 3;
-    cfg.idle_timeout_s = 0.5;
+    // The refusal test holds three silent clients while a fourth connects: a
+    // short idle timeout would close one first on a loaded machine (CI runs
+    // the VM beside it) and let the fourth in.
+    cfg.idle_timeout_s = name == "ClientsOverTheMaximumAreRefusedAndIdleOnesClosed" ? 2.0 : 0.5;
     cfg.frame_timeout_s = 0.2;
     server = std::make_unique<TcpServer>(image, cfg);
     server->start();
@@ -180,9 +184,9 @@ TEST_F(TcpServerTest, ClientsOverTheMaximumAreRefusedAndIdleOnesClosed) {
   EXPECT_TRUE(closed_by_peer(extra, 1.0));
   ::close(extra);
   EXPECT_EQ(server->stats().refused, 1u);
-  // After the idle timeout (0.5 s) the silent clients are closed; polled for
-  // up to 3 s, as the server thread may run late on a loaded machine.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+  // After the idle timeout (2 s here) the silent clients are closed; polled
+  // for up to 6 s, as the server thread may run late on a loaded machine.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(6);
   while ((server->stats().idle_closed < 3u || server->stats().active != 0u) &&
          std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
