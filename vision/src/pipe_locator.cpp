@@ -643,9 +643,10 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     c.left_line = li;
     c.right_line = ri;
     // The coarse pass, with its tolerances widened for its few points, only
-    // turns away pairs that are clearly not one pipe; every pair it lets
-    // through is decided by the fine pass, for the answer and for the
-    // uniqueness check alike.
+    // turns away pairs that are clearly not one pipe; a pipe it finds in the
+    // (widened) workspace is decided by the fine pass. A pipe outside keeps
+    // the coarse result: the uniqueness check below needs only its rough
+    // place, and the wider tolerances make that check refuse more, not less.
     bool ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kCoarsePoints, c);
     if (ok) {
       c = Candidate{};
