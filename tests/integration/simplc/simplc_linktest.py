@@ -24,7 +24,6 @@ import csv
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -33,22 +32,8 @@ SCAN_S = 0.010
 CAN_FRAME_PERIOD_S = 0.1   # vision_heartbeat / vision_status period_ms in config/register_map.yaml
 CAN_STALE_PERIODS = 2.5    # sim_plc/plc can_contract_io.hpp kStalePeriods
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-
-
-def fail(msg):
-    print("FAIL:", msg)
-    sys.exit(1)
-
-
-def wait_port(port, timeout_s):
-    end = time.time() + timeout_s
-    while time.time() < end:
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
-                return True
-        except OSError:
-            time.sleep(0.05)
-    return False
+sys.path.insert(0, os.path.join(ROOT, "tests", "integration"))
+from itest_common import fail, port_open as wait_port  # noqa: E402
 
 
 def wait_for(pred, timeout_s):

@@ -544,7 +544,8 @@ class Service {
     pub_.have_result = false;
     if (session_->state() == vision::CalibrationState::collecting) {
       // Calibration mode: LEDs instead of the pipe (thesis 3.6.2). The frame
-      // waits for the encoder samples after it (drain_calibration_frames).
+      // waits for the encoder samples after it (drain_calibration_frames,
+      // from the loop after every frame and wake-up).
       const int n = static_cast<int>(session_->config().led_heights_m.size());
       LedObservation leds = leds_->locate(f.left, f.right, n);
       if (leds.ok) {
@@ -553,7 +554,6 @@ class Service {
       } else {
         log_.repeat("calibration frame", "LEDs not used: " + leds.why, spdlog::level::debug);
       }
-      drain_calibration_frames(now_s(), false);
       pub_.processing_s = now_s() - t0;
       return;
     }
