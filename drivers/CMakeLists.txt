@@ -1,2 +1,2 @@
 # All device I/O. One library per kind of device, each with its own directory.
-tdh_add_existing_subdirs(camera modbus can)
+tdh_add_existing_subdirs(camera modbus can http)

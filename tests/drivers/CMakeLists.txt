@@ -1,1 +1,1 @@
-tdh_add_existing_subdirs(camera modbus can)
+tdh_add_existing_subdirs(camera modbus can http)

@@ -1,0 +1,102 @@
+#pragma once
+// The box's read-only web server: cpp-httplib (Debian's libcpp-httplib-dev)
+// parses requests, routes them and writes responses; this driver owns the
+// connections around it, so that nothing a client does can hold a thread or
+// memory for long:
+//   - the request line and headers must arrive whole, within
+//     header_timeout_s and max_header_bytes: else 408 or 431, then close;
+//   - a client that does not read its response for write_timeout_s is
+//     dropped (counted as slow);
+//   - more than max_clients connections at once: 503 at once, written
+//     without blocking from the accepting thread, then close;
+//   - only GET and HEAD: anything else 405 (nothing on the web can command
+//     the robot or the calibration);
+//   - unknown paths 404.
+// Every refusal is counted; every request is logged at debug level.
+// Handlers run on the server's threads: they must only read published data.
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+
+namespace tdh::config {
+class YamlReader;
+}
+
+namespace tdh::drivers::http {
+
+struct HttpServerConfig {
+  bool enabled = true;
+  std::string bind = "0.0.0.0";
+  int port = 8080;                   // never the PLC's Modbus port (502)
+  int max_clients = 8;               // connections served at once; beyond: 503
+  std::size_t max_header_bytes = 8192;  // request line + headers; beyond: 431
+  double header_timeout_s = 5.0;     // the whole request head must arrive in this; else 408
+  double write_timeout_s = 2.0;      // a response not read for this long: connection dropped
+  double keep_alive_s = 5.0;         // idle time between requests of one connection
+};
+// Reads a `web:`-style map's server keys; `extra_keys` are the caller's own
+// keys of the same map (validated by the caller).
+HttpServerConfig load_http_server_config(const config::YamlReader& section, const std::vector<std::string>& extra_keys);
+
+struct HttpRequest {
+  std::string method;  // GET or HEAD
+  std::string path;
+  std::map<std::string, std::string> query;
+  std::map<std::string, std::string> headers;  // names as sent
+  std::string remote;                          // address:port
+  std::string header(const std::string& name) const;  // case-insensitive, "" when absent
+  std::string param(const std::string& name) const;   // query parameter, "" when absent
+};
+
+struct HttpResponse {
+  int status = 200;
+  std::string content_type = "text/plain; charset=utf-8";
+  std::string body;
+  std::map<std::string, std::string> headers;
+};
+
+using HttpHandler = std::function<void(const HttpRequest&, HttpResponse&)>;
+
+struct HttpCounters {
+  std::atomic<std::uint64_t> connections{0};
+  std::atomic<std::uint64_t> requests{0};        // answered by a route (any status)
+  std::atomic<std::uint64_t> not_found{0};       // 404
+  std::atomic<std::uint64_t> bad_request{0};     // 400, 414
+  std::atomic<std::uint64_t> unauthorized{0};    // 401 (set by the routes)
+  std::atomic<std::uint64_t> method_not_allowed{0};  // 405
+  std::atomic<std::uint64_t> header_timeout{0};  // 408
+  std::atomic<std::uint64_t> header_too_large{0};  // 431
+  std::atomic<std::uint64_t> busy{0};            // 503, too many connections
+  std::atomic<std::uint64_t> slow_client{0};     // dropped: did not read its response
+  std::atomic<int> active{0};                    // connections open now
+};
+
+class HttpServer {
+ public:
+  explicit HttpServer(HttpServerConfig cfg);
+  ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+
+  // Exact paths; register before start().
+  void get(const std::string& path, HttpHandler handler);
+  // Binds and starts the accepting thread. Throws std::runtime_error naming
+  // the address when it cannot bind.
+  void start();
+  void stop();  // closes the listener, waits for the connections to end (at most ~0.2 s each)
+  int port() const;  // the bound port (useful with port 0)
+  const HttpServerConfig& config() const { return cfg_; }
+  const HttpCounters& counters() const { return counters_; }
+  HttpCounters& counters() { return counters_; }
+
+ private:
+  struct Impl;
+  HttpServerConfig cfg_;
+  HttpCounters counters_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace tdh::drivers::http

@@ -1,0 +1,457 @@
+#include "tdh/drivers/http/server.hpp"
+
+#include "tdh/config/yaml_reader.hpp"
+
+#include <httplib.h>
+#include <spdlog/spdlog.h>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <mutex>
+#include <regex>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+namespace tdh::drivers::http {
+
+HttpServerConfig load_http_server_config(const config::YamlReader& s, const std::vector<std::string>& extra_keys) {
+  std::vector<std::string> known{"enabled",          "bind",           "port",           "max_clients",
+                                 "max_header_bytes", "header_timeout_s", "write_timeout_s", "keep_alive_s"};
+  known.insert(known.end(), extra_keys.begin(), extra_keys.end());
+  s.reject_unknown_keys(known);
+  HttpServerConfig c;
+  c.enabled = s.get_or<bool>("enabled", c.enabled);
+  c.bind = s.get_or<std::string>("bind", c.bind);
+  c.port = s.get_or<int>("port", c.port, {.min = 0, .max = 65535});
+  c.max_clients = s.get_or<int>("max_clients", c.max_clients, {.min = 1, .max = 64});
+  c.max_header_bytes = static_cast<std::size_t>(
+      s.get_or<int>("max_header_bytes", static_cast<int>(c.max_header_bytes), {.min = 1024, .max = 65536}));
+  c.header_timeout_s = s.get_or<double>("header_timeout_s", c.header_timeout_s, {.min = 0.1, .max = 60});
+  c.write_timeout_s = s.get_or<double>("write_timeout_s", c.write_timeout_s, {.min = 0.1, .max = 60});
+  c.keep_alive_s = s.get_or<double>("keep_alive_s", c.keep_alive_s, {.min = 0.0, .max = 600});
+  return c;
+}
+
+namespace {
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+}  // namespace
+
+std::string HttpRequest::header(const std::string& name) const {
+  const std::string n = lower(name);
+  for (const auto& [k, v] : headers)
+    if (lower(k) == n) return v;
+  return {};
+}
+
+std::string HttpRequest::param(const std::string& name) const {
+  const auto it = query.find(name);
+  return it == query.end() ? std::string() : it->second;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Set on the accepting thread while it refuses a connection inline: the pool
+// is full, so the socket gets a 503 without ever reaching a worker.
+thread_local bool tl_refuse = false;
+// Set by the pre-routing handler when it refuses a method: the connection
+// is closed after the response (its body, if any, is not read).
+thread_local bool tl_close = false;
+
+// At most n connections at once, one worker each; the n+1-th is refused by
+// running its task on the accepting thread with tl_refuse set (the
+// connection handler then writes the 503 without blocking and closes).
+class BoundedPool : public httplib::TaskQueue {
+ public:
+  explicit BoundedPool(int n) {
+    for (int i = 0; i < n; ++i) workers_.emplace_back([this] { work(); });
+    size_ = static_cast<std::size_t>(n);
+  }
+  void enqueue(std::function<void()> fn) override {
+    {
+      std::unique_lock lock(mutex_);
+      if (busy_ + jobs_.size() < size_) {
+        jobs_.push_back(std::move(fn));
+        cond_.notify_one();
+        return;
+      }
+    }
+    tl_refuse = true;
+    fn();
+    tl_refuse = false;
+  }
+  void shutdown() override {
+    {
+      std::lock_guard lock(mutex_);
+      shutdown_ = true;
+    }
+    cond_.notify_all();
+    for (auto& t : workers_) t.join();
+    workers_.clear();
+  }
+
+ private:
+  void work() {
+    for (;;) {
+      std::function<void()> fn;
+      {
+        std::unique_lock lock(mutex_);
+        cond_.wait(lock, [&] { return shutdown_ || !jobs_.empty(); });
+        if (jobs_.empty()) return;
+        fn = std::move(jobs_.front());
+        jobs_.pop_front();
+        ++busy_;
+      }
+      tl_pool = this;
+      tl_released = false;
+      fn();
+      tl_pool = nullptr;
+      release();
+    }
+  }
+
+ public:
+  // The connection's slot is free (called once per job; later calls do nothing).
+  void release() {
+    if (tl_released) return;
+    tl_released = true;
+    std::lock_guard lock(mutex_);
+    --busy_;
+  }
+
+ private:
+  static thread_local BoundedPool* tl_pool;
+  static thread_local bool tl_released;
+  friend void release_slot();
+  std::mutex mutex_;
+  std::condition_variable cond_;
+  std::deque<std::function<void()>> jobs_;
+  std::vector<std::thread> workers_;
+  std::size_t busy_ = 0, size_ = 0;
+  bool shutdown_ = false;
+};
+
+thread_local BoundedPool* BoundedPool::tl_pool = nullptr;
+thread_local bool BoundedPool::tl_released = false;
+
+void release_slot() {
+  if (BoundedPool::tl_pool) BoundedPool::tl_pool->release();
+}
+
+std::string peer_of(int fd, bool local) {
+  sockaddr_storage a{};
+  socklen_t len = sizeof a;
+  if ((local ? getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len)
+             : getpeername(fd, reinterpret_cast<sockaddr*>(&a), &len)) != 0)
+    return {};
+  char buf[INET6_ADDRSTRLEN] = {};
+  if (a.ss_family == AF_INET)
+    inet_ntop(AF_INET, &reinterpret_cast<sockaddr_in*>(&a)->sin_addr, buf, sizeof buf);
+  else if (a.ss_family == AF_INET6)
+    inet_ntop(AF_INET6, &reinterpret_cast<sockaddr_in6*>(&a)->sin6_addr, buf, sizeof buf);
+  return buf;
+}
+
+int port_of(int fd, bool local) {
+  sockaddr_storage a{};
+  socklen_t len = sizeof a;
+  if ((local ? getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len)
+             : getpeername(fd, reinterpret_cast<sockaddr*>(&a), &len)) != 0)
+    return 0;
+  if (a.ss_family == AF_INET) return ntohs(reinterpret_cast<sockaddr_in*>(&a)->sin_port);
+  if (a.ss_family == AF_INET6) return ntohs(reinterpret_cast<sockaddr_in6*>(&a)->sin6_port);
+  return 0;
+}
+
+// One connection's socket as httplib's Stream: the bytes of the request head
+// read ahead by read_head() come first; reads and writes wait in short
+// slices so a stopping server is not held by a silent client.
+class ConnStream : public httplib::Stream {
+ public:
+  ConnStream(int fd, const HttpServerConfig& cfg, const std::atomic<bool>& stopping)
+      : fd_(fd), cfg_(cfg), stopping_(stopping) {}
+
+  bool is_readable() const override { return !pending_.empty() || wait(POLLIN, cfg_.header_timeout_s); }
+  bool is_writable() const override { return wait(POLLOUT, cfg_.write_timeout_s); }
+  ssize_t read(char* ptr, size_t size) override {
+    if (!pending_.empty()) {
+      const std::size_t n = std::min(size, pending_.size());
+      std::memcpy(ptr, pending_.data(), n);
+      pending_.erase(0, n);
+      return static_cast<ssize_t>(n);
+    }
+    if (!wait(POLLIN, cfg_.header_timeout_s)) return -1;
+    for (;;) {
+      const ssize_t n = ::recv(fd_, ptr, size, 0);
+      if (n < 0 && errno == EINTR) continue;
+      return n;
+    }
+  }
+  ssize_t write(const char* ptr, size_t size) override {
+    if (slow_) return -1;
+    const auto deadline = Clock::now() + std::chrono::duration<double>(cfg_.write_timeout_s);
+    std::size_t off = 0;
+    while (off < size) {
+      const ssize_t n = ::send(fd_, ptr + off, size - off, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n > 0) {
+        off += static_cast<std::size_t>(n);
+        continue;
+      }
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+        const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
+        if (left > 0.0 && wait(POLLOUT, left)) continue;
+        if (!stopping_.load()) slow_ = true;
+        return -1;
+      }
+      return -1;
+    }
+    return static_cast<ssize_t>(size);
+  }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    ip = peer_of(fd_, false);
+    port = port_of(fd_, false);
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    ip = peer_of(fd_, true);
+    port = port_of(fd_, true);
+  }
+  socket_t socket() const override { return fd_; }
+
+  enum class Head { ok, closed, idle, timeout, too_large, stopping };
+  // Reads until a complete request head (blank line) is buffered, within
+  // the size and time limits. `first`: the connection's first request, whose
+  // head must start within header_timeout_s; later ones may wait keep_alive_s.
+  Head read_head(bool first) {
+    const auto t0 = Clock::now();
+    auto deadline = t0 + std::chrono::duration<double>(first ? cfg_.header_timeout_s : cfg_.keep_alive_s);
+    bool started = !pending_.empty();
+    if (started) deadline = t0 + std::chrono::duration<double>(cfg_.header_timeout_s);
+    char buf[4096];
+    for (;;) {
+      const std::size_t end = head_end();
+      if (end != std::string::npos) return end > cfg_.max_header_bytes ? Head::too_large : Head::ok;
+      if (pending_.size() > cfg_.max_header_bytes) return Head::too_large;
+      if (stopping_.load()) return Head::stopping;
+      const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
+      if (left <= 0.0) return started || first ? Head::timeout : Head::idle;
+      if (!wait(POLLIN, std::min(left, 0.1))) continue;
+      const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return Head::closed;
+      if (!started) {
+        started = true;
+        deadline = Clock::now() + std::chrono::duration<double>(cfg_.header_timeout_s);
+      }
+      pending_.append(buf, static_cast<std::size_t>(n));
+    }
+  }
+  bool slow() const { return slow_; }
+
+ private:
+  std::size_t head_end() const {
+    const std::size_t a = pending_.find("\r\n\r\n");
+    const std::size_t b = pending_.find("\n\n");
+    if (a == std::string::npos && b == std::string::npos) return std::string::npos;
+    return a != std::string::npos && (b == std::string::npos || a < b) ? a + 4 : b + 2;
+  }
+  // Waits for the event up to timeout_s, in slices, giving up when stopping.
+  bool wait(short events, double timeout_s) const {
+    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+    for (;;) {
+      const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
+      if (left <= 0.0 || stopping_.load()) return false;
+      pollfd p{fd_, events, 0};
+      const int ms = std::max(1, static_cast<int>(std::min(left, 0.1) * 1000.0));
+      const int r = ::poll(&p, 1, ms);
+      if (r > 0) return true;
+      if (r < 0 && errno != EINTR) return false;
+    }
+  }
+  int fd_;
+  const HttpServerConfig& cfg_;
+  const std::atomic<bool>& stopping_;
+  std::string pending_;
+  bool slow_ = false;
+};
+
+// A short response written whole or not at all, without waiting (refusals).
+void write_refusal(int fd, int status, const char* reason, const std::string& extra_headers) {
+  const std::string body = std::to_string(status) + " " + reason + "\n";
+  const std::string msg = "HTTP/1.1 " + std::to_string(status) + " " + reason +
+                          "\r\nContent-Type: text/plain\r\nConnection: close\r\n" + extra_headers +
+                          "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+  (void)::send(fd, msg.data(), msg.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+}
+
+void close_socket(int fd) {
+  ::shutdown(fd, SHUT_RDWR);
+  ::close(fd);
+}
+
+}  // namespace
+
+struct HttpServer::Impl : public httplib::Server {
+  Impl(HttpServer& owner) : owner_(owner) {}
+
+  // Replaces httplib's own keep-alive loop (a private virtual of Server,
+  // overridden here) with one that enforces the head's limits first.
+  bool process_and_close_socket(socket_t sock) override {
+    HttpCounters& c = owner_.counters_;
+    c.connections.fetch_add(1, std::memory_order_relaxed);
+    if (tl_refuse) {
+      c.busy.fetch_add(1, std::memory_order_relaxed);
+      write_refusal(sock, 503, "Service Unavailable", "Retry-After: 1\r\n");
+      spdlog::debug("http: {} refused: more than {} connections", peer_of(sock, false), owner_.cfg_.max_clients);
+      close_socket(sock);
+      return true;
+    }
+    c.active.fetch_add(1, std::memory_order_relaxed);
+    ConnStream strm(sock, owner_.cfg_, stopping_);
+    for (int n = 0;; ++n) {
+      const auto head = strm.read_head(n == 0);
+      if (head == ConnStream::Head::timeout) {
+        c.header_timeout.fetch_add(1, std::memory_order_relaxed);
+        write_refusal(sock, 408, "Request Timeout", "");
+        spdlog::debug("http: {} refused: request head not complete in {} s", peer_of(sock, false),
+                      owner_.cfg_.header_timeout_s);
+        break;
+      }
+      if (head == ConnStream::Head::too_large) {
+        c.header_too_large.fetch_add(1, std::memory_order_relaxed);
+        write_refusal(sock, 431, "Request Header Fields Too Large", "");
+        spdlog::debug("http: {} refused: request head over {} bytes", peer_of(sock, false),
+                      owner_.cfg_.max_header_bytes);
+        break;
+      }
+      if (head != ConnStream::Head::ok) break;
+      bool closed = false;
+      tl_close = false;
+      const bool ok = process_request(strm, stopping_.load() || n >= 99, closed, [](httplib::Request&) {});
+      if (strm.slow()) {
+        c.slow_client.fetch_add(1, std::memory_order_relaxed);
+        spdlog::debug("http: {} dropped: response not read in {} s", peer_of(sock, false),
+                      owner_.cfg_.write_timeout_s);
+        break;
+      }
+      if (!ok || closed || tl_close || n >= 99) break;
+    }
+    c.active.fetch_sub(1, std::memory_order_relaxed);
+    release_slot();  // before the close, so a client that reconnects at once finds it free
+    close_socket(sock);
+    return true;
+  }
+
+  HttpServer& owner_;
+  std::atomic<bool> stopping_{false};
+  std::thread thread_;
+  int port_ = 0;
+};
+
+HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::make_unique<Impl>(*this)) {
+  Impl& s = *impl_;
+  const int n = cfg_.max_clients;
+  s.new_task_queue = [n] { return new BoundedPool(n); };
+  s.set_read_timeout(std::chrono::duration<double>(cfg_.header_timeout_s));
+  s.set_write_timeout(std::chrono::duration<double>(cfg_.write_timeout_s));
+  s.set_payload_max_length(64 * 1024);
+  // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let
+  // a second box process share the port silently.
+  s.set_socket_options([](socket_t sock) {
+    const int one = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  });
+  s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    if (req.method == "GET" || req.method == "HEAD") return httplib::Server::HandlerResponse::Unhandled;
+    // Read-only: commands stay with the PLC.
+    tl_close = true;
+    res.status = 405;
+    res.set_header("Allow", "GET, HEAD");
+    res.set_header("Connection", "close");
+    res.set_content("405 Method Not Allowed: this server is read-only\n", "text/plain");
+    return httplib::Server::HandlerResponse::Handled;
+  });
+  s.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    const char* why = res.status == 404 ? "Not Found" : res.status == 400 ? "Bad Request" : "Error";
+    res.set_content(std::to_string(res.status) + " " + why + "\n", "text/plain");
+  });
+  s.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+    counters_.requests.fetch_add(1, std::memory_order_relaxed);
+    switch (res.status) {
+      case 400:
+      case 414: counters_.bad_request.fetch_add(1, std::memory_order_relaxed); break;
+      case 404: counters_.not_found.fetch_add(1, std::memory_order_relaxed); break;
+      case 405: counters_.method_not_allowed.fetch_add(1, std::memory_order_relaxed); break;
+      default: break;
+    }
+    spdlog::debug("http: {}:{} {} {} -> {} ({} bytes)", req.remote_addr, req.remote_port, req.method, req.path,
+                  res.status, res.body.size());
+  });
+}
+
+HttpServer::~HttpServer() { stop(); }
+
+void HttpServer::get(const std::string& path, HttpHandler handler) {
+  static const std::regex special(R"([.^$|()\[\]{}*+?\\])");
+  const std::string pattern = std::regex_replace(path, special, R"(\$&)");
+  impl_->Get(pattern, [h = std::move(handler)](const httplib::Request& rq, httplib::Response& rs) {
+    HttpRequest r;
+    r.method = rq.method;
+    r.path = rq.path;
+    for (const auto& [k, v] : rq.params) r.query.emplace(k, v);
+    for (const auto& [k, v] : rq.headers) r.headers.emplace(k, v);
+    r.remote = rq.remote_addr + ":" + std::to_string(rq.remote_port);
+    HttpResponse o;
+    h(r, o);
+    rs.status = o.status;
+    for (const auto& [k, v] : o.headers) rs.set_header(k, v);
+    rs.set_content(std::move(o.body), o.content_type.c_str());
+  });
+}
+
+void HttpServer::start() {
+  Impl& s = *impl_;
+  if (cfg_.port == 0) {
+    s.port_ = s.bind_to_any_port(cfg_.bind);
+    if (s.port_ < 0) throw std::runtime_error("web: cannot bind " + cfg_.bind + " (any port)");
+  } else {
+    if (!s.bind_to_port(cfg_.bind, cfg_.port))
+      throw std::runtime_error("web: cannot bind " + cfg_.bind + ":" + std::to_string(cfg_.port) + ": " +
+                               std::strerror(errno));
+    s.port_ = cfg_.port;
+  }
+  s.thread_ = std::thread([&s] { s.listen_after_bind(); });
+  // httplib's stop() only ends a listener that is already running.
+  const auto until = Clock::now() + std::chrono::seconds(2);
+  while (!s.is_running() && Clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+}
+
+void HttpServer::stop() {
+  Impl& s = *impl_;
+  if (!s.thread_.joinable()) return;
+  s.stopping_ = true;
+  s.stop();
+  s.thread_.join();
+}
+
+int HttpServer::port() const { return impl_->port_; }
+
+}  // namespace tdh::drivers::http

@@ -1,0 +1,219 @@
+// The web server's connection handling against raw sockets on 127.0.0.1:
+// what a browser gets, and what a broken or hostile client gets (status and
+// counter), while a well-behaved client is still served.
+#include "tdh/drivers/http/server.hpp"
+
+#include <gtest/gtest.h>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace tdh::drivers::http {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+class Conn {
+ public:
+  explicit Conn(int port, int rcvbuf = 0) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    if (rcvbuf > 0) ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ok_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+  }
+  ~Conn() { ::close(fd_); }
+  bool ok() const { return ok_; }
+  void send(const std::string& s) { ASSERT_EQ(::send(fd_, s.data(), s.size(), MSG_NOSIGNAL), static_cast<ssize_t>(s.size())); }
+  // Everything until the peer closes or `timeout_s` passes.
+  std::string read_all(double timeout_s) {
+    std::string out;
+    const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
+    char buf[65536];
+    while (Clock::now() < until) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 20) <= 0) continue;
+      const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+      if (n <= 0) break;
+      out.append(buf, static_cast<std::size_t>(n));
+    }
+    return out;
+  }
+  // One response whose body has Content-Length (keep-alive).
+  std::string read_response(double timeout_s) {
+    std::string out;
+    const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
+    char buf[4096];
+    while (Clock::now() < until) {
+      const auto he = out.find("\r\n\r\n");
+      if (he != std::string::npos) {
+        const auto cl = out.find("Content-Length: ");
+        if (cl != std::string::npos && cl < he) {
+          const std::size_t len = std::stoul(out.substr(cl + 16));
+          if (out.size() >= he + 4 + len) return out;
+        }
+      }
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 20) <= 0) continue;
+      const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+      if (n <= 0) break;
+      out.append(buf, static_cast<std::size_t>(n));
+    }
+    return out;
+  }
+
+ private:
+  int fd_ = -1;
+  bool ok_ = false;
+};
+
+std::string status_line(const std::string& r) { return r.substr(0, r.find("\r\n")); }
+
+class HttpServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    HttpServerConfig c;
+    c.bind = "127.0.0.1";
+    c.port = 0;
+    c.max_clients = 3;
+    c.max_header_bytes = 4096;
+    c.header_timeout_s = 0.5;
+    c.write_timeout_s = 0.4;
+    c.keep_alive_s = 2.0;
+    server_ = std::make_unique<HttpServer>(c);
+    server_->get("/hello", [](const HttpRequest& r, HttpResponse& o) { o.body = "hi " + r.param("who"); });
+    server_->get("/big", [](const HttpRequest&, HttpResponse& o) { o.body.assign(16 << 20, 'x'); });
+    server_->start();
+    port_ = server_->port();
+    ASSERT_GT(port_, 0);
+  }
+  std::unique_ptr<HttpServer> server_;
+  int port_ = 0;
+};
+
+TEST_F(HttpServerTest, ServesARouteWithItsQueryAndKeepsTheConnection) {
+  Conn c(port_);
+  ASSERT_TRUE(c.ok());
+  c.send("GET /hello?who=driller HTTP/1.1\r\nHost: x\r\n\r\n");
+  const std::string r1 = c.read_response(2.0);
+  EXPECT_EQ(status_line(r1), "HTTP/1.1 200 OK");
+  EXPECT_NE(r1.find("\r\n\r\nhi driller"), std::string::npos) << r1;
+  c.send("GET /hello?who=again HTTP/1.1\r\nHost: x\r\n\r\n");  // same connection
+  const std::string r2 = c.read_response(2.0);
+  EXPECT_NE(r2.find("hi again"), std::string::npos) << r2;
+  EXPECT_EQ(server_->counters().requests.load(), 2u);
+  EXPECT_EQ(server_->counters().connections.load(), 1u);
+}
+
+TEST_F(HttpServerTest, UnknownPathIs404AndCounted) {
+  Conn c(port_);
+  c.send("GET /cgi-bin/robot HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(status_line(c.read_all(2.0)), "HTTP/1.1 404 Not Found");
+  EXPECT_EQ(server_->counters().not_found.load(), 1u);
+}
+
+TEST_F(HttpServerTest, AnyMethodButGetIs405) {
+  for (const char* m : {"POST", "PUT", "DELETE"}) {
+    Conn c(port_);
+    c.send(std::string(m) + " /hello HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n\r\nstop");
+    const std::string r = c.read_all(2.0);
+    EXPECT_EQ(status_line(r), "HTTP/1.1 405 Method Not Allowed") << m;
+    EXPECT_NE(r.find("Allow: GET, HEAD"), std::string::npos);
+  }
+  EXPECT_EQ(server_->counters().method_not_allowed.load(), 3u);
+}
+
+TEST_F(HttpServerTest, OversizedHeadIs431) {
+  Conn c(port_);
+  c.send("GET /hello HTTP/1.1\r\nHost: x\r\nX-Junk: " + std::string(6000, 'a') + "\r\n\r\n");
+  EXPECT_EQ(status_line(c.read_all(2.0)), "HTTP/1.1 431 Request Header Fields Too Large");
+  // A head that never ends is cut at the limit too, not buffered on.
+  Conn d(port_);
+  d.send("GET /hello HTTP/1.1\r\n");
+  for (int i = 0; i < 100; ++i) d.send("X-More: " + std::string(100, 'b') + "\r\n");
+  EXPECT_EQ(status_line(d.read_all(2.0)), "HTTP/1.1 431 Request Header Fields Too Large");
+  EXPECT_EQ(server_->counters().header_too_large.load(), 2u);
+}
+
+TEST_F(HttpServerTest, HeadNotCompleteInTimeIs408) {
+  Conn c(port_);
+  const auto t0 = Clock::now();
+  c.send("GET /hello HTTP/1.1\r\nHost: x\r\n");  // never the blank line
+  const std::string r = c.read_all(3.0);
+  const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+  EXPECT_EQ(status_line(r), "HTTP/1.1 408 Request Timeout");
+  EXPECT_GT(dt, 0.4);
+  EXPECT_LT(dt, 2.0);
+  EXPECT_EQ(server_->counters().header_timeout.load(), 1u);
+}
+
+TEST_F(HttpServerTest, ConnectionsBeyondTheLimitGet503AtOnce) {
+  std::vector<std::unique_ptr<Conn>> silent;
+  for (int i = 0; i < 3; ++i) silent.push_back(std::make_unique<Conn>(port_));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // all three accepted
+  Conn extra(port_);
+  const auto t0 = Clock::now();
+  const std::string r = extra.read_all(1.0);
+  const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+  EXPECT_EQ(status_line(r), "HTTP/1.1 503 Service Unavailable");
+  EXPECT_LT(dt, 0.3);  // written by the accepting thread, not after a slot frees
+  EXPECT_EQ(server_->counters().busy.load(), 1u);
+  // The silent ones time out (408) and free their slots; a browser is served again.
+  for (auto& s : silent) EXPECT_EQ(status_line(s->read_all(2.0)), "HTTP/1.1 408 Request Timeout");
+  Conn later(port_);
+  later.send("GET /hello HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(status_line(later.read_all(2.0)), "HTTP/1.1 200 OK");
+}
+
+TEST_F(HttpServerTest, ClientThatDoesNotReadIsDroppedAndOthersAreServed) {
+  Conn slow(port_, 4096);
+  slow.send("GET /big HTTP/1.1\r\nHost: x\r\n\r\n");
+  const auto t0 = Clock::now();
+  while (server_->counters().slow_client.load() == 0 && Clock::now() - t0 < std::chrono::seconds(5)) {
+    Conn other(port_);
+    other.send("GET /hello HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    const std::string st = status_line(other.read_all(1.0));
+    EXPECT_EQ(st, "HTTP/1.1 200 OK");
+  }
+  const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+  EXPECT_EQ(server_->counters().slow_client.load(), 1u);
+  EXPECT_LT(dt, 3.0);
+  EXPECT_EQ(server_->counters().active.load(), 0);
+}
+
+TEST_F(HttpServerTest, StopEndsSilentConnectionsPromptly) {
+  Conn silent(port_);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const auto t0 = Clock::now();
+  server_->stop();
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 1.0);
+}
+
+TEST(HttpServerBind, PortInUseNamesTheAddress) {
+  HttpServerConfig c;
+  c.bind = "127.0.0.1";
+  c.port = 0;
+  HttpServer a(c);
+  a.start();
+  c.port = a.port();
+  HttpServer b(c);
+  try {
+    b.start();
+    FAIL() << "second bind succeeded";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("127.0.0.1:" + std::to_string(c.port)), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace tdh::drivers::http
