@@ -80,8 +80,8 @@ vision::StereoModel solve(const SolveRequest& req) {
   using vision::ModelMethod;
   const bool linear = req.method != ModelMethod::refined;
   if (!linear && req.distortion) {
-    throw InputError("--distortion applies to the linear models (dlt, sdlt); a refined model estimates its own "
-                     "distortion in situ");
+    throw InputError("--distortion applies to the linear models (dlt, sdlt, affine); a refined model estimates "
+                     "its own distortion in situ");
   }
   std::optional<vision::DistortionCorrection> cl, cr;
   if (req.distortion) {
@@ -109,14 +109,19 @@ vision::StereoModel solve(const SolveRequest& req) {
   }
 
   vision::StereoModel model;
-  const std::string what = std::string("cannot solve a ") + vision::to_string(req.method) + " model from " +
-                           req.samples_file + ": ";
+  const std::string what = std::string(req.method == ModelMethod::affine ? "cannot solve an " : "cannot solve a ") +
+                           vision::to_string(req.method) + " model from " + req.samples_file + ": ";
   if (req.method == ModelMethod::dlt) {
     auto r = vision::solve_dlt(acc, req.image);
     if (!r.ok()) throw InputError(what + r.reason);
     model = r.model;
   } else if (req.method == ModelMethod::sdlt) {
     auto r = vision::solve_sdlt(acc, req.image);
+    if (!r.ok()) throw InputError(what + r.reason);
+    model = r.model;
+  } else if (req.method == ModelMethod::affine) {
+    // From the DLTs' sums: the affine rows are a subset of theirs.
+    auto r = vision::solve_affine(acc, req.image);
     if (!r.ok()) throw InputError(what + r.reason);
     model = r.model;
   } else {
@@ -128,7 +133,8 @@ vision::StereoModel solve(const SolveRequest& req) {
 
   // Pass 2: every calibration point must lie in front of both cameras of the
   // solved model; one that does not means wrong frames or units (a mirrored
-  // set can even be fitted exactly, by cameras looking the other way).
+  // set can even be fitted exactly, by cameras looking the other way). An
+  // affine camera has no depth sign: this check cannot fail for it.
   ResidualPass pass;
   if (linear) {
     config::SamplesCsvReader reader(req.samples_file);

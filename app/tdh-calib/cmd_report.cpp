@@ -1,9 +1,10 @@
 // `tdh-calib report`: the accuracy report of thesis 5.2 for a data directory
 // written by `tdh-calib synth`: Tables 5-3 to 5-6 (MAE per axis, mean and STD
 // of the Euclidean distance, maximum errors; areas R1/R2/R3; without and with
-// lens distortion correction) for DLT, SDLT, the refined model and the oracle
-// (the true rig triangulating the same noisy pixels), with error colour maps
-// and histograms (Figures 5-9 to 5-18).
+// lens distortion correction) for DLT, SDLT, the weak-perspective (affine)
+// model of thesis 6.1.6, the refined model and the oracle (the true rig
+// triangulating the same noisy pixels), with error colour maps and histograms
+// (Figures 5-9 to 5-18).
 //   tdh-calib report --data DIR --out docs/accuracy
 #include "calib_common.hpp"
 #include "plot.hpp"
@@ -140,6 +141,8 @@ int run_report(const Options& o) {
   solve("dlt_corrected", "DLT + dist. corr.", tdh::vision::ModelMethod::dlt, true);
   solve("sdlt", "SDLT", tdh::vision::ModelMethod::sdlt, false);
   solve("sdlt_corrected", "SDLT + dist. corr.", tdh::vision::ModelMethod::sdlt, true);
+  solve("affine", "affine", tdh::vision::ModelMethod::affine, false);
+  solve("affine_corrected", "affine + dist. corr.", tdh::vision::ModelMethod::affine, true);
   solve("refined", "refined", tdh::vision::ModelMethod::refined, false);
   StereoModel oracle_eval = oracle;
   tdh::calib::set_holdout_figures(oracle_eval, tdh::calib::read_calibration_samples(holdout));
@@ -151,7 +154,7 @@ int run_report(const Options& o) {
     oracle_eval.figures.rms_reproj_px = tdh::vision::evaluate(oracle_eval, sweep).rms_reproj_px;
   }
   models.push_back({"oracle", "oracle (true rig)", oracle_eval});
-  const std::size_t kDlt = 0, kDltC = 1, kSdlt = 2, kSdltC = 3, kRefined = 4, kOracle = 5;
+  const std::size_t kDlt = 0, kDltC = 1, kSdlt = 2, kSdltC = 3, kAffine = 4, kAffineC = 5, kRefined = 6, kOracle = 7;
 
   // results[area][model]
   std::vector<std::vector<Result>> results;
@@ -175,6 +178,7 @@ int run_report(const Options& o) {
   // histograms of the distortion-corrected linear models, refined and oracle.
   const std::vector<std::pair<std::size_t, cv::Scalar>> hist_series{{kDltC, {200, 110, 30}},
                                                                     {kSdltC, {40, 150, 250}},
+                                                                    {kAffineC, {160, 40, 160}},
                                                                     {kRefined, {60, 160, 40}},
                                                                     {kOracle, {30, 30, 30}}};
   std::vector<std::string> map_files, hist_files;
@@ -251,7 +255,9 @@ int run_report(const Options& o) {
      << noise.get<double>("outlier_fraction") * 100.0 << " %; lens k1 = "
      << noise.get_doubles("k1", 2)[0] << " (left), " << noise.get_doubles("k1", 2)[1] << " (right).\n"
      << "- **Models**: DLT (11 parameters per camera) and SDLT (18 parameters), each without (NLDC) and with (WLDC) "
-     << "the separately measured lens distortion correction of thesis 3.7 (`dist.yaml`); the refined physical "
+     << "the separately measured lens distortion correction of thesis 3.7 (`dist.yaml`); the weak-perspective "
+     << "(affine) model of thesis 6.1.6 (u = A X + b, 8 parameters per camera, eqs. 2-2 and 2-3 without the scale "
+     << "factors), likewise NLDC and WLDC; the refined physical "
      << "model (distortion estimated in situ, robust loss); and the **oracle**, the true rig triangulating the same "
      << "noisy pixels: the floor any calibration can reach with this noise. The model files are in `models/`.\n\n";
 
@@ -294,10 +300,96 @@ int run_report(const Options& o) {
     }
     md << "\n\n";
   }
+  {
+    // Thesis 6.1.6: the pinhole model's mean error was 57 % of the weak
+    // perspective's. Ours, per area, and what sets it.
+    auto pct = [](double r) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.0f %%", r * 100.0);
+      return std::string(buf);
+    };
+    md << "## Pinhole against weak perspective (thesis 6.1.6)\n\n"
+       << "Mean Euclidean error of the DLT / mean Euclidean error of the affine model:";
+    for (std::size_t ai = 0; ai < areas.size(); ++ai) {
+      md << (ai ? ", " : " ") << areas[ai].name << " "
+         << pct(results[ai][kDlt].fig.mae_ed_m / results[ai][kAffine].fig.mae_ed_m) << " (with distortion "
+         << "correction " << pct(results[ai][kDltC].fig.mae_ed_m / results[ai][kAffineC].fig.mae_ed_m) << ")";
+    }
+    md << "; the thesis measured **57 %** on its rig.\n\n";
+    // What sets it. The affine model's own error, the perspective it drops:
+    // an affine model fitted to exact pixels of the true rig (no noise, no
+    // lens distortion) at the calibration positions, triangulating exact
+    // pixels of the validation positions. Against it the error every model
+    // shares (pixel noise, arm sag), which the DLT's error is made of.
+    tdh::vision::AffineAccumulator exact_l, exact_r;
+    double depth_min = 1e9, depth_max = 0.0, depth_sum = 0.0;
+    long depth_n = 0;
+    tdh::config::for_each_sample(calib, [&](const tdh::config::SampleRow& row) {
+      const auto s = tdh::calib::to_sample(row);
+      const tdh::vision::Vec3 p1 = tdh::vision::base_to_torso(s.theta1_rad, s.p0);
+      const auto l = tdh::vision::project_undistorted(oracle.left, p1);
+      const auto r = tdh::vision::project_undistorted(oracle.right, p1);
+      if (l && r) {
+        exact_l.add(p1, *l);
+        exact_r.add(p1, *r);
+      }
+      for (const auto* cam : {&oracle.left, &oracle.right}) {
+        const double z = cam->to_camera(p1).z();
+        depth_min = std::min(depth_min, z);
+        depth_max = std::max(depth_max, z);
+        depth_sum += z;
+        ++depth_n;
+      }
+    });
+    const auto exact = tdh::vision::solve_affine(exact_l, exact_r, oracle.image);
+    if (!exact.ok()) throw tdh::calib::InputError(calib + ": affine model of the true rig: " + exact.reason);
+    double own = 0.0, affine_worst = 0.0, dlt_worst = 0.0, ratio_sum = 0.0;
+    for (std::size_t ai = 0; ai < areas.size(); ++ai) {
+      std::vector<CalibrationSample> clean;
+      for (const auto& v : val[ai]) {
+        const tdh::vision::Vec3 p1 = tdh::vision::base_to_torso(v.theta1_rad, v.p0);
+        const auto l = tdh::vision::project_undistorted(oracle.left, p1);
+        const auto r = tdh::vision::project_undistorted(oracle.right, p1);
+        if (!l || !r) continue;
+        CalibrationSample c = v;
+        c.left_px = *l;
+        c.right_px = *r;
+        clean.push_back(c);
+      }
+      own = std::max(own, tdh::vision::evaluate(exact.model, clean).mae_ed_m);
+      affine_worst = std::max(affine_worst, results[ai][kAffine].fig.mae_ed_m);
+      dlt_worst = std::max(dlt_worst, results[ai][kDlt].fig.mae_ed_m);
+      ratio_sum += results[ai][kDlt].fig.mae_ed_m / results[ai][kAffine].fig.mae_ed_m;
+    }
+    const double ratio = ratio_sum / static_cast<double>(areas.size());
+    const double depth_mean = depth_n > 0 ? depth_sum / static_cast<double>(depth_n) : 0.0;
+    char depth[160];
+    std::snprintf(depth, sizeof depth, "%.2f to %.2f m from the cameras (mean %.2f m, +-%.0f %%)", depth_min,
+                  depth_max, depth_mean, depth_mean > 0.0 ? 50.0 * (depth_max - depth_min) / depth_mean : 0.0);
+    // The thesis' pinhole error (Table 5-3, mean Euclidean, about 2 cm) and
+    // its 57 % give the affine error it measured on its rig.
+    const double thesis_pinhole_m = 0.02, thesis_ratio = 0.57;
+    char times[32];
+    std::snprintf(times, sizeof times, "%.1f", dlt_worst > 0.0 ? own / dlt_worst : 0.0);
+    md << "Why " << (ratio < thesis_ratio ? "lower" : "higher") << " than the thesis. The weak perspective "
+       << "takes every point at one depth, and the calibration sweep spans " << depth << ". What it cannot follow "
+       << "of that is the affine model's own error: fitted to exact pixels of the true rig (no noise, no lens "
+       << "distortion) it still errs by " << cm(own) << " cm (worst area), against " << cm(affine_worst)
+       << " cm with the noise and the arm sag. The pinhole models have no such error: the DLT's " << cm(dlt_worst)
+       << " cm are what every model shares, the pixel noise (sigma " << noise.get<double>("pixel_sigma_px")
+       << " px) and the arm sag inherited from the calibration positions. So the ratio is about the shared "
+       << "error over the affine model's own, " << cm(dlt_worst) << " / " << cm(own) << " cm here. The thesis' "
+       << "pinhole models erred by about 2 cm (Table 5-3: LEDs found by template matching, an arm error of up to "
+       << "6 cm, 6.1.5), and its 57 % puts its affine model at about " << cm(thesis_pinhole_m / thesis_ratio, 1)
+       << " cm: a larger shared error, and an affine error " << (thesis_pinhole_m / thesis_ratio > own ? "larger" : "smaller")
+       << " than ours, from a different depth range relative to the viewing distance or points further off the "
+       << "optical axes. On our rig the weak perspective's own error alone is " << times << " times the DLT's "
+       << "whole error.\n\n";
+  }
   // The thesis' column order: largest area first, NLDC then WLDC.
   std::vector<std::size_t> order(areas.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = areas.size() - 1 - i;
-  auto linear_tables = [&](const std::string& name, const std::string& t1, const std::string& t2, std::size_t plain,
+  auto linear_tables = [&](const std::string& heading1, const std::string& heading2, std::size_t plain,
                            std::size_t corrected) {
     std::vector<std::string> headers;
     std::vector<const AccuracyFigures*> cols;
@@ -307,13 +399,15 @@ int run_report(const Options& o) {
         cols.push_back(&results[ai][c].fig);
       }
     }
-    md << "## " << t1 << ": accuracy using " << name << "\n\n";
+    md << "## " << heading1 << "\n\n";
     figure_table(md, headers, cols, false);
-    md << "## " << t2 << ": worst-case error using " << name << "\n\n";
+    md << "## " << heading2 << "\n\n";
     figure_table(md, headers, cols, true);
   };
-  linear_tables("DLT", "Table 5-3", "Table 5-4", kDlt, kDltC);
-  linear_tables("SDLT", "Table 5-5", "Table 5-6", kSdlt, kSdltC);
+  linear_tables("Table 5-3: accuracy using DLT", "Table 5-4: worst-case error using DLT", kDlt, kDltC);
+  linear_tables("Table 5-5: accuracy using SDLT", "Table 5-6: worst-case error using SDLT", kSdlt, kSdltC);
+  linear_tables("Accuracy using the affine (weak-perspective) model (thesis 6.1.6)",
+                "Worst-case error using the affine (weak-perspective) model", kAffine, kAffineC);
   for (std::size_t mi : {kRefined, kOracle}) {
     std::vector<std::string> headers;
     std::vector<const AccuracyFigures*> cols;

@@ -1,5 +1,5 @@
 // `tdh-calib solve`: a stereo model from a calibration sample CSV.
-//   tdh-calib solve --samples calib.csv --method dlt|sdlt|refined [--distortion dist.yaml]
+//   tdh-calib solve --samples calib.csv --method dlt|sdlt|refined|affine [--distortion dist.yaml]
 //                   [--holdout holdout.csv] [--no-sag] [--sag-reference-d2 M] --out model.yaml
 // Exit 0 with the model written atomically; 2 for bad usage, a bad file or a
 // data set that gives no model (nothing is written then).
@@ -49,13 +49,14 @@ int run_solve(const Options& o) {
 }
 
 const tdh::app::Subcommand reg{
-    "solve", "Solve a DLT, SDLT or refined stereo model from a calibration sample CSV", [](CLI::App& sub) {
+    "solve", "Solve a DLT, SDLT, refined or affine stereo model from a calibration sample CSV", [](CLI::App& sub) {
       auto o = std::make_shared<Options>();
       sub.add_option("--samples", o->samples, "calibration CSV (x0,y0,z0,theta1,xl,yl,xr,yr)")->required();
-      sub.add_option("--method", o->method, "model to solve")
+      sub.add_option("--method", o->method,
+                     "model to solve (affine: the weak-perspective model of thesis 6.1.6, for comparison)")
           ->required()
-          ->check(CLI::IsMember({"dlt", "sdlt", "refined"}));
-      sub.add_option("--distortion", o->distortion, "separately measured lens distortion (dlt/sdlt only)");
+          ->check(CLI::IsMember({"dlt", "sdlt", "refined", "affine"}));
+      sub.add_option("--distortion", o->distortion, "separately measured lens distortion (dlt/sdlt/affine only)");
       sub.add_option("--holdout", o->holdout, "held-out samples for the accuracy figures of the model file");
       sub.add_option("--out", o->out, "model file to write (YAML)")->required();
       sub.add_flag("--no-sag", o->no_sag,

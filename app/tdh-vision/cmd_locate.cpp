@@ -60,6 +60,12 @@ int run_locate(const Options& o) {
   double theta3 = -90.0 * kDeg;
   try {
     model = config::load_model(o.model);
+    if (model.method == vision::ModelMethod::affine) {
+      // The pipe locator needs camera centres; an affine camera has none.
+      throw config::ConfigError(o.model, "method",
+                                "an affine (weak-perspective) model is for comparison in tdh-calib only; locating "
+                                "needs a pinhole model (dlt, sdlt or refined)");
+    }
     if (!o.config.empty()) read_robot(o.config, geom, theta3);
   } catch (const std::exception& e) {
     std::cerr << "tdh-vision locate: " << e.what() << "\n";

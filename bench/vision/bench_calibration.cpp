@@ -1,5 +1,7 @@
 // Speed targets of issue #2, read off this program's output:
 //   accumulate + solve DLT (both cameras) + SDLT over 40,000 samples  < 10 ms
+//   the same 40,000 samples: DLT alone against the affine model of thesis
+//   6.1.6 (both cameras each), the comparison of "their method is fast"
 //   refine a 4,500-sample stereo model                                < 1 s
 //   triangulate one point, each method                                < 2 us
 #include "calibration_fixture.hpp"
@@ -62,6 +64,44 @@ void BM_AccumulateAndSolveDltAndSdlt40k(benchmark::State& state) {
 }
 BENCHMARK(BM_AccumulateAndSolveDltAndSdlt40k)->Unit(benchmark::kMillisecond);
 
+// One camera pair, the same samples: the 11-parameter DLT against the
+// 8-parameter affine camera, each with its own accumulator.
+void BM_AccumulateAndSolveDlt40k(benchmark::State& state) {
+  const auto& s = samples_40k();
+  const ImageSize image;
+  for (auto _ : state) {
+    DltAccumulator l, r;
+    for (const auto& x : s) {
+      const Vec3 p1 = torso_point(x);
+      l.add(p1, x.left_px);
+      r.add(p1, x.right_px);
+    }
+    auto dlt = solve_dlt(l, r, image);
+    benchmark::DoNotOptimize(dlt.model.H_left(0, 0));
+    if (!dlt.ok()) state.SkipWithError("solve failed");
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * s.size()));
+}
+BENCHMARK(BM_AccumulateAndSolveDlt40k)->Unit(benchmark::kMillisecond);
+
+void BM_AccumulateAndSolveAffine40k(benchmark::State& state) {
+  const auto& s = samples_40k();
+  const ImageSize image;
+  for (auto _ : state) {
+    AffineAccumulator l, r;
+    for (const auto& x : s) {
+      const Vec3 p1 = torso_point(x);
+      l.add(p1, x.left_px);
+      r.add(p1, x.right_px);
+    }
+    auto affine = solve_affine(l, r, image);
+    benchmark::DoNotOptimize(affine.model.H_left(0, 0));
+    if (!affine.ok()) state.SkipWithError("solve failed");
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * s.size()));
+}
+BENCHMARK(BM_AccumulateAndSolveAffine40k)->Unit(benchmark::kMillisecond);
+
 void BM_AccumulateAndSolveDltAndSdlt40kWithCorrection(benchmark::State& state) {
   const auto& s = samples_40k();
   const auto rig = testing::make_rig(distorted());
@@ -93,7 +133,7 @@ void BM_RefineStereo4500(benchmark::State& state) {
 BENCHMARK(BM_RefineStereo4500)->Arg(0)->Arg(3)->Unit(benchmark::kMillisecond);
 
 struct TriangulationSetup {
-  StereoModel dlt, sdlt, refined;
+  StereoModel dlt, sdlt, refined, affine;
   std::vector<CalibrationSample> points;
 };
 
@@ -105,6 +145,7 @@ const TriangulationSetup& triangulation_setup() {
     t.dlt = calibrate_dlt(calib, rig.image).model;
     t.sdlt = calibrate_sdlt(calib, rig.image).model;
     t.refined = refine_stereo(calib, rig.image).model;
+    t.affine = calibrate_affine(calib, rig.image).model;
     testing::SweepOptions o;
     o.positions = 256;
     o.seed = 5;
@@ -129,7 +170,9 @@ void triangulate_bench(benchmark::State& state, const StereoModel& m) {
 void BM_TriangulateDlt(benchmark::State& state) { triangulate_bench(state, triangulation_setup().dlt); }
 void BM_TriangulateSdlt(benchmark::State& state) { triangulate_bench(state, triangulation_setup().sdlt); }
 void BM_TriangulateRefined(benchmark::State& state) { triangulate_bench(state, triangulation_setup().refined); }
+void BM_TriangulateAffine(benchmark::State& state) { triangulate_bench(state, triangulation_setup().affine); }
 BENCHMARK(BM_TriangulateDlt)->Unit(benchmark::kNanosecond);
+BENCHMARK(BM_TriangulateAffine)->Unit(benchmark::kNanosecond);
 BENCHMARK(BM_TriangulateSdlt)->Unit(benchmark::kNanosecond);
 BENCHMARK(BM_TriangulateRefined)->Unit(benchmark::kNanosecond);
 

@@ -97,6 +97,18 @@ void check_camera_matrix(const YamlReader& r, const std::string& key, const Mat3
   }
 }
 
+// [A | b] of an affine camera as its homogeneous 3x4; A must have rank 2, or
+// every point projects to one line.
+Mat34 read_affine_camera(const YamlReader& r, const std::string& key) {
+  Mat34 h = Mat34::Zero();
+  h.topRows<2>() = read_matrix(r, key, 2, 4);
+  h(2, 3) = 1.0;
+  Eigen::JacobiSVD<Eigen::Matrix<double, 2, 3>> svd(h.topLeftCorner<2, 3>());
+  const auto s = svd.singularValues();
+  if (!(s(0) > 0.0) || s(1) < 1e-9 * s(0)) r.fail(key, "degenerate affine camera (the rows of A are parallel)");
+  return h;
+}
+
 vision::DistortionCorrection read_correction(const YamlReader& r, bool camera) {
   if (camera) {
     r.reject_unknown_keys({"fx", "fy", "cx", "cy", "k1", "k2", "R", "t"});
@@ -162,6 +174,13 @@ std::string format_model(const vision::StereoModel& m) {
       write_matrix(os, "  ", "H_left", m.H_left);
       write_matrix(os, "  ", "H_right", m.H_right);
       break;
+    case vision::ModelMethod::affine:
+      // The 8 parameters of each camera, u = A X + b: the rows [A | b]; the
+      // homogeneous row (0, 0, 0, 1) is implied.
+      os << "affine:\n";
+      write_matrix(os, "  ", "A_left", Eigen::Matrix<double, 2, 4>(m.H_left.topRows<2>()));
+      write_matrix(os, "  ", "A_right", Eigen::Matrix<double, 2, 4>(m.H_right.topRows<2>()));
+      break;
     case vision::ModelMethod::sdlt:
       os << "sdlt:\n";
       write_matrix(os, "  ", "H", m.H);
@@ -200,7 +219,7 @@ vision::StereoModel parse_model(const std::string& text, const std::string& name
                             std::to_string(kModelFormat) + ")");
   }
   vision::StereoModel m;
-  const std::string method = root.get_enum("method", {"dlt", "sdlt", "refined"});
+  const std::string method = root.get_enum("method", {"dlt", "sdlt", "refined", "affine"});
   m.method = *vision::model_method_from_string(method);
   // Only the section of the model's own method may be present: a `dlt:`
   // block in an sdlt file is a mistake, not something to ignore silently.
@@ -231,6 +250,17 @@ vision::StereoModel parse_model(const std::string& text, const std::string& name
       check_camera_matrix(body, "H_left", m.H_left);
       check_camera_matrix(body, "H_right", m.H_right);
       break;
+    case vision::ModelMethod::affine: {
+      body.reject_unknown_keys({"A_left", "A_right"});
+      m.H_left = read_affine_camera(body, "A_left");
+      m.H_right = read_affine_camera(body, "A_right");
+      Eigen::Matrix<double, 4, 3> both;
+      both << m.H_left.topLeftCorner<2, 3>(), m.H_right.topLeftCorner<2, 3>();
+      Eigen::JacobiSVD<Eigen::Matrix<double, 4, 3>> svd(both);
+      const auto s = svd.singularValues();
+      if (s(2) < 1e-9 * s(0)) body.fail("A_right", "the two affine cameras view along one direction (no depth)");
+      break;
+    }
     case vision::ModelMethod::sdlt: {
       body.reject_unknown_keys({"H"});
       m.H = read_matrix(body, "H", 5, 4);

@@ -5,6 +5,7 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -47,6 +48,11 @@ StereoModel sample_model(ModelMethod method) {
   m.right = m.left;
   m.right.R = Eigen::AngleAxisd(-0.71, vision::Vec3(0.2, 0.1, 0.9).normalized()).toRotationMatrix();
   m.right.t = {odd(6), odd(7), odd(8)};
+  if (method == ModelMethod::affine) {
+    // An affine camera's homogeneous row.
+    m.H_left.row(2) << 0.0, 0.0, 0.0, 1.0;
+    m.H_right.row(2) << 0.0, 0.0, 0.0, 1.0;
+  }
   if (method != ModelMethod::refined) {
     m.correction_left = vision::DistortionCorrection{875.1, 874.9, 319.7, 239.4, {0.018, 0.001}};
     m.correction_right = vision::DistortionCorrection{876.1, 875.9, 322.1, 241.2, {0.02, odd(9)}};
@@ -81,6 +87,7 @@ TEST_P(ModelFileMethods, RoundTripsBitExactly) {
   EXPECT_EQ(b.figures.max_ed_m, m.figures.max_ed_m);
   switch (m.method) {
     case ModelMethod::dlt:
+    case ModelMethod::affine:
       EXPECT_EQ(b.H_left, m.H_left);
       EXPECT_EQ(b.H_right, m.H_right);
       break;
@@ -108,7 +115,33 @@ TEST_P(ModelFileMethods, RoundTripsBitExactly) {
 }
 
 INSTANTIATE_TEST_SUITE_P(AllMethods, ModelFileMethods,
-                         ::testing::Values(ModelMethod::dlt, ModelMethod::sdlt, ModelMethod::refined));
+                         ::testing::Values(ModelMethod::dlt, ModelMethod::sdlt, ModelMethod::refined,
+                                           ModelMethod::affine));
+
+TEST(ModelFile, AnAffineModelHasEightParametersPerCameraAndRefusesADegenerateOne) {
+  const std::string good = format_model(sample_model(ModelMethod::affine));
+  // u = A X + b: two rows [A | b] per camera, the homogeneous row implied.
+  EXPECT_NE(good.find("affine:\n  A_left:\n    - ["), std::string::npos) << good;
+  EXPECT_EQ(good.find("H_left"), std::string::npos);
+  const std::string a_left = good.substr(good.find("A_left:"), good.find("A_right:") - good.find("A_left:"));
+  EXPECT_EQ(std::count(a_left.begin(), a_left.end(), '['), 2);
+  EXPECT_EQ(std::count(a_left.begin(), a_left.end(), ','), 6);
+  // Three rows are a DLT's, not an affine camera's.
+  StereoModel three = sample_model(ModelMethod::dlt);
+  std::string text = format_model(three);
+  text.replace(text.find("method: dlt"), 11, "method: affine");
+  text.replace(text.find("dlt:\n  H_left"), 13, "affine:\n  A_left");
+  text.replace(text.find("H_right"), 7, "A_right");
+  EXPECT_NE(error_of(text).find("affine.A_left: expected a 2x4 matrix"), std::string::npos) << error_of(text);
+  // Parallel rows of A: every point projects to one line.
+  StereoModel flat = sample_model(ModelMethod::affine);
+  flat.H_left.row(1) = 2.0 * flat.H_left.row(0);
+  EXPECT_NE(error_of(format_model(flat)).find("affine.A_left: degenerate affine camera"), std::string::npos);
+  // Both cameras along one direction: no depth.
+  StereoModel same = sample_model(ModelMethod::affine);
+  same.H_right.topLeftCorner<2, 3>() = same.H_left.topLeftCorner<2, 3>();
+  EXPECT_NE(error_of(format_model(same)).find("view along one direction"), std::string::npos);
+}
 
 TEST(ModelFile, StartsWithFormatOneAndOnlyTheMethodsSection) {
   const std::string text = format_model(sample_model(ModelMethod::sdlt));

@@ -65,6 +65,30 @@ TEST_F(ModelStoreTest, FallsBackToTheBackupWhenTheActiveFileIsDamaged) {
   EXPECT_DOUBLE_EQ(config::load_model(s.backup_path()).left.fx, 800.0);
 }
 
+// An affine model (tdh-calib's weak-perspective comparison, thesis 6.1.6)
+// has no camera centres for the pipe locator: refused at the model path as a
+// damaged file is, with the backup taken instead and the reason given.
+TEST_F(ModelStoreTest, AnAffineModelIsRefusedAndTheBackupServes) {
+  const ModelStore s = store();
+  ASSERT_EQ(s.install(model(800.0)), "");
+  vision::StereoModel affine;
+  affine.method = vision::ModelMethod::affine;
+  affine.H_left << 400, 0, 10, 320, 0, 400, 5, 240, 0, 0, 0, 1;
+  affine.H_right << 400, 0, -10, 300, 0, 400, 5, 240, 0, 0, 0, 1;
+  config::save_model(s.path() + ".affine", affine);
+  fs::rename(s.path(), s.backup_path());
+  fs::rename(s.path() + ".affine", s.path());
+  const LoadedModel l = s.load();
+  EXPECT_EQ(l.source, ModelSource::backup);
+  ASSERT_TRUE(l.model);
+  EXPECT_DOUBLE_EQ(l.model->left.fx, 800.0);
+  EXPECT_NE(l.error.find("model.yaml: method: an affine (weak-perspective) model is for comparison"), std::string::npos)
+      << l.error;
+  // Nor is it kept as the backup of the next install.
+  ASSERT_EQ(s.install(model(950.0)), "");
+  EXPECT_DOUBLE_EQ(config::load_model(s.backup_path()).left.fx, 800.0);
+}
+
 int temporaries(const fs::path& dir) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(dir)) n += e.path().filename().string().find(".tmp") != std::string::npos;

@@ -1,6 +1,7 @@
 #include "tdh/vision/calibration.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 
 #include <cmath>
 #include <vector>
@@ -95,6 +96,50 @@ DltSolution DltAccumulator::solve(const ExcitationLimits& lim) const {
   if (!s.ok()) return out;
   out.H = dlt_matrix(s.theta);
   out.rms_algebraic_px = s.rms();
+  return out;
+}
+
+AffineAccumulator DltAccumulator::affine() const {
+  AffineAccumulator a(correction_);
+  a.m44_ = m44_;
+  a.bu_ = bu_;
+  a.bv_ = bv_;
+  a.btb_ = btb_;
+  a.spread_ = spread_;
+  return a;
+}
+
+AffineAccumulator& AffineAccumulator::operator+=(const AffineAccumulator& o) {
+  m44_ += o.m44_;
+  bu_ += o.bu_;
+  bv_ += o.bv_;
+  btb_ += o.btb_;
+  spread_ += o.spread_;
+  return *this;
+}
+
+LsAccumulator<8> AffineAccumulator::least_squares() const {
+  Eigen::Matrix<double, 8, 8> a = Eigen::Matrix<double, 8, 8>::Zero();
+  a.block<4, 4>(0, 0) = m44_;
+  a.block<4, 4>(4, 4) = m44_;
+  LsAccumulator<8>::Row b;
+  b << bu_, bv_;
+  LsAccumulator<8> ls;
+  ls.add_normal_equations(a, b, btb_, 2 * spread_.count(), spread_);
+  return ls;
+}
+
+AffineSolution AffineAccumulator::solve(const ExcitationLimits& lim) const {
+  const LsSolution<8> s = least_squares().solve(lim);  // eq. 3-29 / 3-30 with 8 parameters
+  AffineSolution out;
+  out.status = s.status;
+  out.reason = s.reason;
+  out.points = s.points;
+  if (!s.ok()) return out;
+  out.H << s.theta(0), s.theta(1), s.theta(2), s.theta(3),  //
+      s.theta(4), s.theta(5), s.theta(6), s.theta(7),       //
+      0.0, 0.0, 0.0, 1.0;
+  out.rms_px = s.rms();
   return out;
 }
 
@@ -248,6 +293,47 @@ CalibrationResult solve_sdlt(const StereoCalibrationAccumulator& acc, ImageSize 
   return solve_sdlt(acc.sdlt(), acc.left().correction(), acc.right().correction(), image, lim);
 }
 
+CalibrationResult solve_affine(const AffineAccumulator& left, const AffineAccumulator& right, ImageSize image,
+                               const ExcitationLimits& lim) {
+  CalibrationResult r;
+  const AffineSolution l = left.solve(lim);
+  if (!l.ok()) {
+    r.status = l.status;
+    r.reason = prefixed("left camera", l.reason);
+    return r;
+  }
+  const AffineSolution rr = right.solve(lim);
+  if (!rr.ok()) {
+    r.status = rr.status;
+    r.reason = prefixed("right camera", rr.reason);
+    return r;
+  }
+  // Two affine cameras viewing along one direction see the same projection
+  // of every point up to an affine map: depth along it is lost.
+  Eigen::Matrix<double, 4, 3> m;
+  m << l.H.topLeftCorner<2, 3>(), rr.H.topLeftCorner<2, 3>();
+  Eigen::JacobiSVD<Eigen::Matrix<double, 4, 3>> svd(m);
+  const Vec3 sv = svd.singularValues();
+  if (!(sv(2) > 1e-9 * sv(0))) {
+    r.status = LsStatus::ill_conditioned;
+    r.reason = "affine: the two cameras view along one direction, so no point can be triangulated";
+    return r;
+  }
+  r.status = LsStatus::ok;
+  r.model.method = ModelMethod::affine;
+  r.model.image = image;
+  r.model.H_left = l.H;
+  r.model.H_right = rr.H;
+  r.model.correction_left = left.correction();
+  r.model.correction_right = right.correction();
+  r.model.figures.samples = left.samples();
+  return r;
+}
+
+CalibrationResult solve_affine(const StereoCalibrationAccumulator& acc, ImageSize image, const ExcitationLimits& lim) {
+  return solve_affine(acc.left().affine(), acc.right().affine(), image, lim);
+}
+
 CalibrationResult calibrate_dlt(std::span<const CalibrationSample> samples, ImageSize image,
                                 std::optional<DistortionCorrection> left, std::optional<DistortionCorrection> right,
                                 const ExcitationLimits& lim) {
@@ -266,6 +352,18 @@ CalibrationResult calibrate_sdlt(std::span<const CalibrationSample> samples, Ima
   SdltAccumulator acc(left, right);
   for (const auto& s : samples) acc.add(torso_point(s), s.left_px, s.right_px);
   return solve_sdlt(acc, left, right, image, lim);
+}
+
+CalibrationResult calibrate_affine(std::span<const CalibrationSample> samples, ImageSize image,
+                                   std::optional<DistortionCorrection> left, std::optional<DistortionCorrection> right,
+                                   const ExcitationLimits& lim) {
+  AffineAccumulator l(left), r(right);
+  for (const auto& s : samples) {
+    const Vec3 p1 = torso_point(s);
+    l.add(p1, s.left_px);
+    r.add(p1, s.right_px);
+  }
+  return solve_affine(l, r, image, lim);
 }
 
 DltSolution dlt_hartley(std::span<const Vec3> p1, std::span<const Vec2> observed_px,

@@ -38,6 +38,7 @@ std::optional<ModelFigures> CalibrationOutcome::headline() const {
       case ModelMethod::refined: if (refined) return refined; break;
       case ModelMethod::sdlt: if (sdlt) return sdlt; break;
       case ModelMethod::dlt: if (dlt) return dlt; break;
+      case ModelMethod::affine: break;  // the in-situ session solves no affine model
     }
   }
   if (refined) return refined;

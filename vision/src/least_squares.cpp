@@ -59,7 +59,7 @@ LsStatus PointSpread::check(const ExcitationLimits& lim, std::string* reason) co
     return LsStatus::collinear_points;
   }
   if (s(2) < thin) {
-    say("all calibration points lie on one plane: a DLT needs a volume; spread the points in depth and height");
+    say("all calibration points lie on one plane: a linear camera model needs a volume; spread the points in depth and height");
     return LsStatus::coplanar_points;
   }
   return LsStatus::ok;

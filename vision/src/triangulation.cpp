@@ -88,6 +88,27 @@ Triangulation triangulate_linear(const Mat34& Pl, const Mat34& Pr, const Vec2& l
   return t;
 }
 
+Triangulation triangulate_affine(const Mat34& Pl, const Mat34& Pr, const Vec2& l, const Vec2& r) {
+  if (!l.allFinite() || !r.allFinite()) return fail(TriangulationStatus::invalid_input);
+  // Each row is an image coordinate in pixels, with no scale factor w to
+  // equilibrate: the plain least-squares point minimises the reprojection
+  // error, the maximum-likelihood point for isotropic pixel noise.
+  Eigen::Matrix<double, 4, 3> M;
+  M << Pl.topLeftCorner<2, 3>(), Pr.topLeftCorner<2, 3>();
+  const Eigen::Vector4d b(l.x() - Pl(0, 3), l.y() - Pl(1, 3), r.x() - Pr(0, 3), r.y() - Pr(1, 3));
+  const Eigen::Matrix3d N = M.transpose() * M;
+  Eigen::LDLT<Eigen::Matrix3d> ldlt(N);
+  const Eigen::Vector3d d = ldlt.vectorD();
+  if (ldlt.info() != Eigen::Success || !(d.minCoeff() > 1e-14 * d.maxCoeff())) {
+    return fail(TriangulationStatus::degenerate);
+  }
+  Triangulation t;
+  t.p1 = ldlt.solve(M.transpose() * b);
+  if (!t.p1.allFinite()) return fail(TriangulationStatus::degenerate);
+  t.status = TriangulationStatus::ok;
+  return t;
+}
+
 Triangulation triangulate_sdlt(const Mat54& H, const Vec2& l, const Vec2& r) {
   if (!l.allFinite() || !r.allFinite()) return fail(TriangulationStatus::invalid_input);
   const double y = 0.5 * (l.y() + r.y());
@@ -170,6 +191,9 @@ Triangulation triangulate(const StereoModel& m, const Vec2& lo, const Vec2& ro) 
                                 apply_correction(m.correction_right, ro));
     case ModelMethod::sdlt:
       return triangulate_sdlt(m.H, apply_correction(m.correction_left, lo), apply_correction(m.correction_right, ro));
+    case ModelMethod::affine:
+      return triangulate_affine(m.H_left, m.H_right, apply_correction(m.correction_left, lo),
+                                apply_correction(m.correction_right, ro));
     case ModelMethod::refined:
       return triangulate_refined(m.left, m.right, lo, ro);
   }
@@ -188,7 +212,8 @@ Vec2 distort_ideal(const StereoModel& m, CameraSide side, const Vec2& px) {
 
 std::pair<Mat34, Mat34> projection_matrices(const StereoModel& m) {
   switch (m.method) {
-    case ModelMethod::dlt: return {m.H_left, m.H_right};
+    case ModelMethod::dlt:
+    case ModelMethod::affine: return {m.H_left, m.H_right};
     case ModelMethod::refined: return {m.left.projection_matrix(), m.right.projection_matrix()};
     case ModelMethod::sdlt: return sdlt_camera_matrices(m.H);
   }
@@ -226,6 +251,12 @@ std::optional<std::pair<Vec2, Vec2>> project_model(const StereoModel& m, const V
       const Eigen::Vector3d r = m.H_right * p1.homogeneous();
       return std::make_pair(apply_distortion(m.correction_left, l.hnormalized()),
                             apply_distortion(m.correction_right, r.hnormalized()));
+    }
+    case ModelMethod::affine: {
+      // u = A X + b: every point projects, whatever its depth.
+      const Vec2 l = (m.H_left * p1.homogeneous()).head<2>();
+      const Vec2 r = (m.H_right * p1.homogeneous()).head<2>();
+      return std::make_pair(apply_distortion(m.correction_left, l), apply_distortion(m.correction_right, r));
     }
     case ModelMethod::sdlt: {
       const auto [Pl, Pr] = projection_matrices(m);

@@ -40,13 +40,30 @@ int ModelStore::remove_stale_temporaries() const {
   return removed;
 }
 
+namespace {
+
+// The weak-perspective model is the accuracy report's comparison (thesis
+// 6.1.6); the pipe locator needs camera centres, which an affine camera does
+// not have. A file of it at the model path is refused, as a broken one is.
+vision::StereoModel load_serving_model(const std::string& path) {
+  vision::StereoModel m = config::load_model(path);
+  if (m.method == vision::ModelMethod::affine) {
+    throw config::ConfigError(path, "method",
+                              "an affine (weak-perspective) model is for comparison in tdh-calib only; the box "
+                              "needs a pinhole model (dlt, sdlt or refined)");
+  }
+  return m;
+}
+
+}  // namespace
+
 LoadedModel ModelStore::load() const {
   (void)remove_stale_temporaries();
   LoadedModel r;
   std::error_code ec;
   if (std::filesystem::exists(path_, ec)) {
     try {
-      r.model = config::load_model(path_);
+      r.model = load_serving_model(path_);
       r.source = ModelSource::active;
       return r;
     } catch (const std::exception& e) {
@@ -55,7 +72,7 @@ LoadedModel ModelStore::load() const {
   }
   if (!r.error.empty() && std::filesystem::exists(backup_path_, ec)) {
     try {
-      r.model = config::load_model(backup_path_);
+      r.model = load_serving_model(backup_path_);
       r.source = ModelSource::backup;
     } catch (const std::exception& e) {
       r.error += "; backup: " + std::string(e.what());
@@ -74,7 +91,7 @@ std::string ModelStore::install(const vision::StereoModel& model) const {
       // Only a readable model is worth keeping as the backup.
       bool readable = true;
       try {
-        (void)config::load_model(path_);
+        (void)load_serving_model(path_);
       } catch (const std::exception&) {
         readable = false;
       }

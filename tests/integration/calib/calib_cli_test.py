@@ -155,6 +155,69 @@ def case_failed_solve_keeps_model(tmp):
     check(sorted(os.listdir(tmp)) == ["active.yaml", "bad.csv", "data"], "no temporary files")
 
 
+def case_affine(tmp):
+    """The weak-perspective model of thesis 6.1.6: solved, evaluated and
+    refused like the other linear models."""
+    data = synth(tmp)
+    calib = os.path.join(data, "calib.csv")
+    model = os.path.join(tmp, "affine.yaml")
+    rc, out, err = run("solve", "--samples", calib, "--method", "affine", "--out", model, "--holdout",
+                       os.path.join(data, "holdout.csv"))
+    check(rc == 0, "solve affine exits 0 (%s)" % err.strip())
+    check("affine model from 800 samples" in out, "solve reports the method and the samples: " + out.strip())
+    text = read_lines(model)
+    check("method: affine" in text and "  A_left:" in text and "  A_right:" in text, "model file holds A_left, A_right")
+    rows = [l for l in text if l.startswith("    - [")]
+    check(len(rows) == 4 and all(l.count(",") == 3 for l in rows), "two rows of four numbers per camera")
+    figures = {}
+    for method in ("affine", "dlt"):
+        m = os.path.join(tmp, method + "_eval.yaml")
+        if method == "affine":
+            m = model
+        else:
+            rc, _, err = run("solve", "--samples", calib, "--method", "dlt", "--out", m)
+            check(rc == 0, "solve dlt exits 0 (%s)" % err.strip())
+        rc, out, err = run("eval", "--model", m, "--samples", os.path.join(data, "val_R2.csv"), "--json")
+        check(rc == 0, "eval --json of the %s model exits 0 (%s)" % (method, err.strip()))
+        figures[method] = json.loads(out)
+    check(figures["affine"]["n"] == 200, "every validation point is triangulated by the affine model")
+    check(figures["dlt"]["mae_ed_m"] < figures["affine"]["mae_ed_m"],
+          "the DLT beats the affine model on R2 (%.4f m against %.4f m)" %
+          (figures["dlt"]["mae_ed_m"], figures["affine"]["mae_ed_m"]))
+    rc, out, err = run("eval", "--model", model, "--samples", os.path.join(data, "val_R2.csv"))
+    check(rc == 0 and "(affine)" in out, "eval prints the method: " + out.strip().splitlines()[0])
+    rc, _, err = run("solve", "--samples", calib, "--method", "affine", "--distortion",
+                     os.path.join(data, "dist.yaml"), "--out", os.path.join(tmp, "affine_c.yaml"))
+    check(rc == 0, "solve affine with --distortion exits 0 (%s)" % err.strip())
+    check("distortion_correction:" in read_lines(os.path.join(tmp, "affine_c.yaml")), "model carries the correction")
+
+    # Bad input: as the other methods, exit 2, the file and the line or cause named, nothing written.
+    lines = read_lines(calib)
+    expect_solve_fails(tmp, write(os.path.join(tmp, "three.csv"), "\n".join(lines[:4]) + "\n"), "only 3",
+                       "at least 4", method="affine")
+    led = lines[0].split(",").index("led")
+    single = [lines[0]] + [r for r in lines[1:] if r.split(",")[led] == "0"]
+    expect_solve_fails(tmp, write(os.path.join(tmp, "single.csv"), "\n".join(single) + "\n"), "height",
+                       method="affine")
+    nan = lines[:]
+    f = nan[5].split(",")
+    f[6] = "nan"
+    nan[5] = ",".join(f)
+    expect_solve_fails(tmp, write(os.path.join(tmp, "nan.csv"), "\n".join(nan) + "\n"), "line 6", "'xr'",
+                       method="affine")
+    bad = write(os.path.join(tmp, "bad.csv"), HEADER + "\n1,2,3\n")
+    expect_solve_fails(tmp, bad, "line 2", method="affine")
+
+    # A model file with a degenerate camera is refused by eval, naming the key.
+    flat = open(model).read().splitlines()
+    a = flat.index("  A_left:")
+    flat[a + 2] = flat[a + 1]
+    bad_model = write(os.path.join(tmp, "flat.yaml"), "\n".join(flat) + "\n")
+    rc, _, err = run("eval", "--model", bad_model, "--samples", os.path.join(data, "val_R1.csv"))
+    check(rc == 2 and bad_model in err and "affine.A_left: degenerate affine camera" in err,
+          "eval refuses a degenerate affine camera: " + err.strip())
+
+
 def case_usage(tmp):
     data = synth(tmp)
     calib = os.path.join(data, "calib.csv")

@@ -4,12 +4,13 @@
 //
 // Model file:
 //   format: 1
-//   method: dlt | sdlt | refined
+//   method: dlt | sdlt | refined | affine
 //   image: {width: 640, height: 480}
 //   figures: {samples, rms_reproj_px, inliers, holdout_samples, mae_ed_m, std_ed_m, max_ed_m}
 //   dlt:     {H_left: 3x4, H_right: 3x4}                       (method dlt)
 //   sdlt:    {H: 5x4}                                          (method sdlt)
-//   distortion_correction: {left: CAM, right: CAM}             (optional, dlt/sdlt only)
+//   affine:  {A_left: 2x4, A_right: 2x4}   u = A X + b, rows [A | b]  (method affine)
+//   distortion_correction: {left: CAM, right: CAM}             (optional, linear models only)
 //   refined: {left: CAMERA, right: CAMERA}                     (method refined)
 //     CAMERA = {fx, fy, cx, cy, k1, k2, R: 3x3, t: [3]}        (R, t: {1} -> camera)
 //

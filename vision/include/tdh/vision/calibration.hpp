@@ -13,6 +13,8 @@
 //                    3-15), two rows of eq. 3-24 per point.
 //   SdltAccumulator  18 parameters (eqs. 3-31 to 3-36), y = (y_l + y_r) / 2,
 //                    three rows of eq. 3-33 per point.
+//   AffineAccumulator one weak-perspective camera, 8 parameters (thesis 2.4:
+//                    eqs. 2-2, 2-3 without the scale factors; compared in 6.1.6).
 //   dlt_hartley      homogeneous DLT with Hartley normalisation (null vector of
 //                    the normalised design matrix), the numerically sound variant.
 #include "tdh/vision/least_squares.hpp"
@@ -72,6 +74,60 @@ struct DltSolution {
   bool ok() const { return status == LsStatus::ok; }
 };
 
+// The excitation limits of an affine camera: 8 unknowns, two rows per point,
+// so 4 points in general position (a volume, as for the DLT) determine it.
+inline ExcitationLimits affine_limits() {
+  ExcitationLimits lim;
+  lim.min_points = 4;
+  return lim;
+}
+
+// Result of a single-camera affine solve: H = [A | b] over (0, 0, 0, 1).
+struct AffineSolution {
+  LsStatus status = LsStatus::too_few_points;
+  std::string reason;
+  Mat34 H = Mat34::Zero();
+  double rms_px = 0.0;  // RMS of the pixel residuals (the rows are in pixels: no scale factor w)
+  long points = 0;
+  bool ok() const { return status == LsStatus::ok; }
+};
+
+// Per-camera affine (weak-perspective) accumulator, u = A X + b (thesis 2.4
+// with w_l = w_r = 1, and 6.1.6 after Hollinghurst and Cipolla): the rows of
+// eq. 3-24 without the terms in -u X, -v X,
+//   [x y z 1 0 0 0 0] k = u
+//   [0 0 0 0 x y z 1] k = v
+// so Phi^T Phi = diag(S X4 X4^T, S X4 X4^T) and Phi^T V = (S u X4, S v X4):
+// a subset of the DLT's sums, kept the same way (O(1), mergeable) and solved
+// by the same LsAccumulator with its excitation checks.
+class AffineAccumulator {
+ public:
+  explicit AffineAccumulator(std::optional<DistortionCorrection> correction = std::nullopt)
+      : correction_(std::move(correction)) {}
+  void add(const Vec3& p1, const Vec2& observed_px) { add_corrected(p1, apply_correction(correction_, observed_px)); }
+  void add_corrected(const Vec3& p1, const Vec2& px) {
+    const Eigen::Vector4d X4 = p1.homogeneous();
+    m44_.noalias() += X4 * X4.transpose();
+    bu_ += px.x() * X4;
+    bv_ += px.y() * X4;
+    btb_ += px.squaredNorm();
+    spread_.add(p1);
+  }
+  AffineAccumulator& operator+=(const AffineAccumulator& o);
+  long samples() const { return spread_.count(); }
+  LsAccumulator<8> least_squares() const;
+  const std::optional<DistortionCorrection>& correction() const { return correction_; }
+  AffineSolution solve(const ExcitationLimits& lim = affine_limits()) const;
+
+ private:
+  friend class DltAccumulator;
+  std::optional<DistortionCorrection> correction_;
+  Eigen::Matrix4d m44_ = Eigen::Matrix4d::Zero();                                // S X4 X4^T
+  Eigen::Vector4d bu_ = Eigen::Vector4d::Zero(), bv_ = Eigen::Vector4d::Zero();  // S u X4, S v X4
+  double btb_ = 0.0;                                                             // S (u^2 + v^2)
+  PointSpread spread_;
+};
+
 // Per-camera DLT accumulator, alpha12 = 1 (eq. 3-7), rows of eq. 3-24:
 //   [x y z 1 0 0 0 0 -u x -u y -u z] k = u
 //   [0 0 0 0 x y z 1 -v x -v y -v z] k = v
@@ -99,6 +155,9 @@ class DltAccumulator {
   LsAccumulator<11> least_squares() const;
   const std::optional<DistortionCorrection>& correction() const { return correction_; }
   DltSolution solve(const ExcitationLimits& lim = {}) const;
+  // The affine camera's sums are a subset of these (see AffineAccumulator):
+  // the same sweep gives both models with no further accumulation.
+  AffineAccumulator affine() const;
 
  private:
   std::optional<DistortionCorrection> correction_;
@@ -161,7 +220,8 @@ struct CalibrationResult {
 };
 
 // Stereo accumulator for the in-situ sweep: feeds both DLTs and the SDLT from
-// each sample, so one pass over the data gives every linear model.
+// each sample, so one pass over the data gives every linear model (the affine
+// one from the DLTs' sums).
 class StereoCalibrationAccumulator {
  public:
   StereoCalibrationAccumulator(std::optional<DistortionCorrection> left = std::nullopt,
@@ -194,6 +254,14 @@ CalibrationResult solve_sdlt(const SdltAccumulator& acc, std::optional<Distortio
 CalibrationResult solve_dlt(const StereoCalibrationAccumulator& acc, ImageSize image, const ExcitationLimits& lim = {});
 CalibrationResult solve_sdlt(const StereoCalibrationAccumulator& acc, ImageSize image,
                              const ExcitationLimits& lim = {});
+// A StereoModel of method affine from two affine solves, or which camera
+// failed and why. Beyond the per-camera checks, the two cameras must not view
+// along one direction (their stacked 4x3 block of rank 3), or no point could
+// be triangulated.
+CalibrationResult solve_affine(const AffineAccumulator& left, const AffineAccumulator& right, ImageSize image,
+                               const ExcitationLimits& lim = affine_limits());
+CalibrationResult solve_affine(const StereoCalibrationAccumulator& acc, ImageSize image,
+                               const ExcitationLimits& lim = affine_limits());
 
 // Convenience over a sample set.
 CalibrationResult calibrate_dlt(std::span<const CalibrationSample> samples, ImageSize image,
@@ -204,6 +272,10 @@ CalibrationResult calibrate_sdlt(std::span<const CalibrationSample> samples, Ima
                                  std::optional<DistortionCorrection> left = std::nullopt,
                                  std::optional<DistortionCorrection> right = std::nullopt,
                                  const ExcitationLimits& lim = {});
+CalibrationResult calibrate_affine(std::span<const CalibrationSample> samples, ImageSize image,
+                                   std::optional<DistortionCorrection> left = std::nullopt,
+                                   std::optional<DistortionCorrection> right = std::nullopt,
+                                   const ExcitationLimits& lim = affine_limits());
 
 // Hartley-normalised homogeneous DLT of one camera (Hartley & Zisserman,
 // "In defence of the eight-point algorithm", applied to resection): translate

@@ -5,9 +5,12 @@
 //
 //   DLT      two 3x4 matrices H_l, H_r with alpha12 = beta12 = 1 (eqs. 3-7, 3-8)
 //   SDLT     one 5x4 matrix H with H(2,3) = H(4,3) = 1, 18 parameters (eq. 3-32)
+//   affine   two weak-perspective cameras u = A X + b, 8 parameters each: eqs. 2-2 and
+//            2-3 with the scale factors w dropped (thesis 2.4 and 6.1.6); held as
+//            H_left, H_right with the third row (0, 0, 0, 1)
 //   refined  two physical cameras (fx, fy, cx, cy, k1, k2, R, t), distortion estimated in situ
 //
-// DLT and SDLT are linear models: observed pixels are first corrected with a
+// DLT, SDLT and affine are linear models: observed pixels are first corrected with a
 // separately measured radial distortion (thesis 3.7) when one is given.
 #include "tdh/vision/camera_model.hpp"
 
@@ -20,7 +23,7 @@ namespace tdh::vision {
 
 using Mat54 = Eigen::Matrix<double, 5, 4>;
 
-enum class ModelMethod { dlt, sdlt, refined };
+enum class ModelMethod { dlt, sdlt, refined, affine };
 const char* to_string(ModelMethod m);
 std::optional<ModelMethod> model_method_from_string(const std::string& s);
 
@@ -61,7 +64,8 @@ struct ArmSag {
 struct StereoModel {
   ModelMethod method = ModelMethod::dlt;
   ImageSize image;
-  // DLT
+  // DLT; affine: [A | b] over the row (0, 0, 0, 1), the homogeneous form of
+  // an affine camera, so that projection_matrices() serves every method.
   Mat34 H_left = Mat34::Zero();
   Mat34 H_right = Mat34::Zero();
   // SDLT

@@ -32,6 +32,9 @@ struct Triangulation {
 //            (P_row2 - y P_row3) X = 0 for both cameras (DESIGN.md sec. 4;
 //            eq. 4-6 of the thesis drops the x, y factors), solved as a 4x3 LS;
 //   sdlt     right null vector of Omega (eqs. 4-8, 4-9), y = (y_l + y_r) / 2;
+//   affine   linear least squares over the four image coordinates,
+//            [A_l; A_r] X = (u_l - b_l, u_r - b_r); an affine camera has no
+//            depth sign, so no point is ever behind one;
 //   refined  undistort both, linear on undistorted pixels, then Gauss-Newton
 //            on the reprojection error in observed pixels.
 // Pixels are observed (distorted); linear models apply their corrections.
@@ -40,6 +43,8 @@ Triangulation triangulate(const StereoModel& model, const Vec2& left_observed_px
 // The individual methods, on pixels already in the model's ideal space.
 Triangulation triangulate_linear(const Mat34& P_left, const Mat34& P_right, const Vec2& left_px, const Vec2& right_px);
 Triangulation triangulate_sdlt(const Mat54& H, const Vec2& left_px, const Vec2& right_px);
+// P = [A | b] over (0, 0, 0, 1) for each camera.
+Triangulation triangulate_affine(const Mat34& P_left, const Mat34& P_right, const Vec2& left_px, const Vec2& right_px);
 Triangulation triangulate_refined(const PinholeCamera& left, const PinholeCamera& right,
                                   const Vec2& left_observed_px, const Vec2& right_observed_px,
                                   int gauss_newton_iterations = 3);
@@ -51,7 +56,7 @@ Vec2 undistort_observed(const StereoModel& model, CameraSide side, const Vec2& o
 Vec2 distort_ideal(const StereoModel& model, CameraSide side, const Vec2& ideal_px);
 
 // 3x4 projection matrices of a model on ideal (undistorted) pixels.
-// dlt: H_left, H_right; refined: K [R | t]. SDLT has no exact per-camera
+// dlt: H_left, H_right; affine: the same, third row (0, 0, 0, 1); refined: K [R | t]. SDLT has no exact per-camera
 // matrix: its middle row is alpha_row2 + beta_row2 and y is shared (eq. 3-31);
 // under the model's own assumption y_l = y_r with equal scale factors
 // (w_l = w_r, exact for a parallel rig), the left camera is
