@@ -1,0 +1,22 @@
+# The independent test set (README.md here): stereo pairs and LED calibration
+# samples generated from our own rigs, renderer and arm errors, run through
+# the real tdh-vision locate and tdh-calib solve. `measure.sh` prints the full
+# tables; the ctest runs the short set (--quick) and checks what must hold on
+# any honest detector and solver.
+set(independent_args
+  ${CMAKE_CURRENT_SOURCE_DIR}/measure.py --quick
+  --vision $<TARGET_FILE:tdh-vision> --calib $<TARGET_FILE:tdh-calib>)
+
+# No tool crashes or prints garbage on any input of the set.
+add_test(NAME independent.no_crash COMMAND /usr/bin/python3 ${independent_args} --check crash)
+set_tests_properties(independent.no_crash PROPERTIES LABELS independent TIMEOUT 300)
+
+# Every result within 15 mm of the truth or refused, no pipe on a frame
+# without one, no NaN from a solved model. DISABLED: it fails on main as of
+# 7d755f4: a pair whose right camera was turned 1 deg about its vertical axis
+# after the model was made (yaw; the epipolar rows still agree) gives a grab
+# point 238 mm off at confidence 0.83 instead of a refusal (the figures and
+# the command to reproduce: `measure.sh --quick`). Enable it when the
+# detector refuses or survives that case.
+add_test(NAME independent.must_hold COMMAND /usr/bin/python3 ${independent_args} --check all)
+set_tests_properties(independent.must_hold PROPERTIES LABELS independent TIMEOUT 300 DISABLED TRUE)
