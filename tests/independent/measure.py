@@ -111,6 +111,9 @@ def measure_detection(tools, work, quick, failures):
                         res["err_mm"] = float(np.linalg.norm(g - np.array(p.truth["grab"])) * 1000)
                     res["grab"] = g.tolist()
             results.append(res)
+    with open(os.path.join(work, "detection_results.jsonl"), "w") as f:
+        for r in results:
+            f.write(json.dumps(r) + "\n")
     for r in results:
         t = r["truth"]
         if not r["found"]:
