@@ -66,51 +66,76 @@ def crashed(rc):
 
 
 # ---------------------------------------------------------------- detection
-def measure_detection(tools, work, quick, failures):
-    pairs = scenes.make_pairs(quick=quick)
+def _detect_one(args):
+    """Render one pair, write it, run locate on it: (result, truth line, render CPU s). Runs in a worker."""
+    idx, quick, tools, work, models = args
+    p = _pairs(quick)[idx]
+    t0 = time.process_time()
+    left, right = scenes.render_pair(p)
+    t_render = time.process_time() - t0
+    lp = os.path.join(work, f"{p.key}_left.png")
+    rp = os.path.join(work, f"{p.key}_right.png")
+    render.write_png(lp, left)
+    render.write_png(rp, right)
+    line = json.dumps(dict(key=p.key, condition=p.condition, left=lp, right=rp, **p.truth))
+    cmd = [tools["vision"], "locate", "--model", models[p.rig.name], "--left", lp, "--right", rp,
+           "--theta1", repr(p.theta1), "--plane-height", repr(p.h0), "--json"]
+    rc, out, err, dt = run(cmd, timeout=60)
+    res = dict(key=p.key, condition=p.condition, truth=p.truth, rc=rc, time_s=dt,
+               cmd=" ".join(cmd), found=False, err_mm=None, reason=None)
+    if crashed(rc):
+        res["crash"] = f"exit {rc}: {err.strip()[-300:]}"
+    else:
+        try:
+            js = json.loads(out) if rc == 0 else {}
+        except json.JSONDecodeError:
+            js = {}
+            res["crash"] = f"output is not JSON: {out[:200]!r}"
+        res["found"] = bool(js.get("pipe_found"))
+        res["reason"] = js.get("reason") or (err.strip() if rc else None)
+        res["confidence"] = js.get("confidence")
+        res["diameter_mm"] = 1000 * js["diameter_m"] if js.get("diameter_m") else None
+        if res["found"]:
+            g = np.array(js.get("grab_point_m") or [np.nan] * 3, float)
+            if p.truth["pipe"]:
+                res["err_mm"] = float(np.linalg.norm(g - np.array(p.truth["grab"])) * 1000)
+            res["grab"] = g.tolist()
+    return res, line, t_render
+
+
+_PAIRS = {}
+
+
+def _pairs(quick):
+    if quick not in _PAIRS:
+        _PAIRS[quick] = scenes.make_pairs(quick=quick)
+    return _PAIRS[quick]
+
+
+def measure_detection(tools, work, quick, failures, jobs=1):
     models = {}
     for R in (rigmod.rig_vga(), rigmod.rig_sxga()):
         path = os.path.join(work, f"true_{R.name.split()[0]}.yaml")
         with open(path, "w") as f:
             f.write(rigmod.model_yaml(R))
         models[R.name] = path
-    truth_path = os.path.join(work, "detection_truth.jsonl")
-    results = []
-    t_render = 0.0
-    with open(truth_path, "w") as tf:
-        for p in pairs:
-            t0 = time.process_time()
-            left, right = scenes.render_pair(p)
-            t_render += time.process_time() - t0
-            lp = os.path.join(work, f"{p.key}_left.png")
-            rp = os.path.join(work, f"{p.key}_right.png")
-            render.write_png(lp, left)
-            render.write_png(rp, right)
-            tf.write(json.dumps(dict(key=p.key, condition=p.condition, left=lp, right=rp, **p.truth)) + "\n")
-            cmd = [tools["vision"], "locate", "--model", models[p.rig.name], "--left", lp, "--right", rp,
-                   "--theta1", repr(p.theta1), "--plane-height", repr(p.h0), "--json"]
-            rc, out, err, dt = run(cmd, timeout=60)
-            res = dict(key=p.key, condition=p.condition, truth=p.truth, rc=rc, time_s=dt,
-                       cmd=" ".join(cmd), found=False, err_mm=None, reason=None)
-            if crashed(rc):
-                res["crash"] = f"exit {rc}: {err.strip()[-300:]}"
-                failures.append(f"locate crashed on {p.key} ({p.condition}): {res['crash']}\n    {res['cmd']}")
-            else:
-                try:
-                    js = json.loads(out) if rc == 0 else {}
-                except json.JSONDecodeError:
-                    js = {}
-                    res["crash"] = "output is not JSON"
-                    failures.append(f"locate printed no JSON on {p.key}: {out[:200]!r}\n    {res['cmd']}")
-                res["found"] = bool(js.get("pipe_found"))
-                res["reason"] = js.get("reason") or (err.strip() if rc else None)
-                res["confidence"] = js.get("confidence")
-                if res["found"]:
-                    g = np.array(js.get("grab_point_m") or [np.nan] * 3, float)
-                    if p.truth["pipe"]:
-                        res["err_mm"] = float(np.linalg.norm(g - np.array(p.truth["grab"])) * 1000)
-                    res["grab"] = g.tolist()
-            results.append(res)
+    tasks = [(i, quick, tools, work, models) for i in range(len(_pairs(quick)))]
+    if jobs > 1:
+        import multiprocessing
+        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+            outs = pool.map(_detect_one, tasks, chunksize=1)
+    else:
+        outs = [_detect_one(t) for t in tasks]
+    results = [o[0] for o in outs]
+    t_render = sum(o[2] for o in outs)
+    with open(os.path.join(work, "detection_truth.jsonl"), "w") as tf:
+        for o in outs:
+            tf.write(o[1] + "\n")
+    for res in results:
+        if res.get("crash"):
+            tag = "locate printed no JSON" if res["crash"].startswith("output") else "locate crashed"
+            failures.append(f"{tag} on {res['key']} ({res['condition']}): {res['crash']}\n    {res['cmd']}")
+    pairs = _pairs(quick)
     with open(os.path.join(work, "detection_results.jsonl"), "w") as f:
         for r in results:
             f.write(json.dumps(r) + "\n")
@@ -124,7 +149,8 @@ def measure_detection(tools, work, quick, failures):
         elif not (r["err_mm"] is not None and r["err_mm"] <= WRONG_MM):
             failures.append(f"confident wrong result: {r['key']} ({r['condition']}, view {t.get('view')}, "
                             f"{t.get('knock', 'no knock')}) grab error {r['err_mm']:.1f} mm, confidence "
-                            f"{r['confidence']:.2f}\n    {r['cmd']}")
+                            f"{r['confidence']:.2f}, diameter {r['diameter_mm'] or float('nan'):.1f} mm for a "
+                            f"{1000 * t['diameter_m']:.1f} mm pipe\n    {r['cmd']}")
     return pairs, results, t_render
 
 
@@ -386,6 +412,7 @@ def main():
     ap.add_argument("--keep", help="write the set here and keep it (default: a temporary directory)")
     ap.add_argument("--check", choices=("crash", "all"),
                     help="exit 1 when a tool crashes (crash) or when any must-hold property fails (all)")
+    ap.add_argument("--jobs", type=int, default=1, help="pairs rendered and located in parallel")
     ap.add_argument("--skip-calibration", action="store_true")
     ap.add_argument("--skip-detection", action="store_true")
     a = ap.parse_args()
@@ -404,10 +431,14 @@ def main():
         work = tmp.name
     failures = []
     t0 = time.monotonic()
-    rev = subprocess.run(["git", "-C", src, "log", "-1", "--format=%h %s"], capture_output=True, text=True).stdout
-    print(f"# Independent test set: {'quick' if a.quick else 'full'} run on {rev.strip()[:80]}\n")
+    rev = subprocess.run(["git", "-C", src, "log", "-1", "--format=%h"], capture_output=True, text=True).stdout
+    code = subprocess.run(["git", "-C", src, "log", "-1", "--format=%h %cd", "--date=format:%H:%M",
+                           "--", "vision", "app/tdh-vision", "app/tdh-calib", "app/common"],
+                          capture_output=True, text=True).stdout
+    print(f"# Independent test set: {'quick' if a.quick else 'full'} run on {rev.strip()} "
+          f"(detector and solver last changed in {code.strip() or '?'})\n")
     if not a.skip_detection:
-        pairs, results, t_render = measure_detection(tools, work, a.quick, failures)
+        pairs, results, t_render = measure_detection(tools, work, a.quick, failures, a.jobs)
         print("## Detection (`tdh-vision locate` with the true model)\n")
         print(detection_tables(results))
         lt = [r["time_s"] for r in results]
