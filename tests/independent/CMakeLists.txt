@@ -2,14 +2,15 @@
 # samples generated from our own rigs, renderer and arm errors, run through
 # the real tdh-vision locate and tdh-calib solve. `measure.sh` prints the full
 # tables; the ctest runs the short set (--quick) and checks what must hold on
-# any honest detector and solver.
+# any honest detector and solver. The short set costs about 40 s of one core
+# (17 pairs, 10 solves); the timeout leaves room for a shared, loaded machine.
 set(independent_args
   ${CMAKE_CURRENT_SOURCE_DIR}/measure.py --quick
   --vision $<TARGET_FILE:tdh-vision> --calib $<TARGET_FILE:tdh-calib>)
 
 # No tool crashes or prints garbage on any input of the set.
 add_test(NAME independent.no_crash COMMAND /usr/bin/python3 ${independent_args} --check crash)
-set_tests_properties(independent.no_crash PROPERTIES LABELS independent TIMEOUT 300)
+set_tests_properties(independent.no_crash PROPERTIES LABELS independent TIMEOUT 900)
 
 # Every result within 15 mm of the truth or refused, no pipe on a frame
 # without one, no NaN from a solved model. DISABLED: it fails on main as of
@@ -19,4 +20,4 @@ set_tests_properties(independent.no_crash PROPERTIES LABELS independent TIMEOUT 
 # the command to reproduce: `measure.sh --quick`). Enable it when the
 # detector refuses or survives that case.
 add_test(NAME independent.must_hold COMMAND /usr/bin/python3 ${independent_args} --check all)
-set_tests_properties(independent.must_hold PROPERTIES LABELS independent TIMEOUT 300 DISABLED TRUE)
+set_tests_properties(independent.must_hold PROPERTIES LABELS independent TIMEOUT 900 DISABLED TRUE)
