@@ -235,14 +235,12 @@ def solve_options(tools):
     rc, out, err, _ = run([tools["calib"], "solve", "--help"], timeout=30)
     h = out + err
     methods = []
-    m = re.search(r"--method\s+\S*\s*(?:\{([^}]*)\}|:\s*\{([^}]*)\})?[^\n]*", h)
+    m = re.search(r"--method\s+\S*?\{([^}]*)\}", h)
     if m:
-        line = m.group(0)
-        methods = re.findall(r"\b(dlt|sdlt|refined|auto|[a-z_]+dlt)\b", line)
-    body = h.split("--method", 1)[1] if "--method" in h else h
-    for name in ("dlt", "sdlt", "refined"):
-        if name not in methods and re.search(rf"\b{name}\b", body):
-            methods.append(name)
+        methods = [x.strip() for x in m.group(1).split(",") if x.strip()]
+    else:
+        body = h.split("--method", 1)[1] if "--method" in h else h
+        methods = [n for n in ("dlt", "sdlt", "refined") if re.search(rf"\b{n}\b", body)]
     opts = dict(methods=[x for x in dict.fromkeys(methods) if x != "auto"], help=h)
     opts["auto"] = "auto" in h
     flag = lambda pat: (re.search(pat, h) or [None])[0]
@@ -322,10 +320,15 @@ def measure_calibration(tools, work, quick, failures):
             elif rc == 0 and os.path.exists(out_model):
                 try:
                     mdl = modelfile.Model(out_model)
-                    e = errors(mdl.triangulate_torso(uvl, uvr))
-                    run_entry["errors"] = e
                     run_entry["arm"] = modelfile.arm_term(mdl.doc)
                     run_entry["eval_mae_mm"] = _eval_mae(tools, out_model, paths["validation"])
+                    if mdl.method in modelfile.METHODS:
+                        e = errors(mdl.triangulate_torso(uvl, uvr))
+                    else:
+                        # a model kind we do not triangulate ourselves: the product's eval gives the figures
+                        e = _eval_errors(tools, out_model, paths["validation"])
+                        run_entry["by_eval"] = True
+                    run_entry["errors"] = e
                     if not np.all(np.isfinite(e)):
                         failures.append(f"model of {rk} {shape} {name} gives NaN on validation points\n"
                                         f"    {run_entry['cmd']}")
@@ -352,6 +355,14 @@ def _eval_mae(tools, model, validation):
         return None
 
 
+def _eval_errors(tools, model, validation):
+    """Per-point errors are not printed by eval: a two-value stand-in (mean, max) from its JSON."""
+    rc, out, err, _ = run([tools["calib"], "eval", "--model", model, "--samples", validation, "--json"], timeout=120)
+    js = json.loads(out)
+    return np.array([1000.0 * js["mae_ed_m"]] * 2 + [1000.0 * js["max_ed_m"]]) if js.get("max_ed_m") else \
+        np.array([1000.0 * js["mae_ed_m"]])
+
+
 def _eval_oracle(tools, d, validation):
     """tdh-calib eval of the true model on the validation points: shows the file is read as we mean it."""
     return _eval_mae(tools, os.path.join(d, "true_model.yaml"), validation)
@@ -371,7 +382,9 @@ def calibration_tables(opts, entries):
                 cells.append("-")
             elif "errors" in r:
                 er = r["errors"]
-                cells.append(f"{er.mean():.2f} / {er.max():.1f} ({100 * er.mean() / o.mean():.0f} %)")
+                mean = er[0] if r.get("by_eval") else er.mean()
+                cells.append(f"{mean:.2f} / {er.max():.1f} ({100 * mean / o.mean():.0f} %)"
+                             + (" (eval)" if r.get("by_eval") else ""))
             elif crashed(r["rc"]):
                 cells.append("**crash**")
             else:
@@ -396,7 +409,7 @@ def calibration_tables(opts, entries):
 
 
 def _vorder(n):
-    base = ["dlt", "sdlt", "refined"]
+    base = ["dlt", "sdlt", "affine", "refined"]
     b = n.split()[0]
     return (base.index(b) if b in base else 9, n)
 
@@ -454,7 +467,7 @@ def main():
         worst = 0.0
         for e in entries:
             for r in e["runs"]:
-                if "errors" in r and r.get("eval_mae_mm"):
+                if "errors" in r and r.get("eval_mae_mm") and not r.get("by_eval"):
                     worst = max(worst, abs(r["eval_mae_mm"] / r["errors"].mean() - 1))
         ev = [f"{e['rig'].split()[0]} {e['shape']}: {e['eval']:.2f} mm" for e in entries if e["eval"] is not None]
         print(f"\nCross-checks: `tdh-calib eval` of the true model on the validation points gives the oracle's "

@@ -9,9 +9,11 @@ does not lean on the product's code. numpy only: a small reader for the
 block-mapping / flow-list subset of YAML the model files are written in.
 """
 
-import math
 
 import numpy as np
+
+
+METHODS = ("dlt", "sdlt", "refined")   # the kinds triangulated here; others are measured by tdh-calib eval
 
 
 def _scalar(s):
