@@ -9,7 +9,6 @@ does not lean on the product's code. numpy only: a small reader for the
 block-mapping / flow-list subset of YAML the model files are written in.
 """
 
-
 import numpy as np
 
 
