@@ -2,15 +2,21 @@
 #   /usr/bin/tdh-vision (+ tdh-regs, tdh-calib, tdh-simplc: their own install rules)
 #   /etc/tdh-vision/vision.yaml, register_map.yaml   (conffiles: an upgrade keeps local edits)
 #   /lib/systemd/system/tdh-vision.service
-#   /usr/share/doc/tdh-vision/operations.md (+ register_map.md when generated)
+#   /usr/share/doc/tdh-vision/operations.md, register_map.md, register_tags.csv,
+#     register_map_can.md, register_map.dbc (the unit's Documentation= and
+#     docs/operations.md name this directory: the package's name, not the
+#     CMake project's, which CMAKE_INSTALL_DOCDIR would give)
 #   /var/lib/tdh-vision/ (model.yaml, calibration samples) is created by postinst.
 include(GNUInstallDirs)
 
 install(FILES ${TDH_SOURCE_DIR}/config/vision.yaml ${TDH_SOURCE_DIR}/config/register_map.yaml
   DESTINATION /etc/tdh-vision OPTIONAL)
 install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/tdh-vision.service DESTINATION /lib/systemd/system)
+set(TDH_PACKAGE_DOCDIR ${CMAKE_INSTALL_DATAROOTDIR}/doc/tdh-vision)
 install(FILES ${TDH_SOURCE_DIR}/docs/operations.md ${TDH_SOURCE_DIR}/docs/register_map.md
-  DESTINATION ${CMAKE_INSTALL_DOCDIR} OPTIONAL)
+  ${TDH_SOURCE_DIR}/docs/register_tags.csv ${TDH_SOURCE_DIR}/docs/register_map_can.md
+  ${TDH_SOURCE_DIR}/docs/register_map.dbc
+  DESTINATION ${TDH_PACKAGE_DOCDIR} OPTIONAL)
 
 set(CPACK_PACKAGE_NAME tdh-vision)
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})

@@ -8,12 +8,15 @@
 //   can frames [--json]       the frames and signals of the map.
 //   can docs --out docs/      writes register_map.dbc and register_map_can.md.
 // Exit 0 ok, 1 CAN link error, 2 usage or validation error.
+#include "regs_common.hpp"
 #include "subcommand.hpp"
 #include "tdh/config/atomic_file.hpp"
 #include "tdh/config/config_error.hpp"
 #include "tdh/drivers/can/can_link.hpp"
 #include "tdh/plc/can_codec.hpp"
 #include "tdh/plc/can_docs.hpp"
+#include "tdh/plc/names.hpp"
+#include "tdh/plc/value_text.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -36,7 +39,8 @@ using drivers::can::IoStatus;
 using Clock = std::chrono::steady_clock;
 
 struct CanOptions {
-  std::string map_file = "config/register_map.yaml";
+  std::string map_file;  // empty: the search order of regs::find_map
+  bool verbose = false;
   std::string iface = "can0";
   bool json = false;
   // watch
@@ -51,9 +55,11 @@ struct CanOptions {
   std::string out = "docs";
 };
 
-std::shared_ptr<const plc::CanMap> load_or_report(const std::string& file) {
+std::shared_ptr<const plc::CanMap> load_or_report(const CanOptions& o) {
+  auto registers = regs::load_map(o.map_file, o.verbose, "tdh-regs can");
+  if (!registers) return nullptr;
   try {
-    return plc::load_can_map(file, plc::load_register_map(file));
+    return plc::load_can_map(registers->source(), registers);
   } catch (const config::ConfigError& e) {
     std::cerr << "tdh-regs can: " << e.what() << "\n";
     return nullptr;
@@ -76,8 +82,16 @@ std::string id_text(std::uint32_t id, bool extended) {
   return b;
 }
 
-// Value as a commissioning engineer reads it: number, enum name, bit names.
-std::string signal_text(const plc::CanSignal& s, const plc::DecodedSignal& d) {
+// Decimals of a signal: those of its scale and of its offset.
+int signal_decimals(const plc::CanSignal& s) {
+  return std::max(plc::resolution_decimals(s.scale), s.offset == 0.0 ? 0 : plc::resolution_decimals(s.offset));
+}
+
+// Value as a commissioning engineer reads it: the number at the signal's
+// resolution (tdh/plc/value_text.hpp, as on Modbus), enum name, bit field
+// code with the names of the set bits (`compact`: the fixed-width flag
+// string instead, for the table).
+std::string signal_text(const plc::CanSignal& s, const plc::DecodedSignal& d, bool compact = false) {
   const plc::Entry& e = *s.register_entry;
   if (!d.valid()) return "INVALID(" + std::string(plc::to_string(d.status)) + ", raw " + std::to_string(d.raw) + ")";
   if (e.type == plc::ValueType::enumeration) {
@@ -85,6 +99,8 @@ std::string signal_text(const plc::CanSignal& s, const plc::DecodedSignal& d) {
     return v ? v->name : std::to_string(d.raw);
   }
   if (e.type == plc::ValueType::bits) {
+    const auto code = static_cast<std::uint32_t>(d.raw);
+    if (compact) return plc::flag_string(e, code);
     char b[16];
     std::snprintf(b, sizeof(b), "0x%04llX", static_cast<unsigned long long>(d.raw));
     std::string t = b;
@@ -93,14 +109,20 @@ std::string signal_text(const plc::CanSignal& s, const plc::DecodedSignal& d) {
     }
     return t;
   }
-  char b[32];
-  std::snprintf(b, sizeof(b), "%.6g", d.value);
-  return b;
+  return plc::format_fixed(d.value, signal_decimals(s));
 }
 
 nlohmann::json signal_json(const plc::CanSignal& s, const plc::DecodedSignal& d) {
   nlohmann::json j{{"raw", d.raw}, {"valid", d.valid()}, {"unit", s.unit}, {"text", signal_text(s, d)}};
-  j["value"] = d.valid() ? nlohmann::json(d.value) : nlohmann::json(nullptr);
+  const int decimals = signal_decimals(s);
+  const plc::ValueType t = s.register_entry->type;
+  if (!d.valid()) {
+    j["value"] = nullptr;
+  } else if (decimals == 0 || t == plc::ValueType::bits || t == plc::ValueType::enumeration) {
+    j["value"] = static_cast<std::int64_t>(std::llround(d.value));
+  } else {
+    j["value"] = plc::round_to_decimals(d.value, decimals);
+  }
   if (!d.valid()) j["status"] = std::string(plc::to_string(d.status));
   return j;
 }
@@ -135,6 +157,7 @@ double rate_hz(const Seen& s) {
 }
 
 void print_table(const std::map<std::pair<bool, std::uint32_t>, Seen>& seen, double now_s) {
+  std::string legends;
   std::printf("%-22s %-8s %-20s %16s %-5s %8s %8s\n", "frame", "id", "signal", "value", "unit", "age_ms", "rate_hz");
   for (const auto& [key, s] : seen) {
     const double age_ms = (now_s - s.times_s.back()) * 1000.0;
@@ -146,18 +169,19 @@ void print_table(const std::map<std::pair<bool, std::uint32_t>, Seen>& seen, dou
     const plc::DecodedFrame d = plc::decode_frame(*s.def, s.payload);
     for (std::size_t i = 0; i < s.def->signals.size(); ++i) {
       const plc::CanSignal& sig = s.def->signals[i];
-      const std::string v = d.dlc_ok ? signal_text(sig, d.signals[i]) : "SHORT FRAME";
+      const std::string v = d.dlc_ok ? signal_text(sig, d.signals[i], true) : "SHORT FRAME";
+      if (sig.register_entry->type == plc::ValueType::bits) legends += plc::flag_legend(*sig.register_entry, 100);
       std::printf("%-22s %-8s %-20s %16s %-5s %8.0f %8.2f\n", i == 0 ? s.def->name.c_str() : "",
                   i == 0 ? id_text(s.id, s.extended).c_str() : "", sig.name.c_str(), v.c_str(), sig.unit.c_str(),
                   age_ms, rate_hz(s));
     }
   }
-  std::printf("\n");
+  std::printf("%s\n", legends.c_str());
   std::fflush(stdout);
 }
 
 int run_watch(const CanOptions& o) {
-  auto map = load_or_report(o.map_file);
+  auto map = load_or_report(o);
   if (!map) return app::kExitUsage;
   drivers::can::SocketCanOptions so;
   so.iface = o.iface;
@@ -173,6 +197,7 @@ int run_watch(const CanOptions& o) {
   auto next_print = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.interval_s));
   int frames = 0;
   std::string last_link_error;
+  bool version_warned = false;
   while (!g_stop) {
     const auto now = Clock::now();
     if (o.duration_s > 0 && now - t0 >= std::chrono::duration<double>(o.duration_s)) break;
@@ -201,6 +226,20 @@ int run_watch(const CanOptions& o) {
       while (s.times_s.size() > 2 && s.times_s.back() - s.times_s.front() > kRateWindowS) s.times_s.pop_front();
       ++s.count;
       ++frames;
+      if (s.def && !version_warned) {
+        // The box's map_version rides in its heartbeat frame: say once when
+        // it differs from the local map, as the Modbus commands do.
+        const plc::DecodedFrame d = plc::decode_frame(*s.def, s.payload);
+        for (std::size_t i = 0; i < d.count; ++i) {
+          if (s.def->signals[i].name != plc::names::map_version || !d.signals[i].valid()) continue;
+          version_warned = true;
+          if (d.signals[i].raw != map->registers().version()) {
+            std::cerr << "tdh-regs can watch: warning: the box on " << o.iface << " serves register map version "
+                      << d.signals[i].raw << ", but the local map " << map->registers().source() << " is version "
+                      << map->registers().version() << ": signals may be decoded wrongly. Use the box's own map.\n";
+          }
+        }
+      }
       if (o.json) {
         nlohmann::json j{{"t", t_s}, {"id", id_text(s.id, s.extended)}, {"dlc", s.payload.dlc},
                          {"data", hex_payload(s.payload)}, {"rate_hz", rate_hz(s)}};
@@ -235,7 +274,7 @@ int run_watch(const CanOptions& o) {
 }
 
 int run_send(const CanOptions& o) {
-  auto map = load_or_report(o.map_file);
+  auto map = load_or_report(o);
   if (!map) return app::kExitUsage;
   const plc::CanFrameDef* f = map->find(o.frame);
   if (f == nullptr) {
@@ -314,7 +353,7 @@ int run_send(const CanOptions& o) {
 }
 
 int run_frames(const CanOptions& o) {
-  auto map = load_or_report(o.map_file);
+  auto map = load_or_report(o);
   if (!map) return app::kExitUsage;
   if (o.json) {
     nlohmann::json out = nlohmann::json::array();
@@ -337,7 +376,7 @@ int run_frames(const CanOptions& o) {
 }
 
 int run_docs(const CanOptions& o) {
-  auto map = load_or_report(o.map_file);
+  auto map = load_or_report(o);
   if (!map) return app::kExitUsage;
   std::filesystem::create_directories(o.out);
   const auto dbc = (std::filesystem::path(o.out) / "register_map.dbc").string();
@@ -353,7 +392,10 @@ const app::Subcommand reg{
     [](CLI::App& sub) {
       auto o = std::make_shared<CanOptions>();
       sub.require_subcommand(1);
-      sub.add_option("--map", o->map_file, "Register map file with the can section")->capture_default_str();
+      sub.add_option("--map", o->map_file,
+                     "Register map file with the can section (default: $TDH_REGISTER_MAP, ./config/register_map.yaml, "
+                     "/etc/tdh-vision/register_map.yaml, the first that exists)");
+      sub.add_flag("--verbose,-v", o->verbose, "Say which register map file is used");
       CLI::App* watch = sub.add_subcommand("watch", "Decode frames live by the map (value, unit, age, rate)");
       watch->add_option("--iface", o->iface, "SocketCAN interface")->capture_default_str();
       watch->add_flag("--json", o->json, "One JSON object per frame");

@@ -3,6 +3,7 @@
 // the map.
 #include "regs_common.hpp"
 #include "subcommand.hpp"
+#include "tdh/plc/value_text.hpp"
 
 #include <cstdio>
 #include <iostream>
@@ -31,7 +32,7 @@ int run_read(const ReadOptions& o, bool dump) {
     for (const auto& n : o.names) {
       const plc::Entry* e = regs::resolve(*map, n);
       if (!e) {
-        std::cerr << "tdh-regs: '" << n << "' is neither an entry name nor a mapped address of " << o.link.map_file << "\n";
+        std::cerr << "tdh-regs: '" << n << "' is neither an entry name nor a mapped address of " << map->source() << "\n";
         return app::kExitUsage;
       }
       entries.push_back(e);
@@ -39,8 +40,9 @@ int run_read(const ReadOptions& o, bool dump) {
   }
   bool need[2] = {false, false};
   for (const auto* e : entries) need[e->block == plc::Block::input ? 0 : 1] = true;
-  auto client = regs::connect_or_report(o.link);
-  if (!client) return app::kExitCommError;
+  auto conn = regs::connect_or_report(o.link, *map);
+  if (!conn) return app::kExitCommError;
+  drivers::modbus::Client* client = &conn->client;
   std::vector<std::uint16_t> words[2];
   for (int b = 0; b < 2; ++b) {
     if (!need[b]) continue;
@@ -51,29 +53,34 @@ int run_read(const ReadOptions& o, bool dump) {
       return app::kExitCommError;
     }
   }
-  auto decoded = [&](const plc::Entry* e) {
-    const auto& w = words[e->block == plc::Block::input ? 0 : 1];
-    return plc::decode(*e, std::span<const std::uint16_t>(w).subspan(e->address, e->word_count()));
-  };
+  auto decoded = [&](const plc::Entry* e) { return regs::decode_in(*e, words[e->block == plc::Block::input ? 0 : 1]); };
   if (o.link.json) {
     nlohmann::json out = nlohmann::json::array();
     for (const auto* e : entries) out.push_back(regs::value_json(*e, decoded(e)));
     std::cout << out.dump(2) << "\n";
   } else if (o.csv) {
+    // Bit fields: the set bit names joined by '|', so the row keeps its columns.
     std::cout << "block,address,reference,name,value,unit,raw,valid\n";
     for (const auto* e : entries) {
       auto d = decoded(e);
+      const std::string v = e->type == plc::ValueType::bits ? plc::set_bit_names(*e, d.code, "|") : plc::value_text(*e, d);
       std::cout << plc::to_string(e->block) << ',' << e->address << ',' << plc::modicon_reference(e->block, e->address)
-                << ',' << e->name << ',' << regs::value_text(*e, d) << ',' << e->unit << ',' << regs::raw_text(*e, d)
-                << ',' << (d.valid() ? 1 : 0) << '\n';
+                << ',' << e->name << ',' << v << ',' << e->unit << ',' << regs::raw_text(*e, d) << ','
+                << (d.valid() ? 1 : 0) << '\n';
     }
   } else {
-    std::printf("%-8s %5s  %-20s %-28s %-4s %s\n", "block", "addr", "name", "value", "unit", "raw");
+    // Bit fields: the code on the entry's row, then one row per bit.
+    std::printf("%-8s %5s  %-20s %-21s %-4s %s\n", "block", "addr", "name", "value", "unit", "raw");
     for (const auto* e : entries) {
       auto d = decoded(e);
-      std::printf("%-8s %5u  %-20s %-28s %-4s %s\n", std::string(plc::to_string(e->block)).c_str(), e->address,
-                  e->name.c_str(), regs::value_text(*e, d).c_str(), e->unit.empty() ? "-" : e->unit.c_str(),
+      std::printf("%-8s %5u  %-20s %-21s %-4s %s\n", std::string(plc::to_string(e->block)).c_str(), e->address,
+                  e->name.c_str(), plc::value_text(*e, d).c_str(), e->unit.empty() ? "-" : e->unit.c_str(),
                   regs::raw_text(*e, d).c_str());
+      if (e->type != plc::ValueType::bits) continue;
+      for (const plc::BitDef& b : e->bits) {
+        std::printf("%-8s %5s    %-18s %-21s %-4s bit %u\n", "", "", b.name.c_str(), ((d.code >> b.bit) & 1u) ? "1" : "0",
+                    "-", b.bit);
+      }
     }
   }
   return app::kExitOk;

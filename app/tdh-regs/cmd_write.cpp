@@ -1,6 +1,9 @@
 // `tdh-regs write NAME VALUE`: checked against the map before anything is
 // sent (read-only entries and values outside the range are refused, exit 2);
 // --no-check sends the value anyway to exercise the box's own checks.
+// A box whose map_version differs from the local map's is not written to
+// (the address or the scale may mean something else there), exit 2;
+// --force writes anyway.
 #include "regs_common.hpp"
 #include "subcommand.hpp"
 
@@ -23,7 +26,7 @@ int run_write(const WriteOptions& o) {
   if (!map) return app::kExitUsage;
   const plc::Entry* e = regs::resolve(*map, o.name);
   if (!e) {
-    std::cerr << "tdh-regs: no entry '" << o.name << "' in " << o.link.map_file << "\n";
+    std::cerr << "tdh-regs: no entry '" << o.name << "' in " << map->source() << "\n";
     return app::kExitUsage;
   }
   if (!o.no_check && (e->block != plc::Block::holding || !e->writable())) {
@@ -56,8 +59,16 @@ int run_write(const WriteOptions& o) {
     enc.words = e->is_32bit() ? plc::split_words(static_cast<std::uint32_t>(code))
                               : std::array<std::uint16_t, 2>{static_cast<std::uint16_t>(code), 0};
   }
-  auto client = regs::connect_or_report(o.link);
-  if (!client) return app::kExitCommError;
+  auto conn = regs::connect_or_report(o.link, *map);
+  if (!conn) return app::kExitCommError;
+  if (!conn->version.match()) {
+    if (!o.link.force) {
+      std::cerr << "tdh-regs: write of '" << e->name << "' refused: the register maps differ (see the warning)\n";
+      return app::kExitUsage;
+    }
+    std::cerr << "tdh-regs: --force: writing '" << e->name << "' although the register maps differ\n";
+  }
+  drivers::modbus::Client* client = &conn->client;
   drivers::modbus::Status st =
       e->word_count() == 1 ? client->write_register(e->address, enc.words[0])
                            : client->write_registers(e->address, std::span<const std::uint16_t>(enc.words.data(), 2));
@@ -80,6 +91,8 @@ const app::Subcommand reg{"write", "Write one holding entry by name in SI units 
                             sub.add_option("name", o->name, "Entry name or address")->required();
                             sub.add_option("value", o->value, "Value in SI units, or an enum value name")->required();
                             sub.add_flag("--no-check", o->no_check, "Send even if the map refuses it (tests the box)");
+                            sub.add_flag("--force", o->link.force,
+                                         "Write although the box's map_version differs from the local map's");
                             return [o] { return run_write(*o); };
                           }};
 

@@ -319,6 +319,15 @@ std::shared_ptr<const RegisterMap> parse_register_map(const config::YamlReader& 
       }
     }
   }
+  // The box publishes map_version from its `initial`; a client compares it
+  // with the `version` of its own copy, so the two must be one number.
+  for (std::string_view n : {names::map_version, std::string_view("holding_map_version")}) {
+    const Entry* e = map->find(n);
+    if (e && (!e->initial || *e->initial != version)) {
+      throw config::ConfigError(root.file(), "register_map entry '" + std::string(n) + "' initial",
+                                "must equal register_map.version (" + std::to_string(version) + ")");
+    }
+  }
   return map;
 }
 

@@ -136,6 +136,18 @@ TEST(RegisterMap, WritableInputIsRejected) {
   EXPECT_NE(err.find("read-only"), std::string::npos) << err;
 }
 
+TEST(RegisterMap, PublishedMapVersionMustBeTheMapsVersion) {
+  // The box serves map_version from its initial value; clients compare it with
+  // `version` of their copy, so a map that says two numbers is refused.
+  std::string err = load_error(small_map(
+      "    - {name: map_version, address: 3, type: u16, range: [0, 65534], initial: 1, update: x, description: d}\n"));
+  EXPECT_NE(err.find("'map_version' initial"), std::string::npos) << err;
+  EXPECT_NE(err.find("must equal register_map.version (3)"), std::string::npos) << err;
+  EXPECT_EQ(load_error(small_map(
+                "    - {name: map_version, address: 3, type: u16, range: [0, 65534], initial: 3, update: x, description: d}\n")),
+            "");
+}
+
 TEST(RegisterMap, MissingContractEntryIsNamed) {
   try {
     parse_register_map(small_map(), "t.yaml");

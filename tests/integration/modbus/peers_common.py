@@ -61,6 +61,45 @@ def decode(entry, words):
     return code * entry["scale"]
 
 
+def decimals(scale):
+    """Decimals of a scale, as tdh-regs prints it: the smallest d with scale * 10^d whole."""
+    for d in range(13):
+        m = scale * 10 ** d
+        if abs(m - round(m)) <= 1e-9 * m:
+            return d
+    return min(12, max(0, math.ceil(-math.log10(scale)) + 1))
+
+
+def f32_shortest(v):
+    """The shortest text that reads back to the same 32-bit float."""
+    import struct
+    f = struct.unpack(">f", struct.pack(">f", v))[0]
+    for p in range(1, 10):
+        t = "%.*g" % (p, f)
+        if struct.unpack(">f", struct.pack(">f", float(t)))[0] == f:
+            return t
+    return repr(f)
+
+
+def at_resolution(entry, value):
+    """The number tdh-regs --json gives for a published value: rounded to the
+    entry's resolution (f32: the float's shortest decimal)."""
+    if value is None:
+        return None
+    if entry["type"] == "f32":
+        return float(f32_shortest(value))
+    return round(value, decimals(entry["scale"]))
+
+
+def text_at_resolution(entry, value):
+    """The text tdh-regs prints for a published number."""
+    if entry["type"] == "f32":
+        return f32_shortest(value)
+    d = decimals(entry["scale"])
+    t = "%.*f" % (d, round(value, d))
+    return t[1:] if t.startswith("-") and float(t) == 0 else t
+
+
 def mbpoll_words(args, count):
     """Reads `count` input registers from 0 with mbpoll (hex) and returns them."""
     cmd = ["mbpoll", "-1", "-0", "-t", "3:hex", "-r", "0", "-c", str(count)] + args

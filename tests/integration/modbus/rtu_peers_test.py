@@ -30,8 +30,9 @@ def main():
                              capture_output=True, text=True, timeout=20)
         pc.check(out.returncode == 0, "tdh-regs read --rtu exits 0")
         regs = {e["name"]: e for e in json.loads(out.stdout)}
-        pc.check(regs["grab_x"]["value"] == snap["values"]["grab_x"] and
-                 regs["setpoint_d2"]["value"] == snap["values"]["setpoint_d2"],
+        entries = pc.map_entries()
+        pc.check(regs["grab_x"]["value"] == pc.at_resolution(entries["grab_x"], snap["values"]["grab_x"]) and
+                 regs["setpoint_d2"]["value"] == pc.at_resolution(entries["setpoint_d2"], snap["values"]["setpoint_d2"]),
                  "tdh-regs over RTU decodes the published grab_x and setpoint_d2")
         # A request for another unit is ignored: the client times out (exit 1).
         out = subprocess.run([pc.TDH_REGS, "read", "--map", pc.MAP, "--rtu", plc, "--baud", "38400", "--parity", "E",
@@ -45,7 +46,8 @@ def main():
             out = subprocess.run([pc.TDH_REGS, "read", "--json", "--map", pc.MAP, "--rtu", plc, "--baud", "38400",
                                   "--parity", "E", "--unit", "7", "--timeout", "0.5", "grab_x"],
                                  capture_output=True, text=True, timeout=20)
-            if out.returncode == 0 and json.loads(out.stdout)[0]["value"] == snap["values"]["grab_x"]:
+            if out.returncode == 0 and json.loads(out.stdout)[0]["value"] == pc.at_resolution(
+                    entries["grab_x"], snap["values"]["grab_x"]):
                 ok = True
                 break
         pc.check(ok, "unit 7 is still served")

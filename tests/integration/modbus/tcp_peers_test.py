@@ -130,9 +130,14 @@ def main():
         pc.check(out.returncode == 0, "tdh-regs read exits 0")
         regs = {e["name"]: e for e in json.loads(out.stdout)}
         for name, value in snap["values"].items():
-            if regs[name]["value"] != value:
-                pc.fail("tdh-regs shows %s = %r, published %r" % (name, regs[name]["value"], value))
-        pc.check(True, "tdh-regs read --json shows every published value")
+            if entries[name]["type"] in ("bits", "enum"):
+                want = value
+            else:
+                want = pc.at_resolution(entries[name], value)
+            if regs[name]["value"] != want:
+                pc.fail("tdh-regs shows %s = %r, published %r (%r at its resolution)"
+                        % (name, regs[name]["value"], value, want))
+        pc.check(True, "tdh-regs read --json shows every published value, rounded to its resolution")
         pc.check(regs["status"]["bits"]["online"] and regs["status"]["bits"]["results_valid"],
                  "status bits online and results_valid are set")
 

@@ -42,8 +42,24 @@ if(closed_loop_truth_test IN_LIST tests)
     list(APPEND tests fault_stop_${fault}_test)
   endforeach()
 endif()
+# tdh-regs check against the loop: all pass while it runs, the right line
+# fails when the camera feed stops or the PLC heartbeat freezes (about 12 s each).
+if(closed_loop_truth_test IN_LIST tests)
+  foreach(fault IN ITEMS camera heartbeat)
+    if(fault STREQUAL "camera")
+      set(port 15470)
+    else()
+      set(port 15471)
+    endif()
+    add_test(NAME regs_check_${fault}_test
+             COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/regs_check_test.py ${fault} ${port}
+             WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+    set_tests_properties(regs_check_${fault}_test PROPERTIES LABELS integration TIMEOUT 90 ENVIRONMENT "${env}")
+    list(APPEND tests regs_check_${fault}_test)
+  endforeach()
+endif()
 foreach(name IN ITEMS closed_loop_truth_test closed_loop_fast_sway_test closed_loop_calibration_test fault_stop_camera_test
-                      fault_stop_heartbeat_test kill_during_install_test)
+                      fault_stop_heartbeat_test kill_during_install_test regs_check_camera_test regs_check_heartbeat_test)
   if(name IN_LIST tests)
     set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
   endif()
