@@ -26,6 +26,12 @@ if(TARGET tdh-regs)
       encoder_theta1=1.0 encoder_d2=2 encoder_theta3=-0.5 encoder_counter=9 --iface vcan0 --dry-run)
   set_tests_properties(tdh_regs_can_send_encodes_by_the_map PROPERTIES LABELS unit
     PASS_REGULAR_EXPRESSION "vcan0 110#8813A00F3CF60900")
+  # ... and prints the values back at the signals' resolution (0.2 mrad, 0.5 mm: four decimals).
+  add_test(NAME tdh_regs_can_send_prints_at_resolution
+    COMMAND tdh-regs can --map ${TDH_SOURCE_DIR}/config/register_map.yaml send plc_encoder
+      encoder_theta1=0.1234 encoder_d2=2 encoder_theta3=-0.5 encoder_counter=9 --iface vcan0 --dry-run)
+  set_tests_properties(tdh_regs_can_send_prints_at_resolution PROPERTIES LABELS unit
+    PASS_REGULAR_EXPRESSION "encoder_theta1 = 0.1234 rad\n  encoder_d2 = 2.0000 m\n  encoder_theta3 = -0.5000 rad\n  encoder_counter = 9 \n")
   add_test(NAME tdh_regs_can_send_refuses_out_of_range
     COMMAND tdh-regs can --map ${TDH_SOURCE_DIR}/config/register_map.yaml send plc_encoder encoder_theta1=7 --dry-run)
   set_tests_properties(tdh_regs_can_send_refuses_out_of_range PROPERTIES LABELS unit WILL_FAIL TRUE)

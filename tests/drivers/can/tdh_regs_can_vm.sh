@@ -50,11 +50,12 @@ for want in '"text":"0x0003 online results_valid"' '"text":"PLC_LINK_LOST"' '"cm
 done
 echo "$status" | grep -q '"text":"AWAITING_DECISION"' || fail "vision_status lacks calib_phase"
 
-# 3. watch table: value, unit, age and rate columns for a 10 Hz encoder frame.
+# 3. watch table: value (at the signal's 0.2 mrad resolution), unit, age and rate
+# columns for a 10 Hz encoder frame.
 hb() { cansend vcan0 110#8813A00F3CF60900; }
 regs watch --iface vcan0 --duration 2 --interval 1 >/tmp/watch.txt &
 feed_while $! hb
 cat /tmp/watch.txt
 grep -q 'age_ms' /tmp/watch.txt || fail "no table header"
-grep -E 'plc_encoder +110 +encoder_theta1 +1 rad' /tmp/watch.txt >/dev/null || fail "no decoded encoder row"
+grep -E 'plc_encoder +110 +encoder_theta1 +1.0000 rad' /tmp/watch.txt >/dev/null || fail "no decoded encoder row"
 echo "tdh_regs_can_vm: ok"
