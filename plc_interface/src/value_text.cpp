@@ -14,8 +14,10 @@ int resolution_decimals(double scale) {
   double p = 1.0;
   for (int d = 0; d <= 12; ++d, p *= 10.0) {
     const double m = s * p;
-    // Relative tolerance: 0.0001 * 1e4 is 1 within a few ulps, not exactly.
-    if (std::abs(m - std::round(m)) <= 1e-9 * m) return d;
+    // 0.0001 * 1e4 is 1 within a few ulps, not exactly; a decimal scale's
+    // digits are a small integer, so an absolute tolerance tells them apart
+    // from a fraction such as 1/3 at any d.
+    if (std::round(m) >= 1.0 && std::abs(m - std::round(m)) <= 1e-6) return d;
   }
   return std::min(12, std::max(0, static_cast<int>(std::ceil(-std::log10(s))) + 1));
 }

@@ -48,7 +48,7 @@ TEST(ValueText, DecimalsFollowTheScale) {
   EXPECT_EQ(resolution_decimals(0.004), 3);   // CAN detection_quality
   EXPECT_EQ(resolution_decimals(0.0002), 4);
   EXPECT_EQ(resolution_decimals(10.0), 0);
-  EXPECT_EQ(resolution_decimals(1.0 / 3.0), 1);
+  EXPECT_EQ(resolution_decimals(1.0 / 3.0), 2);  // 0.33: one digit beyond its first
 }
 
 TEST(ValueText, I32AtTenthOfAMillimetreHasFourDecimals) {
@@ -131,6 +131,21 @@ TEST(ValueText, BitFieldsAsCodeNamesAndFlags) {
   EXPECT_EQ(flag_string(st, d.code), "01234.....A.");
   EXPECT_EQ(flag_string(st, 0), "............");
   EXPECT_EQ(flag_string(st, 0x0FFF), "0123456789AB");
+}
+
+TEST(ValueText, FlagLegendNamesEveryBitWithinTheWidth) {
+  const Entry& st = *product_map().find("status");
+  const std::string legend = flag_legend(st, 100);
+  EXPECT_EQ(legend.rfind("status flags: 0 online 1 results_valid", 0), 0u) << legend;
+  EXPECT_NE(legend.find("A plc_link_ok"), std::string::npos) << legend;
+  EXPECT_NE(legend.find("B fault"), std::string::npos) << legend;
+  std::size_t start = 0;
+  int lines = 0;
+  for (std::size_t nl; (nl = legend.find('\n', start)) != std::string::npos; start = nl + 1, ++lines) {
+    EXPECT_LE(nl - start, 100u) << legend;
+  }
+  EXPECT_EQ(start, legend.size());  // ends with a newline
+  EXPECT_GE(lines, 2);              // twelve bits do not fit one line of 100
 }
 
 TEST(ValueText, FormatFixedRoundsHalfAwayFromZero) {

@@ -65,7 +65,7 @@ def decimals(scale):
     """Decimals of a scale, as tdh-regs prints it: the smallest d with scale * 10^d whole."""
     for d in range(13):
         m = scale * 10 ** d
-        if abs(m - round(m)) <= 1e-9 * m:
+        if round(m) >= 1 and abs(m - round(m)) <= 1e-6:
             return d
     return min(12, max(0, math.ceil(-math.log10(scale)) + 1))
 

@@ -36,6 +36,15 @@ def main():
     log = os.path.join(work, "watch.csv")
     try:
         pc.wait_port(PORT)
+        # One row per bit on request (before any PLC heartbeat sets plc_link_ok).
+        bits = pc.status_bits()
+        code = int(snap["values"]["status"])
+        r = subprocess.run([pc.TDH_REGS, "watch", "--map", pc.MAP, "--tcp", "127.0.0.1:%d" % PORT, "--count", "1",
+                            "--bit-rows", "status"], capture_output=True, text=True, timeout=20)
+        bit_rows = {l.split()[0]: l.split()[1] for l in r.stdout.splitlines() if l.startswith("  ")}
+        pc.check(bit_rows == {n: str(code >> b & 1) for n, b in bits.items()},
+                 "--bit-rows: one row per status bit with its state")
+        pc.check(max(len(l) for l in r.stdout.splitlines()) <= WIDTH, "--bit-rows fits %d columns" % WIDTH)
         cmd = "%s watch --map %s --tcp 127.0.0.1:%d --interval 0.2 --log %s" % (pc.TDH_REGS, pc.MAP, PORT, log)
         subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", str(WIDTH), "-y", "60", cmd], check=True)
         screen = ""
@@ -58,7 +67,7 @@ def main():
         rows = {}
         for line in lines:
             parts = line.split()
-            if parts and parts[0] in entries:
+            if parts and parts[0] in entries and " flags:" not in line:
                 rows[parts[0]] = line
         pc.check(len(rows) == sum(1 for e in entries.values() if e["block"] == "input"),
                  "one row per input entry (%d)" % len(rows))
@@ -131,13 +140,6 @@ def main():
                             "--count", "3"], capture_output=True, timeout=20)
         pc.check(r.returncode == 0 and b"\x1b" not in r.stdout, "piped, the watch writes no escape codes")
         pc.check(r.stdout.count(b"tdh-regs watch") == 3, "piped, three refreshes print three tables")
-        # One row per bit on request.
-        r = subprocess.run([pc.TDH_REGS, "watch", "--map", pc.MAP, "--tcp", "127.0.0.1:%d" % PORT, "--count", "1",
-                            "--bit-rows", "status"], capture_output=True, text=True, timeout=20)
-        bit_rows = {l.split()[0]: l.split()[1] for l in r.stdout.splitlines() if l.startswith("  ")}
-        pc.check(bit_rows == {n: str(code >> b & 1) for n, b in bits.items()},
-                 "--bit-rows: one row per status bit with its state")
-        pc.check(max(len(l) for l in r.stdout.splitlines()) <= WIDTH, "--bit-rows fits %d columns" % WIDTH)
     finally:
         pc.stop(proc)
     print("1 passed, 0 failed")
