@@ -103,7 +103,14 @@ class Box {
     double span_s = 0.0;
     double since_change_s = 0.0;
     std::uint32_t last = 0;
-    double rate() const { return span_s > 0 ? steps / span_s : 0.0; }
+    double largest_step = 0.0;
+    // A counter that goes backwards or jumps (a PLC toggling its heartbeat
+    // 0/1 is within the contract) is judged by the changes seen instead.
+    bool counts() const { return largest_step <= 1000.0; }
+    double rate() const {
+      if (span_s <= 0) return 0.0;
+      return (counts() ? steps : static_cast<double>(changes)) / span_s;
+    }
   };
   Counter counter(std::string_view name) const {
     Counter c;
@@ -116,7 +123,9 @@ class Box {
       const std::uint32_t a = at(*good_[i - 1], name).code;
       const std::uint32_t b = at(*good_[i], name).code;
       if (a != b) {
-        c.steps += std::fmod(static_cast<double>(b) - static_cast<double>(a) + modulo, modulo);
+        const double step = std::fmod(static_cast<double>(b) - static_cast<double>(a) + modulo, modulo);
+        c.steps += step;
+        c.largest_step = std::max(c.largest_step, step);
         ++c.changes;
         changed_t = good_[i]->t_s;
       }
@@ -155,8 +164,10 @@ Item heartbeat_item(const Box& box, const std::string& label, std::string_view n
               fmt("%.1f s", c.span_s);
     return it;
   }
-  it.text = fmt("changing, %.1f ", c.rate()) + unit_text + " (" + std::string(name) + " +" + fmt("%.0f", c.steps) +
-            " in " + fmt("%.1f s", c.span_s) + ")";
+  it.text = c.counts() ? fmt("changing, %.1f ", c.rate()) + unit_text + " (" + std::string(name) + " +" +
+                             fmt("%.0f", c.steps) + " in " + fmt("%.1f s", c.span_s) + ")"
+                       : fmt("changing, %.1f changes/s seen", c.rate()) + " (" + std::string(name) + " is no counter: " +
+                             std::to_string(c.changes) + " changes in " + std::to_string(box.reads()) + " reads)";
   if (c.since_change_s > std::max(1.0, 0.5 * c.span_s)) {
     it.verdict = Verdict::fail;
     it.text = "stopped: " + std::string(name) + " last changed " + fmt("%.1f s", c.since_change_s) +
