@@ -55,10 +55,18 @@ def main():
             if "grab_x" in screen and "link ok" in screen and "status flags:" in screen:
                 break
         print(screen)
-        lines = screen.rstrip("\n").splitlines()
         # Nothing wraps: joining wrapped lines (-J) gives the same lines, none
-        # of them wider than the pane.
-        joined = tmux("capture-pane", "-p", "-J", "-t", session).rstrip("\n").splitlines()
+        # of them wider than the pane. The screen is redrawn every 0.2 s, so
+        # both captures are taken between two identical plain ones.
+        for _ in range(50):
+            before = tmux("capture-pane", "-p", "-t", session)
+            joined = tmux("capture-pane", "-p", "-J", "-t", session)
+            after = tmux("capture-pane", "-p", "-t", session)
+            if before == after and "status flags:" in before:
+                break
+        screen = before
+        lines = screen.rstrip("\n").splitlines()
+        joined = joined.rstrip("\n").splitlines()
         pc.check(joined == lines, "no line of the table wraps at %d columns" % WIDTH)
         pc.check(max(len(l) for l in lines) <= WIDTH, "every line fits %d columns (widest %d)"
                  % (WIDTH, max(len(l) for l in lines)))
