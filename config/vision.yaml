@@ -109,3 +109,21 @@ calibration:
 logging:
   level: info                # trace, debug, info, warn, error
   repeat_interval_s: 10.0    # a repeated condition is logged at most this often
+
+# The operator's web page (live images with overlays, top view, registers,
+# calibration, health trends, event log), its JSON API and /metrics for
+# Prometheus. Read-only: commands stay with the PLC. Off the PLC's port.
+web:
+  enabled: true
+  bind: 0.0.0.0
+  port: 8080
+  token: ""                  # when set, the images need ?token=... or "Authorization: Bearer ..."
+  max_clients: 8             # connections at once; more are refused with 503
+  max_header_bytes: 8192     # request line + headers; larger: 431
+  header_timeout_s: 5.0      # a request head must arrive within this; else 408
+  write_timeout_s: 2.0       # a browser that stops reading is dropped after this
+  keep_alive_s: 5.0
+  frame_rate_hz: 10          # frames handed to the page at most this often (only while one watches)
+  jpeg_quality: 80
+  pipe_diameter_m: 0.073     # draws the band edges on both sides of the fitted axis
+  trend_period_s: 5.0        # one health trend point per period, an hour kept

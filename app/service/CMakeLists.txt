@@ -29,9 +29,19 @@ if(have_loop)
   endif()
   list(APPEND service_sources ${camera_sources})
 endif()
+# The operator's web page, when its libraries are there.
+tdh_add_existing_subdirs(web)
+if(have_loop AND TARGET tdh_web)
+  list(APPEND service_deps tdh_web)
+endif()
 tdh_library(tdh_service DIR ${CMAKE_CURRENT_SOURCE_DIR}
   SOURCES ${service_sources}
   DEPS ${service_deps})
 if(have_loop)
   target_compile_definitions(tdh_service PUBLIC TDH_SERVICE_LOOP=1)
+endif()
+# The loop keeps the web snapshot's plain data whether or not the page is built.
+target_include_directories(tdh_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/web/include)
+if(have_loop AND TARGET tdh_web)
+  target_compile_definitions(tdh_service PRIVATE TDH_SERVICE_WEB=1)
 endif()

@@ -18,6 +18,11 @@
 
 #include <spdlog/spdlog.h>
 
+#include "tdh/web/snapshot.hpp"
+#if defined(TDH_SERVICE_WEB)
+#include "tdh/web/web_service.hpp"
+#endif
+
 #if __has_include("tdh/drivers/can/can_config.hpp")
 #include "tdh/drivers/can/can_bridge.hpp"
 #include "tdh/drivers/can/can_config.hpp"
@@ -158,6 +163,12 @@ class Service {
     pipes_ = make_pipe_locator(root);
     leds_ = make_led_locator(root);
     session_ = make_session(cfg_.calibration.session);
+#if defined(TDH_SERVICE_WEB)
+    if (auto w = root.optional_child("web")) {
+      web_cfg_ = web::load_web_config(*w);
+      if (web_cfg_.server.enabled) web_ = std::make_unique<web::WebService>(web_cfg_, *image_);
+    }
+#endif
   }
 
   int run(const std::atomic<bool>& stop) {
@@ -176,6 +187,19 @@ class Service {
       // The bridge owns its thread's loop; a lost interface is reopened by the link.
       can_thread_ = std::jthread([this](std::stop_token st) { can_bridge_->run(st); });
       spdlog::info("can: bridge on {}", can_cfg_.iface);
+    }
+#endif
+#if defined(TDH_SERVICE_WEB)
+    if (web_) {
+      // The web page is the operator's view, not part of the control loop:
+      // when it cannot start, the box serves the PLC without it.
+      try {
+        web_->start();
+        spdlog::info("web: serving the operator page on http://{}:{}/", web_cfg_.server.bind, web_->port());
+      } catch (const std::exception& e) {
+        spdlog::error("{}; running without the web page", e.what());
+        web_.reset();
+      }
     }
 #endif
     notifier_ = Notifier::from_environment();
@@ -217,7 +241,12 @@ class Service {
       if (got || t2 - last_publish > 0.01) {
         publish(t2, got);
         last_publish = t2;
-        if (got) stats_.add(now_s() - frame_ready_s, now_s() - frame.capture_time_s);
+        if (got) {
+          const double ready = now_s() - frame_ready_s, capture = now_s() - frame.capture_time_s;
+          stats_.add(ready, capture);
+          counters_.ready_to_snapshot.add(ready);
+          counters_.capture_to_snapshot.add(capture);
+        }
       }
       stats_.maybe_log(t2);
       if (watchdog_period > 0.0 && t2 - last_ping >= watchdog_period) {
@@ -232,6 +261,9 @@ class Service {
       u.set_bit(names::status, names::bit_results_valid, false);
     });
     servers_->stop();
+#if defined(TDH_SERVICE_WEB)
+    if (web_) web_->stop();
+#endif
 #if defined(TDH_SERVICE_CAN)
     if (can_thread_.joinable()) {
       can_thread_.request_stop();
@@ -272,6 +304,7 @@ class Service {
 
   void activate(const vision::StereoModel& m) {
     model_ = m;
+    model_shared_ = std::make_shared<const vision::StereoModel>(m);
     image_size_ = m.image;
     pipes_->set_model(m);
     fundamental_ = vision::fundamental_matrix(m);
@@ -542,12 +575,23 @@ class Service {
     encoder_ok_ = q.ok();
     if (!q.ok()) log_.repeat("encoders", std::string("no joints at the capture time: ") + vision::to_string(q.status));
     pub_.have_result = false;
+    ++counters_.frames;
+    web::WebFrame* wf = web_frame_for(f, q);
     if (session_->state() == vision::CalibrationState::collecting) {
       // Calibration mode: LEDs instead of the pipe (thesis 3.6.2). The frame
       // waits for the encoder samples after it (drain_calibration_frames,
       // from the loop after every frame and wake-up).
       const int n = static_cast<int>(session_->config().led_heights_m.size());
       LedObservation leds = leds_->locate(f.left, f.right, n);
+      ++counters_.calibration_frames;
+      if (!leds.ok) ++counters_.calibration_frames_rejected;
+      if (wf) {
+        wf->calibrating = true;
+        wf->leds_left_px = leds.left_px;
+        wf->leds_right_px = leds.right_px;
+        wf->leds_expected = n;
+        wf->why = leds.why;
+      }
       if (leds.ok) {
         if (model_) feed_epipolar(led_epipolar_px(leds));
         pending_calib_.push_back({f.capture_time_s, std::move(leds)});
@@ -559,8 +603,22 @@ class Service {
     }
     if (!model_ || !q.ok()) return;
     const PipeObservation pipe = pipes_->locate(f.left, f.right, q.joints.theta1_rad, gripper_height_m_);
-    if (std::isfinite(pipe.epipolar_residual_px)) feed_epipolar(pipe.epipolar_residual_px);
+    if (std::isfinite(pipe.epipolar_residual_px)) {
+      feed_epipolar(pipe.epipolar_residual_px);
+      counters_.epipolar_sum_px += pipe.epipolar_residual_px;
+      ++counters_.epipolar_n;
+    }
+    if (wf) {
+      wf->pipe_found = pipe.found;
+      wf->why = pipe.why;
+      wf->grab_m = pipe.grab_point_m;
+      wf->axis_dir = pipe.axis_dir;
+      wf->quality = pipe.quality;
+      wf->epipolar_px = pipe.epipolar_residual_px;
+    }
     if (!pipe.found) {
+      ++counters_.no_pipe;
+      if (pipe.why.rfind("low_confidence", 0) == 0) ++counters_.low_confidence;
       log_.repeat("pipe", "not found: " + pipe.why, spdlog::level::debug);
       pub_.processing_s = now_s() - t0;
       return;
@@ -572,6 +630,8 @@ class Service {
       filter_.update(f.capture_time_s, xy);
       if (auto e = filter_.predict(publish_s)) xy = e->position_m;
     }
+    counters_.confidence_sum += pipe.quality;
+    ++counters_.confidence_n;
     pub_.ik = solve_setpoints(cfg_.robot, xy);
     pub_.have_result = true;
     pub_.grab_m = {xy.x(), xy.y(), gripper_height_m_};
@@ -600,6 +660,7 @@ class Service {
     const bool valid_result = new_frame && pub_.have_result && pub_.ik.ok() && cam_fresh && link && enc_fresh &&
                               model_.has_value() && !calibrating;
     if (new_frame) handshake_.on_result(valid_result, pub_.capture_time_s, t);
+    if (valid_result) ++counters_.results;
 
     FaultCode fault = FaultCode::none;
     if (!left_ok && !right_ok) fault = FaultCode::cameras_lost;
@@ -612,6 +673,10 @@ class Service {
     else if (!model_) fault = FaultCode::no_calibration;
     log_.change("fault", std::to_string(static_cast<int>(fault)),
                 fault == FaultCode::none ? spdlog::level::info : spdlog::level::warn);
+    if (static_cast<int>(fault) != last_fault_) {
+      last_fault_ = static_cast<int>(fault);
+      if (static_cast<std::size_t>(last_fault_) < counters_.fault_entries.size()) ++counters_.fault_entries[last_fault_];
+    }
 
     const auto state = session_->state();
     const auto& outcome = session_->outcome();
@@ -668,7 +733,72 @@ class Service {
         u.set(names::accuracy_rms, rms_ed_m(*fig));
       }
     });
+    publish_web(t);
   }
+
+  // The web page's copy of a frame pair, at most frame_rate_hz and only
+  // while a page watches (two image copies, ~0.1 ms at 640x480).
+  web::WebFrame* web_frame_for(const StereoFrame& f, const vision::EncoderAt& q) {
+#if defined(TDH_SERVICE_WEB)
+    const double t = now_s();
+    if (!web_ || !web_->wants_frame(t)) return nullptr;
+    web_->frame_taken(t);
+    auto wf = std::make_shared<web::WebFrame>();
+    wf->id = f.id;
+    wf->capture_time_s = f.capture_time_s;
+    wf->left = f.left.clone();
+    wf->right = f.right.clone();
+    wf->joints_ok = q.ok();
+    wf->theta1_rad = q.ok() ? q.joints.theta1_rad : 0.0;
+    web_frame_ = wf;
+    return wf.get();
+#else
+    (void)f;
+    (void)q;
+    return nullptr;
+#endif
+  }
+
+  // One snapshot per loop pass for the web threads: plain data, never
+  // written after the swap.
+  void publish_web(double t) {
+#if defined(TDH_SERVICE_WEB)
+    if (!web_) return;
+    auto s = std::make_shared<web::WebSnapshot>();
+    s->seq = ++web_seq_;
+    s->time_s = t;
+    s->fault_code = last_fault_;
+    s->counters = counters_;
+    s->frame = web_frame_;
+    s->model = model_shared_;
+    s->calibration_state = vision::to_string(session_->state());
+    s->calibration_percent = session_->progress().percent;
+    s->calibration_frames = session_->progress().frames;
+    const auto& outcome = session_->outcome();
+    if (outcome) {
+      s->last_calibration_message = outcome->message;
+      if (const auto f = outcome->headline()) s->last_calibration = figures_of(*f);
+    }
+    if (model_) s->active_model = figures_of(model_->figures);
+    s->epipolar_median_px = epipolar_.status().median_px;
+    s->model_degraded = epipolar_.status().degraded;
+    web_->publish(std::move(s));
+#else
+    (void)t;
+#endif
+  }
+
+#if defined(TDH_SERVICE_WEB)
+  static web::CalibrationFigures figures_of(const vision::ModelFigures& f) {
+    web::CalibrationFigures w;
+    w.valid = f.holdout_samples > 0;
+    w.holdout_points = static_cast<int>(f.holdout_samples);
+    w.mae_m = f.mae_ed_m;
+    w.max_m = f.max_ed_m;
+    w.rms_m = rms_ed_m(f);
+    return w;
+  }
+#endif
 
   config::YamlReader root_;
   ServiceConfig cfg_;
@@ -719,6 +849,15 @@ class Service {
   double next_open_s_ = 0.0;
   Published pub_;
   LoopStats stats_;
+  std::shared_ptr<const vision::StereoModel> model_shared_;  // the active model, for the web page
+#if defined(TDH_SERVICE_WEB)
+  web::WebConfig web_cfg_;
+  std::unique_ptr<web::WebService> web_;
+  std::shared_ptr<const web::WebFrame> web_frame_;
+  std::uint64_t web_seq_ = 0;
+#endif
+  web::LoopCounters counters_;
+  int last_fault_ = 0;
 };
 
 }  // namespace

@@ -1,0 +1,20 @@
+# tdh_web: the operator view (page, JSON API, Prometheus metrics, live JPEG)
+# on the web server driver. Needs cpp-httplib and libturbojpeg; without them
+# the service runs without its web page.
+pkg_check_modules(TURBOJPEG IMPORTED_TARGET libturbojpeg)
+if(NOT TARGET tdh_drivers_http OR NOT TURBOJPEG_FOUND)
+  message(STATUS "web page off: needs libcpp-httplib-dev and libturbojpeg0-dev")
+  return()
+endif()
+file(GLOB static_files CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/static/*)
+set(embedded ${CMAKE_CURRENT_BINARY_DIR}/static_files.cpp)
+add_custom_command(OUTPUT ${embedded}
+  COMMAND ${CMAKE_COMMAND} -DSTATIC_DIR=${CMAKE_CURRENT_SOURCE_DIR}/static -DOUT=${embedded}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  DEPENDS ${static_files} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  COMMENT "embedding the web page")
+tdh_library(tdh_web DIR ${CMAKE_CURRENT_SOURCE_DIR}
+  SOURCES src/web_service.cpp src/jpeg.cpp ${embedded}
+  DEPS tdh_drivers_http tdh_plc_interface tdh_vision tdh_config nlohmann_json::nlohmann_json spdlog::spdlog
+       ${OpenCV_LIBS} Threads::Threads)
+target_link_libraries(tdh_web PRIVATE PkgConfig::TURBOJPEG)
