@@ -127,3 +127,14 @@ web:
   jpeg_quality: 80
   pipe_diameter_m: 0.073     # draws the band edges on both sides of the fitted axis
   trend_period_s: 5.0        # one health trend point per period, an hour kept
+  # Frame pairs worth a look later, as PNG pairs with the result, the joints
+  # and the model (tdh-vision locate reproduces them), in a ring on disk:
+  # failed or low-confidence detections, calibration frames with LEDs
+  # rejected, the frames around every fault. Listed on the page.
+  image_log:
+    enabled: true
+    dir: /var/lib/tdh-vision/images
+    quota_mb: 500            # the oldest entries are deleted beyond this
+    low_confidence: 0.8      # a found pipe below this confidence is kept
+    min_interval_s: 2.0      # per reason: a condition that lasts is kept this often at most
+    fault_frames_after: 2    # frames kept after a fault begins (and the one before it, and the one at it)

@@ -14,7 +14,7 @@ add_custom_command(OUTPUT ${embedded}
   DEPENDS ${static_files} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
   COMMENT "embedding the web page")
 tdh_library(tdh_web DIR ${CMAKE_CURRENT_SOURCE_DIR}
-  SOURCES src/web_service.cpp src/jpeg.cpp ${embedded}
-  DEPS tdh_drivers_http tdh_plc_interface tdh_vision tdh_config nlohmann_json::nlohmann_json spdlog::spdlog
+  SOURCES src/web_service.cpp src/jpeg.cpp src/image_log.cpp ${embedded}
+  DEPS tdh_drivers_http tdh_plc_interface tdh_vision tdh_config tdh_calib_io nlohmann_json::nlohmann_json spdlog::spdlog
        ${OpenCV_LIBS} Threads::Threads)
 target_link_libraries(tdh_web PRIVATE PkgConfig::TURBOJPEG)

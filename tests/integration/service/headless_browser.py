@@ -93,7 +93,7 @@ class Browser:
                                       f"--window-size={width},{height}", url],
                                      stdout=self.log, stderr=subprocess.STDOUT)
         port_file = os.path.join(self.profile, "DevToolsActivePort")
-        deadline = time.time() + 60
+        deadline = time.time() + 90
         while not os.path.exists(port_file) or not open(port_file).read().strip():
             if time.time() > deadline or self.proc.poll() is not None:
                 self.close()
@@ -102,7 +102,10 @@ class Browser:
         port = int(open(port_file).read().split()[0])
         ws_url = None
         while ws_url is None:
-            pages = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10))
+            try:
+                pages = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10))
+            except OSError:  # a browser still starting on a busy machine
+                pages = []
             ws_url = next((p["webSocketDebuggerUrl"] for p in pages if p.get("type") == "page"), None)
             if ws_url is None:
                 if time.time() > deadline:

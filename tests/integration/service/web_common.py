@@ -32,6 +32,8 @@ class Loop:
         if token:
             web_cfg["token"] = token
         web_cfg.update(web or {})
+        if "image_log" in web_cfg:
+            web_cfg["image_log"].setdefault("dir", os.path.join(self.work, "images"))
         self.config = write_config(self.work, port, camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}},
                                    web=web_cfg)
         self.service_log = os.path.join(self.work, "vision.log")

@@ -16,6 +16,7 @@
 #include "tdh/vision/geometry.hpp"
 #include "tdh/vision/triangulation.hpp"
 
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include "tdh/web/snapshot.hpp"
@@ -166,7 +167,19 @@ class Service {
 #if defined(TDH_SERVICE_WEB)
     if (auto w = root.optional_child("web")) {
       web_cfg_ = web::load_web_config(*w);
-      if (web_cfg_.server.enabled) web_ = std::make_unique<web::WebService>(web_cfg_, *image_);
+      if (web_cfg_.image_log.enabled) {
+        // Like the page, the image log is for people, not for the PLC: a
+        // directory that cannot be made costs the log, not the loop.
+        try {
+          image_log_ = std::make_unique<web::ImageLog>(web_cfg_.image_log);
+        } catch (const std::exception& e) {
+          spdlog::error("{}; running without the image log", e.what());
+        }
+      }
+      if (web_cfg_.server.enabled) {
+        web_ = std::make_unique<web::WebService>(web_cfg_, *image_);
+        web_->set_image_log(image_log_.get());
+      }
     }
 #endif
   }
@@ -246,6 +259,9 @@ class Service {
           stats_.add(ready, capture);
           counters_.ready_to_snapshot.add(ready);
           counters_.capture_to_snapshot.add(capture);
+#if defined(TDH_SERVICE_WEB)
+          if (image_log_) log_images(frame);  // after the snapshot: never in its latency
+#endif
         }
       }
       stats_.maybe_log(t2);
@@ -577,6 +593,9 @@ class Service {
     pub_.have_result = false;
     ++counters_.frames;
     web::WebFrame* wf = web_frame_for(f, q);
+    info_ = FrameInfo{};
+    info_.joints_ok = q.ok();
+    if (q.ok()) info_.joints = q.joints;
     if (session_->state() == vision::CalibrationState::collecting) {
       // Calibration mode: LEDs instead of the pipe (thesis 3.6.2). The frame
       // waits for the encoder samples after it (drain_calibration_frames,
@@ -585,6 +604,9 @@ class Service {
       LedObservation leds = leds_->locate(f.left, f.right, n);
       ++counters_.calibration_frames;
       if (!leds.ok) ++counters_.calibration_frames_rejected;
+      info_.calibration = true;
+      info_.leds_ok = leds.ok;
+      info_.why = leds.why;
       if (wf) {
         wf->calibrating = true;
         wf->leds_left_px = leds.left_px;
@@ -608,6 +630,12 @@ class Service {
       counters_.epipolar_sum_px += pipe.epipolar_residual_px;
       ++counters_.epipolar_n;
     }
+    info_.located = true;
+    info_.found = pipe.found;
+    info_.why = pipe.why;
+    info_.grab_m = pipe.grab_point_m;
+    info_.axis_dir = pipe.axis_dir;
+    info_.quality = pipe.quality;
     if (wf) {
       wf->pipe_found = pipe.found;
       wf->why = pipe.why;
@@ -674,6 +702,9 @@ class Service {
     log_.change("fault", std::to_string(static_cast<int>(fault)),
                 fault == FaultCode::none ? spdlog::level::info : spdlog::level::warn);
     if (static_cast<int>(fault) != last_fault_) {
+#if defined(TDH_SERVICE_WEB)
+      if (fault != FaultCode::none) on_fault_entry(static_cast<int>(fault));
+#endif
       last_fault_ = static_cast<int>(fault);
       if (static_cast<std::size_t>(last_fault_) < counters_.fault_entries.size()) ++counters_.fault_entries[last_fault_];
     }
@@ -788,6 +819,115 @@ class Service {
 #endif
   }
 
+  // What the loop found in the last frame, for the image log.
+  struct FrameInfo {
+    bool calibration = false, leds_ok = false;
+    bool located = false, found = false;
+    std::string why;
+    vision::Vec3 grab_m = vision::Vec3::Zero(), axis_dir = vision::Vec3::UnitZ();
+    double quality = 0.0;
+    bool joints_ok = false;
+    vision::Joints joints;
+  };
+
+#if defined(TDH_SERVICE_WEB)
+  std::string fault_name(int code) const {
+    const plc::Entry* e = map_->find(names::fault_code);
+    const plc::EnumValue* v = e ? e->enum_by_value(static_cast<std::uint16_t>(code)) : nullptr;
+    std::string n = v ? v->name : std::to_string(code);
+    std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return n;
+  }
+
+  std::string result_json(const std::string& reason, const FrameInfo& i, std::uint64_t frame_id, double capture_s) const {
+    nlohmann::json j;
+    j["reason"] = reason;
+    j["frame"] = frame_id;
+    j["capture_time_s"] = capture_s;
+    j["mode"] = i.calibration ? "calibration" : "pipe";
+    j["fault"] = fault_name(last_fault_);
+    j["plane_height_m"] = gripper_height_m_;
+    if (i.joints_ok)
+      j["joints"] = {{"theta1_rad", i.joints.theta1_rad}, {"d2_m", i.joints.d2_m}, {"theta3_rad", i.joints.theta3_rad}};
+    else
+      j["joints"] = nullptr;
+    if (i.calibration) {
+      j["leds_ok"] = i.leds_ok;
+      j["why"] = i.why;
+    } else if (i.located) {
+      j["pipe_found"] = i.found;
+      j["why"] = i.why;
+      j["confidence"] = i.quality;
+      if (i.found) {
+        j["grab_point_m"] = {i.grab_m.x(), i.grab_m.y(), i.grab_m.z()};
+        j["axis_direction"] = {i.axis_dir.x(), i.axis_dir.y(), i.axis_dir.z()};
+      }
+    }
+    if (i.joints_ok && !i.calibration)
+      j["reproduce"] = fmt::format("tdh-vision locate --model model.yaml --left left.png --right right.png "
+                                   "--theta1 {:.17g} --plane-height {:.17g} --json",
+                                   i.joints.theta1_rad, gripper_height_m_);
+    return j.dump(2);
+  }
+
+  // A reason as a directory name: lower case, words joined by '_', at most 48 characters.
+  static std::string slug(const std::string& text) {
+    std::string out;
+    for (unsigned char c : text) {
+      if (std::isalnum(c)) out += static_cast<char>(std::tolower(c));
+      else if (!out.empty() && out.back() != '_') out += '_';
+      if (out.size() >= 48) break;
+    }
+    while (!out.empty() && out.back() == '_') out.pop_back();
+    return out.empty() ? "no_pipe" : out;
+  }
+
+  void offer_images(const std::string& reason, const StereoFrame& f, const FrameInfo& i) {
+    web::ImageRecord r;
+    r.reason = reason;
+    r.frame_id = f.id;
+    r.capture_time_s = f.capture_time_s;
+    r.left = f.left.clone();
+    r.right = f.right.clone();
+    r.result_json = result_json(reason, i, f.id, f.capture_time_s);
+    r.model = model_shared_;
+    image_log_->offer(std::move(r));
+  }
+
+  // Loop thread, after the frame's snapshot is out: the frames worth a look
+  // later, each reason at most once per min_interval_s; frames around a
+  // fault always.
+  void log_images(const StereoFrame& f) {
+    const double t = now_s();
+    const auto& c = image_log_->config();
+    std::string reason;
+    if (fault_frames_left_ > 0) {
+      --fault_frames_left_;
+      reason = "fault_" + fault_name(fault_logged_);
+    } else if (info_.calibration && !info_.leds_ok) {
+      reason = "leds_rejected";
+    } else if (info_.located && !info_.found) {
+      reason = slug(info_.why.substr(0, info_.why.find(':')));
+    } else if (info_.located && info_.found && info_.quality < c.low_confidence) {
+      reason = "low_confidence";
+    }
+    if (!reason.empty() && (reason.rfind("fault_", 0) == 0 || image_log_->due(reason, t))) offer_images(reason, f, info_);
+    // The one before the next fault.
+    preroll_.left = f.left.clone();
+    preroll_.right = f.right.clone();
+    preroll_.id = f.id;
+    preroll_.capture_time_s = f.capture_time_s;
+    preroll_info_ = info_;
+  }
+
+  void on_fault_entry(int code) {
+    if (!image_log_) return;
+    fault_logged_ = code;
+    fault_frames_left_ = 1 + image_log_->config().fault_frames_after;
+    if (!preroll_.left.empty()) offer_images("fault_" + fault_name(code) + "_before", preroll_, preroll_info_);
+  }
+#endif
+
 #if defined(TDH_SERVICE_WEB)
   static web::CalibrationFigures figures_of(const vision::ModelFigures& f) {
     web::CalibrationFigures w;
@@ -852,12 +992,19 @@ class Service {
   std::shared_ptr<const vision::StereoModel> model_shared_;  // the active model, for the web page
 #if defined(TDH_SERVICE_WEB)
   web::WebConfig web_cfg_;
+  std::unique_ptr<web::ImageLog> image_log_;  // before web_, which lists it: destroyed after it
   std::unique_ptr<web::WebService> web_;
   std::shared_ptr<const web::WebFrame> web_frame_;
   std::uint64_t web_seq_ = 0;
 #endif
   web::LoopCounters counters_;
   int last_fault_ = 0;
+  FrameInfo info_;
+#if defined(TDH_SERVICE_WEB)
+  FrameInfo preroll_info_;
+  StereoFrame preroll_;
+  int fault_frames_left_ = 0, fault_logged_ = 0;
+#endif
 };
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "tdh/web/web_service.hpp"
 
+#include "tdh/config/atomic_file.hpp"
 #include "tdh/config/yaml_reader.hpp"
 #include "tdh/plc/names.hpp"
 #include "tdh/plc/register_image.hpp"
@@ -31,7 +32,8 @@ WebConfig load_web_config(const config::YamlReader& s) {
   WebConfig c;
   c.server.port = 8080;
   c.server = drivers::http::load_http_server_config(
-      s, {"token", "jpeg_quality", "frame_rate_hz", "watch_timeout_s", "pipe_diameter_m", "trend_period_s"});
+      s, {"token", "jpeg_quality", "frame_rate_hz", "watch_timeout_s", "pipe_diameter_m", "trend_period_s", "image_log"});
+  if (auto il = s.optional_child("image_log")) c.image_log = load_image_log_config(*il);
   c.token = s.get_or<std::string>("token", c.token);
   c.jpeg_quality = s.get_or<int>("jpeg_quality", c.jpeg_quality, {.min = 10, .max = 100});
   c.frame_rate_hz = s.get_or<double>("frame_rate_hz", c.frame_rate_hz, {.min = 0.1, .max = 10.0});
@@ -214,6 +216,8 @@ struct WebService::Impl {
   std::condition_variable stop_cv;
   bool stopping = false;
 
+  const ImageLog* image_log = nullptr;
+
   std::shared_ptr<const WebSnapshot> latest() const {
     std::lock_guard lock(snap_mutex);
     return snap;
@@ -321,6 +325,41 @@ struct WebService::Impl {
       o.headers["Cache-Control"] = "no-store";
       o.headers["X-Capture-Age"] = std::to_string(now_s() - e->frame->capture_time_s);
       o.body = left ? e->jpeg_left : e->jpeg_right;
+    });
+    json_route("/api/imagelog", [this](const HttpRequest&) {
+      json j{{"enabled", image_log != nullptr}};
+      if (!image_log) return j;
+      j["bytes"] = image_log->bytes();
+      j["quota_bytes"] = static_cast<std::uint64_t>(image_log->config().quota_mb * 1024.0 * 1024.0);
+      j["written"] = image_log->written();
+      j["dropped"] = image_log->dropped();
+      j["deleted"] = image_log->deleted();
+      json a = json::array();
+      const auto entries = image_log->entries();
+      for (auto it = entries.rbegin(); it != entries.rend(); ++it)
+        a.push_back({{"name", it->name}, {"reason", it->reason}, {"bytes", it->bytes}});
+      j["entries"] = a;
+      return j;
+    });
+    server.get("/api/imagelog/file", [this](const HttpRequest& r, HttpResponse& o) {
+      const std::string file = r.param("file");
+      const bool png = file.size() > 4 && file.substr(file.size() - 4) == ".png";
+      if (png && !authorised(r)) return unauthorised(o);
+      const std::string path = image_log ? image_log->file_path(r.param("entry"), file) : std::string();
+      std::string body;
+      try {
+        if (!path.empty()) body = config::read_file(path);
+      } catch (const std::exception&) {
+        body.clear();  // deleted by the quota meanwhile
+      }
+      if (body.empty()) {
+        o.status = 404;
+        o.body = "no such entry or file in the image log\n";
+        return;
+      }
+      o.content_type = png ? "image/png" : file == "result.json" ? "application/json" : "text/yaml; charset=utf-8";
+      o.headers["Content-Disposition"] = "attachment; filename=\"" + r.param("entry") + "-" + file + "\"";
+      o.body = std::move(body);
     });
     server.get("/metrics", [this](const HttpRequest&, HttpResponse& o) {
       o.content_type = "text/plain; version=0.0.4; charset=utf-8";
@@ -560,6 +599,12 @@ struct WebService::Impl {
       << "tdh_web_refused_total{reason=\"busy\"} " << hc.busy.load() << "\n"
       << "tdh_web_refused_total{reason=\"slow_client\"} " << hc.slow_client.load() << "\n";
     gauge("tdh_web_connections", "web connections open", hc.active.load());
+    if (image_log) {
+      counter("tdh_image_log_written_total", "image log entries written", image_log->written());
+      counter("tdh_image_log_dropped_total", "image log records dropped (writer behind)", image_log->dropped());
+      counter("tdh_image_log_deleted_total", "image log entries deleted by the quota", image_log->deleted());
+      gauge("tdh_image_log_bytes", "image log size on disk", static_cast<double>(image_log->bytes()));
+    }
     return m.str();
   }
 
@@ -618,6 +663,8 @@ void WebService::stop() {
   if (impl_->sampler.joinable()) impl_->sampler.join();
   impl_->server.stop();
 }
+
+void WebService::set_image_log(const ImageLog* log) { impl_->image_log = log; }
 
 int WebService::port() const { return impl_->server.port(); }
 

@@ -189,9 +189,23 @@ async function poll(fn, path, period) {
   }
 }
 
+function showImageLog(l) {
+  if (!l.enabled) { $("imagelog-summary").textContent = "off (web.image_log.enabled)"; return; }
+  $("imagelog-summary").textContent = l.entries.length + " entries, " + (l.bytes / 1048576).toFixed(1) + " of " +
+    (l.quota_bytes / 1048576).toFixed(0) + " MB; " + l.written + " written, " + l.deleted + " deleted by the quota, " + l.dropped + " dropped";
+  const f = (e, file) => '<a href="/api/imagelog/file?entry=' + encodeURIComponent(e.name) + "&file=" + file + tq + '">' + file + "</a>";
+  $("imagelog").querySelector("tbody").innerHTML = l.entries.slice(0, 100).map(e => {
+    const m = e.name.match(/^(\d{4})(\d\d)(\d\d)T(\d\d)(\d\d)(\d\d)Z\d+-(\d+)-/) || [];
+    return '<tr data-entry="' + e.name + '"><td>' + (m[1] ? m[1] + "-" + m[2] + "-" + m[3] + " " + m[4] + ":" + m[5] + ":" + m[6] : e.name) +
+      "</td><td>" + (m[7] || "") + "</td><td>" + e.reason.replace(/_/g, " ") + "</td><td>" + (e.bytes / 1024).toFixed(0) + " kB</td><td>" +
+      [f(e, "left.png"), f(e, "right.png"), f(e, "result.json"), f(e, "model.yaml")].join(" ") + "</td></tr>";
+  }).join("");
+}
+
 poll(s => { showStatus(s); document.body.dataset.statusAt = Date.now(); }, "/api/status", 500);
 poll(r => { showRegisters(r); document.body.dataset.registersAt = Date.now(); }, "/api/registers", 500);
 poll(showCalibration, "/api/calibration", 1000);
 poll(showTrends, "/api/trends", 5000);
 poll(l => { const p = $("log"); p.textContent = l.lines.slice().reverse().join("\n"); }, "/api/log", 2000);
+poll(showImageLog, "/api/imagelog", 3000);
 liveLoop();

@@ -14,8 +14,11 @@
 //   GET /api/trends       the last hour: update rate, latency p99, epipolar residual, confidence
 //   GET /api/live         the newest frame's id and its overlays in pixels
 //   GET /api/image?side=left|right&frame=ID   JPEG (token when one is set)
+//   GET /api/imagelog     the image log's entries, newest first
+//   GET /api/imagelog/file?entry=NAME&file=left.png|right.png|result.json|model.yaml   (PNGs: token)
 //   GET /metrics          Prometheus text format
 #include "tdh/drivers/http/server.hpp"
+#include "tdh/web/image_log.hpp"
 #include "tdh/web/snapshot.hpp"
 
 #include <memory>
@@ -41,6 +44,7 @@ struct WebConfig {
   double watch_timeout_s = 3.0; // no image request for this long: the runner stops copying frames
   double pipe_diameter_m = 0.073;  // draws the band edges from the fitted axis
   double trend_period_s = 5.0;  // one trend point per period, an hour kept
+  ImageLogConfig image_log;     // web.image_log
 };
 // The `web:` section. Throws config::ConfigError naming the file and key.
 WebConfig load_web_config(const config::YamlReader& section);
@@ -52,6 +56,8 @@ class WebService {
   WebService(const WebService&) = delete;
   WebService& operator=(const WebService&) = delete;
 
+  // The image log to list and serve (owned by the runner, outlives this); before start().
+  void set_image_log(const ImageLog* log);
   // Binds and starts the threads; throws std::runtime_error when it cannot bind.
   void start();
   void stop();
