@@ -6,6 +6,7 @@ under its quota, lists and serves its entries on the web page,
 frames around a fault are kept, and the ring survives a restart."""
 import json
 import os
+import shutil
 import subprocess
 import time
 
@@ -35,19 +36,26 @@ def main():
         check(disk_bytes(images) <= QUOTA_MB * 1024 * 1024,
               f"on disk {disk_bytes(images) / 1048576:.2f} MB within the {QUOTA_MB:.0f} MB quota "
               f"({lg['written']} written, {lg['deleted']} deleted)")
+        # The ring turns over in seconds here: the entry is copied at once and
+        # checked in the copy (the quota may delete it meanwhile).
         entry = next(e for e in lg["entries"] if e["reason"] == "low_confidence")
-        path = os.path.join(images, entry["name"])
+        path = os.path.join(loop.work, "entry")
+        shutil.copytree(os.path.join(images, entry["name"]), path)
         check(sorted(os.listdir(path)) == ["left.png", "model.yaml", "result.json", "right.png"],
               f"an entry is the PNG pair, the result and the model ({entry['name']})")
+        # Downloads: the newest entry, compared with its files on disk at once.
+        entry = get_json(WEB, "/api/imagelog")["entries"][0]
 
         # Listed and downloadable from the page; the PNGs behind the token.
         q = f"/api/imagelog/file?entry={entry['name']}&file=left.png"
         check(get(WEB, q)[0] == 401, "an entry's PNG without the token: 401")
         status, headers, body = get(WEB, q + f"&token={TOKEN}")
-        check(status == 200 and headers["content-type"] == "image/png" and
-              body == open(os.path.join(path, "left.png"), "rb").read(), "the PNG downloads byte for byte")
+        on_disk = open(os.path.join(images, entry["name"], "left.png"), "rb").read()
+        check(status == 200 and headers["content-type"] == "image/png" and body == on_disk,
+              "the PNG downloads byte for byte")
         status, _, body = get(WEB, f"/api/imagelog/file?entry={entry['name']}&file=result.json")
-        result = json.loads(body)
+        check(status == 200 and json.loads(body)["reason"] == entry["reason"], "result.json downloads")
+        result = json.load(open(os.path.join(path, "result.json")))
         check(status == 200 and result["pipe_found"] and result["joints"] is not None,
               "result.json: the loop's result with the joints at the capture")
         check(get(WEB, f"/api/imagelog/file?entry={entry['name']}&file=../../vision.yaml")[0] == 404,

@@ -259,8 +259,10 @@ class Service {
           stats_.add(ready, capture);
           counters_.ready_to_snapshot.add(ready);
           counters_.capture_to_snapshot.add(capture);
+          // After the snapshot: never in its latency.
+          hand_frame_to_web(frame);
 #if defined(TDH_SERVICE_WEB)
-          if (image_log_) log_images(frame);  // after the snapshot: never in its latency
+          if (image_log_) log_images(frame);
 #endif
         }
       }
@@ -592,7 +594,6 @@ class Service {
     if (!q.ok()) log_.repeat("encoders", std::string("no joints at the capture time: ") + vision::to_string(q.status));
     pub_.have_result = false;
     ++counters_.frames;
-    web::WebFrame* wf = web_frame_for(f, q);
     info_ = FrameInfo{};
     info_.joints_ok = q.ok();
     if (q.ok()) info_.joints = q.joints;
@@ -607,13 +608,9 @@ class Service {
       info_.calibration = true;
       info_.leds_ok = leds.ok;
       info_.why = leds.why;
-      if (wf) {
-        wf->calibrating = true;
-        wf->leds_left_px = leds.left_px;
-        wf->leds_right_px = leds.right_px;
-        wf->leds_expected = n;
-        wf->why = leds.why;
-      }
+      info_.leds_left_px = leds.left_px;
+      info_.leds_right_px = leds.right_px;
+      info_.leds_expected = n;
       if (leds.ok) {
         if (model_) feed_epipolar(led_epipolar_px(leds));
         pending_calib_.push_back({f.capture_time_s, std::move(leds)});
@@ -636,14 +633,7 @@ class Service {
     info_.grab_m = pipe.grab_point_m;
     info_.axis_dir = pipe.axis_dir;
     info_.quality = pipe.quality;
-    if (wf) {
-      wf->pipe_found = pipe.found;
-      wf->why = pipe.why;
-      wf->grab_m = pipe.grab_point_m;
-      wf->axis_dir = pipe.axis_dir;
-      wf->quality = pipe.quality;
-      wf->epipolar_px = pipe.epipolar_residual_px;
-    }
+    info_.epipolar_px = pipe.epipolar_residual_px;
     if (!pipe.found) {
       ++counters_.no_pipe;
       if (pipe.why.rfind("low_confidence", 0) == 0) ++counters_.low_confidence;
@@ -767,26 +757,39 @@ class Service {
     publish_web(t);
   }
 
-  // The web page's copy of a frame pair, at most frame_rate_hz and only
-  // while a page watches (two image copies, ~0.1 ms at 640x480).
-  web::WebFrame* web_frame_for(const StereoFrame& f, const vision::EncoderAt& q) {
+  // The web page's copy of a frame pair with what the loop found in it, at
+  // most frame_rate_hz and only while a page watches; after the frame's
+  // snapshot is out (the two copies, ~0.1 ms at 640x480, are never in its
+  // latency), republished at once with the frame.
+  void hand_frame_to_web(const StereoFrame& f) {
 #if defined(TDH_SERVICE_WEB)
     const double t = now_s();
-    if (!web_ || !web_->wants_frame(t)) return nullptr;
+    if (!web_ || !last_web_snap_ || !web_->wants_frame(t)) return;
     web_->frame_taken(t);
     auto wf = std::make_shared<web::WebFrame>();
     wf->id = f.id;
     wf->capture_time_s = f.capture_time_s;
     wf->left = f.left.clone();
     wf->right = f.right.clone();
-    wf->joints_ok = q.ok();
-    wf->theta1_rad = q.ok() ? q.joints.theta1_rad : 0.0;
+    wf->joints_ok = info_.joints_ok;
+    wf->theta1_rad = info_.joints_ok ? info_.joints.theta1_rad : 0.0;
+    wf->calibrating = info_.calibration;
+    wf->leds_left_px = info_.leds_left_px;
+    wf->leds_right_px = info_.leds_right_px;
+    wf->leds_expected = info_.leds_expected;
+    wf->pipe_found = info_.found;
+    wf->why = info_.why;
+    wf->grab_m = info_.grab_m;
+    wf->axis_dir = info_.axis_dir;
+    wf->quality = info_.quality;
+    wf->epipolar_px = info_.epipolar_px;
     web_frame_ = wf;
-    return wf.get();
+    auto s = std::make_shared<web::WebSnapshot>(*last_web_snap_);
+    s->frame = web_frame_;
+    last_web_snap_ = s;
+    web_->publish(std::move(s));
 #else
     (void)f;
-    (void)q;
-    return nullptr;
 #endif
   }
 
@@ -813,6 +816,7 @@ class Service {
     if (model_) s->active_model = figures_of(model_->figures);
     s->epipolar_median_px = epipolar_.status().median_px;
     s->model_degraded = epipolar_.status().degraded;
+    last_web_snap_ = s;
     web_->publish(std::move(s));
 #else
     (void)t;
@@ -828,6 +832,9 @@ class Service {
     double quality = 0.0;
     bool joints_ok = false;
     vision::Joints joints;
+    double epipolar_px = NAN;
+    std::vector<vision::Vec2> leds_left_px, leds_right_px;
+    int leds_expected = 0;
   };
 
 #if defined(TDH_SERVICE_WEB)
@@ -995,6 +1002,7 @@ class Service {
   std::unique_ptr<web::ImageLog> image_log_;  // before web_, which lists it: destroyed after it
   std::unique_ptr<web::WebService> web_;
   std::shared_ptr<const web::WebFrame> web_frame_;
+  std::shared_ptr<const web::WebSnapshot> last_web_snap_;
   std::uint64_t web_seq_ = 0;
 #endif
   web::LoopCounters counters_;
