@@ -29,7 +29,8 @@ def write_config(workdir, port, **overrides):
     cfg["calibration"]["samples_dir"] = os.path.join(workdir, "calibration")
     # The web page on loopback, 1000 above the Modbus port (never the shared 8080).
     cfg.setdefault("web", {}).update({"bind": "127.0.0.1", "port": port + 1000})
-    cfg["web"].setdefault("image_log", {})["dir"] = os.path.join(workdir, "images")
+    # The image log only where a test asks for it (web.image_log.enabled), in its own directory.
+    cfg["web"].setdefault("image_log", {}).update({"enabled": False, "dir": os.path.join(workdir, "images")})
     for section, values in overrides.items():
         cfg.setdefault(section, {}).update(values)
     path = os.path.join(workdir, "vision.yaml")

@@ -19,7 +19,9 @@ QUOTA_MB = 3.0
 
 
 def disk_bytes(d):
-    return sum(os.path.getsize(os.path.join(r, f)) for r, _, fs in os.walk(d) for f in fs)
+    """The finished entries (an entry being written is under .tmp-, not yet in the ring)."""
+    return sum(os.path.getsize(os.path.join(r, f)) for r, _, fs in os.walk(d) for f in fs
+               if "/.tmp-" not in r)
 
 
 def main():

@@ -154,24 +154,25 @@ void ImageLog::write(const ImageRecord& r) {
   }
   config::write_file_atomic((tmp / "result.json").string(), r.result_json + "\n");
   if (r.model) config::save_model((tmp / "model.yaml").string(), *r.model);
+  // Room first, then the rename: the finished entries never exceed the quota.
+  const std::uint64_t b = dir_bytes(tmp);
+  enforce_quota(b);
   fs::rename(tmp, dst);
-  const std::uint64_t b = dir_bytes(dst);
   {
     std::lock_guard lock(mutex_);
     entries_.push_back({name, r.reason, b});
     bytes_ += b;
   }
   written_.fetch_add(1, std::memory_order_relaxed);
-  enforce_quota();
 }
 
-void ImageLog::enforce_quota() {
+void ImageLog::enforce_quota(std::uint64_t incoming) {
   const auto quota = static_cast<std::uint64_t>(cfg_.quota_mb * 1024.0 * 1024.0);
   for (;;) {
     std::string victim;
     {
       std::lock_guard lock(mutex_);
-      if (bytes_ <= quota || entries_.empty()) return;
+      if (bytes_ + incoming <= quota || entries_.empty()) return;
       victim = entries_.front().name;
       bytes_ -= entries_.front().bytes;
       entries_.erase(entries_.begin());

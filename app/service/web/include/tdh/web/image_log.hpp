@@ -89,7 +89,7 @@ class ImageLog {
  private:
   void run();
   void write(const ImageRecord& r);
-  void enforce_quota();
+  void enforce_quota(std::uint64_t incoming = 0);  // deletes the oldest until `incoming` more bytes fit
   ImageLogConfig cfg_;
   mutable std::mutex mutex_;
   std::condition_variable cv_, idle_cv_;
