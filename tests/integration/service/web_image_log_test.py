@@ -88,8 +88,9 @@ def main():
         if not wait_port(WEB):
             fail("the web page does not come back after the restart")
         after = [e["name"] for e in get_json(WEB, "/api/imagelog")["entries"]]
-        check(sorted(after) == on_disk and set(before) <= set(after) | set(on_disk) and len(after) > 0,
-              f"after a restart the image log lists the {len(after)} entries on disk")
+        # (the restarted loop may add entries of its own: every one on disk before it must still be listed)
+        check(len(on_disk) > 0 and set(on_disk) <= set(after),
+              f"after a restart the image log lists the {len(on_disk)} entries that were on disk ({len(after)} now)")
     finally:
         if loop:
             loop.close()
