@@ -3,7 +3,7 @@ add_executable(tdh-vision main.cpp ${cmd_sources})
 target_include_directories(tdh-vision PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/../common)
 target_link_libraries(tdh-vision PRIVATE tdh_warnings CLI11::CLI11)
 # Each subcommand's libraries are listed here as they land.
-foreach(lib tdh_config tdh_vision tdh_calib_io tdh_plc_interface tdh_drivers_modbus tdh_drivers_camera tdh_drivers_can tdh_service)
+foreach(lib tdh_config tdh_vision tdh_calib_io tdh_plc_interface tdh_drivers_modbus tdh_drivers_camera tdh_drivers_can tdh_service tdh_sim_world tdh_sim_render)
   if(TARGET ${lib})
     target_link_libraries(tdh-vision PRIVATE ${lib})
   endif()

@@ -1,5 +1,6 @@
 // `tdh-vision leds`: the LED pairs the calibration would use, from one stereo
 // pair on disk. Exit 0 with a result (matched or not), 2 on bad input.
+#include "image_input.hpp"
 #include "subcommand.hpp"
 
 #include "tdh/config/model_file.hpp"
@@ -34,11 +35,15 @@ int run_leds(const Options& o) {
       return app::kExitUsage;
     }
   }
-  cv::Mat imgs[2] = {cv::imread(o.left, cv::IMREAD_UNCHANGED), cv::imread(o.right, cv::IMREAD_UNCHANGED)};
+  cv::Mat imgs[2];
   const std::string* paths[2] = {&o.left, &o.right};
+  const char* which[2] = {"left", "right"};
+  std::optional<cv::Size> expected_size;
+  if (calibrated) expected_size = cv::Size(calibrated->width, calibrated->height);
   for (int i = 0; i < 2; ++i) {
-    if (imgs[i].empty()) {
-      std::cerr << "tdh-vision leds: cannot read image " << *paths[i] << " (missing, truncated or not an image)\n";
+    const std::string err = app::read_image(*paths[i], which[i], expected_size, imgs[i]);
+    if (!err.empty()) {
+      std::cerr << "tdh-vision leds: " << err << "\n";
       return app::kExitUsage;
     }
   }

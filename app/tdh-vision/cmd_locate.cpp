@@ -1,6 +1,7 @@
 // `tdh-vision locate`: the pipe's axis, grab point and joint set-points from
 // one stereo pair on disk, with a model file (offline check of a recording or
 // of what the box saw). Exit 0 with a result (found or not), 2 on bad input.
+#include "image_input.hpp"
 #include "subcommand.hpp"
 
 #include "tdh/config/model_file.hpp"
@@ -15,6 +16,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <tuple>
 
 namespace {
 
@@ -71,11 +73,12 @@ int run_locate(const Options& o) {
     std::cerr << "tdh-vision locate: " << e.what() << "\n";
     return app::kExitUsage;
   }
-  const cv::Mat left = cv::imread(o.left, cv::IMREAD_UNCHANGED);
-  const cv::Mat right = cv::imread(o.right, cv::IMREAD_UNCHANGED);
-  for (const auto& [img, path] : {std::pair{&left, &o.left}, std::pair{&right, &o.right}}) {
-    if (img->empty()) {
-      std::cerr << "tdh-vision locate: cannot read image " << *path << " (missing, truncated or not an image)\n";
+  cv::Mat left, right;
+  const cv::Size calibrated(model.image.width, model.image.height);
+  for (const auto& [img, path, which] : {std::tuple{&left, &o.left, "left"}, std::tuple{&right, &o.right, "right"}}) {
+    const std::string err = app::read_image(*path, which, calibrated, *img);
+    if (!err.empty()) {
+      std::cerr << "tdh-vision locate: " << err << "\n";
       return app::kExitUsage;
     }
   }

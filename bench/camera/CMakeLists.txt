@@ -3,3 +3,4 @@
 # asserts nothing.
 add_executable(bench_camera bench_camera.cpp)
 target_link_libraries(bench_camera PRIVATE tdh_sim_render tdh_vision tdh_sim_world benchmark::benchmark tdh_warnings)
+target_compile_definitions(bench_camera PRIVATE TDH_SOURCE_DIR="${TDH_SOURCE_DIR}")

@@ -1,7 +1,9 @@
-// Camera pipeline figures, one thread, 640x480 pairs of the default world
-// (issue 5 targets):
+// Camera pipeline figures, one thread, 640x480 pairs of the default world:
 //   - LED detection and matching per pair (< 0.3 ms);
 //   - pipe detection plus the 3-D line and grab point per pair (< 0.5 ms);
+//   - the same on every field scenario (config/scenarios/field/*.yaml,
+//     BM_PipeDetectionField/NAME; < 0.8 ms on the worst);
+//   - the same on a 1280x960 pair of the default world (< 2 ms);
 //   - rendering a pair (< 5 ms, so the simulator keeps 30 Hz).
 // Beside each detection figure: floor_us, the time to merely read both
 // images once (the memory-bandwidth floor, measured in the same run on the
@@ -14,9 +16,12 @@
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <ctime>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
+#include <string>
 
 namespace {
 
@@ -199,6 +204,70 @@ void BM_RenderLedPair(benchmark::State& st) {
 }
 BENCHMARK(BM_RenderLedPair)->Unit(benchmark::kMicrosecond);
 
+// A pair of a field scenario (its render section), the pipe of pipe_state.
+void BM_PipeDetectionField(benchmark::State& st, const std::string& file) {
+  const sim::World w = sim::load_world(file);
+  const sim::StereoRenderer r(w, sim::load_render_options(file), w.seed);
+  sim::WorldState s = pipe_state();
+  s.pipes.front().segment.diameter_m = sim::load_pipes(file).pipe.diameter_m;
+  const sim::StereoPair p = r.render(s, 3);
+  vision::PipeLocatorConfig cfg;
+  cfg.pipe_diameter_m = s.pipes.front().segment.diameter_m;
+  const vision::PipeLocator loc(true_model(), cfg);
+  st.counters["found"] = loc.locate(p.left, p.right, 0.0, 0.0).found() ? 1.0 : 0.0;
+  run_against_floor(st, p, [&] {
+    const vision::PipeResult res = loc.locate(p.left, p.right, 0.0, 0.0);
+    benchmark::DoNotOptimize(res.grab_point_m.data());
+  });
+}
+
+// Today's cameras: the default world's rig at 1280x960 (focal length and
+// principal point doubled: the same view, four times the pixels).
+void BM_PipeDetection1280x960(benchmark::State& st) {
+  sim::World w = sim::default_world();
+  w.rig_spec.image = {1280, 960};
+  for (sim::CameraSpec* c : {&w.rig_spec.left, &w.rig_spec.right}) {
+    c->focal_px *= 2.0;
+    c->principal_px = 2.0 * c->principal_px + vision::Vec2(0.5, 0.5);
+  }
+  w.rig = sim::build_rig(w.rig_spec);
+  const sim::StereoPair p = sim::StereoRenderer(w).render(pipe_state(), 1);
+  vision::StereoModel m;
+  m.method = vision::ModelMethod::refined;
+  m.image = w.rig.image;
+  m.left = w.rig.left;
+  m.right = w.rig.right;
+  const vision::PipeLocator loc(m);
+  {
+    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
+    if (!r.found()) {
+      st.SkipWithError(("pipe not found: " + r.reason).c_str());
+      return;
+    }
+  }
+  run_against_floor(st, p, [&] {
+    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
+    benchmark::DoNotOptimize(r.grab_point_m.data());
+  });
+}
+BENCHMARK(BM_PipeDetection1280x960)->Unit(benchmark::kMicrosecond);
+
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  std::vector<std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(std::string(TDH_SOURCE_DIR) + "/config/scenarios/field")) {
+    if (e.path().extension() == ".yaml") files.push_back(e.path().string());
+  }
+  std::sort(files.begin(), files.end());
+  for (const std::string& f : files) {
+    benchmark::RegisterBenchmark(("BM_PipeDetectionField/" + std::filesystem::path(f).stem().string()).c_str(),
+                                 [f](benchmark::State& st) { BM_PipeDetectionField(st, f); })
+        ->Unit(benchmark::kMicrosecond);
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

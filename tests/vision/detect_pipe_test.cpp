@@ -59,8 +59,8 @@ TEST(DetectPipe, RunsThatAreNotBandsKeepTheirGoodEdgesForTheStereoFallback) {
   ASSERT_EQ(cut.edges.size(), 240u);
   EXPECT_NEAR(cut.edges[0].edge_px.x(), 20.7, 0.03);
   EXPECT_EQ(cut.edges[0].dark_side, -1);
-  // A light run keeps no edge: it is not pipe-dark next to it.
-  EXPECT_TRUE(scan_dark_bands(band(300, 360, 160.0, 75.0), uniform(20, 40)).edges.empty());
+  // A light run keeps its edges too: how dark it is against the deck is no reason.
+  EXPECT_EQ(scan_dark_bands(band(300, 360, 160.0, 75.0), uniform(20, 40)).edges.size(), 480u);
 }
 
 // Paints a vertical band [l, r) of `level` over what the image shows (the
@@ -125,13 +125,56 @@ TEST(DetectPipe, StepsBelowTheThresholdDoNotSplitARun) {
   EXPECT_EQ(sn.points.size(), 240u);
 }
 
-TEST(DetectPipe, ALighterBandOfThePipesWidthIsNotAPipe) {
-  // Dark steel at 35 DN on a 160 DN backdrop (0.22 of it) is a pipe; tubing
-  // at 70 DN (0.44) has the contrast and the width but not the darkness.
-  const BandScan dark = scan_dark_bands(band(300, 327.5, 160.0, 35.0), uniform(20, 40));
-  ASSERT_EQ(dark.points.size(), 240u);
-  EXPECT_NEAR(dark.points[0].darkness, 35.0 / 160.0, 0.01);
-  EXPECT_TRUE(scan_dark_bands(band(300, 327.5, 160.0, 70.0), uniform(20, 40)).points.empty());
+TEST(DetectPipe, ABandOfThePipesWidthIsABandWhateverItsShareOfTheDeck) {
+  // Dark steel at 0.22 of the deck, oiled pipe at 0.44, a galvanised one at
+  // 0.7: all bands with their own level; the diameter, the place and the
+  // other image decide what is the pipe, never an absolute brightness.
+  for (double level : {35.0, 70.0, 112.0}) {
+    const BandScan s = scan_dark_bands(band(300, 327.5, 160.0, level), uniform(20, 40));
+    ASSERT_EQ(s.points.size(), 240u) << level;
+    EXPECT_NEAR(s.points[0].centre_px.x(), 313.75, 0.05) << level;
+    EXPECT_NEAR(s.points[0].width_px, 27.5, 0.1) << level;
+    EXPECT_NEAR(s.points[0].darkness, level / 160.0, 0.01) << level;
+  }
+  // Below the contrast floor (10 DN against 12) it is the deck's texture, not
+  // a band; a dark patch elsewhere keeps the frame's own contrast up.
+  cv::Mat faint = band(300, 327.5, 160.0, 150.0);
+  faint.colRange(500, 600).setTo(cv::Scalar(20));
+  EXPECT_TRUE(scan_dark_bands(faint, uniform(20, 40)).points.empty());
+}
+
+TEST(DetectPipe, TheThresholdFollowsTheLightAcrossTheImage) {
+  // A low sun: the deck rises from 60 DN at the left to 220 DN at the right,
+  // a pipe at half the deck's level on either side. One global threshold
+  // cannot serve both (the left deck is darker than the right pipe).
+  cv::Mat img(480, 640, CV_8UC1);
+  for (int x = 0; x < 640; ++x) img.col(x).setTo(cv::Scalar(std::round(60.0 + 160.0 * x / 639.0)));
+  for (const double l : {100.0, 500.0}) {
+    for (int x = static_cast<int>(l); x < static_cast<int>(l) + 27; ++x) {
+      img.col(x).setTo(cv::Scalar(std::round(0.5 * (60.0 + 160.0 * x / 639.0))));
+    }
+  }
+  const BandScan s = scan_dark_bands(img, uniform(20, 40));
+  ASSERT_EQ(s.points.size(), 480u);
+  EXPECT_NEAR(s.points[0].centre_px.x(), 113.0, 0.3);
+  EXPECT_NEAR(s.points[1].centre_px.x(), 513.0, 0.3);
+  // The lower half in a hard shadow (0.4 of the light): the band is found in both halves.
+  cv::Mat shadowed = band(300, 327.5, 160.0, 60.0);
+  shadowed.rowRange(240, 480) *= 0.4;
+  const BandScan sh = scan_dark_bands(shadowed, uniform(20, 40));
+  EXPECT_GE(sh.points.size(), 236u);
+  for (const BandPoint& p : sh.points) EXPECT_NEAR(p.centre_px.x(), 313.75, 0.1);
+}
+
+TEST(DetectPipe, AHighlightDownTheBandDoesNotCutItInTwo) {
+  // A wet pipe: a 3 px highlight 40 DN over the band's 50 DN, on a 150 DN
+  // deck; still one band between the outer edges.
+  cv::Mat img = band(300.4, 327.8, 150.0, 50.0);
+  img.colRange(306, 309).setTo(cv::Scalar(110));
+  const BandScan s = scan_dark_bands(img, uniform(20, 40));
+  ASSERT_EQ(s.points.size(), 240u);
+  EXPECT_NEAR(s.points[0].centre_px.x(), 314.1, 0.05);
+  EXPECT_NEAR(s.points[0].width_px, 27.4, 0.1);
 }
 
 TEST(DetectPipe, BandsAreFoundAtEveryColumnOffsetOfTheSixteenPixelSkip) {

@@ -66,23 +66,27 @@ double right_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, d
 
 namespace {
 
-// The first x in [from, W) whose pixel is at or above t (bright = true) or
-// below it (bright = false); W when there is none. Sixteen pixels per step
-// with SSE2 where available: a row is mostly long runs of one kind.
-inline int find_pixel(const std::uint8_t* row, int from, int W, std::uint8_t t, bool bright) {
+// The first x in [from, W) whose pixel is at or above its block's threshold
+// (bright = true) or below it (bright = false); W when there is none. Sixteen
+// pixels per step with SSE2 where available: a row is mostly long runs of one kind.
+inline int find_pixel_var(const std::uint8_t* row, int from, int W, const std::uint8_t* thr, bool bright) {
   int x = from;
 #if defined(__SSE2__)
-  const __m128i tv = _mm_set1_epi8(static_cast<char>(t));
+  // Up to the next 16-pixel boundary one by one, then 16 at a time.
+  for (; x < W && (x & 15) != 0; ++x) {
+    if ((row[x] >= thr[x >> 3]) == bright) return x;
+  }
   for (; x + 16 <= W; x += 16) {
+    const __m128i tv = _mm_unpacklo_epi64(_mm_set1_epi8(static_cast<char>(thr[x >> 3])),
+                                          _mm_set1_epi8(static_cast<char>(thr[(x >> 3) + 1])));
     const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x));
-    // Bit i set where row[x + i] >= t (max(v, t) == v).
     const unsigned at_least = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_max_epu8(v, tv), v)));
     const unsigned hit = bright ? at_least : (~at_least & 0xFFFFu);
     if (hit != 0) return x + __builtin_ctz(hit);
   }
 #endif
   for (; x < W; ++x) {
-    if ((row[x] >= t) == bright) return x;
+    if ((row[x] >= thr[x >> 3]) == bright) return x;
   }
   return W;
 }
@@ -192,7 +196,8 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
     const bool outer_l = i == 0, outer_r = i + 2 == n;
     if ((outer_l && !left_ok) || (outer_r && !right_ok)) continue;
     const double inner = level(s0 + kEdge, s1 - kEdge);
-    if (inner > cfg.max_band_to_background * bg) continue;
+    if (bg - inner < cfg.min_contrast_dn) continue;  // a lighter part between darker ones
+
     // Each edge by the area of its profile between the two levels it separates.
     double el, er;
     if (outer_l) {
@@ -223,39 +228,109 @@ BandScan scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const Ban
   return out;
 }
 
+namespace {
+
+// The local thresholds: 8x8 block means (from every fourth row: plenty for a
+// mean, a quarter of the reads), then per block row the brightest and the
+// darkest mean within `reach` blocks either side: the background a band here
+// stands against and the band itself. The threshold lies the configured share
+// of the way from the one to the other, at least the contrast floor below
+// the background. Horizontal reach only: a shadow's edge across the rows then
+// disturbs one block row, not a square of them.
+void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, BandScan& out) {
+  constexpr int B = BandScan::kBlock;
+  const int W = img.cols, H = img.rows;
+  const int bc = (W + B - 1) / B, br = (H + B - 1) / B;
+  out.block_cols = bc;
+  out.block_rows = br;
+  static thread_local std::vector<std::uint16_t> sums;
+  static thread_local std::vector<std::uint8_t> means;
+  sums.assign(static_cast<std::size_t>(W), 0);
+  means.resize(static_cast<std::size_t>(bc) * br);
+  for (int r = 0; r < br; ++r) {
+    std::fill(sums.begin(), sums.end(), 0);
+    int nrows = 0;
+    for (int y = r * B; y < std::min(H, (r + 1) * B); y += 4, ++nrows) {
+      const std::uint8_t* row = img.ptr<std::uint8_t>(y);
+      for (int x = 0; x < W; ++x) sums[static_cast<std::size_t>(x)] = static_cast<std::uint16_t>(sums[static_cast<std::size_t>(x)] + row[x]);
+    }
+    for (int c = 0; c < bc; ++c) {
+      int sum = 0, n = 0;
+      for (int x = c * B; x < std::min(W, (c + 1) * B); ++x, ++n) sum += sums[static_cast<std::size_t>(x)];
+      means[static_cast<std::size_t>(r) * bc + c] = static_cast<std::uint8_t>(sum / std::max(1, n * nrows));
+    }
+  }
+  out.threshold_map.resize(means.size());
+  out.background_map.resize(means.size());
+  const double share = std::clamp(cfg.threshold_share, 0.05, 0.95);
+  for (int r = 0; r < br; ++r) {
+    const std::uint8_t* m = means.data() + static_cast<std::size_t>(r) * bc;
+    for (int c = 0; c < bc; ++c) {
+      int hi = 0, lo = 255;
+      for (int k = std::max(0, c - reach); k <= std::min(bc - 1, c + reach); ++k) {
+        hi = std::max<int>(hi, m[k]);
+        lo = std::min<int>(lo, m[k]);
+      }
+      const int drop = std::max(cfg.min_contrast_dn, static_cast<int>(std::min(share * (hi - lo), cfg.max_drop_share * hi)));
+      const std::size_t i = static_cast<std::size_t>(r) * bc + c;
+      out.threshold_map[i] = static_cast<std::uint8_t>(std::max(0, hi - drop));
+      out.background_map[i] = static_cast<std::uint8_t>(hi);
+    }
+  }
+  std::vector<std::uint8_t> t = out.threshold_map;
+  std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
+  out.threshold_dn = t.empty() ? 0 : t[t.size() / 2];
+}
+
+}  // namespace
+
 void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out) {
   out.points.clear();
   out.edges.clear();
   out.rows_scanned = 0;
   out.threshold_dn = 0;
+  out.block_cols = out.block_rows = 0;
+  out.threshold_map.clear();
+  out.background_map.clear();
   if (img.empty() || img.type() != CV_8UC1) {
     out.exposure = ExposureVerdict::no_contrast;
     return;
   }
   const ExposureStats stats = exposure_stats(img);
+  out.stats = stats;
   out.exposure = judge_exposure(stats, cfg.exposure);
-  if (out.exposure != ExposureVerdict::ok) return;
-  // Half way between the dark and the bright end of the histogram: the
-  // bright end is the backdrop even when dark clutter fills most of the view.
-  const int thr = std::min(stats.p98 - cfg.min_contrast_dn, (stats.p02 + stats.p98) / 2);
-  out.threshold_dn = thr;
   out.backdrop_dn = stats.p98;
-  if (thr <= 0) return;
-  const std::uint8_t t8 = static_cast<std::uint8_t>(thr);
+  if (out.exposure != ExposureVerdict::ok) return;
   const int W = img.cols;
   const double wmin = widths.overall_min();
   const double wmax = widths.overall_max();
   if (wmax < 0.0) return;
+  // Far enough either side of the widest band to see the deck beside it.
+  const int reach = static_cast<int>(std::ceil(wmax / BandScan::kBlock)) + 1;
+  local_thresholds(img, reach, cfg, out);
   const int step = std::max(1, cfg.row_step);
   for (int y = 0; y < img.rows; y += step) {
     ++out.rows_scanned;
     const std::uint8_t* row = img.ptr<std::uint8_t>(y);
+    const std::size_t brow = static_cast<std::size_t>(y / BandScan::kBlock) * out.block_cols;
+    const std::uint8_t* thr = out.threshold_map.data() + brow;
+    const std::uint8_t* bgm = out.background_map.data() + brow;
     int x = 0;
     while (x < W) {
-      x = find_pixel(row, x, W, t8, false);
+      x = find_pixel_var(row, x, W, thr, false);
       if (x >= W) break;
       const int a = x;  // first dark pixel
-      x = find_pixel(row, x, W, t8, true);
+      x = find_pixel_var(row, x, W, thr, true);
+      // A few brighter pixels that are still well below the background (a
+      // highlight, a rain streak) do not end the run.
+      while (x < W) {
+        const int next = find_pixel_var(row, x, W, thr, false);
+        if (next >= W || next - x > cfg.max_gap_px) break;
+        bool dark_gap = true;
+        for (int k = x; k < next; ++k) dark_gap = dark_gap && row[k] + cfg.min_contrast_dn <= bgm[k >> 3];
+        if (!dark_gap) break;
+        x = find_pixel_var(row, next, W, thr, true);
+      }
       const int b = x;  // first bright pixel after the run
       const int w = b - a;
       if (w < 2 * kEdge + 2) continue;
@@ -271,13 +346,10 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       const double in_r = 0.5 * (row[b - kEdge - 1] + row[b - kEdge - 2]);
       const bool left_ok = left_in && bg_l - in_l >= cfg.min_contrast_dn;
       const bool right_ok = right_in && bg_r - in_r >= cfg.min_contrast_dn;
+      const float local_bg = bgm[std::min(out.block_cols - 1, ((a + b) / 2) >> 3)];
       auto push_edges = [&] {
-        if (left_ok && in_l <= cfg.max_band_to_background * bg_l) {
-          out.edges.push_back({Vec2(left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l), y), +1});
-        }
-        if (right_ok && in_r <= cfg.max_band_to_background * bg_r) {
-          out.edges.push_back({Vec2(right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r), y), -1});
-        }
+        if (left_ok) out.edges.push_back({Vec2(left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l), y), +1});
+        if (right_ok) out.edges.push_back({Vec2(right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r), y), -1});
       };
       // A run with internal steps is more than one object (the pipe before
       // or beside dark clutter): the bands are the parts between the steps.
@@ -286,24 +358,27 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       // not a band, serve the single-edge fallback of the pipe locator.
       // A run wider than three of the widest bands is a horizontal structure
       // (the monkey board): not split, a pipe before it shows above and below.
+      const std::size_t before = out.points.size();
       if ((w <= 3.0 * wmax && split_dark_run(row, W, y, a, b, left_ok, right_ok, bg_l, bg_r, widths, cfg, out.points)) ||
           !left_ok || !right_ok || w - 2 > wmax) {
+        for (std::size_t k = before; k < out.points.size(); ++k) out.points[k].local_bg_dn = local_bg;
         push_edges();
         continue;
       }
       int inner = 0;
       for (int k = a + kEdge; k < b - kEdge; ++k) inner += row[k];
       const double bg = 0.5 * (bg_l + bg_r);
-      const double darkness = inner / (static_cast<double>(b - a - 2 * kEdge) * bg);
+      const double level = inner / static_cast<double>(b - a - 2 * kEdge);
       const double el = left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l);
       const double er = right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r);
       const double width = er - el;
       const double cx = 0.5 * (el + er);
-      if (darkness > cfg.max_band_to_background || !widths.fits(cx, y, width)) {
+      // Darker than the background on both sides across the band, not only at its edges.
+      if (std::min(bg_l, bg_r) - level < cfg.min_contrast_dn || !widths.fits(cx, y, width)) {
         push_edges();
         continue;
       }
-      out.points.push_back({Vec2(cx, y), width, static_cast<float>(darkness), static_cast<float>(darkness * bg)});
+      out.points.push_back({Vec2(cx, y), width, static_cast<float>(level / bg), static_cast<float>(level), local_bg});
     }
   }
 }

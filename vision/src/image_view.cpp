@@ -26,6 +26,21 @@ const char* to_string(ExposureVerdict v) {
   return "unknown";
 }
 
+const char* to_string(ExposureState s) {
+  switch (s) {
+    case ExposureState::ok: return "ok";
+    case ExposureState::under: return "under";
+    case ExposureState::over: return "over";
+  }
+  return "unknown";
+}
+
+ExposureState exposure_state(const ExposureStats& s) {
+  if (s.saturated > 0.02) return ExposureState::over;
+  if (s.p98 < 64) return ExposureState::under;
+  return ExposureState::ok;
+}
+
 MonoImage to_mono8(const cv::Mat& image, const ImageSize& expected) {
   MonoImage out;
   if (image.empty()) return out;

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <tuple>
 
 namespace tdh::vision {
 
@@ -27,6 +28,7 @@ const char* to_string(PipeStatus s) {
     case PipeStatus::ambiguous: return "more than one plausible pipe";
     case PipeStatus::parallel_to_plane: return "pipe axis does not cross the gripper plane";
     case PipeStatus::low_confidence: return "pipe axis too weakly supported";
+    case PipeStatus::wrong_diameter: return "a pipe of another diameter than the job's";
   }
   return "unknown";
 }
@@ -135,6 +137,7 @@ struct PipeLocator::Candidate {
   PlaneIntersectionStatus plane = PlaneIntersectionStatus::invalid_input;
   const char* why = "";  // the check a rejected candidate failed
   bool consistent = false;  // the pair is one pipe of the expected diameter in view (maybe outside the workspace)
+  bool other_size = false;  // one straight vertical pipe of another diameter, crossing the plane in the workspace
   int left_line = -1, right_line = -1;
 };
 
@@ -176,7 +179,17 @@ PipeLocator::PipeLocator(const StereoModel& model, PipeLocatorConfig cfg)
   // Widen each bin by its neighbours (the grid is coarser than the bins near
   // the far edge), by the tolerance, and by the row-width growth of a tilted band.
   const double slope_gain = std::sqrt(1.0 + cfg_.max_image_slope * cfg_.max_image_slope);
-  for (WidthTable* t : {&widths_left_, &widths_right_}) {
+  // The size search's tables: the same, for the range of sizes around the job's.
+  wide_left_ = widths_left_;
+  wide_right_ = widths_right_;
+  for (WidthTable* t : {&wide_left_, &wide_right_}) {
+    for (std::size_t i = 0; i < t->min_px.size(); ++i) {
+      if (t->min_px[i] > t->max_px[i]) continue;
+      t->min_px[i] = static_cast<float>(t->min_px[i] * cfg_.size_search[0]);
+      t->max_px[i] = static_cast<float>(t->max_px[i] * cfg_.size_search[1]);
+    }
+  }
+  for (WidthTable* t : {&widths_left_, &widths_right_, &wide_left_, &wide_right_}) {
     const WidthTable src = *t;
     for (int row = 0; row < t->rows; ++row) {
       for (int col = 0; col < t->cols; ++col) {
@@ -314,16 +327,27 @@ void PipeLocator::mark_open_ends(const BandScan& scan, std::vector<Line2>& lines
 }
 
 void PipeLocator::set_darkness(const BandScan& scan, std::vector<Line2>& lines) {
-  // Against the image's backdrop, not the background beside each band: by
-  // parallax the two cameras often see different things beside the pipe.
-  if (scan.backdrop_dn <= 0) return;
-  std::vector<float> v;
+  // Against the brightest block within reach of each band point (the deck
+  // around it), not the two pixels beside its edges: by parallax the two
+  // cameras often see different things right beside the pipe, and a light
+  // field (a floodlight, a low sun) lights the two images' bands differently.
+  std::vector<float> v, c;
   for (Line2& line : lines) {
     v.clear();
-    for (int i : line.inliers) v.push_back(scan.points[static_cast<std::size_t>(i)].level_dn);
-    if (v.empty()) continue;
-    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-    line.darkness = v[v.size() / 2] / static_cast<float>(scan.backdrop_dn);
+    c.clear();
+    for (int i : line.inliers) {
+      const BandPoint& p = scan.points[static_cast<std::size_t>(i)];
+      if (p.local_bg_dn > 0.0f) v.push_back(p.level_dn / p.local_bg_dn);
+      c.push_back(p.level_dn / std::max(1e-3f, p.darkness) - p.level_dn);
+    }
+    if (!v.empty()) {
+      std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+      line.darkness = v[v.size() / 2];
+    }
+    if (!c.empty()) {
+      std::nth_element(c.begin(), c.begin() + static_cast<long>(c.size() / 2), c.end());
+      line.contrast_dn = c[c.size() / 2];
+    }
   }
 }
 
@@ -363,8 +387,8 @@ void PipeLocator::edge_band_points(const BandScan& good, const Line2& line, cons
   }
 }
 
-bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, int thr_left, int thr_right,
-                                  const LineFit& axis1) const {
+bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, const BandScan& scan_left,
+                                  const BandScan& scan_right, const LineFit& axis1) const {
   // The fitted axis projected into both images every 2 cm along the pipe:
   // where it is in view, its centre and 3 px either side (inside any band of
   // this pipe) must be darker than the scan threshold.
@@ -379,9 +403,9 @@ bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, int
       const int y = static_cast<int>(std::lround(px.y()));
       if (x < 8 || x >= W - 8 || y < 0 || y >= H) continue;
       const std::uint8_t* row = (side == 0 ? left : right).ptr<std::uint8_t>(y);
-      const int thr = side == 0 ? thr_left : thr_right;
+      const BandScan& sc = side == 0 ? scan_left : scan_right;
       ++in_view;
-      if (row[x] < thr && row[x - 3] < thr && row[x + 3] < thr) ++dark;
+      if (row[x] < sc.threshold_at(x, y) && row[x - 3] < sc.threshold_at(x - 3, y) && row[x + 3] < sc.threshold_at(x + 3, y)) ++dark;
     }
   }
   return in_view >= 40 && dark >= 0.9 * in_view;
@@ -533,6 +557,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   }
   double ratio_sum = 0.0;
   double side_ratio[2] = {0.0, 0.0};
+  bool size_ok = true;
   for (int side = 0; side < 2; ++side) {
     auto& r = ratios[side];
     if (r.size() < 5) {
@@ -541,20 +566,31 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     }
     std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
     const double ratio = r[r.size() / 2];
-    if (std::abs(ratio - 1.0) > (coarse ? 1.5 : 1.0) * cfg_.diameter_tolerance) {
-      out.why = "diameter differs from the pipe's";
-      return false;
-    }
+    if (std::abs(ratio - 1.0) > (coarse ? 1.5 : 1.0) * cfg_.diameter_tolerance) size_ok = false;
     ratio_sum += ratio;
     side_ratio[side] = ratio;
   }
+  out.diameter_m = 0.5 * ratio_sum * cfg_.pipe_diameter_m;
   // Both images measure the same pipe: a band that takes in a sliver of the
   // clutter behind it in one image is wider there, and its centre off.
-  if (std::abs(side_ratio[0] - side_ratio[1]) > (coarse ? 1.5 : 1.0) * cfg_.max_width_ratio_gap) {
+  const bool same_in_both = std::abs(side_ratio[0] - side_ratio[1]) <= (coarse ? 1.5 : 1.0) * cfg_.max_width_ratio_gap;
+  if (size_ok && !same_in_both) {
     out.why = "the images measure different diameters";
     return false;
   }
-  out.diameter_m = 0.5 * ratio_sum * cfg_.pipe_diameter_m;
+  // A stand of another size (the same diameter in both images, to within
+  // the tolerance of each): not the pipe of this job, but worth naming when
+  // it crosses the plane where pipes are presented.
+  if (!size_ok) {
+    out.why = "diameter differs from the pipe's";
+    const bool one_size = std::abs(side_ratio[0] - side_ratio[1]) <= cfg_.diameter_tolerance * std::max(side_ratio[0], side_ratio[1]);
+    if (!one_size) return false;
+    const Vec3 d0 = torso_dir_to_base(theta1_rad, axis);
+    const PlaneIntersection hit = intersect_plane_z(torso_to_base(theta1_rad, out.axis1.point), d0, plane_height_m, {0.05, 1e-6});
+    out.other_size = hit.ok() && hit.point.x() >= cfg_.workspace_x0_m[0] && hit.point.x() <= cfg_.workspace_x0_m[1] &&
+                     hit.point.y() >= cfg_.workspace_y0_m[0] && hit.point.y() <= cfg_.workspace_y0_m[1];
+    return false;
+  }
   out.consistent = true;  // a pipe of the right diameter, wherever it crosses the plane
 
   // {1} -> {0} (eq. 4-1) and Algorithm 4-1 with z0 = h0.
@@ -593,13 +629,34 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
                                double plane_height_m) const {
   const MonoImage left = to_mono8(left_in, model_.image);
   const MonoImage right = to_mono8(right_in, model_.image);
-  if (!left.ok()) return refuse(PipeStatus::bad_image, std::string("left image: ") + to_string(left.status));
-  if (!right.ok()) return refuse(PipeStatus::bad_image, std::string("right image: ") + to_string(right.status));
+  for (const auto& [img, in, name] : {std::tuple{&left, &left_in, "left"}, std::tuple{&right, &right_in, "right"}}) {
+    if (img->ok()) continue;
+    std::string why = std::string(name) + " image: " + to_string(img->status);
+    if (img->status == ImageStatus::wrong_size) {
+      why = std::string(name) + " image: " + std::to_string(in->cols) + "x" + std::to_string(in->rows) +
+            " px, the model is calibrated for " + std::to_string(model_.image.width) + "x" +
+            std::to_string(model_.image.height) + " px";
+    }
+    return refuse(PipeStatus::bad_image, why);
+  }
 
+  const PipeResult r = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false);
+  // No pipe of the job's size: is one of another size there? A second scan
+  // with the band widths of the neighbouring sizes, only on frames without
+  // the pipe, so that a stand of another size is named, not missed.
+  if (r.status == PipeStatus::no_band || r.status == PipeStatus::no_stereo_match) {
+    PipeResult other = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, true);
+    if (other.status == PipeStatus::wrong_diameter) return other;
+  }
+  return r;
+}
+
+PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad,
+                                  double plane_height_m, bool size_search) const {
   BandScan scans[2];
   const char* names[2] = {"left", "right"};
-  const cv::Mat* imgs[2] = {&left.gray, &right.gray};
-  const WidthTable* tables[2] = {&widths_left_, &widths_right_};
+  const cv::Mat* imgs[2] = {&left_gray, &right_gray};
+  const WidthTable* tables[2] = {size_search ? &wide_left_ : &widths_left_, size_search ? &wide_right_ : &widths_right_};
   for (int s = 0; s < 2; ++s) {
     scan_dark_bands(*imgs[s], *tables[s], cfg_.scan, scans[s]);
     const ExposureVerdict v = scans[s].exposure;
@@ -607,7 +664,9 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
       const PipeStatus st = v == ExposureVerdict::overexposed ? PipeStatus::overexposed
                             : v == ExposureVerdict::too_dark  ? PipeStatus::camera_black
                                                               : PipeStatus::no_contrast;
-      return refuse(st, std::string(names[s]) + " camera: " + to_string(v));
+      PipeResult r = refuse(st, std::string(names[s]) + " camera: " + to_string(v));
+      for (int k = 0; k <= s; ++k) r.exposure[k] = exposure_state(scans[k].stats);
+      return r;
     }
   }
   std::vector<Vec2> ideal[2];
@@ -623,18 +682,31 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
   PipeResult result;
   result.band_points_left = static_cast<int>(scans[0].points.size());
   result.band_points_right = static_cast<int>(scans[1].points.size());
-  auto no_band = [&](int s) {
-    PipeResult r =
-        refuse(PipeStatus::no_band, std::string("no dark band of the pipe's width in the ") + names[s] + " image");
+  // Image quality, whatever the outcome: the exposure state of each camera
+  // and the contrast of the clearest band of each image (the lower of the two).
+  for (int s = 0; s < 2; ++s) {
+    result.exposure[s] = exposure_state(scans[s].stats);
+    float best = 0.0f;
+    for (const Line2& l : lines[s]) best = std::max(best, l.contrast_dn);
+    result.contrast_dn = s == 0 ? best : std::min(result.contrast_dn, best);
+  }
+  auto with_quality = [&](PipeResult r) {
     r.band_points_left = result.band_points_left;
     r.band_points_right = result.band_points_right;
+    r.exposure = result.exposure;
+    r.contrast_dn = result.contrast_dn;
     return r;
+  };
+  auto no_band = [&](int s) {
+    return with_quality(
+        refuse(PipeStatus::no_band, std::string("no dark band of the pipe's width in the ") + names[s] + " image"));
   };
   for (int s = 0; s < 2; ++s) {
     if (lines[s].empty()) return no_band(s);
   }
 
   std::vector<Candidate> found;
+  Candidate other;  // the best supported stand of another diameter in the workspace
   std::string rejected;
   std::vector<Candidate> objects;  // every band pair that is a pipe in view, for the uniqueness check
   auto consider_with = [&](const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& sl,
@@ -655,10 +727,11 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
       ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kFinePoints, c);
     }
     if (c.consistent && !from_edges) objects.push_back(c);
-    if (ok && from_edges && !dark_along_axis(*imgs[0], *imgs[1], scans[0].threshold_dn, scans[1].threshold_dn, c.axis1)) {
+    if (ok && from_edges && !dark_along_axis(*imgs[0], *imgs[1], scans[0], scans[1], c.axis1)) {
       ok = false;
       c.why = "the pixels along the axis are not pipe-dark in both images";
     }
+    if (!ok && c.other_size && c.inliers > other.inliers) other = c;
     if (ok) {
       found.push_back(c);
     } else if (rejected.find(c.why) == std::string::npos) {
@@ -733,12 +806,17 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
       }
     }
   }
-  if (found.empty()) {
-    PipeResult r = refuse(PipeStatus::no_stereo_match,
-                          std::string(to_string(PipeStatus::no_stereo_match)) + " (" + rejected + ")");
-    r.band_points_left = result.band_points_left;
-    r.band_points_right = result.band_points_right;
+  if (found.empty() && other.other_size) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "no pipe of %.1f mm: the pipe in the workspace measures %.1f mm (%ld points)",
+                  cfg_.pipe_diameter_m * 1e3, other.diameter_m * 1e3, other.inliers);
+    PipeResult r = with_quality(refuse(PipeStatus::wrong_diameter, buf));
+    r.diameter_m = other.diameter_m;
     return r;
+  }
+  if (found.empty()) {
+    return with_quality(refuse(PipeStatus::no_stereo_match,
+                               std::string(to_string(PipeStatus::no_stereo_match)) + " (" + rejected + ")"));
   }
   std::sort(found.begin(), found.end(), [](const Candidate& a, const Candidate& b) { return a.inliers > b.inliers; });
   const Candidate& c = found.front();
@@ -749,8 +827,17 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
       std::snprintf(buf, sizeof buf, "%s: (%.3f, %.3f) d %.3f n %ld and (%.3f, %.3f) d %.3f n %ld", to_string(PipeStatus::ambiguous),
                     c.axis_point0.x(), c.axis_point0.y(), c.diameter_m, c.inliers, found[i].axis_point0.x(),
                     found[i].axis_point0.y(), found[i].diameter_m, found[i].inliers);
-      return refuse(PipeStatus::ambiguous, buf);
+      return with_quality(refuse(PipeStatus::ambiguous, buf));
     }
+  }
+  {
+    // The found pipe's own contrast, the lower of its two images.
+    auto line_contrast = [&](int s, int li) {
+      return li >= 0 && li < static_cast<int>(lines[s].size()) ? lines[s][static_cast<std::size_t>(li)].contrast_dn : -1.0f;
+    };
+    const float cl = line_contrast(0, c.left_line), cr = line_contrast(1, c.right_line);
+    if (cl >= 0.0f && cr >= 0.0f) result.contrast_dn = std::min(cl, cr);
+    else if (cl >= 0.0f || cr >= 0.0f) result.contrast_dn = std::max(cl, cr);
   }
   result.axis_direction = c.axis_dir0;
   result.axis_point_m = c.axis_point0;

@@ -106,11 +106,13 @@ int run(const Options& o) {
   World world;
   PipesScenario pipes;
   PlcSpec spec;
+  RenderOptions render;
   std::shared_ptr<const tdh::plc::RegisterMap> map;
   try {
     world = load_world(o.scenario);
     pipes = load_pipes(o.scenario);
     spec = load_plc_spec(o.scenario, world);
+    render = load_render_options(o.scenario);
     map = tdh::plc::load_register_map(o.register_map);
   } catch (const tdh::config::ConfigError& e) {
     spdlog::error("{}", e.what());
@@ -182,7 +184,7 @@ int run(const Options& o) {
   std::unique_ptr<feed::CameraFeed> camera;
   if (!o.camera_shm.empty()) {
     const double fps = o.fps > 0.0 ? o.fps : spec.camera_frame_rate_hz;
-    camera = std::make_unique<feed::CameraFeed>(world, RenderOptions{}, o.camera_shm, fps, seed);
+    camera = std::make_unique<feed::CameraFeed>(world, render, o.camera_shm, fps, seed);
     std::string cam_err;
     if (!camera->start([&timeline](double t_s) { return timeline.at(t_s); }, &cam_err)) {
       spdlog::error("camera feed {}: {}", o.camera_shm, cam_err);

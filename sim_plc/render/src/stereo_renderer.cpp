@@ -1,5 +1,6 @@
 #include "tdh/sim/stereo_renderer.hpp"
 
+#include "tdh/config/yaml_reader.hpp"
 #include "tdh/vision/frames.hpp"
 
 #include <opencv2/imgproc.hpp>
@@ -20,6 +21,20 @@ namespace {
 using vision::PinholeCamera;
 
 // Something with an axis and a width, in {1}, ready to draw.
+// A mud or rust patch on the target pipe: axial range from the tube's first
+// end (m) and lateral range across it (-1 .. 1), with its albedo factor.
+struct Patch {
+  double ax_lo, ax_hi;
+  float lat_lo, lat_hi;
+  double factor;
+};
+
+// The target pipe's finish while it is drawn (null for everything else).
+struct Finish {
+  double specular_dn = 0.0;
+  const std::vector<Patch>* patches = nullptr;
+};
+
 struct Tube {
   Vec3 a1;
   Vec3 b1;
@@ -28,6 +43,8 @@ struct Tube {
   bool round;
   Vec3 side1;  // flat bars: the direction across the bar in {1}
   double depth_m = 0.0;
+  const Finish* finish = nullptr;
+  double depth_bias_m = 0.0;  // drawn as if this much nearer (a tool joint over its pipe)
 };
 
 std::uint64_t splitmix64(std::uint64_t x) {
@@ -240,6 +257,9 @@ class Painter {
     if (!clip_to_view(cam_, size_, a, b, 0.12, s0, s1)) return;
     const Vec3 p0 = t.a1 + s0 * (t.b1 - t.a1);
     const Vec3 p1 = t.a1 + s1 * (t.b1 - t.a1);
+    const double length = (t.b1 - t.a1).norm();
+    ax0_ = s0 * length;
+    ax_len_ = (s1 - s0) * length;
     const auto u0 = vision::project_undistorted(cam_, p0);
     const auto u1 = vision::project_undistorted(cam_, p1);
     if (!u0 || !u1) return;
@@ -266,7 +286,11 @@ class Painter {
       s.nv = to_cam.dot(light1_);
       samples_.push_back(s);
     }
-    for (int i = 0; i < n; ++i) segment(samples_[i], samples_[i + 1], t, i == n - 1);
+    n_ = n;
+    for (int i = 0; i < n; ++i) {
+      seg_ = i;
+      segment(samples_[i], samples_[i + 1], t, i == n - 1);
+    }
   }
 
   void led(const Vec3& p1, double radius_m, double peak_dn, double bloom_dn) {
@@ -389,6 +413,35 @@ class Painter {
         const double shade = t.round ? round_shade(static_cast<float>(e) * lat_scale, ns, nv, albedo_dn) : flat_shade;
         row[x] = to_dn(cov >= 1.0 ? shade * gain[x] : row[x] * (1.0 - cov) + shade * gain[x] * cov);
       };
+      if (t.finish) {
+        // The target pipe's finish: every column by itself (patches, highlight).
+        const Finish& f = *t.finish;
+        const float lat_s = static_cast<float>(ns / std::sqrt(ns * ns + (nv + 1.0f) * (nv + 1.0f)));
+        for (int x = ga; x <= gb; ++x) {
+          const double dx = x - c0x;
+          const double tt = dx * tx + tt_y;
+          if (tt < 0.0 || tt >= t_max) continue;
+          const double hw = s0.hw + tt * dhw;
+          const double e = dx * nx + e_y;
+          const double cov = std::clamp(hw - std::abs(e) + 0.5, 0.0, 1.0);
+          if (cov <= 0.0) continue;
+          const float lat = std::clamp(static_cast<float>(e) * lat_scale, -1.0f, 1.0f);
+          const double ax = ax0_ + (seg_ + std::clamp(tt, 0.0, 1.0)) / n_ * ax_len_;
+          double albedo = albedo_dn;
+          if (f.patches) {
+            for (const Patch& p : *f.patches) {
+              if (ax >= p.ax_lo && ax <= p.ax_hi && lat >= p.lat_lo && lat <= p.lat_hi) albedo = std::min(255.0, albedo * p.factor);
+            }
+          }
+          double shade = round_shade(lat, ns, nv, albedo);
+          if (f.specular_dn > 0.0) {
+            const float d = (lat - lat_s) / 0.12f;
+            shade += f.specular_dn * std::exp(-d * d);
+          }
+          row[x] = to_dn(cov >= 1.0 ? shade * gain[x] : row[x] * (1.0 - cov) + shade * gain[x] * cov);
+        }
+        continue;
+      }
       // One loop with one call of edge_pixel, which the compiler then inlines.
       for (int x = ga; x <= gb; ++x) {
         if (x == ia) {
@@ -412,6 +465,8 @@ class Painter {
   Vec3 light1_;
   Vec3 centre1_;
   std::vector<Sample> samples_;
+  double ax0_ = 0.0, ax_len_ = 0.0;  // the drawn part of the tube, along its axis from a1
+  int seg_ = 0, n_ = 1;
 };
 
 StereoRenderer::CameraCache make_cache(const vision::ImageSize& size, const PinholeCamera& cam,
@@ -433,9 +488,46 @@ StereoRenderer::CameraCache make_cache(const vision::ImageSize& size, const Pinh
       row[x] = static_cast<std::uint8_t>(std::clamp(level * g + 0.5, 0.0, 255.0));
     }
   }
+    if (o.deck.enabled) {
+    // The ray through each pixel met with the deck plane y1 = -height (z0 = -y1).
+    const std::size_t n = static_cast<std::size_t>(size.width) * size.height;
+    c.deck_x1.assign(n, 0.0f);
+    c.deck_z1.assign(n, 0.0f);
+    c.deck_footprint.assign(n, 1.0f);
+    const Vec3 centre = cam.centre_torso();
+    const vision::Mat3 Rt = cam.R.transpose();
+    for (int y = 0; y < size.height; ++y) {
+      for (int x = 0; x < size.width; ++x) {
+        const Vec2 u = vision::undistort_pixel(cam, Vec2(x, y));
+        const Vec3 d = Rt * Vec3((u.x() - cam.cx) / cam.fx, (u.y() - cam.cy) / cam.fy, 1.0);
+        const std::size_t i = static_cast<std::size_t>(y) * size.width + x;
+        // Rays that miss the deck (above the horizon) see it far away.
+        const double s = d.y() > 1e-3 ? (-o.deck.height_m - centre.y()) / d.y() : 1e3;
+        const Vec3 p = centre + std::min(s, 1e3) * d;
+        c.deck_x1[i] = static_cast<float>(p.x());
+        c.deck_z1[i] = static_cast<float>(p.z());
+        // Metres of deck per pixel across the ray (foreshortening aside).
+        c.deck_footprint[i] = static_cast<float>(std::min(s, 1e3) * d.norm() / cam.fx);
+      }
+    }
+  }
+  if (o.light.gradient != 0.0 || o.light.night) {
+    c.light.assign(static_cast<std::size_t>(size.width) * size.height, 1.0f);
+    const double hx = o.light.hot_spot.x() * size.width, hy = o.light.hot_spot.y() * size.height;
+    const double r = o.light.hot_spot_radius * size.width;
+    for (int y = 0; y < size.height; ++y) {
+      for (int x = 0; x < size.width; ++x) {
+        double l = 1.0 + o.light.gradient * (2.0 * x / (size.width - 1) - 1.0);
+        if (o.light.night) {
+          const double d2 = ((x - hx) * (x - hx) + (y - hy) * (y - hy)) / (r * r);
+          l *= o.light.night_base + (o.light.hot_spot_gain - o.light.night_base) * std::exp(-d2);
+        }
+        c.light[static_cast<std::size_t>(y) * size.width + x] = static_cast<float>(std::max(0.0, l));
+      }
+    }
+  }
   return c;
 }
-
 }  // namespace
 
 std::vector<Bar> default_rig_clutter() {
@@ -482,6 +574,127 @@ StereoRenderer::StereoRenderer(const World& world, RenderOptions options, unsign
   std::mt19937 rng(seed_);
   std::normal_distribution<double> nd(0.0, options_.noise_sigma_dn);
   for (auto& v : noise_table_) v = static_cast<std::int8_t>(std::clamp(std::lround(nd(rng)), -127L, 127L));
+  // The deck's stains and painted lines, drawn after the noise table so that
+  // it stays what it always was for a seed.
+  std::uniform_real_distribution<double> ux(-1.6, 1.6), uy(0.8, 4.0), ur(0.08, 0.35), uw(0.05, 0.10);
+  for (int i = 0; i < options_.deck.stains; ++i) {
+    const double x = ux(rng), y = uy(rng);
+    stains_.emplace_back(x, y, ur(rng));
+  }
+  for (int i = 0; i < options_.deck.painted_lines; ++i) {
+    const double along = (i % 2 == 0) ? 0.0 : 1.0;
+    const double offset = along == 0.0 ? ux(rng) : uy(rng);
+    paint_lines_.emplace_back(along, offset, uw(rng));
+  }
+}
+
+bool RenderOptions::field_effects() const {
+  return deck.enabled || finish.level_to_deck > 0.0 || finish.specular_dn > 0.0 || finish.tool_joint_length_m > 0.0 ||
+         finish.patches > 0 || light.gradient != 0.0 || light.shadow_factor < 1.0 || light.night ||
+         light.exposure_amplitude > 0.0 || rain.streaks > 0;
+}
+
+namespace {
+// A smooth 0..1 coverage of a stripe |d| < half_width seen with footprint fp.
+inline double stripe(double d, double half_width, double fp) {
+  return std::clamp((half_width - std::abs(d)) / fp + 0.5, 0.0, 1.0);
+}
+inline double frac(double v) { return v - std::floor(v); }
+}  // namespace
+
+void StereoRenderer::paint_deck(const CameraCache& cache, double theta1_rad, cv::Mat& img) const {
+  const DeckOptions& d = options_.deck;
+  const vision::ImageSize& size = world_.rig.image;
+  const double c = std::cos(theta1_rad), s = std::sin(theta1_rad);
+  for (int y = 0; y < size.height; ++y) {
+    std::uint8_t* row = img.ptr<std::uint8_t>(y);
+    for (int x = 0; x < size.width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * size.width + x;
+      // {1} -> {0} on the deck (eq. 4-2): x0 = c x1 - s z1, y0 = s x1 + c z1.
+      const double x1 = cache.deck_x1[i], z1 = cache.deck_z1[i];
+      const double x0 = c * x1 - s * z1, y0 = s * x1 + c * z1;
+      const double fp = std::max(1e-4, static_cast<double>(cache.deck_footprint[i]));
+      double level = 1.0;
+      if (d.texture == DeckTexture::planks) {
+        const double k = std::floor(x0 / d.plank_width_m);
+        const double u = static_cast<double>(splitmix64(static_cast<std::uint64_t>(static_cast<std::int64_t>(k) + 100000)) >> 11) /
+                         9007199254740992.0;
+        level = 1.0 + d.plank_spread * (2.0 * u - 1.0) + 0.03 * std::sin(y0 * 23.0 + 7.0 * u);
+        const double to_seam = std::min(frac(x0 / d.plank_width_m), 1.0 - frac(x0 / d.plank_width_m)) * d.plank_width_m;
+        level *= 1.0 - (1.0 - d.seam_level) * stripe(to_seam, 0.5 * d.seam_width_m, fp);
+      } else if (d.texture == DeckTexture::grating) {
+        const double to_gap = (frac(y0 / d.grating_pitch_m) - 0.5) * d.grating_pitch_m;
+        level = 1.0 - (1.0 - d.gap_level) * stripe(to_gap, 0.5 * d.grating_gap_m, fp);
+        const double to_rod = (frac(x0 / 0.10) - 0.5) * 0.10;
+        level = std::max(level, stripe(to_rod, 0.003, fp));
+      }
+      for (const Vec3& st : stains_) {
+        const double dx = (x0 - st.x()) / st.z(), dy = (y0 - st.y()) / (0.6 * st.z());
+        const double r2 = dx * dx + dy * dy;
+        if (r2 < 1.0) level *= 1.0 - (1.0 - d.stain_level) * std::min(1.0, 4.0 * (1.0 - r2));
+      }
+      for (const Vec3& pl : paint_lines_) {
+        const double v = pl.x() == 0.0 ? x0 : y0;
+        const double cov = stripe(v - pl.y(), 0.5 * pl.z(), fp);
+        if (cov > 0.0) level = level * (1.0 - cov) + d.paint_level * cov;
+      }
+      row[x] = to_dn(d.level_dn * level * cache.gain[i]);
+    }
+  }
+}
+
+void StereoRenderer::apply_light(const CameraCache& cache, double theta1_rad, std::uint64_t frame_id, int camera,
+                                 cv::Mat& img) const {
+  const LightOptions& l = options_.light;
+  const vision::ImageSize& size = world_.rig.image;
+  double exposure = 1.0;
+  if (l.exposure_amplitude > 0.0) {
+    // Each camera's auto-exposure swings on its own (a quarter period apart).
+    const double t = static_cast<double>(frame_id) / l.frame_rate_hz + 0.25 * camera * l.exposure_period_s;
+    exposure = 1.0 + l.exposure_amplitude * std::sin(2.0 * M_PI * t / l.exposure_period_s);
+  }
+  const bool shadow = l.shadow_factor < 1.0 && !cache.deck_x1.empty();
+  if (cache.light.empty() && !shadow && exposure == 1.0) return;
+  const double c = std::cos(theta1_rad), s = std::sin(theta1_rad);
+  const double a = l.shadow_angle_deg * M_PI / 180.0;
+  const double nx = -std::sin(a), ny = std::cos(a);  // across the band, in {0}
+  for (int y = 0; y < size.height; ++y) {
+    std::uint8_t* row = img.ptr<std::uint8_t>(y);
+    for (int x = 0; x < size.width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * size.width + x;
+      double g = exposure * (cache.light.empty() ? 1.0 : cache.light[i]);
+      if (shadow) {
+        // The shadow falls on the deck and on whatever stands before it at
+        // this pixel: a hard band across the pipe and the deck.
+        const double x1 = cache.deck_x1[i], z1 = cache.deck_z1[i];
+        const double x0 = c * x1 - s * z1, y0 = s * x1 + c * z1;
+        const double across = nx * x0 + ny * (y0 - l.shadow_offset_m);
+        const double fp = std::max(1e-4, static_cast<double>(cache.deck_footprint[i]));
+        g *= 1.0 - (1.0 - l.shadow_factor) * stripe(across, 0.5 * l.shadow_width_m, fp);
+      }
+      row[x] = to_dn(row[x] * g);
+    }
+  }
+}
+
+void StereoRenderer::add_rain(std::uint64_t key, cv::Mat& img) const {
+  std::mt19937_64 rng(key);
+  std::uniform_real_distribution<double> ux(0.0, img.cols - 1.0), uy(-40.0, img.rows - 1.0), ul(15.0, 60.0), ua(0.4, 1.0);
+  for (int k = 0; k < options_.rain.streaks; ++k) {
+    const double x0 = ux(rng), y0 = uy(rng), len = ul(rng), amp = ua(rng) * options_.rain.level_dn;
+    // Falling drops, slanted by the wind, one pixel wide, brighter in the middle.
+    for (int j = 0; j < static_cast<int>(len); ++j) {
+      const int y = static_cast<int>(y0) + j;
+      if (y < 0 || y >= img.rows) continue;
+      const double xf = x0 + 0.15 * j;
+      const int x = static_cast<int>(xf);
+      if (x < 0 || x + 1 >= img.cols) continue;
+      const double w = xf - x, v = amp * std::sin(M_PI * j / len);
+      std::uint8_t* row = img.ptr<std::uint8_t>(y);
+      row[x] = to_dn(row[x] + v * (1.0 - w));
+      row[x + 1] = to_dn(row[x + 1] + v * w);
+    }
+  }
 }
 
 StereoPair StereoRenderer::render(const WorldState& state, std::uint64_t frame_id) const {
@@ -492,18 +705,22 @@ StereoPair StereoRenderer::render(const WorldState& state, std::uint64_t frame_i
 
 void StereoRenderer::render(const WorldState& state, std::uint64_t frame_id, StereoPair& out) const {
   const std::uint64_t key = splitmix64(static_cast<std::uint64_t>(seed_) * 0x100000001B3ULL ^ frame_id);
-  render_one(world_.rig.left, left_cache_, state, key, out.left);
-  render_one(world_.rig.right, right_cache_, state, splitmix64(key), out.right);
+  render_one(world_.rig.left, left_cache_, state, key, frame_id, 0, out.left);
+  render_one(world_.rig.right, right_cache_, state, splitmix64(key), frame_id, 1, out.right);
 }
 
 void StereoRenderer::render_one(const vision::PinholeCamera& cam, const CameraCache& cache, const WorldState& state,
-                                std::uint64_t noise_key, cv::Mat& img) const {
+                                std::uint64_t noise_key, std::uint64_t frame_id, int camera, cv::Mat& img) const {
   const vision::ImageSize& size = world_.rig.image;
   if (img.rows != size.height || img.cols != size.width || img.type() != CV_8UC1) {
     img.create(size.height, size.width, CV_8UC1);
   }
-  cache.background.copyTo(img);
   const double th1 = state.true_joints.theta1_rad;
+  if (options_.deck.enabled) {
+    paint_deck(cache, th1, img);
+  } else {
+    cache.background.copyTo(img);
+  }
   auto to1 = [th1](const Vec3& p0) { return vision::base_to_torso(th1, p0); };
   // Light from above, behind the cameras and a little to the left.
   const Vec3 light1 = to1(Vec3(-0.4, -0.5, 0.75).normalized());
@@ -525,10 +742,48 @@ void StereoRenderer::render_one(const vision::PinholeCamera& cam, const CameraCa
     tubes.push_back({to1(g), to1(g + Vec3(0, 0, tool.plate_height_m)), 0.5 * tool.plate_width_m, 0.06, false,
                      to1(Vec3::UnitX())});
   }
-  for (const PipeState& p : state.pipes) {
-    if (p.visible) add_pipe(p.segment);
+  // The target pipe's finish: its level against the deck, patches seeded per
+  // pipe, a highlight, a tool joint.
+  const PipeFinish& f = options_.finish;
+  std::vector<std::vector<Patch>> patches(state.pipes.size());
+  std::vector<Finish> finishes(state.pipes.size());
+  for (std::size_t k = 0; k < state.pipes.size(); ++k) {
+    const PipeState& p = state.pipes[k];
+    if (!p.visible) continue;
+    PipeSegment seg = p.segment;
+    if (f.level_to_deck > 0.0) {
+      // Lambert shading averages about 0.93 of the albedo across the band here.
+      const double deck = options_.deck.enabled ? options_.deck.level_dn : options_.background_dn;
+      seg.albedo = std::clamp(f.level_to_deck * deck / (255.0 * 0.93), 0.0, 1.0);
+    }
+    if (f.patches > 0) {
+      std::mt19937_64 rng(splitmix64(seed_ * 7919ULL + p.id));
+      std::uniform_real_distribution<double> ua(0.5, seg.length_m - 0.5), ul(0.08, 0.45), u01(0.0, 1.0);
+      for (int i = 0; i < f.patches; ++i) {
+        const double a0 = ua(rng), len = ul(rng);
+        float lo = -1.0f, hi = 1.0f;
+        if (u01(rng) < 0.6) {  // a splash on one side, not the whole girth
+          const double c = 2.0 * u01(rng) - 1.0;
+          lo = static_cast<float>(std::max(-1.0, c - 0.5));
+          hi = static_cast<float>(std::min(1.0, c + 0.5));
+        }
+        patches[k].push_back({a0, a0 + len, lo, hi, f.patch_level * (0.7 + 0.6 * u01(rng))});
+      }
+    }
+    finishes[k].specular_dn = f.specular_dn;
+    finishes[k].patches = patches[k].empty() ? nullptr : &patches[k];
+    const bool fancy = f.specular_dn > 0.0 || !patches[k].empty();
+    tubes.push_back({to1(seg.bottom_m), to1(seg.top_m()), 0.5 * seg.diameter_m, seg.albedo, true, Vec3::Zero(), 0.0,
+                     fancy ? &finishes[k] : nullptr});
+    if (f.tool_joint_length_m > 0.0 && std::abs(seg.axis_dir.z()) > 1e-6) {
+      const double at_plane = -seg.bottom_m.z() / seg.axis_dir.z();
+      const Vec3 a = seg.bottom_m + (at_plane + f.tool_joint_height_m) * seg.axis_dir;
+      const Vec3 b = a + f.tool_joint_length_m * seg.axis_dir;
+      tubes.push_back({to1(a), to1(b), 0.5 * seg.diameter_m * f.tool_joint_scale, seg.albedo, true, Vec3::Zero(), 0.0,
+                       nullptr, 0.01});
+    }
   }
-  for (Tube& t : tubes) t.depth_m = cam.to_camera(0.5 * (t.a1 + t.b1)).z();
+  for (Tube& t : tubes) t.depth_m = cam.to_camera(0.5 * (t.a1 + t.b1)).z() - t.depth_bias_m;
   // Far to near; the stable sort keeps the plate behind a held pipe at equal depth.
   std::stable_sort(tubes.begin(), tubes.end(), [](const Tube& a, const Tube& b) { return a.depth_m > b.depth_m; });
 
@@ -540,6 +795,8 @@ void StereoRenderer::render_one(const vision::PinholeCamera& cam, const CameraCa
     }
   }
 
+  apply_light(cache, th1, frame_id, camera, img);
+  if (options_.rain.streaks > 0) add_rain(noise_key ^ 0xA5A5A5A5ULL, img);
   if (options_.motion_blur_px >= 2.0) {
     const int k = static_cast<int>(std::lround(options_.motion_blur_px));
     cv::blur(img, img, cv::Size(k, 1));
@@ -553,6 +810,98 @@ void StereoRenderer::render_one(const vision::PinholeCamera& cam, const CameraCa
       add_noise(row, nrow, size.width);
     }
   }
+}
+
+}  // namespace tdh::sim
+
+namespace tdh::sim {
+
+RenderOptions load_render_options(const std::string& scenario_file) {
+  using config::YamlReader;
+  RenderOptions o;
+  const YamlReader root = YamlReader::load_file(scenario_file);
+  const auto r = root.optional_child("render");
+  if (!r) return o;
+  r->reject_unknown_keys({"noise_sigma_dn", "vignetting", "motion_blur_px", "background_dn", "rig_clutter", "deck",
+                          "pipe_finish", "light", "rain"});
+  o.noise_sigma_dn = r->get_or<double>("noise_sigma_dn", o.noise_sigma_dn, {0.0, 20.0});
+  o.vignetting = r->get_or<double>("vignetting", o.vignetting, {0.0, 0.9});
+  o.motion_blur_px = r->get_or<double>("motion_blur_px", o.motion_blur_px, {0.0, 30.0});
+  o.background_dn = r->get_or<double>("background_dn", o.background_dn, {1.0, 255.0});
+  o.draw_rig_clutter = r->get_or<bool>("rig_clutter", o.draw_rig_clutter);
+  if (auto d = r->optional_child("deck")) {
+    d->reject_unknown_keys({"height_m", "level_dn", "texture", "plank_width_m", "seam_width_m", "seam_level",
+                            "plank_spread", "grating_pitch_m", "grating_gap_m", "gap_level", "stains", "stain_level",
+                            "painted_lines", "paint_level"});
+    DeckOptions& k = o.deck;
+    k.enabled = true;
+    k.height_m = d->get_or<double>("height_m", k.height_m, {-10.0, -0.2});
+    k.level_dn = d->get_or<double>("level_dn", k.level_dn, {1.0, 255.0});
+    if (d->has("texture")) {
+      const std::string t = d->get_enum("texture", {"plain", "planks", "grating"});
+      k.texture = t == "planks" ? DeckTexture::planks : t == "grating" ? DeckTexture::grating : DeckTexture::plain;
+    }
+    k.plank_width_m = d->get_or<double>("plank_width_m", k.plank_width_m, {0.05, 1.0});
+    k.seam_width_m = d->get_or<double>("seam_width_m", k.seam_width_m, {0.0, 0.1});
+    k.seam_level = d->get_or<double>("seam_level", k.seam_level, {0.0, 1.0});
+    k.plank_spread = d->get_or<double>("plank_spread", k.plank_spread, {0.0, 0.5});
+    k.grating_pitch_m = d->get_or<double>("grating_pitch_m", k.grating_pitch_m, {0.01, 0.5});
+    k.grating_gap_m = d->get_or<double>("grating_gap_m", k.grating_gap_m, {0.0, k.grating_pitch_m});
+    k.gap_level = d->get_or<double>("gap_level", k.gap_level, {0.0, 1.0});
+    k.stains = d->get_or<int>("stains", k.stains, {0, 50});
+    k.stain_level = d->get_or<double>("stain_level", k.stain_level, {0.0, 1.0});
+    k.painted_lines = d->get_or<int>("painted_lines", k.painted_lines, {0, 20});
+    k.paint_level = d->get_or<double>("paint_level", k.paint_level, {0.0, 3.0});
+  }
+  if (auto f = r->optional_child("pipe_finish")) {
+    f->reject_unknown_keys({"level_to_deck", "specular_dn", "tool_joint", "patches", "patch_level"});
+    PipeFinish& k = o.finish;
+    k.level_to_deck = f->get_or<double>("level_to_deck", k.level_to_deck, {0.0, 1.0});
+    k.specular_dn = f->get_or<double>("specular_dn", k.specular_dn, {0.0, 255.0});
+    if (auto t = f->optional_child("tool_joint")) {
+      t->reject_unknown_keys({"height_m", "length_m", "diameter_scale"});
+      k.tool_joint_height_m = t->get_or<double>("height_m", k.tool_joint_height_m, {-3.0, 5.0});
+      k.tool_joint_length_m = t->get_or<double>("length_m", 0.3, {0.05, 2.0});
+      k.tool_joint_scale = t->get_or<double>("diameter_scale", k.tool_joint_scale, {1.0, 2.5});
+    }
+    k.patches = f->get_or<int>("patches", k.patches, {0, 40});
+    k.patch_level = f->get_or<double>("patch_level", k.patch_level, {0.1, 10.0});
+  }
+  if (auto l = r->optional_child("light")) {
+    l->reject_unknown_keys({"gradient", "shadow", "night", "exposure"});
+    LightOptions& k = o.light;
+    k.gradient = l->get_or<double>("gradient", k.gradient, {-0.9, 0.9});
+    if (auto s = l->optional_child("shadow")) {
+      s->reject_unknown_keys({"factor", "width_m", "angle_deg", "offset_m"});
+      k.shadow_factor = s->get_or<double>("factor", 0.45, {0.0, 1.0});
+      k.shadow_width_m = s->get_or<double>("width_m", k.shadow_width_m, {0.01, 5.0});
+      k.shadow_angle_deg = s->get_or<double>("angle_deg", k.shadow_angle_deg, {-90.0, 90.0});
+      k.shadow_offset_m = s->get_or<double>("offset_m", k.shadow_offset_m, {-10.0, 10.0});
+    }
+    if (auto n = l->optional_child("night")) {
+      n->reject_unknown_keys({"base", "hot_spot_gain", "hot_spot", "radius"});
+      k.night = true;
+      k.night_base = n->get_or<double>("base", k.night_base, {0.0, 1.0});
+      k.hot_spot_gain = n->get_or<double>("hot_spot_gain", k.hot_spot_gain, {0.1, 5.0});
+      if (n->has("hot_spot")) {
+        const auto v = n->get_doubles("hot_spot", 2);
+        k.hot_spot = Vec2(v[0], v[1]);
+      }
+      k.hot_spot_radius = n->get_or<double>("radius", k.hot_spot_radius, {0.02, 5.0});
+    }
+    if (auto e = l->optional_child("exposure")) {
+      e->reject_unknown_keys({"amplitude", "period_s", "frame_rate_hz"});
+      k.exposure_amplitude = e->get_or<double>("amplitude", k.exposure_amplitude, {0.0, 0.9});
+      k.exposure_period_s = e->get_or<double>("period_s", k.exposure_period_s, {0.1, 600.0});
+      k.frame_rate_hz = e->get_or<double>("frame_rate_hz", k.frame_rate_hz, {1.0, 1000.0});
+    }
+  }
+  if (auto n = r->optional_child("rain")) {
+    n->reject_unknown_keys({"streaks", "level_dn"});
+    o.rain.streaks = n->get_or<int>("streaks", o.rain.streaks, {0, 2000});
+    o.rain.level_dn = n->get_or<double>("level_dn", o.rain.level_dn, {0.0, 255.0});
+  }
+  return o;
 }
 
 }  // namespace tdh::sim

@@ -11,9 +11,11 @@ import json
 import math
 import os
 import shutil
+import struct
 import subprocess
 import sys
 import tempfile
+import zlib
 
 VISION, RENDER = sys.argv[1], sys.argv[2]
 failures = []
@@ -100,6 +102,18 @@ def check_no_pipe(d, scene, needle, *extra, **kw):
           "locate %s: no grab point and not reachable" % scene)
 
 
+def write_png(path, width, height, data=True):
+    """A grey 8-bit PNG of the given size; with data=False only its header
+    and an empty image data chunk (what a file declaring a huge size needs)."""
+    def chunk(kind, body):
+        c = kind + body
+        return struct.pack(">I", len(body)) + c + struct.pack(">I", zlib.crc32(c) & 0xFFFFFFFF)
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    raw = b"".join(b"\x00" + b"\x80" * width for _ in range(height)) if data else b""
+    with open(path, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
 def check_bad_input(what, rc, err, *needles):
     check(rc == 2, "%s exits 2 (got %d)" % (what, rc))
     for n in needles:
@@ -139,7 +153,21 @@ def main():
 
         # Bad input: exit 2, a message naming the file, no crash.
         rc, _, err = locate(d, "small")
-        check_bad_input("locate on 320x240 images", rc, err, "size")
+        check_bad_input("locate on 320x240 images", rc, err, "small_left.png", "320x240", "640x480")
+        tiny = os.path.join(d, "tiny.png")
+        write_png(tiny, 1, 1)
+        rc, _, err = locate(d, "pipe", right=tiny)
+        check_bad_input("locate on a 1x1 PNG", rc, err, "right image", tiny, "1x1", "640x480")
+        # A header that declares 60000x60000 px (3.6e9 pixels, more than
+        # OpenCV decodes): refused by its declared size, never OpenCV's text.
+        huge = os.path.join(d, "huge.png")
+        write_png(huge, 60000, 60000, data=False)
+        rc, _, err = locate(d, "pipe", left=huge)
+        check_bad_input("locate on a PNG declaring 60000x60000 px", rc, err, huge, "60000x60000", "640x480")
+        check("Assertion" not in err and "-215" not in err, "locate on a 60000x60000 PNG: no OpenCV assertion text (%s)"
+              % err.strip())
+        rc, _, err = leds(d, "leds", left=huge)
+        check_bad_input("leds on a PNG declaring 60000x60000 px", rc, err, huge, "60000x60000")
         empty = os.path.join(d, "empty.png")
         open(empty, "wb").close()
         rc, _, err = locate(d, "pipe", left=empty)

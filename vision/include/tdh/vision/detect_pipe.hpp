@@ -1,16 +1,24 @@
 #pragma once
 // 2-D pipe detection in one image: the dark band of the expected width
-// (DESIGN.md section 1, step 1). Rows are scanned for runs darker than a
-// threshold between the frame's dark and median levels; a run whose width
-// fits the window expected at that image position (from the calibrated model
-// and the plausible depth range, see WidthTable) gives one centre point with
-// sub-pixel edges. Runs touching the image border, and runs without contrast
-// on both sides, are not edges of a pipe and are skipped.
+// (DESIGN.md section 1, step 1; thesis 1.2.4: "the pipe appear[s] with lower
+// intensity and different width compared to the other objects"). Every cue is
+// relative: a row is scanned for runs darker than a threshold set by what
+// surrounds each place (between the brightest and the darkest 8x8 block
+// means within reach of the widest band), so the deck's texture, a
+// shadow, a gradient, a floodlight or the exposure move the threshold with
+// them. A run whose width fits the window expected at that image position
+// (from the calibrated model and the plausible depth range, see WidthTable)
+// and that is darker than the image beside it on both sides by the contrast
+// floor gives one centre point with sub-pixel edges. How dark it is against
+// the deck is never a reason to drop it: a light pipe on a light deck is a
+// pipe; clutter is told apart by its diameter, its place and the other image.
 #include "tdh/vision/frames.hpp"
 #include "tdh/vision/image_view.hpp"
 
 #include <opencv2/core.hpp>
 
+#include <algorithm>
+#include <cstdint>
 #include <vector>
 
 namespace tdh::vision {
@@ -41,11 +49,23 @@ struct WidthTable {
 
 struct BandScanConfig {
   int row_step = 2;          // rows scanned: 0, step, 2 step, ...
-  int min_contrast_dn = 35;  // background minus band level, on both sides
-  // The pipe is dark steel (DESIGN.md section 5): its mean level across the
-  // band is at most this share of the background beside it. Lighter tubing
-  // of a plausible width (albedo 0.35 against the pipe's 0.12) is not a pipe.
-  double max_band_to_background = 0.35;
+  // Background minus band level, on both sides: the contrast floor, about
+  // six times the noise of the 2-pixel means it is measured on at 2 DN.
+  int min_contrast_dn = 12;
+  // Where the local threshold lies between the brightest block mean within
+  // reach (the deck beside a band, 0) and the darkest (the band itself, 1).
+  // Nearer the band than half way: a highlight or a patch down the pipe
+  // stays below it, and the deck's own texture above it.
+  double threshold_share = 0.7;
+  // ...and at most this share of the background below it (1: no cap). A
+  // cap keeps a light pipe beside a dark stand under the threshold, but lets
+  // the deck's texture in: 0.15 lost 8 of the default world's 500 poses and
+  // found no more light pipes in the field scenarios, so it is off.
+  double max_drop_share = 1.0;
+  // A run broken by at most this many brighter pixels that are still darker
+  // than the background by the floor (a highlight down a wet pipe, a rain
+  // streak) is one run.
+  int max_gap_px = 4;
   // A dark run that is not one band (the pipe in front of, or beside, dark
   // clutter) is split at its internal steps: a change of at least this many
   // DN between the 3-pixel means either side of a point. Shading inside one
@@ -60,6 +80,7 @@ struct BandPoint {
   double width_px = 0.0;  // distance between the edges
   float darkness = 0.0f;  // mean level across the band / background beside it
   float level_dn = 0.0f;  // mean level across the band
+  float local_bg_dn = 0.0f;  // the brightest block mean within reach: the deck around the band
 };
 
 // One sub-pixel edge of a dark run that is not a band (wider than a pipe,
@@ -72,9 +93,20 @@ struct EdgePoint {
 
 struct BandScan {
   ExposureVerdict exposure = ExposureVerdict::ok;
-  int threshold_dn = 0;
-  int backdrop_dn = 0;  // the image's bright end (98th percentile): the sky behind the rig
+  ExposureStats stats;
+  int threshold_dn = 0;  // the median of the local thresholds (for logs)
+  int backdrop_dn = 0;   // the image's bright end (98th percentile)
   int rows_scanned = 0;
+  // The local thresholds, one per 8x8 block (block_cols per block row).
+  static constexpr int kBlock = 8;
+  int block_cols = 0, block_rows = 0;
+  std::vector<std::uint8_t> threshold_map;
+  std::vector<std::uint8_t> background_map;  // the brightest block mean within reach
+  int threshold_at(double x, double y) const {
+    const int c = std::clamp(static_cast<int>(x) / kBlock, 0, block_cols - 1);
+    const int r = std::clamp(static_cast<int>(y) / kBlock, 0, block_rows - 1);
+    return threshold_map[static_cast<std::size_t>(r) * block_cols + c];
+  }
   std::vector<BandPoint> points;  // every band of a plausible width, row by row
   std::vector<EdgePoint> edges;   // the good edges of dark runs that are not bands
 };
@@ -85,8 +117,8 @@ void scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandS
 
 // The bands inside one dark run [a, b) of a row that is not itself a band:
 // the parts between its internal steps (and its outer edges when they have
-// contrast) whose width fits and whose level is pipe-dark against the
-// background beside the run. Appends to `out` and returns whether it found
+// contrast) whose width fits and that are darker than the background beside
+// the run by the contrast floor. Appends to `out` and returns whether it found
 // any (false: one object, or no part is a band); for scan_dark_bands and tests.
 bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b, bool left_ok, bool right_ok, double bg_l, double bg_r,
                     const WidthTable& widths, const BandScanConfig& cfg, std::vector<BandPoint>& out);

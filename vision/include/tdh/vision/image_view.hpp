@@ -50,4 +50,12 @@ struct ExposureLimits {
 };
 ExposureVerdict judge_exposure(const ExposureStats& s, const ExposureLimits& lim = {});
 
+// What a camera driver's exposure control needs to know (published to the
+// PLC): over when more than 2 % of the samples are saturated (the highlights
+// are clipped), under when the bright end stays below a quarter of the range
+// (the image uses too few grey levels), else ok.
+enum class ExposureState : std::uint8_t { ok = 0, under = 1, over = 2 };
+const char* to_string(ExposureState s);
+ExposureState exposure_state(const ExposureStats& s);
+
 }  // namespace tdh::vision

@@ -30,6 +30,11 @@ namespace tdh::vision {
 struct PipeLocatorConfig {
   double pipe_diameter_m = 0.073;
   double width_tolerance = 0.15;     // band width window around the model's prediction
+  // The band widths searched, as shares of the configured diameter's: wide
+  // enough to measure a stand of the neighbouring job sizes (60.3, 73.0,
+  // 88.9, 114.3, 127.0 mm differ by 11-29 %) and name it, rather than miss
+  // it; the 3-D diameter check decides what is the pipe.
+  std::array<double, 2> size_search{0.8, 1.3};
   double diameter_tolerance = 0.12;  // |measured / expected - 1| of the 3-D diameter check
   double max_width_ratio_gap = 0.05; // ...and at most this apart between the two images
   // Where a pipe can be seen, in the torso frame {1} (the cameras turn with
@@ -75,6 +80,7 @@ enum class PipeStatus : std::uint8_t {
   ambiguous,          // more than one plausible pipe
   parallel_to_plane,  // Algorithm 4-1: the axis does not cross the plane
   low_confidence,     // an axis was fitted but its support or its precision at the grab point is too weak to act on
+  wrong_diameter,     // a straight vertical pipe crosses the plane in the workspace, of another diameter than configured
 };
 const char* to_string(PipeStatus s);
 
@@ -90,6 +96,12 @@ struct PipeResult {
   double diameter_m = 0.0;          // from the band widths and the fitted depth
   int band_points_left = 0;
   int band_points_right = 0;
+  // Image quality, set whatever the status once both images were scanned:
+  // the band-to-deck contrast (background beside the band minus its level,
+  // median along the band, the lower of the two images; of the found pipe,
+  // else of the clearest band) and each camera's exposure state.
+  float contrast_dn = 0.0f;
+  std::array<ExposureState, 2> exposure{ExposureState::ok, ExposureState::ok};
   bool found() const { return status == PipeStatus::found; }
 };
 
@@ -115,16 +127,20 @@ class PipeLocator {
     // Median level across the band relative to the image's backdrop; 0 for
     // a band made from single edges (no level measured).
     float darkness = 0.0f;
+    float contrast_dn = 0.0f;  // median background beside the band minus its level
     std::vector<int> inliers;  // indices into the image's points
   };
   struct Candidate;
 
+  PipeResult locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad, double plane_height_m,
+                       bool size_search) const;
   void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines, int max_lines) const;
   void mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const;
   static void set_darkness(const BandScan& scan, std::vector<Line2>& lines);
   void edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
                         const cv::Mat& bad_img, std::vector<BandPoint>& out, std::vector<double>& hidden_step) const;
-  bool dark_along_axis(const cv::Mat& left, const cv::Mat& right, int thr_left, int thr_right, const LineFit& axis1) const;
+  bool dark_along_axis(const cv::Mat& left, const cv::Mat& right, const BandScan& scan_left, const BandScan& scan_right,
+                       const LineFit& axis1) const;
   bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
                 const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, int per_image,
                 Candidate& out) const;
@@ -139,6 +155,8 @@ class PipeLocator {
   Vec3 centre_left_, centre_right_;
   WidthTable widths_left_;
   WidthTable widths_right_;
+  WidthTable wide_left_;   // the size search's (PipeLocatorConfig::size_search)
+  WidthTable wide_right_;
 };
 
 }  // namespace tdh::vision
