@@ -9,3 +9,10 @@ if(TARGET tdh-vision AND TARGET tdh_sim_render)
             $<TARGET_FILE:tdh-vision> $<TARGET_FILE:tdh_test_render_pairs>)
   set_tests_properties(camera_cli.locate_leds PROPERTIES LABELS integration TIMEOUT 120)
 endif()
+
+# tdh-vision detect-report on three field scenarios, a few pairs each.
+if(TARGET tdh-vision)
+  add_test(NAME camera_cli.detect_report
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/detect_report_test.py $<TARGET_FILE:tdh-vision> ${TDH_SOURCE_DIR})
+  set_tests_properties(camera_cli.detect_report PROPERTIES LABELS integration TIMEOUT 300)
+endif()

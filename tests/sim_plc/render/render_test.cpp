@@ -3,10 +3,14 @@
 #include "tdh/sim/stereo_renderer.hpp"
 #include "tdh/vision/frames.hpp"
 
+#include "tdh/config/config_error.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <set>
 
 namespace tdh::sim {
@@ -147,6 +151,67 @@ TEST(StereoRenderer, LedToolDrawsBrightSpotsAtTheProjectedLeds) {
     EXPECT_GT(img.right.at<std::uint8_t>(static_cast<int>(std::lround(c->y())), static_cast<int>(std::lround(c->x()))),
               200);
   }
+}
+
+// The field look: a pipe at a set share of the deck's level, the deck and
+// the light as configured, and the keys read from a scenario's render section.
+TEST(StereoRenderer, TheFieldLookSetsThePipesLevelAgainstTheDeckAndTheLight) {
+  const World w = default_world();
+  RenderOptions o;
+  o.noise_sigma_dn = 0.0;
+  o.draw_rig_clutter = false;
+  o.deck.enabled = true;
+  o.deck.level_dn = 150.0;
+  o.finish.level_to_deck = 0.5;
+  StereoRenderer r(w, o, 1);
+  WorldState s;
+  s.pipes.push_back(testing::hanging_pipe(0.0, 1.75, 0.0, 0.0));
+  const StereoPair img = r.render(s, 1);
+  const auto c = vision::project(w.rig.left, vision::base_to_torso(0.0, Vec3(0.0, 1.75, 0.0)));
+  ASSERT_TRUE(c);
+  const int x = static_cast<int>(std::lround(c->x())), y = static_cast<int>(std::lround(c->y()));
+  const double pipe = img.left.at<std::uint8_t>(y, x), deck = img.left.at<std::uint8_t>(y, x + 30);
+  EXPECT_NEAR(pipe / deck, 0.5, 0.1) << pipe << " / " << deck;
+  // The mast's shadow halves the light where it falls, pipe and deck alike.
+  o.light.shadow_factor = 0.5;
+  o.light.shadow_width_m = 20.0;  // wide enough to cover the whole view
+  const StereoPair shaded = StereoRenderer(w, o, 1).render(s, 1);
+  EXPECT_NEAR(shaded.left.at<std::uint8_t>(y, x + 30), 0.5 * deck, 1.0);
+  EXPECT_NEAR(shaded.left.at<std::uint8_t>(y, x), 0.5 * pipe, 1.0);
+  // Without any field key the default world's look is unchanged.
+  EXPECT_FALSE(RenderOptions{}.field_effects());
+}
+
+TEST(StereoRenderer, TheRenderSectionIsReadAndABadKeyNamesTheFileAndKey) {
+  const std::string file = ::testing::TempDir() + "/render_section.yaml";
+  {
+    std::ofstream f(file);
+    f << "render:\n  noise_sigma_dn: 4.0\n  deck: {texture: planks, level_dn: 140}\n"
+         "  pipe_finish: {level_to_deck: 0.45, tool_joint: {height_m: 0.3}}\n"
+         "  light: {night: {base: 0.3}}\n  rain: {streaks: 50}\n";
+  }
+  const RenderOptions o = load_render_options(file);
+  EXPECT_EQ(o.noise_sigma_dn, 4.0);
+  EXPECT_TRUE(o.deck.enabled);
+  EXPECT_EQ(o.deck.texture, DeckTexture::planks);
+  EXPECT_EQ(o.deck.level_dn, 140.0);
+  EXPECT_EQ(o.finish.level_to_deck, 0.45);
+  EXPECT_EQ(o.finish.tool_joint_length_m, 0.3);
+  EXPECT_TRUE(o.light.night);
+  EXPECT_EQ(o.light.night_base, 0.3);
+  EXPECT_EQ(o.rain.streaks, 50);
+  {
+    std::ofstream f(file);
+    f << "render:\n  deck: {texture: marble}\n";
+  }
+  try {
+    load_render_options(file);
+    FAIL() << "an unknown texture was accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("texture"), std::string::npos) << e.what();
+  }
+  std::remove(file.c_str());
 }
 
 }  // namespace

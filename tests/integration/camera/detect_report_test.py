@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""Runs the real `tdh-vision detect-report` on three field scenarios, a few
+pairs each, as a user regenerating docs/detection would: the Markdown table
+has a row per condition, README.md and the example overlays are written,
+the pipe is found on a plain deck, a stand of another size is named with both
+diameters and never found, no clutter-only frame gives a pipe, and a bad
+scenario file is refused naming it.
+
+usage: detect_report_test.py TDH_VISION SOURCE_DIR
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+VISION, SRC = sys.argv[1], sys.argv[2]
+failures = []
+
+
+def check(ok, what):
+    print("%s: %s" % ("ok" if ok else "FAIL", what))
+    if not ok:
+        failures.append(what)
+
+
+def field(name):
+    return os.path.join(SRC, "config", "scenarios", "field", name + ".yaml")
+
+
+def main():
+    d = tempfile.mkdtemp(prefix="tdh_detect_report_")
+    try:
+        scen = [field("plain_deck"), field("level_15"), field("wrong_size")]
+        p = subprocess.run([VISION, "detect-report", "--pairs", "8", "--clutter", "4", "--examples", "2", "--out", d,
+                            "--json", "--scenario"] + scen, capture_output=True, text=True, timeout=300)
+        check(p.returncode == 0, "detect-report exits 0 (%d, %s)" % (p.returncode, p.stderr.strip()[-300:]))
+        rows = {r["name"]: r for r in json.loads(p.stdout)}
+        check(set(rows) == {"field/plain_deck", "field/level_15", "field/wrong_size"}, "one row per condition")
+        plain = rows.get("field/plain_deck", {})
+        check(plain.get("pairs") == 8, "8 pairs rendered for plain_deck")
+        check(plain.get("found_eligible", 0) >= plain.get("eligible", 99) - 1 and plain.get("eligible", 0) >= 6,
+              "plain deck: the pipe found in all eligible pairs but one at most (%r)" % plain)
+        check(plain.get("max_error_m", 1.0) < 0.015, "plain deck: grab points within 15 mm (%r)" % plain.get("max_error_m"))
+        wrong = rows.get("field/wrong_size", {})
+        check(wrong.get("found", 1) == 0, "an 88.9 mm stand with the job at 73.0 mm is never found (%r)" % wrong.get("found"))
+        check(wrong.get("other_size", 0) >= 4, "...and is named as another size in most pairs (%r of 8)"
+              % wrong.get("other_size"))
+        check(sum(r["false_pipes"] for r in rows.values()) == 0, "no pipe on the clutter-only frames")
+        readme = os.path.join(d, "README.md")
+        check(os.path.exists(readme), "README.md written")
+        text = open(readme).read() if os.path.exists(readme) else ""
+        check("| condition |" in text and "field/level_15" in text, "README.md has the table with every condition")
+        pics = [f for f in os.listdir(d) if f.endswith(".jpg")]
+        check(len(pics) >= 3 and all(p in text for p in pics), "example overlays written and linked (%d)" % len(pics))
+        # The table itself, without --json.
+        p = subprocess.run([VISION, "detect-report", "--pairs", "2", "--clutter", "0", "--scenario", field("plain_deck")],
+                           capture_output=True, text=True, timeout=120)
+        check(p.returncode == 0 and "| field/plain_deck | 2 |" in p.stdout, "the Markdown table on stdout")
+        bad = os.path.join(d, "bad.yaml")
+        with open(bad, "w") as f:
+            f.write("render:\n  deck: {texture: marble}\n")
+        p = subprocess.run([VISION, "detect-report", "--pairs", "1", "--scenario", bad], capture_output=True, text=True,
+                           timeout=60)
+        check(p.returncode == 2 and bad in p.stderr and "texture" in p.stderr,
+              "a bad scenario exits 2 naming the file and the key (%s)" % p.stderr.strip())
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+main()
+if failures:
+    print("%d check(s) failed" % len(failures))
+    sys.exit(1)
+print("all checks passed")
