@@ -103,12 +103,13 @@ def main():
         for i in range(a.browsers):
             browsers.append(Browser(f"http://127.0.0.1:{a.port + 1}/", width=1400, height=1400,
                                     log_path=os.path.join(loop.work, f"chromium{i}.log")))
-        for b in browsers:
-            b.wait_for("Number(document.body.dataset.frames || 0) >= 3", 60)
+        live = [b for b in browsers if b.wait_for("Number(document.body.dataset.frames || 0) >= 3", 90)]
+        print(f"{len(live)} of {a.browsers} pages showing live frames")
+        for b in live:
             b.eval("window.tdh.latencies.length = 0")
         busy = measure(loop, a.seconds)
         lat = []
-        for b in browsers:
+        for b in live:
             lat += b.eval("window.tdh.latencies") or []
         lat.sort()
         print(f"window {a.seconds:.0f} s each; service at {quiet['frames'] / quiet['seconds']:.1f} Hz quiet, "
