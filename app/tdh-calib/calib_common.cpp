@@ -3,6 +3,7 @@
 #include "tdh/vision/refine.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace tdh::calib {
@@ -68,16 +69,187 @@ std::vector<vision::CalibrationSample> read_calibration_samples(const std::strin
   return out;
 }
 
-void set_holdout_figures(vision::StereoModel& model, const std::vector<vision::CalibrationSample>& holdout) {
-  const vision::AccuracyFigures f = vision::evaluate(model, holdout);
+void set_holdout_figures(vision::StereoModel& model, const std::vector<vision::CalibrationSample>& holdout,
+                         const std::optional<vision::ArmPolynomial>& arm) {
+  const vision::AccuracyFigures f =
+      vision::evaluate(model, arm ? vision::apply_arm_correction(holdout, *arm) : holdout);
   model.figures.holdout_samples = f.n;
   model.figures.mae_ed_m = f.mae_ed_m;
   model.figures.std_ed_m = f.std_ed_m;
   model.figures.max_ed_m = f.max_ed_m;
 }
 
-vision::StereoModel solve(const SolveRequest& req) {
+std::vector<vision::ReferencePoint> read_reference_points(const std::string& file,
+                                                          const std::vector<double>& led_heights_m) {
+  std::vector<vision::ReferencePoint> out;
+  config::SamplesCsvReader reader(file);
+  while (auto row = reader.next()) {
+    const std::string where = "line " + std::to_string(reader.line());
+    if (!std::isfinite(row->d2_m) || !std::isfinite(row->theta3_rad)) {
+      throw config::ConfigError(file, where, "a reference point needs the joints: d2 and theta3 columns with values");
+    }
+    double best = std::numeric_limits<double>::infinity(), h = 0.0;
+    for (double x : led_heights_m) {
+      if (std::abs(row->p0.z() - x) < best) {
+        best = std::abs(row->p0.z() - x);
+        h = x;
+      }
+    }
+    if (!(best < 0.05)) {
+      std::ostringstream os;
+      os << "surveyed z0 = " << row->p0.z() << " m is not within 5 cm of any LED height of the tool";
+      throw config::ConfigError(file, where, os.str());
+    }
+    vision::ReferencePoint p;
+    p.surveyed_p0 = row->p0;
+    p.joints = {row->theta1_rad, row->d2_m, row->theta3_rad};
+    p.led_height_m = h;
+    p.left_px = row->left_px;
+    p.right_px = row->right_px;
+    p.line = reader.line();
+    out.push_back(p);
+  }
+  if (out.empty()) throw config::ConfigError(file, "", "no data rows after the header");
+  return out;
+}
+
+ReferenceAccuracy reference_accuracy(const vision::StereoModel& model, const std::vector<vision::ReferencePoint>& pts) {
+  std::vector<vision::CalibrationSample> s;
+  for (const auto& p : pts) {
+    vision::CalibrationSample c;
+    c.p0 = p.surveyed_p0;
+    c.theta1_rad = p.joints.theta1_rad;
+    c.left_px = p.left_px;
+    c.right_px = p.right_px;
+    s.push_back(c);
+  }
+  ReferenceAccuracy a;
+  const auto e = vision::triangulate_samples(model, s);
+  double sum = 0.0, sum2 = 0.0;
+  for (std::size_t i = 0; i < e.size(); ++i) {
+    if (!e[i].ok()) continue;
+    ++a.n;
+    sum += e[i].ed_m;
+    sum2 += e[i].ed_m * e[i].ed_m;
+    if (e[i].ed_m > a.max_m) {
+      a.max_m = e[i].ed_m;
+      a.worst_line = pts[i].line;
+    }
+  }
+  if (a.n > 0) {
+    a.mae_m = sum / static_cast<double>(a.n);
+    a.rms_m = std::sqrt(sum2 / static_cast<double>(a.n));
+  }
+  return a;
+}
+
+vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
   using vision::ModelMethod;
+  if (req.choose || req.reference_file) {
+    // Every sample in memory: the choice refits the candidates on blocks of
+    // the sweep; the reference polynomial corrects the positions first.
+    if (req.distortion) {
+      throw InputError("--distortion applies to a linear model asked for by name; --method auto and --reference "
+                       "compare models with their distortion estimated in situ");
+    }
+    std::vector<vision::CalibrationSample> samples;
+    {
+      config::SamplesCsvReader reader(req.samples_file);
+      while (auto row = reader.next()) {
+        check_in_image(reader, *row, req.image);
+        samples.push_back(to_sample(*row));
+      }
+      if (reader.rows() == 0) throw config::ConfigError(req.samples_file, "", "no data rows after the header");
+    }
+    std::optional<vision::ArmPolynomial> poly;
+    std::vector<vision::ReferencePoint> ref;
+    if (req.reference_file) {
+      ref = read_reference_points(*req.reference_file, req.led_heights_m);
+      const vision::ReferenceFit fit = vision::fit_arm_polynomial(ref, req.geometry);
+      if (!fit.ok) throw InputError(*req.reference_file + ": " + fit.reason);
+      long missing = 0;
+      for (const auto& s : samples) missing += std::isfinite(s.d2_m) ? 0 : 1;
+      if (missing > 0) {
+        throw InputError(req.samples_file + ": " + std::to_string(missing) +
+                         " samples carry no d2, so the surveyed arm error cannot correct them");
+      }
+      poly = fit.poly;
+      samples = vision::apply_arm_correction(samples, *poly);
+    }
+    vision::StereoModel model;
+    SolveNotes local;
+    SolveNotes& out = notes ? *notes : local;
+    const std::string what = "cannot solve a model from " + req.samples_file + ": ";
+    if (req.choose) {
+      vision::ChoiceOptions co;
+      co.refine = req.refine;
+      co.try_arm_term = !poly && req.refine.estimate_arm_sag;
+      auto choice = vision::choose_model(samples, req.image, co);
+      if (!choice.ok) throw InputError(what + choice.reason);
+      model = choice.model;
+      out.model.choice = std::string(vision::to_string(choice.chosen)) + (poly ? "+reference" : "");
+      out.model.choice_reason = choice.why;
+      out.choice = std::move(choice);
+    } else if (req.method == ModelMethod::refined) {
+      vision::RefineOptions ro = req.refine;
+      if (poly) ro.estimate_arm_sag = false;
+      auto r = vision::refine_stereo(samples, req.image, ro);
+      if (!r.ok()) throw InputError(what + r.reason);
+      model = r.model;
+    } else {
+      auto r = req.method == ModelMethod::dlt ? vision::calibrate_dlt(samples, req.image)
+                                              : vision::calibrate_sdlt(samples, req.image);
+      if (!r.ok()) throw InputError(what + r.reason);
+      model = r.model;
+      model.figures.samples = static_cast<long>(samples.size());
+      model.figures.inliers = model.figures.samples;
+      model.figures.rms_reproj_px = vision::evaluate(model, samples).rms_reproj_px;
+    }
+    model.image = req.image;
+    // The in-front check of the single-method path, on the positions fitted.
+    ResidualPass pass;
+    std::vector<long> lines(samples.size());
+    for (std::size_t i = 0; i < lines.size(); ++i) lines[i] = static_cast<long>(i) + 2;
+    residual_chunk(model, samples, lines, pass);
+    if (pass.behind > 0) {
+      throw InputError(req.samples_file + ": line " + std::to_string(pass.first_behind_line) + ": point " +
+                       describe(pass.first_behind_p0) + " lies behind a camera of the solved model (" +
+                       std::to_string(pass.behind) + " such points); check that positions are in {0} in metres " +
+                       "and theta1 in radians");
+    }
+    ReferenceAccuracy acc;
+    if (poly) {
+      acc = reference_accuracy(model, ref);
+      poly->reference_mae_m = acc.mae_m;
+      poly->reference_max_m = acc.max_m;
+      if (acc.max_m > req.reference_bound_m) {
+        std::ostringstream os;
+        os.precision(3);
+        os << *req.reference_file << ": line " << acc.worst_line << ": the survey disagrees with the images by "
+           << acc.max_m * 1000.0 << " mm (bound " << req.reference_bound_m * 1000.0
+           << " mm): a mistyped or mismeasured coordinate; reference refused";
+        throw InputError(os.str());
+      }
+      out.model.arm_poly = poly;
+    }
+    if (req.holdout_file) set_holdout_figures(model, read_calibration_samples(*req.holdout_file), poly);
+    if (poly && model.figures.holdout_samples > 0) {
+      // The reference points and the FK hold-out measure the same model; if
+      // the references are clearly worse than the hold-out and the survey's
+      // noise explain, the arm's error is not what the polynomial says.
+      const double hold_rms = std::hypot(model.figures.mae_ed_m, model.figures.std_ed_m);
+      const double expected = std::hypot(hold_rms, std::sqrt(3.0) * req.survey_sigma_m);
+      if (acc.rms_m > 2.0 * expected) {
+        std::ostringstream os;
+        os.precision(3);
+        os << "reference points RMS " << acc.rms_m * 1000.0 << " mm against " << hold_rms * 1000.0
+           << " mm on the FK hold-out (survey " << req.survey_sigma_m * 1000.0
+           << " mm): the arm error is not modelled by the polynomial";
+        out.warnings.push_back(os.str());
+      }
+    }
+    return model;
+  }
   const bool linear = req.method != ModelMethod::refined;
   if (!linear && req.distortion) {
     throw InputError("--distortion applies to the linear models (dlt, sdlt, affine); a refined model estimates "

@@ -5,6 +5,8 @@
 #include "tdh/config/samples_csv.hpp"
 #include "tdh/vision/calibration.hpp"
 #include "tdh/vision/refine.hpp"
+#include "tdh/vision/arm_reference.hpp"
+#include "tdh/vision/model_choice.hpp"
 #include "tdh/vision/evaluation.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
@@ -28,23 +30,59 @@ std::vector<vision::CalibrationSample> read_calibration_samples(const std::strin
 struct SolveRequest {
   std::string samples_file;
   vision::ModelMethod method = vision::ModelMethod::dlt;
+  bool choose = false;  // --method auto: the candidate the evidence favours (model_choice.hpp)
   std::optional<config::DistortionPair> distortion;  // linear models only
   std::optional<std::string> holdout_file;           // the automatic accuracy test (thesis 6.2.1)
   vision::ImageSize image;
   vision::RefineOptions refine;                      // refined only (arm sag order and reference)
+  // Surveyed reference points (thesis 6.2.2): the arm-error polynomial
+  // corrects the sweep's positions in place of the in-situ sag.
+  std::optional<std::string> reference_file;
+  vision::TdhGeometry geometry;                      // forward kinematics of the reference poses
+  std::vector<double> led_heights_m{0.085, 0.185, 0.285, 0.385};
+  // A reference point whose triangulation is farther than this from its
+  // survey is a wrong survey (a typo), and the reference is refused.
+  double reference_bound_m = 0.010;
+  double survey_sigma_m = 0.001;                     // the survey's stated accuracy per coordinate
 };
+
+// What solve() found worth telling besides the model: the notes for the
+// model file, the warnings, and the choice's evidence (printed by the tools).
+struct SolveNotes {
+  config::ModelNotes model;
+  std::vector<std::string> warnings;
+  std::optional<vision::ModelChoice> choice;
+};
+
+// The surveyed reference points of a CSV (samples schema plus d2 and
+// theta3; x0,y0,z0 surveyed). Each point's LED is the tool's LED nearest to
+// its surveyed height; a row farther than 5 cm from every LED height, or
+// without d2 or theta3, is refused naming the line.
+std::vector<vision::ReferencePoint> read_reference_points(const std::string& file,
+                                                          const std::vector<double>& led_heights_m);
+
+// Accuracy of a model at reference points: mean and largest Euclidean error
+// of the triangulated pixels against the survey, and the worst point.
+struct ReferenceAccuracy {
+  long n = 0;
+  double mae_m = 0.0, rms_m = 0.0, max_m = 0.0;
+  long worst_line = 0;
+};
+ReferenceAccuracy reference_accuracy(const vision::StereoModel& model, const std::vector<vision::ReferencePoint>& pts);
 
 // Solves the model, checks that every calibration point lies in front of both
 // cameras under it, fills the figures (residuals, and the holdout accuracy
 // when a holdout file is given). Throws config::ConfigError for bad files and
 // InputError for data that cannot give a model; never writes anything.
-vision::StereoModel solve(const SolveRequest& req);
+vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes = nullptr);
 
 // The true rig as a refined model: the oracle of the accuracy report.
 vision::StereoModel oracle_model(const vision::StereoRig& rig);
 config::DistortionPair true_distortion(const vision::StereoRig& rig);
 
-// Fills the holdout figures of `model` from `holdout` samples.
-void set_holdout_figures(vision::StereoModel& model, const std::vector<vision::CalibrationSample>& holdout);
+// Fills the holdout figures of `model` from `holdout` samples (their FK
+// positions corrected by the surveyed arm error when there is one).
+void set_holdout_figures(vision::StereoModel& model, const std::vector<vision::CalibrationSample>& holdout,
+                         const std::optional<vision::ArmPolynomial>& arm = std::nullopt);
 
 }  // namespace tdh::calib

@@ -250,8 +250,8 @@ int run_report(const Options& o) {
      << "- **Noise**: pixel noise sigma " << noise.get<double>("pixel_sigma_px") << " px, encoder resolution "
      << noise.get<double>("encoder_theta_resolution_rad") * 1e6 << " urad / "
      << noise.get<double>("encoder_d2_resolution_m") * 1e3 << " mm, timing jitter "
-     << noise.get<double>("timing_jitter_s") * 1e3 << " ms, arm sag up to "
-     << noise.get<double>("arm_sag_max_drop_m") * 1e3 << " mm, wrong detections "
+     << noise.get<double>("timing_jitter_s") * 1e3 << " ms, arm error up to "
+     << noise.child("arm_error").get<double>("size_m") * 1e3 << " mm (" << noise.child("arm_error").get<std::string>("shape") << "), wrong detections "
      << noise.get<double>("outlier_fraction") * 100.0 << " %; lens k1 = "
      << noise.get_doubles("k1", 2)[0] << " (left), " << noise.get_doubles("k1", 2)[1] << " (right).\n"
      << "- **Models**: DLT (11 parameters per camera) and SDLT (18 parameters), each without (NLDC) and with (WLDC) "
@@ -288,7 +288,7 @@ int run_report(const Options& o) {
       md << (mi ? ", " : " ") << models[mi].label << " " << buf;
     }
     md << ".";
-    const double sag_m = noise.get<double>("arm_sag_max_drop_m");
+    const double sag_m = noise.child("arm_error").get<double>("size_m");
     if (sag_m > 0.0) {
       md << " The calibration positions come from the nominal forward kinematics while the arm really sags by up "
          << "to " << cm(sag_m, 1) << " cm (thesis 6.1.5). The linear models fit that bias into their matrices and "
@@ -423,6 +423,10 @@ int run_report(const Options& o) {
      << "MAE = mean absolute error, MAXE = maximum error. The refined model and the oracle carry their own "
      << "distortion, so they have one column per area.\n\n";
 
+  md << "The arm's error need not be a sag linear in the retraction: [arm_error.md](arm_error.md) (written by "
+     << "`tdh-calib study`) sets every candidate against the oracle for each arm-error shape of the simulator, "
+     << "without a survey (the model `tdh-calib solve --method auto` chooses) and with surveyed reference "
+     << "points (`--reference`).\n\n";
   md << "## Figures\n\n";
   for (std::size_t ai = 0; ai < areas.size(); ++ai) {
     md << "### " << areas[ai].name << " (" << size_cm(areas[ai]) << ")\n\n"

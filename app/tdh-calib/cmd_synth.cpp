@@ -3,6 +3,8 @@
 //   tdh-calib synth --scenario config/scenarios/default.yaml --out DIR [noise options]
 // Writes into DIR:
 //   calib.csv, holdout.csv   the in-situ LED sweep (thesis 5.1.2: 4500 + 3000 points)
+//   reference.csv            surveyed reference points (thesis 6.2.2): the tool at the
+//                            reference poses, x0,y0,z0 as surveyed, with d2 and theta3
 //   val_<area>.csv           one per validation area (thesis 5.2, R1/R2/R3)
 //   dist.yaml                the true lens distortion (the "measured" one of thesis 3.7)
 //   truth.yaml               the true rig as a refined model (the oracle)
@@ -27,19 +29,21 @@ struct Options {
   std::string scenario, out;
   std::optional<std::uint64_t> seed;
   std::optional<double> pixel_sigma_px, outliers, edge_distortion_px;
-  std::optional<int> samples, holdout, validation_samples;
+  std::optional<int> samples, holdout, validation_samples, reference_poses;
+  std::optional<std::string> arm_error;
+  std::optional<double> arm_error_size_m;
   bool no_quantisation = false, no_arm_sag = false, no_jitter = false, ideal = false;
 };
 
-const std::vector<std::string> kExtraColumns{"true_x0", "true_y0",   "true_z0",     "true_theta1",
-                                             "led",     "outlier_l", "outlier_r"};
+const std::vector<std::string> kExtraColumns{"theta3", "true_x0",   "true_y0",   "true_z0",
+                                             "true_theta1", "led", "outlier_l", "outlier_r"};
 
 std::string csv(const std::vector<tdh::sim::SynthRow>& rows) {
   std::string out = tdh::config::samples_csv_header(kExtraColumns);
   out.reserve(rows.size() * 220);
   for (const auto& r : rows) {
     tdh::config::append_sample_row(out, {r.p0, r.theta1_rad, r.left_px, r.right_px, r.d2_m},
-                                   {r.true_p0.x(), r.true_p0.y(), r.true_p0.z(), r.true_theta1_rad,
+                                   {r.theta3_rad, r.true_p0.x(), r.true_p0.y(), r.true_p0.z(), r.true_theta1_rad,
                                     static_cast<double>(r.led), r.outlier_left ? 1.0 : 0.0,
                                     r.outlier_right ? 1.0 : 0.0});
   }
@@ -62,13 +66,16 @@ std::string manifest(const Options& o, const tdh::sim::World& w, std::uint64_t s
      << "  timing_jitter_s: " << n.timing_jitter_s << "\n"
      << "  outlier_fraction: " << n.outlier_fraction << "\n"
      << "  outlier_px: [" << n.outlier_min_px << ", " << n.outlier_max_px << "]\n"
-     << "  arm_sag_max_drop_m: " << (n.arm_sag ? w.robot.sag.max_drop_m : 0.0) << "\n"
+     << "  arm_error: {shape: " << tdh::sim::to_string(w.robot.arm_error.shape)
+     << ", size_m: " << (n.arm_sag ? w.robot.arm_error.size_m : 0.0) << "}\n"
      << "  arm_sag_reference_d2_m: " << w.robot.geometry.limits.d2_max_m << "\n"
      << "  k1: [" << w.rig.left.dist.k1 << ", " << w.rig.right.dist.k1 << "]\n"
      << "  k2: [" << w.rig.left.dist.k2 << ", " << w.rig.right.dist.k2 << "]\n"
      << "calibration: {file: calib.csv, rows: " << d.calib.size() << ", leds: " << w.tool.led_heights_m.size()
      << "}\n"
      << "holdout: {file: holdout.csv, rows: " << d.holdout.size() << "}\n"
+     << "reference: {file: reference.csv, rows: " << d.reference.size() << ", poses: " << w.sweep.reference_poses
+     << ", survey_sigma_m: " << w.sweep.survey_sigma_m << "}\n"
      << "validation:\n"
      << "  led_height_m: " << w.validation.led_height_m << "\n"
      << "  theta1_rad: [" << w.validation.theta1_rad[0] << ", " << w.validation.theta1_rad[1] << "]\n"
@@ -100,6 +107,15 @@ int run_synth(const Options& o) {
   if (o.samples) w.sweep.samples = *o.samples;
   if (o.holdout) w.sweep.holdout_samples = *o.holdout;
   if (o.validation_samples) w.validation.samples_per_area = *o.validation_samples;
+  if (o.reference_poses) w.sweep.reference_poses = *o.reference_poses;
+  if (o.arm_error) {
+    for (auto s : {tdh::sim::ArmErrorShape::sag_retraction, tdh::sim::ArmErrorShape::reach,
+                   tdh::sim::ArmErrorShape::quadratic_d2, tdh::sim::ArmErrorShape::twist_theta3,
+                   tdh::sim::ArmErrorShape::backlash_d2}) {
+      if (*o.arm_error == tdh::sim::to_string(s)) w.robot.arm_error.shape = s;
+    }
+  }
+  if (o.arm_error_size_m) w.robot.arm_error.size_m = *o.arm_error_size_m;
   if (o.edge_distortion_px) {
     // Same corner shift for both lenses; k2 = 0 keeps the profile simple.
     for (auto* cam : {&w.rig_spec.left, &w.rig_spec.right}) cam->dist = {0.0, 0.0};
@@ -118,6 +134,7 @@ int run_synth(const Options& o) {
   const fs::path dir(o.out);
   tdh::config::write_file_atomic((dir / "calib.csv").string(), csv(data.calib));
   tdh::config::write_file_atomic((dir / "holdout.csv").string(), csv(data.holdout));
+  tdh::config::write_file_atomic((dir / "reference.csv").string(), csv(data.reference));
   for (const auto& area : data.validation) {
     tdh::config::write_file_atomic((dir / ("val_" + area.name + ".csv")).string(), csv(area.rows));
   }
@@ -125,7 +142,7 @@ int run_synth(const Options& o) {
   tdh::config::save_model((dir / "truth.yaml").string(), tdh::calib::oracle_model(w.rig));
   tdh::config::write_file_atomic((dir / "data.yaml").string(), manifest(o, w, seed, data));
   std::cout << "wrote " << o.out << ": calib.csv (" << data.calib.size() << " rows), holdout.csv ("
-            << data.holdout.size() << ")";
+            << data.holdout.size() << "), reference.csv (" << data.reference.size() << ")";
   for (const auto& area : data.validation) std::cout << ", val_" << area.name << ".csv (" << area.rows.size() << ")";
   std::cout << ", dist.yaml, truth.yaml, data.yaml";
   if (data.dropped > 0) std::cout << "; " << data.dropped << " LED projections fell outside an image";
@@ -154,6 +171,12 @@ const tdh::app::Subcommand reg{
       sub.add_flag("--ideal", o->ideal, "switch every noise source off (then re-enable with the options above)");
       sub.add_option("--samples", o->samples, "calibration rows (LED detections)")->check(CLI::Range(6, 1000000));
       sub.add_option("--holdout", o->holdout, "holdout rows")->check(CLI::Range(0, 1000000));
+      sub.add_option("--reference-poses", o->reference_poses, "surveyed reference poses (4 LEDs each)")
+          ->check(CLI::Range(0, 400));
+      sub.add_option("--arm-error", o->arm_error, "arm error shape (replaces the scenario's)")
+          ->check(CLI::IsMember({"sag_retraction", "reach", "quadratic_d2", "twist_theta3", "backlash_d2"}));
+      sub.add_option("--arm-error-size", o->arm_error_size_m, "arm error size, m (replaces the scenario's)")
+          ->check(CLI::Range(0.0, 0.2));
       sub.add_option("--validation-samples", o->validation_samples, "rows per validation area")
           ->check(CLI::Range(1, 1000000));
       return [o] { return run_synth(*o); };

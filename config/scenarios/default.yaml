@@ -49,6 +49,8 @@ calibration:
   theta3_deg: [-112.5, -67.5]     # 45 deg sector
   samples: 4500
   holdout_samples: 3000
+  reference_poses: 8              # surveyed reference points (thesis 6.2.2), 4 LEDs each
+  survey_sigma_m: 0.0005          # a total station at 2-3 m: 0.5 mm per coordinate
 
 validation:
   led_height_m: 0.085

@@ -152,7 +152,9 @@ std::string read_file_or_fail(const std::string& path) {
 
 }  // namespace
 
-std::string format_model(const vision::StereoModel& m) {
+std::string format_model(const vision::StereoModel& m) { return format_model(m, ModelNotes{}); }
+
+std::string format_model(const vision::StereoModel& m, const ModelNotes& notes) {
   std::ostringstream os;
   os << "# TDH Vision stereo model (thesis chapter 3). Written by tdh-calib; numbers have\n"
      << "# 17 significant digits so the model reloads bit-exactly.\n";
@@ -197,6 +199,28 @@ std::string format_model(const vision::StereoModel& m) {
       }
       break;
   }
+  if (notes.arm_poly) {
+    // The arm error fitted to surveyed reference points (thesis 6.2.2): the
+    // sweep's positions were corrected by it (inverse_compensated() gives
+    // the set-points that apply it).
+    const auto& a = *notes.arm_poly;
+    os << "arm_polynomial:\n"
+       << "  order: " << a.order << "\n"
+       << "  d2_mid_m: " << num(a.d2_mid_m) << "\n  d2_half_m: " << num(a.d2_half_m) << "\n"
+       << "  lateral_mid_m: " << num(a.lateral_mid_m) << "\n  lateral_half_m: " << num(a.lateral_half_m) << "\n"
+       << "  coefficients_m:\n";
+    for (const auto& c : a.coeffs) os << "    - [" << num(c.x()) << ", " << num(c.y()) << ", " << num(c.z()) << "]\n";
+    os << "  lean_per_m: [" << num(a.lean_per_m.x()) << ", " << num(a.lean_per_m.y()) << "]\n"
+       << "  poses: " << a.poses << "\n  points: " << a.points << "\n"
+       << "  fit_rms_m: " << num(a.fit_rms_m) << "\n"
+       << "  reference_mae_m: " << num(a.reference_mae_m) << "\n"
+       << "  reference_max_m: " << num(a.reference_max_m) << "\n";
+  }
+  if (!notes.choice.empty()) {
+    os << "choice:\n  candidate: " << notes.choice << "\n  reason: \"";
+    for (char c : notes.choice_reason) os << (c == '"' || c == '\\' ? '\'' : c);
+    os << "\"\n";
+  }
   if (m.method != vision::ModelMethod::refined && (m.correction_left || m.correction_right)) {
     os << "distortion_correction:\n";
     if (m.correction_left) {
@@ -211,6 +235,65 @@ std::string format_model(const vision::StereoModel& m) {
   return os.str();
 }
 
+namespace {
+
+ModelNotes read_notes(const YamlReader& root) {
+  ModelNotes notes;
+  if (auto ap = root.optional_child("arm_polynomial")) {
+    ap->reject_unknown_keys({"order", "d2_mid_m", "d2_half_m", "lateral_mid_m", "lateral_half_m", "coefficients_m",
+                             "lean_per_m", "poses", "points", "fit_rms_m", "reference_mae_m", "reference_max_m"});
+    vision::ArmPolynomial a;
+    a.order = ap->get<int>("order", {0, 2});
+    a.d2_mid_m = ap->get<double>("d2_mid_m", {-100.0, 100.0});
+    a.d2_half_m = ap->get<double>("d2_half_m", {1e-6, 100.0});
+    a.lateral_mid_m = ap->get<double>("lateral_mid_m", {-100.0, 100.0});
+    a.lateral_half_m = ap->get<double>("lateral_half_m", {1e-6, 100.0});
+    const auto terms = static_cast<std::size_t>(vision::ArmPolynomial::terms(a.order));
+    const auto rows = ap->sequence("coefficients_m");
+    if (rows.size() != terms) {
+      ap->fail("coefficients_m", "expected " + std::to_string(terms) + " coefficient triples for order " +
+                                     std::to_string(a.order));
+    }
+    for (const auto& row : rows) {
+      if (!row.node().IsSequence() || row.node().size() != 3) {
+        ap->fail("coefficients_m", "each coefficient is [x, y, z] in metres");
+      }
+      vision::Vec3 c;
+      for (int i = 0; i < 3; ++i) {
+        double x = 0.0;
+        if (!YAML::convert<double>::decode(row.node()[static_cast<std::size_t>(i)], x) || !(std::abs(x) < 1.0)) {
+          // An arm error of a metre is not an arm error but a wrong file.
+          ap->fail("coefficients_m", "each coefficient is a number of metres within +-1 m");
+        }
+        c(i) = x;
+      }
+      a.coeffs.push_back(c);
+    }
+    const auto lean = ap->get_doubles("lean_per_m", 2);
+    a.lean_per_m = {lean[0], lean[1]};
+    a.poses = ap->get_or<int>("poses", 0, {0, 100000});
+    a.points = ap->get_or<long>("points", 0, {0, 1e9});
+    a.fit_rms_m = ap->get_or<double>("fit_rms_m", 0.0, {0.0, 10.0});
+    a.reference_mae_m = ap->get_or<double>("reference_mae_m", 0.0, {0.0, 10.0});
+    a.reference_max_m = ap->get_or<double>("reference_max_m", 0.0, {0.0, 10.0});
+    notes.arm_poly = a;
+  }
+  if (auto ch = root.optional_child("choice")) {
+    ch->reject_unknown_keys({"candidate", "reason"});
+    notes.choice = ch->get<std::string>("candidate");
+    notes.choice_reason = ch->get_or<std::string>("reason", "");
+  }
+  return notes;
+}
+
+}  // namespace
+
+ModelNotes parse_model_notes(const std::string& text, const std::string& name) {
+  return read_notes(YamlReader::load_string(text, name));
+}
+
+ModelNotes load_model_notes(const std::string& path) { return parse_model_notes(read_file_or_fail(path), path); }
+
 vision::StereoModel parse_model(const std::string& text, const std::string& name) {
   const YamlReader root = YamlReader::load_string(text, name);
   const int format = root.get<int>("format");
@@ -223,7 +306,9 @@ vision::StereoModel parse_model(const std::string& text, const std::string& name
   m.method = *vision::model_method_from_string(method);
   // Only the section of the model's own method may be present: a `dlt:`
   // block in an sdlt file is a mistake, not something to ignore silently.
-  root.reject_unknown_keys({"format", "method", "image", "figures", method, "distortion_correction"});
+  root.reject_unknown_keys(
+      {"format", "method", "image", "figures", method, "distortion_correction", "arm_polynomial", "choice"});
+  read_notes(root);  // validated here too, so a model file is refused whole or read whole
 
   const YamlReader img = root.child("image");
   img.reject_unknown_keys({"width", "height"});
@@ -298,8 +383,10 @@ vision::StereoModel parse_model(const std::string& text, const std::string& name
 
 vision::StereoModel load_model(const std::string& path) { return parse_model(read_file_or_fail(path), path); }
 
-void save_model(const std::string& path, const vision::StereoModel& model) {
-  const std::string text = format_model(model);
+void save_model(const std::string& path, const vision::StereoModel& model) { save_model(path, model, ModelNotes{}); }
+
+void save_model(const std::string& path, const vision::StereoModel& model, const ModelNotes& notes) {
+  const std::string text = format_model(model, notes);
   // Never write a model this build would refuse to load.
   parse_model(text, path);
   write_file_atomic(path, text);

@@ -78,10 +78,12 @@ SamplesCsvReader::SamplesCsvReader(std::string file) : file_(std::move(file)), i
     }
     index_[c] = *found;
   }
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    if (names[i] != kD2Column) continue;
-    if (d2_index_) throw ConfigError(file_, line_ref(line_), "column '" + std::string(kD2Column) + "' appears twice");
-    d2_index_ = i;
+  for (auto [name, index] : {std::pair{kD2Column, &d2_index_}, std::pair{kTheta3Column, &theta3_index_}}) {
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (names[i] != name) continue;
+      if (*index) throw ConfigError(file_, line_ref(line_), "column '" + std::string(name) + "' appears twice");
+      *index = i;
+    }
   }
 }
 
@@ -124,6 +126,7 @@ std::optional<SampleRow> SamplesCsvReader::next() {
   SampleRow row;
   // d2 may be empty: a row whose radial joint is unknown (a validation target).
   if (d2_index_ && !fields[*d2_index_].empty()) row.d2_m = number(fields[*d2_index_], kD2Column);
+  if (theta3_index_ && !fields[*theta3_index_].empty()) row.theta3_rad = number(fields[*theta3_index_], kTheta3Column);
   ++rows_;
   row.p0 = {v[0], v[1], v[2]};
   row.theta1_rad = v[3];
@@ -170,7 +173,7 @@ void append_sample_row(std::string& out, const SampleRow& row, const std::vector
   if (std::isfinite(row.d2_m)) append_double(out, row.d2_m);
   for (double e : extra) {
     out += ',';
-    append_double(out, e);
+    if (!std::isnan(e)) append_double(out, e);  // unknown: an empty field, like d2
   }
   out += '\n';
 }

@@ -88,7 +88,7 @@ Outcome run(const sim::World& w, const std::string& label, vision::RefineOptions
   EXPECT_TRUE(refined.ok()) << refined.reason;
   if (refined.model.arm_sag) {
     const auto& lim = w.robot.geometry.limits;
-    const double true_per_m = w.noise.arm_sag ? w.robot.sag.max_drop_m / (lim.d2_max_m - lim.d2_min_m) : 0.0;
+    const double true_per_m = w.noise.arm_sag ? w.robot.arm_error.size_m / (lim.d2_max_m - lim.d2_min_m) : 0.0;
     std::printf("\n%s: arm sag estimated %.3f mm/m of retraction (true %.3f mm/m)", label.c_str(),
                 refined.model.arm_sag->drop_per_m * 1000.0, true_per_m * 1000.0);
   }

@@ -68,6 +68,7 @@ TEST_F(SamplesCsv, TheOptionalD2ColumnRoundTripsAndMayBeEmpty) {
   ASSERT_EQ(back.size(), 2u);
   EXPECT_EQ(back[0].d2_m, known.d2_m);
   EXPECT_TRUE(std::isnan(back[1].d2_m));
+  EXPECT_TRUE(std::isnan(back[0].theta3_rad));  // no theta3 column
   // Files without the column (older tools, other people's) still read.
   const auto old = read_samples(write("old.csv", "x0,y0,z0,theta1,xl,yl,xr,yr\n0,1.5,0,0,1,2,3,4\n"));
   ASSERT_EQ(old.size(), 1u);
@@ -76,6 +77,19 @@ TEST_F(SamplesCsv, TheOptionalD2ColumnRoundTripsAndMayBeEmpty) {
                 .find("line 2: column 'd2': expected a number, got 'far'"),
             std::string::npos);
   EXPECT_NE(error_of("x0,y0,z0,theta1,xl,yl,xr,yr,d2\n0,1.5,0,0,1,2,3,4,nan\n").find("column 'd2'"),
+            std::string::npos);
+}
+
+// theta3 (the surveyed reference points need it) is read when a writer adds
+// it as an extra column, as the service's calibration CSVs do.
+TEST_F(SamplesCsv, TheThetaThreeColumnIsReadWhenPresent) {
+  std::string text = samples_csv_header({"theta3"});
+  append_sample_row(text, {{0.1, 1.7, 0.085}, 0.0, {1, 2}, {3, 4}, 0.9}, {-1.2345678901234567});
+  const auto back = read_samples(write("t3.csv", text));
+  ASSERT_EQ(back.size(), 1u);
+  EXPECT_EQ(back[0].theta3_rad, -1.2345678901234567);
+  EXPECT_NE(error_of("x0,y0,z0,theta1,xl,yl,xr,yr,d2,theta3\n0,1.5,0,0,1,2,3,4,0.5,-pi/2\n")
+                .find("line 2: column 'theta3': expected a number, got '-pi/2'"),
             std::string::npos);
 }
 

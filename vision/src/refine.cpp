@@ -196,6 +196,8 @@ struct JointOutcome {
   std::string reason;
   std::vector<CameraRefinement> cams;
   Eigen::VectorXd sag;  // drop_per_m when order is 1
+  double sag_sigma = 0.0;        // its standard error
+  double sag_correlation = 0.0;  // its multiple correlation with the cameras' parameters
 };
 
 void sag_points(std::span<const Vec3> p1, const SagTerms& st, const Eigen::VectorXd& c, std::vector<Vec3>& out) {
@@ -245,6 +247,39 @@ JointOutcome refine_joint(const std::vector<PinholeCamera>& initial, std::span<c
   };
   Eigen::MatrixXd A(N, N);
   Eigen::VectorXd g(N);
+  // Normal equations of the IRLS step, point by point: each residual
+  // weighted by the Cauchy weight of its camera's scale.
+  auto normal_equations = [&]() {
+    A.setZero();
+    g.setZero();
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t v = 0; v < views; ++v) {
+        Vec2 pred;
+        Jacobian2x12 J;
+        if (!reprojection_jacobian(cams[v], pts[i], &pred, &J)) continue;
+        if (!opt.estimate_k2) J.col(5).setZero();
+        const Vec2 r = pred - obs[v][i];
+        const double w = cauchy_weight(r.squaredNorm(), c2[v]);
+        const auto b = static_cast<Eigen::Index>(kParams * v);
+        A.block<kParams, kParams>(b, b).noalias() += w * J.transpose() * J;
+        g.segment<kParams>(b).noalias() += w * J.transpose() * r;
+        if (K > 0) {
+          // d pred / d p1 = d pred / d t R (pc = R p1 + t).
+          const Eigen::MatrixXd Jc = J.block<2, 3>(0, 9) * cams[v].R * st.dir[i] * st.u[i];
+          const Eigen::Index s0 = N - K;
+          A.block(b, s0, kParams, K).noalias() += w * J.transpose() * Jc;
+          A.block(s0, s0, K, K).noalias() += w * Jc.transpose() * Jc;
+          g.tail(K).noalias() += w * Jc.transpose() * r;
+        }
+      }
+    }
+    A.triangularView<Eigen::StrictlyLower>() = A.transpose();
+    if (!opt.estimate_k2) {
+      for (std::size_t v = 0; v < views; ++v) {
+        A(static_cast<Eigen::Index>(kParams * v + 5), static_cast<Eigen::Index>(kParams * v + 5)) = 1.0;
+      }
+    }
+  };
   int total_it = 0;
   for (int round = 0; round < opt.robust_rounds; ++round) {
     for (std::size_t v = 0; v < views; ++v) c2[v] = std::pow(opt.cauchy_c_sigmas * scale[v], 2);
@@ -252,35 +287,7 @@ JointOutcome refine_joint(const std::vector<PinholeCamera>& initial, std::span<c
     double lambda = 1e-3;
     for (int it = 0; it < opt.max_iterations; ++it) {
       ++total_it;
-      // Normal equations of the IRLS step, point by point: each residual
-      // weighted by the Cauchy weight of its camera's scale.
-      A.setZero();
-      g.setZero();
-      for (std::size_t i = 0; i < n; ++i) {
-        for (std::size_t v = 0; v < views; ++v) {
-          Vec2 pred;
-          Jacobian2x12 J;
-          if (!reprojection_jacobian(cams[v], pts[i], &pred, &J)) continue;
-          if (!opt.estimate_k2) J.col(5).setZero();
-          const Vec2 r = pred - obs[v][i];
-          const double w = cauchy_weight(r.squaredNorm(), c2[v]);
-          const auto b = static_cast<Eigen::Index>(kParams * v);
-          A.block<kParams, kParams>(b, b).noalias() += w * J.transpose() * J;
-          g.segment<kParams>(b).noalias() += w * J.transpose() * r;
-          if (K > 0) {
-            // d pred / d p1 = d pred / d t R (pc = R p1 + t).
-            const Eigen::MatrixXd Jc = J.block<2, 3>(0, 9) * cams[v].R * st.dir[i] * st.u[i];
-            const Eigen::Index s0 = N - K;
-            A.block(b, s0, kParams, K).noalias() += w * J.transpose() * Jc;
-            A.block(s0, s0, K, K).noalias() += w * Jc.transpose() * Jc;
-            g.tail(K).noalias() += w * Jc.transpose() * r;
-          }
-        }
-      }
-      A.triangularView<Eigen::StrictlyLower>() = A.transpose();
-      if (!opt.estimate_k2) {
-        for (std::size_t v = 0; v < views; ++v) A(static_cast<Eigen::Index>(kParams * v + 5), static_cast<Eigen::Index>(kParams * v + 5)) = 1.0;
-      }
+      normal_equations();
       bool accepted = false;
       while (lambda < 1e12) {
         // Marquardt's damping on the diagonal: scale-invariant across the
@@ -322,6 +329,22 @@ JointOutcome refine_joint(const std::vector<PinholeCamera>& initial, std::span<c
     for (std::size_t v = 0; v < views; ++v) scale[v] = scale_from(res[v], opt.min_scale_px);
   }
   out.sag = sag;
+  if (K > 0) {
+    // How well the data determine the arm term at the solution: its standard
+    // error (Gauss-Newton covariance, scaled by the robust pixel scale) and
+    // its multiple correlation with the cameras' parameters. A term the
+    // cameras' pose can mimic (correlation near 1) is not measured by the
+    // images, whatever it comes out as.
+    for (std::size_t v = 0; v < views; ++v) c2[v] = std::pow(opt.cauchy_c_sigmas * scale[v], 2);
+    normal_equations();
+    double s2 = 0.0;
+    for (std::size_t v = 0; v < views; ++v) s2 += scale[v] * scale[v] / static_cast<double>(views);
+    const Eigen::MatrixXd cov = A.ldlt().solve(Eigen::MatrixXd::Identity(N, N));
+    const Eigen::Index s0 = N - K;
+    out.sag_sigma = std::sqrt(std::max(cov(s0, s0), 0.0) * s2);
+    const double vif = A(s0, s0) * cov(s0, s0);
+    out.sag_correlation = vif > 1.0 ? std::sqrt(1.0 - 1.0 / vif) : 0.0;
+  }
   for (std::size_t v = 0; v < views; ++v) {
     CameraRefinement& cr = out.cams[v];
     cr.iterations = total_it;
@@ -418,6 +441,8 @@ RefineResult refine_stereo(const StereoModel& dlt_model, std::span<const Calibra
   if (sag) {
     sag->drop_per_m = j.sag(0);
     m.arm_sag = sag;
+    out.arm_sag_sigma_per_m = j.sag_sigma;
+    out.arm_sag_correlation = j.sag_correlation;
   }
   m.figures.samples = static_cast<long>(samples.size());
   // A sample is kept when both of its detections are inliers.

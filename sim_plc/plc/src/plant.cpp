@@ -1,5 +1,7 @@
 #include "tdh/sim/plc/plant.hpp"
 
+#include <cmath>
+
 namespace tdh::sim::plc {
 
 const char* to_string(GripperState g) {
@@ -16,9 +18,13 @@ Plant::Plant(const World& world, PipesScenario pipes, PlantConfig cfg, const Joi
     : world_(world), pipes_(std::move(pipes), seed), cfg_(cfg), motion_(world.robot, start) {}
 
 Vec3 Plant::true_gripper() const {
+  return true_tool_point(0.0);
+}
+
+Vec3 Plant::true_tool_point(double height_m) const {
   RobotSpec r = world_.robot;
-  if (!world_.noise.arm_sag) r.sag.max_drop_m = 0.0;
-  return true_gripper_point(r, motion_.position());
+  if (!world_.noise.arm_sag) r.arm_error.size_m = 0.0;
+  return sim::true_tool_point(r, motion_.position(), height_m, d2_direction_);
 }
 
 void Plant::close_gripper(double t_s) {
@@ -43,6 +49,9 @@ std::optional<GrabOutcome> Plant::take_grab_outcome() {
 }
 
 void Plant::step(double t_s, double /*dt_s*/) {
+  // The radial drive's play (backlash_d2) sides with the last real motion.
+  const double v = motion_.velocity().d2_m;
+  if (std::abs(v) > 1e-6) d2_direction_ = v > 0.0 ? 1.0 : -1.0;
   if (gripper_ == GripperState::closing && t_s >= gripper_done_s_) {
     gripper_ = GripperState::closed;
     // The jaws meet the pipe at the instant they shut: judge the catch from
@@ -67,7 +76,7 @@ WorldState Plant::state(double t_s) const {
   s.led_tool_mounted = led_mounted_;
   s.leds_on = leds_on_ && led_mounted_;
   if (led_mounted_) {
-    for (double h : world_.tool.led_heights_m) s.true_led_points_m.push_back(s.true_gripper_p0 + Vec3(0, 0, h));
+    for (double h : world_.tool.led_heights_m) s.true_led_points_m.push_back(true_tool_point(h));
   }
   if (pipes_.has_current()) s.pipes.push_back(pipes_.state_at(t_s));
   s.racked = pipes_.racked();

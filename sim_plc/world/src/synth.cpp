@@ -41,6 +41,7 @@ class Noise {
   }
 
   double uniform(double lo, double hi) { return lo + uniform_(rng_) * (hi - lo); }
+  double normal() { return normal_(rng_); }
 
  private:
   NoiseSpec spec_;
@@ -81,7 +82,7 @@ void sweep_raster(const World& w, const SynthOptions& opt, int rows_wanted, doub
   const auto& s = w.sweep;
   const NoiseSpec& ns = w.noise;
   RobotSpec true_robot = w.robot;
-  if (!ns.arm_sag) true_robot.sag.max_drop_m = 0.0;
+  if (!ns.arm_sag) true_robot.arm_error.size_m = 0.0;
   const std::size_t first = out.size();
   int frame = 0;
   for (int i = 0; i < n_d2 && frame < frames; ++i) {
@@ -112,6 +113,7 @@ void sweep_raster(const World& w, const SynthOptions& opt, int rows_wanted, doub
         row.p0 = nominal[static_cast<std::size_t>(led)];
         row.theta1_rad = q_encoder.theta1_rad;
         row.d2_m = q_encoder.d2_m;
+        row.theta3_rad = q_encoder.theta3_rad;
         row.true_p0 = truth[static_cast<std::size_t>(led)];
         row.true_theta1_rad = q_capture.theta1_rad;
         row.led = led;
@@ -156,6 +158,48 @@ SynthArea validation_area(const World& w, const SynthOptions& opt, const Validat
   return out;
 }
 
+// The surveyed reference points: the robot stops at each taught pose (no
+// motion blur, no timing error), the box records pixels and encoders, and
+// every LED's position is surveyed with the survey's noise. The radial joint
+// reaches each pose from the previous one, which sets the backlash's side.
+void reference_points(const World& w, Noise& noise, std::vector<SynthRow>& out, long& dropped) {
+  const NoiseSpec& ns = w.noise;
+  RobotSpec true_robot = w.robot;
+  if (!ns.arm_sag) true_robot.arm_error.size_m = 0.0;
+  const double sigma = w.sweep.survey_sigma_m;
+  double last_d2 = w.sweep.d2_m[0];  // the robot comes from the sweep's start
+  for (const Joints& q : reference_poses(w.sweep)) {
+    const double direction = q.d2_m >= last_d2 ? 1.0 : -1.0;
+    last_d2 = q.d2_m;
+    const Joints q_encoder{quantise(q.theta1_rad, ns.encoder_theta_resolution_rad),
+                           quantise(q.d2_m, ns.encoder_d2_resolution_m),
+                           quantise(q.theta3_rad, ns.encoder_theta_resolution_rad)};
+    const auto truth = true_led_points(true_robot, w.tool, q, direction);
+    for (std::size_t led = 0; led < truth.size(); ++led) {
+      const Projected px = project_both(w, q.theta1_rad, truth[led], 0.0);
+      if (!px.visible) {
+        ++dropped;
+        continue;
+      }
+      SynthRow row;
+      row.p0 = truth[led];
+      if (sigma > 0.0) {
+        const double ex = noise.normal(), ey = noise.normal(), ez = noise.normal();
+        row.p0 += Vec3(ex, ey, ez) * sigma;
+      }
+      row.theta1_rad = q_encoder.theta1_rad;
+      row.d2_m = q_encoder.d2_m;
+      row.theta3_rad = q_encoder.theta3_rad;
+      row.true_p0 = truth[led];
+      row.true_theta1_rad = q.theta1_rad;
+      row.led = static_cast<int>(led);
+      row.left_px = noise.detect(px.left, false, row.outlier_left);
+      row.right_px = noise.detect(px.right, false, row.outlier_right);
+      out.push_back(row);
+    }
+  }
+}
+
 }  // namespace
 
 SynthData synthesize(const World& world, const SynthOptions& options) {
@@ -169,6 +213,9 @@ SynthData synthesize(const World& world, const SynthOptions& options) {
     Noise n(world.noise, options.seed, stream++);
     data.validation.push_back(validation_area(world, options, area, n));
   }
+  // Its own stream, after the areas': the other sets do not change with it.
+  Noise survey_noise(world.noise, options.seed, 1000);
+  reference_points(world, survey_noise, data.reference, data.dropped);
   return data;
 }
 

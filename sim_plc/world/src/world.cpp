@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 
 namespace tdh::sim {
@@ -76,15 +77,50 @@ vision::StereoRig build_rig(const RigSpec& spec) {
   return rig;
 }
 
-Vec3 true_gripper_point(const RobotSpec& robot, const Joints& q) {
-  Vec3 p = vision::forward(robot.geometry, q);
+const char* to_string(ArmErrorShape s) {
+  switch (s) {
+    case ArmErrorShape::sag_retraction: return "sag_retraction";
+    case ArmErrorShape::reach: return "reach";
+    case ArmErrorShape::quadratic_d2: return "quadratic_d2";
+    case ArmErrorShape::twist_theta3: return "twist_theta3";
+    case ArmErrorShape::backlash_d2: return "backlash_d2";
+  }
+  return "?";
+}
+
+Vec3 true_tool_point(const RobotSpec& robot, const Joints& q, double height_m, double d2_direction) {
   const auto& lim = robot.geometry.limits;
   const double span = lim.d2_max_m - lim.d2_min_m;
-  if (robot.sag.max_drop_m != 0.0 && span > 0.0) {
-    const double retracted = std::clamp((lim.d2_max_m - q.d2_m) / span, 0.0, 1.0);
-    p.z() -= robot.sag.max_drop_m * retracted;
+  const ArmError& e = robot.arm_error;
+  Joints qt = q;
+  if (e.shape == ArmErrorShape::backlash_d2 && !e.none()) qt.d2_m -= 0.5 * e.size_m * (d2_direction < 0.0 ? -1.0 : 1.0);
+  Vec3 p = vision::forward(robot.geometry, qt) + Vec3(0.0, 0.0, height_m);
+  if (e.none() || !(span > 0.0)) return p;
+  const double retracted = std::clamp((lim.d2_max_m - q.d2_m) / span, 0.0, 1.0);
+  switch (e.shape) {
+    case ArmErrorShape::sag_retraction: p.z() -= e.size_m * retracted; break;
+    case ArmErrorShape::quadratic_d2: p.z() -= e.size_m * retracted * retracted; break;
+    case ArmErrorShape::reach: {
+      const double reach0 = lim.d2_min_m + robot.geometry.a3_m;  // straight ahead, fully retracted
+      const Vec3 g = vision::forward(robot.geometry, q);
+      p.z() -= e.size_m * (std::hypot(g.x(), g.y()) - reach0) / span;
+      break;
+    }
+    case ArmErrorShape::twist_theta3: {
+      // Torsion about the arm's axis u = (cos(t1 - t3), sin(t1 - t3), 0): the
+      // bar leans towards n = (-sin(t1 - t3), cos(t1 - t3), 0).
+      const double psi = (e.size_m / 1.0) * (q.theta3_rad + M_PI / 2.0) / (M_PI / 4.0);
+      const double a = q.theta1_rad - q.theta3_rad;
+      p += height_m * (std::sin(psi) * Vec3(-std::sin(a), std::cos(a), 0.0) + (std::cos(psi) - 1.0) * Vec3::UnitZ());
+      break;
+    }
+    case ArmErrorShape::backlash_d2: break;
   }
   return p;
+}
+
+Vec3 true_gripper_point(const RobotSpec& robot, const Joints& q, double d2_direction) {
+  return true_tool_point(robot, q, 0.0, d2_direction);
 }
 
 std::vector<Vec3> nominal_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q) {
@@ -94,10 +130,36 @@ std::vector<Vec3> nominal_led_points(const RobotSpec& robot, const LedTool& tool
   return out;
 }
 
-std::vector<Vec3> true_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q) {
-  const Vec3 g = true_gripper_point(robot, q);
+std::vector<Vec3> true_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q, double d2_direction) {
   std::vector<Vec3> out;
-  for (double h : tool.led_heights_m) out.push_back(g + Vec3(0, 0, h));
+  for (double h : tool.led_heights_m) out.push_back(true_tool_point(robot, q, h, d2_direction));
+  return out;
+}
+
+std::vector<Joints> reference_poses(const CalibrationSweep& s) {
+  const int n = s.reference_poses;
+  std::vector<Joints> out;
+  if (n <= 0) return out;
+  const int k = std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(n)))));
+  const bool skip_centre = k % 2 == 1 && k > 1 && n <= k * k - 1;
+  struct Cell {
+    double angle;
+    Joints q;
+  };
+  std::vector<Cell> cells;
+  const double c = 0.5 * (k - 1);
+  for (int i = 0; i < k; ++i) {
+    for (int j = 0; j < k; ++j) {
+      if (skip_centre && i == (k - 1) / 2 && j == (k - 1) / 2) continue;
+      const double u = k == 1 ? 0.5 : 0.1 + 0.8 * i / (k - 1);
+      const double v = k == 1 ? 0.5 : 0.1 + 0.8 * j / (k - 1);
+      cells.push_back({std::atan2(i - c, j - c),
+                       {s.theta1_rad, s.d2_m[0] + u * (s.d2_m[1] - s.d2_m[0]),
+                        s.theta3_rad[0] + v * (s.theta3_rad[1] - s.theta3_rad[0])}});
+    }
+  }
+  std::stable_sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.angle < b.angle; });
+  for (int i = 0; i < n && i < static_cast<int>(cells.size()); ++i) out.push_back(cells[static_cast<std::size_t>(i)].q);
   return out;
 }
 
@@ -107,7 +169,7 @@ World default_world() {
   w.rig_spec.right.dist = {0.020, 0.0};
   w.rig_spec.right.principal_px = {322.0, 241.0};
   w.rig_spec.right.misalign_deg = {0.15, 0.05, 0.3};
-  w.robot.sag.max_drop_m = 0.01;
+  w.robot.arm_error = {ArmErrorShape::sag_retraction, 0.01};
   w.rig = build_rig(w.rig_spec);
   return w;
 }
@@ -138,7 +200,7 @@ World load_world(const std::string& scenario_file) {
     }
     if (auto robot = world->optional_child("robot")) {
       robot->reject_unknown_keys(
-          {"a3_m", "theta3_grab_deg", "limits", "max_velocity", "max_acceleration", "sag_max_drop_m"});
+          {"a3_m", "theta3_grab_deg", "limits", "max_velocity", "max_acceleration", "sag_max_drop_m", "arm_error"});
       RobotSpec& r = w.robot;
       r.geometry.a3_m = robot->get_or<double>("a3_m", r.geometry.a3_m, {0.05, 5.0});
       r.theta3_grab_rad = robot->get_or<double>("theta3_grab_deg", r.theta3_grab_rad / kDeg, {-360, 360}) * kDeg;
@@ -152,7 +214,28 @@ World load_world(const std::string& scenario_file) {
       }
       r.max_velocity = read_triple(*robot, "max_velocity", r.max_velocity);
       r.max_acceleration = read_triple(*robot, "max_acceleration", r.max_acceleration);
-      r.sag.max_drop_m = robot->get_or<double>("sag_max_drop_m", r.sag.max_drop_m, {0.0, 0.2});
+      if (robot->has("sag_max_drop_m") && robot->has("arm_error")) {
+        robot->fail("arm_error", "give either sag_max_drop_m (the linear sag in retraction) or arm_error, not both");
+      }
+      if (robot->has("sag_max_drop_m")) {
+        r.arm_error = {ArmErrorShape::sag_retraction, robot->get<double>("sag_max_drop_m", {0.0, 0.2})};
+      }
+      if (auto ae = robot->optional_child("arm_error")) {
+        ae->reject_unknown_keys({"shape", "size_m"});
+        const std::string shape = ae->get<std::string>("shape");
+        bool known = false;
+        for (ArmErrorShape s : {ArmErrorShape::sag_retraction, ArmErrorShape::reach, ArmErrorShape::quadratic_d2,
+                                ArmErrorShape::twist_theta3, ArmErrorShape::backlash_d2}) {
+          if (shape == to_string(s)) {
+            r.arm_error.shape = s;
+            known = true;
+          }
+        }
+        if (!known) {
+          ae->fail("shape", "expected one of sag_retraction, reach, quadratic_d2, twist_theta3, backlash_d2");
+        }
+        r.arm_error.size_m = ae->get<double>("size_m", {0.0, 0.2});
+      }
     }
     if (auto tool = world->optional_child("tool")) {
       tool->reject_unknown_keys({"led_heights_m", "led_radius_m", "plate_width_m", "plate_height_m"});
@@ -189,13 +272,16 @@ World load_world(const std::string& scenario_file) {
   w.rig = build_rig(w.rig_spec);
 
   if (auto cal = root.optional_child("calibration")) {
-    cal->reject_unknown_keys({"theta1_deg", "d2_m", "theta3_deg", "samples", "holdout_samples"});
+    cal->reject_unknown_keys(
+        {"theta1_deg", "d2_m", "theta3_deg", "samples", "holdout_samples", "reference_poses", "survey_sigma_m"});
     CalibrationSweep& s = w.sweep;
     s.theta1_rad = cal->get_or<double>("theta1_deg", s.theta1_rad / kDeg, {-180, 180}) * kDeg;
     s.d2_m = read_interval(*cal, "d2_m", s.d2_m);
     s.theta3_rad = read_interval(*cal, "theta3_deg", {s.theta3_rad[0] / kDeg, s.theta3_rad[1] / kDeg}, kDeg);
     s.samples = cal->get_or<int>("samples", s.samples, {6, 1000000});
     s.holdout_samples = cal->get_or<int>("holdout_samples", s.holdout_samples, {0, 1000000});
+    s.reference_poses = cal->get_or<int>("reference_poses", s.reference_poses, {0, 400});
+    s.survey_sigma_m = cal->get_or<double>("survey_sigma_m", s.survey_sigma_m, {0.0, 0.1});
   }
   if (auto val = root.optional_child("validation")) {
     val->reject_unknown_keys({"led_height_m", "theta1_deg", "samples_per_area", "areas"});

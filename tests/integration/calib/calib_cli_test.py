@@ -264,6 +264,69 @@ def case_bad_scenario(tmp):
     check(not os.path.exists(out), "no output directory for a bad scenario")
 
 
+def case_choice_and_reference(tmp):
+    data = synth(tmp, "--arm-error", "quadratic_d2", "--arm-error-size", "0.025")
+    calib = os.path.join(data, "calib.csv")
+    ref = os.path.join(data, "reference.csv")
+    rows = read_lines(ref)
+    check(rows[0].startswith(HEADER + ",d2,theta3"), "reference.csv has the samples schema plus d2 and theta3")
+    check(len(rows) == 1 + 8 * 4, "reference.csv: 8 poses x 4 LEDs (got %d rows)" % (len(rows) - 1))
+
+    # Without a survey: the choice and its reason in the output and the model file.
+    model = os.path.join(tmp, "auto.yaml")
+    rc, out, err = run("solve", "--samples", calib, "--method", "auto", "--out", model)
+    check(rc == 0, "solve --method auto exits 0 (%s)" % err.strip())
+    for name in ("dlt", "sdlt", "refined", "refined_arm"):
+        check(("  " + name + " ") in out, "every candidate's evidence is printed: " + name)
+    text = open(model).read()
+    check("choice:\n  candidate: " in text and "reason: \"" in text, "the model file names the choice and why")
+
+    # With the survey: the polynomial, and the accuracy at the reference points.
+    model = os.path.join(tmp, "ref.yaml")
+    rc, out, err = run("solve", "--samples", calib, "--method", "auto", "--reference", ref, "--out", model,
+                       "--holdout", os.path.join(data, "holdout.csv"))
+    check(rc == 0, "solve --reference exits 0 (%s)" % err.strip())
+    check("arm_polynomial:" in open(model).read(), "the model file carries the surveyed arm error")
+    check("reference points: mean error" in out, "solve prints the reference-point accuracy: " + out.strip())
+    rc, out, err = run("eval", "--model", model, "--reference", ref, "--json")
+    check(rc == 0, "eval --reference exits 0 (%s)" % err.strip())
+    fig = json.loads(out)
+    check(fig["n"] == 32 and fig["mae_ed_m"] < 0.005,
+          "reference points within 5 mm on average with the survey (%.2f mm)" % (fig["mae_ed_m"] * 1000))
+
+    def refused(csv, *needles):
+        out = os.path.join(tmp, "refused.yaml")
+        rc, _, err = run("solve", "--samples", calib, "--method", "refined", "--reference", csv, "--out", out)
+        check(rc == 2, "a bad reference exits 2 (%s)" % os.path.basename(csv))
+        for n in (csv,) + needles:
+            check(n in err, "message names %r: %s" % (n, err.strip()))
+        check(not os.path.exists(out), "no model written for a refused reference")
+
+    # Too few poses: five of the eight.
+    refused(write(os.path.join(tmp, "five.csv"), "\n".join(rows[:1 + 5 * 4]) + "\n"), "5 reference poses",
+            "at least 6")
+    # Poses that do not constrain the polynomial: eight distinct poses on one
+    # line of the sector, where d2 and theta3 move together.
+    head = rows[0].split(",")
+    i_d2, i_t3, i_x0 = head.index("d2"), head.index("theta3"), head.index("x0")
+    poses, line = [], [rows[0]]
+    for r in rows[1:]:
+        f = r.split(",")
+        key = (f[i_d2], f[i_t3])
+        if key not in poses:
+            poses.append(key)
+        k = poses.index(key)
+        f[i_d2], f[i_t3] = repr(0.6 + 0.05 * k), repr(-1.9 + 0.05 * k)
+        line.append(",".join(f))
+    refused(write(os.path.join(tmp, "line.csv"), "\n".join(line) + "\n"), "do not constrain")
+    # A typo in one surveyed coordinate: 9 cm off in x0 on line 7.
+    typo = list(rows)
+    f = typo[6].split(",")
+    f[i_x0] = repr(float(f[i_x0]) + 0.09)
+    typo[6] = ",".join(f)
+    refused(write(os.path.join(tmp, "typo.csv"), "\n".join(typo) + "\n"), "line 7", "disagrees with the images")
+
+
 def main():
     tmp = tempfile.mkdtemp(prefix="tdh_calib_cli_")
     try:

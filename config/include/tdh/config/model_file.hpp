@@ -13,6 +13,11 @@
 //   distortion_correction: {left: CAM, right: CAM}             (optional, linear models only)
 //   refined: {left: CAMERA, right: CAMERA}                     (method refined)
 //     CAMERA = {fx, fy, cx, cy, k1, k2, R: 3x3, t: [3]}        (R, t: {1} -> camera)
+//   arm_polynomial: {order, d2_mid_m, d2_half_m, lateral_mid_m, lateral_half_m,
+//                    coefficients_m: [[x, y, z], ...], lean_per_m: [x, y], poses, points,
+//                    fit_rms_m, reference_mae_m, reference_max_m}
+//                    (optional: the arm error fitted to surveyed reference points, thesis 6.2.2)
+//   choice: {candidate, reason}                                (optional: why this model was proposed)
 //
 // Distortion file (thesis 3.7, measured offline per camera):
 //   format: 1
@@ -24,8 +29,10 @@
 // file and the dotted key; saving is atomic (write_file_atomic), so a failure
 // never leaves a half-written or replaced model.
 #include "tdh/config/config_error.hpp"
+#include "tdh/vision/arm_reference.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
+#include <optional>
 #include <string>
 
 namespace tdh::config {
@@ -37,6 +44,19 @@ std::string format_model(const vision::StereoModel& model);
 vision::StereoModel parse_model(const std::string& text, const std::string& name);
 vision::StereoModel load_model(const std::string& path);
 void save_model(const std::string& path, const vision::StereoModel& model);
+
+// What a calibration records beside the cameras: the surveyed arm error the
+// sweep's positions were corrected with (and the set-points are), and which
+// candidate was proposed and why.
+struct ModelNotes {
+  std::optional<vision::ArmPolynomial> arm_poly;
+  std::string choice;
+  std::string choice_reason;
+};
+std::string format_model(const vision::StereoModel& model, const ModelNotes& notes);
+void save_model(const std::string& path, const vision::StereoModel& model, const ModelNotes& notes);
+ModelNotes parse_model_notes(const std::string& text, const std::string& name);
+ModelNotes load_model_notes(const std::string& path);
 
 struct DistortionPair {
   vision::DistortionCorrection left;

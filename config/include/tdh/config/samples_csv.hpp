@@ -10,6 +10,9 @@
 //   optional:
 //     d2         radial joint at capture, m (empty when unknown); the refined
 //                model estimates the arm sag from it (thesis 6.1.5)
+//     theta3     gripper-arm joint at capture, rad (empty when unknown); with
+//                d2 it places a sample in the surveyed arm-error polynomial
+//                (thesis 6.2.2) and is required in a reference-point file
 //
 // The reader streams: one row at a time, so a 40,000-row sweep is fed to the
 // iterative least squares (thesis 3.3.3) in O(1) memory. Every error is a
@@ -34,12 +37,15 @@ struct SampleRow {
   vision::Vec2 left_px = vision::Vec2::Zero();
   vision::Vec2 right_px = vision::Vec2::Zero();
   double d2_m = std::numeric_limits<double>::quiet_NaN();  // NaN: unknown
+  double theta3_rad = std::numeric_limits<double>::quiet_NaN();  // NaN: unknown
 };
 
 // The required columns, in the order the writer puts them.
 inline constexpr std::array<const char*, 8> kSampleColumns{"x0", "y0", "z0", "theta1", "xl", "yl", "xr", "yr"};
 // The optional column the writer always puts after them.
 inline constexpr const char* kD2Column = "d2";
+// Optional, read when present; writers that know it add it as an extra column.
+inline constexpr const char* kTheta3Column = "theta3";
 
 class SamplesCsvReader {
  public:
@@ -63,6 +69,7 @@ class SamplesCsvReader {
   std::size_t field_count_ = 0;
   std::array<std::size_t, kSampleColumns.size()> index_{};
   std::optional<std::size_t> d2_index_;
+  std::optional<std::size_t> theta3_index_;
   long line_ = 0;
   long rows_ = 0;
 };
@@ -73,7 +80,7 @@ long for_each_sample(const std::string& file, const std::function<void(const Sam
 // Reads the whole file (for tools that need the points twice, e.g. refinement).
 std::vector<SampleRow> read_samples(const std::string& file);
 
-// Writing: the required columns first, then d2 (empty when NaN), then `extra` named columns (ignored by
+// Writing: the required columns first, then d2 (empty when NaN), then `extra` named columns (empty when NaN) (ignored by
 // the reader; synth uses them to carry the truth for reports). Doubles are
 // written with 17 significant digits so a file round-trips bit-exactly.
 std::string samples_csv_header(const std::vector<std::string>& extra = {});

@@ -80,6 +80,11 @@ struct RefineResult {
   StereoModel model;  // method refined, figures filled (samples, rms_reproj_px, inliers)
   CameraRefinement left, right;
   std::string arm_sag_note;  // why the sag was not estimated, when it was not
+  // When it was: its standard error (Gauss-Newton, scaled by the robust
+  // pixel scale) and its multiple correlation with the cameras' parameters
+  // (near 1: the cameras' pose could mimic it, the images do not measure it).
+  double arm_sag_sigma_per_m = 0.0;
+  double arm_sag_correlation = 0.0;
   bool ok() const { return status == RefineStatus::ok; }
 };
 

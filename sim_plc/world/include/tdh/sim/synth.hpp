@@ -24,6 +24,7 @@ struct SynthRow {
   Vec3 p0 = Vec3::Zero();  // what the box records in {0}: nominal FK (calibration) or truth (validation)
   double theta1_rad = 0.0; // encoder theta1 as recorded
   double d2_m = std::numeric_limits<double>::quiet_NaN();  // encoder d2 (sweep rows; NaN for validation)
+  double theta3_rad = std::numeric_limits<double>::quiet_NaN();  // encoder theta3 (sweep rows)
   Vec2 left_px = Vec2::Zero();
   Vec2 right_px = Vec2::Zero();
   Vec3 true_p0 = Vec3::Zero();       // where the LED really was at capture
@@ -53,6 +54,10 @@ struct SynthData {
   std::vector<SynthRow> calib;    // sweep.samples rows (LED detections) for the solve
   std::vector<SynthRow> holdout;  // sweep.holdout_samples rows, between the calibration raster points
   std::vector<SynthArea> validation;  // one per validation area, samples_per_area rows each
+  // Surveyed reference points (thesis 6.2.2): the tool held at the sweep's
+  // reference poses, every LED's position measured by independent means
+  // (p0 = truth plus the survey's noise), pixels and encoders as recorded.
+  std::vector<SynthRow> reference;
   long dropped = 0;               // LED projections outside an image (not recorded)
 };
 

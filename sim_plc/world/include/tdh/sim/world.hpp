@@ -45,22 +45,46 @@ struct RigSpec {
 // Builds the true rig in {1} from the spec.
 vision::StereoRig build_rig(const RigSpec& spec);
 
-// Systematic arm error (thesis 6.1.5): the gripper sags as the radial joint
-// retracts, up to max_drop_m at d2 = d2_min, nothing at d2 = d2_max.
-struct ArmSag {
-  double max_drop_m = 0.0;
+// Systematic arm error (thesis 6.1.5): where the gripper (and the LED tool on
+// it) really is against where forward kinematics of the encoders puts it.
+// The thesis measured one shape, a drop largest at full retraction; a rig may
+// have another, and the vision box must not assume any (DESIGN.md section 5).
+// `size_m` is the largest error of the shape over the radial joint's range
+// (the sector's edge for the twist):
+//   sag_retraction  drop linear in the retraction, size_m at d2 = d2_min, 0 at d2_max
+//   reach           drop linear in the gripper's horizontal distance from the
+//                   torso axis, 0 at d2_min straight ahead, size_m d2 span further out
+//   quadratic_d2    drop quadratic in the retraction, size_m at d2_min, 0 at d2_max
+//   twist_theta3    the gripper arm twists about its own axis in proportion to
+//                   theta3's turn from straight ahead (size_m sideways shift per
+//                   metre of height at 45 deg); the tool's bar leans, the
+//                   gripper point itself does not move
+//   backlash_d2     play in the radial drive: the arm lags the encoder by
+//                   size_m / 2 behind the direction of the last d2 motion
+enum class ArmErrorShape { sag_retraction, reach, quadratic_d2, twist_theta3, backlash_d2 };
+const char* to_string(ArmErrorShape s);
+
+struct ArmError {
+  ArmErrorShape shape = ArmErrorShape::sag_retraction;
+  double size_m = 0.0;
+  bool none() const { return size_m == 0.0; }
 };
 
 struct RobotSpec {
   vision::TdhGeometry geometry;
   double theta3_grab_rad = -1.5707963267948966;  // theta3 used by IK for grabbing
-  ArmSag sag;
+  ArmError arm_error;
   std::array<double, 3> max_velocity{0.6, 0.5, 1.0};      // rad/s, m/s, rad/s
   std::array<double, 3> max_acceleration{1.5, 1.0, 3.0};  // rad/s^2, m/s^2, rad/s^2
 };
 
-// Where the gripper really is for joint values q (FK plus the arm sag).
-Vec3 true_gripper_point(const RobotSpec& robot, const Joints& q);
+// Where the gripper really is for joint values q (FK plus the arm error).
+// d2_direction: the sign of the radial joint's last motion (+1 outwards), for
+// the backlash; the other shapes ignore it.
+Vec3 true_gripper_point(const RobotSpec& robot, const Joints& q, double d2_direction = 1.0);
+// Where a point `height_m` above the gripper on the tool's vertical bar really
+// is (the twist leans the bar).
+Vec3 true_tool_point(const RobotSpec& robot, const Joints& q, double height_m, double d2_direction = 1.0);
 
 // The in-situ calibration tool: LEDs on a vertical bar at the gripper point,
 // at these heights above the gripper plane, on a dark plate.
@@ -73,7 +97,8 @@ struct LedTool {
 
 // Nominal (what forward kinematics of the encoders says) and true LED positions in {0}.
 std::vector<Vec3> nominal_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q);
-std::vector<Vec3> true_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q);
+std::vector<Vec3> true_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q,
+                                  double d2_direction = 1.0);
 
 struct NoiseSpec {
   double pixel_sigma_px = 0.15;          // detection noise on each image coordinate
@@ -83,7 +108,7 @@ struct NoiseSpec {
   double outlier_fraction = 0.0;         // wrong LED detections
   double outlier_min_px = 5.0;
   double outlier_max_px = 25.0;
-  bool arm_sag = true;                   // apply robot.sag to the truth
+  bool arm_sag = true;                   // apply robot.arm_error to the truth
 };
 
 // The in-situ calibration sweep (thesis 3.6.2): a sector at theta1 fixed,
@@ -94,6 +119,10 @@ struct CalibrationSweep {
   std::array<double, 2> theta3_rad{-1.9634954, -1.1780972};  // 45 deg about straight ahead
   int samples = 4500;         // frames used for the solve
   int holdout_samples = 3000; // frames for the automatic accuracy test
+  // Surveyed reference poses (thesis 6.2.2): taught joint positions over the
+  // sector whose LED positions were measured once with a total station.
+  int reference_poses = 8;
+  double survey_sigma_m = 0.001;  // survey noise per coordinate
 };
 
 // Validation areas (thesis Figure 5-8): a single LED at a fixed height moved
@@ -123,6 +152,12 @@ struct World {
   CalibrationSweep sweep;
   ValidationSpec validation;
 };
+
+// The reference poses of the sweep sector, in the order the robot visits
+// them: a k x k grid (k = ceil(sqrt(n))) inset by a tenth of the cell from
+// the sector's edges, without its centre when that leaves n, taken round the
+// centre so the radial joint comes to them from both directions.
+std::vector<Joints> reference_poses(const CalibrationSweep& sweep);
 
 // Reads the world, calibration and validation sections of a scenario file;
 // every missing or wrong key is a tdh::config::ConfigError naming the file and key.

@@ -57,6 +57,8 @@ class Plant {
 
   Joints true_joints() const { return motion_.position(); }
   Vec3 true_gripper() const;
+  // A point of the LED tool's bar `height_m` above the gripper, as it really is.
+  Vec3 true_tool_point(double height_m) const;
   WorldState state(double t_s) const;
   const World& world() const { return world_; }
 
@@ -71,6 +73,7 @@ class Plant {
   double lift_m_ = 0.0;
   bool led_mounted_ = false;
   bool leds_on_ = false;
+  double d2_direction_ = 1.0;  // sign of the radial joint's last motion
 };
 
 }  // namespace tdh::sim::plc

@@ -1,0 +1,128 @@
+// The model the calibration proposes without a survey, and with one, against
+// the truth for each arm-error shape of the simulator: every figure is the
+// mean Euclidean error on the true positions of a validation area (thesis
+// 5.2) for a model fitted to the in-situ sweep alone.
+#include "tdh/sim/synth.hpp"
+#include "tdh/sim/world.hpp"
+#include "tdh/vision/arm_reference.hpp"
+#include "tdh/vision/evaluation.hpp"
+#include "tdh/vision/model_choice.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+namespace tdh::calib {
+namespace {
+
+using sim::ArmErrorShape;
+using vision::CalibrationSample;
+using vision::CandidateKind;
+using vision::StereoModel;
+
+std::vector<CalibrationSample> samples_of(const std::vector<sim::SynthRow>& rows) {
+  std::vector<CalibrationSample> out;
+  for (const auto& r : rows) out.push_back({r.p0, r.theta1_rad, r.left_px, r.right_px, r.d2_m});
+  return out;
+}
+
+struct Case {
+  ArmErrorShape shape;
+  double size_m;
+};
+
+struct Outcome {
+  vision::ModelChoice choice;
+  // mean Euclidean error [area][candidate], NaN when the candidate was not solved
+  std::vector<std::vector<double>> mae;
+  std::vector<double> surveyed;  // [area]: the survey-corrected choice
+  std::vector<std::string> areas;
+};
+
+Outcome run(const Case& c) {
+  sim::World w = sim::load_world(std::string(TDH_SOURCE_DIR) + "/config/scenarios/default.yaml");
+  w.robot.arm_error = {c.shape, c.size_m};
+  w.validation.samples_per_area = 1000;
+  w.sweep.holdout_samples = 0;
+  sim::SynthOptions so;
+  so.seed = w.seed;
+  const auto data = sim::synthesize(w, so);
+  const auto calib = samples_of(data.calib);
+  vision::ChoiceOptions co;
+  co.refine.arm_sag_reference_d2_m = w.robot.geometry.limits.d2_max_m;
+  Outcome o;
+  o.choice = vision::choose_model(calib, w.rig.image, co);
+  EXPECT_TRUE(o.choice.ok) << o.choice.reason;
+
+  std::vector<vision::ReferencePoint> ref;
+  for (const auto& r : data.reference) {
+    vision::ReferencePoint p;
+    p.surveyed_p0 = r.p0;
+    p.joints = {r.theta1_rad, r.d2_m, r.theta3_rad};
+    p.led_height_m = w.tool.led_heights_m[static_cast<std::size_t>(r.led)];
+    ref.push_back(p);
+  }
+  const auto fit = vision::fit_arm_polynomial(ref, w.robot.geometry);
+  EXPECT_TRUE(fit.ok) << fit.reason;
+  vision::ChoiceOptions cr = co;
+  cr.try_arm_term = false;
+  const auto surveyed = vision::choose_model(vision::apply_arm_correction(calib, fit.poly), w.rig.image, cr);
+
+  std::printf("\n%s %.0f mm: chosen %s (%s)\n", sim::to_string(c.shape), c.size_m * 1000.0,
+              vision::to_string(o.choice.chosen), o.choice.why.c_str());
+  for (const auto& a : data.validation) {
+    const auto val = samples_of(a.rows);
+    std::vector<double> row;
+    std::printf("  %s:", a.name.c_str());
+    for (int k = 0; k < vision::kCandidateKinds; ++k) {
+      const bool solved = o.choice.candidates[static_cast<std::size_t>(k)].solved;
+      row.push_back(solved ? vision::evaluate(o.choice.models[static_cast<std::size_t>(k)], val).mae_ed_m
+                           : std::numeric_limits<double>::quiet_NaN());
+      std::printf(" %s %.3f mm", vision::to_string(static_cast<CandidateKind>(k)), row.back() * 1000.0);
+    }
+    o.surveyed.push_back(vision::evaluate(surveyed.model, val).mae_ed_m);
+    std::printf(", surveyed %.3f mm\n", o.surveyed.back() * 1000.0);
+    o.mae.push_back(row);
+    o.areas.push_back(a.name);
+  }
+  return o;
+}
+
+double best_of(const std::vector<double>& row) {
+  double b = std::numeric_limits<double>::infinity();
+  for (double x : row) {
+    if (x == x) b = std::min(b, x);
+  }
+  return b;
+}
+
+// On the default world (linear sag in retraction) the evidence keeps the
+// refined model with its arm term.
+TEST(ModelChoice, TheDefaultWorldGetsTheRefinedModelWithItsArmTerm) {
+  const Outcome o = run({ArmErrorShape::sag_retraction, 0.010});
+  EXPECT_EQ(o.choice.chosen, CandidateKind::refined_arm) << o.choice.why;
+}
+
+// For every shape, without a survey: the chosen model within 3 % of the best
+// candidate on the true positions in every validation area.
+class EveryShape : public ::testing::TestWithParam<Case> {};
+
+TEST_P(EveryShape, TheChosenModelIsWithinThreePercentOfTheBestCandidate) {
+  const Outcome o = run(GetParam());
+  const auto chosen = static_cast<std::size_t>(o.choice.chosen);
+  for (std::size_t a = 0; a < o.areas.size(); ++a) {
+    EXPECT_LE(o.mae[a][chosen], 1.03 * best_of(o.mae[a])) << o.areas[a] << ": " << o.choice.why;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(ArmErrors, EveryShape,
+                         ::testing::Values(Case{ArmErrorShape::reach, 0.010}, Case{ArmErrorShape::quadratic_d2, 0.025},
+                                           Case{ArmErrorShape::twist_theta3, 0.010},
+                                           Case{ArmErrorShape::backlash_d2, 0.005}),
+                         [](const auto& info) { return std::string(sim::to_string(info.param.shape)); });
+
+}  // namespace
+}  // namespace tdh::calib
