@@ -152,6 +152,10 @@ vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
       throw InputError("--distortion applies to a linear model asked for by name; --method auto and --reference "
                        "compare models with their distortion estimated in situ");
     }
+    if (!req.choose && req.method == ModelMethod::affine) {
+      throw InputError("--reference corrects the sweep for the box's models (dlt, sdlt, refined, auto); the affine "
+                       "model is a comparison of thesis 6.1.6");
+    }
     std::vector<vision::CalibrationSample> samples;
     {
       config::SamplesCsvReader reader(req.samples_file);

@@ -72,8 +72,9 @@ int run_study(const Options& o) {
      << "error (thesis 6.1.5) the sweep and the validation areas are generated with the scenario's seed; "
      << "every candidate is fitted to the sweep alone (no survey). Figures: mean Euclidean error on the true "
      << "positions of each validation area divided by the oracle's (the true rig triangulating the same pixels); "
-     << "**bold** is the candidate the evidence chose (`tdh-calib solve --method auto`), and the last column "
-     << "its error over the best candidate's.\n\n";
+     << "**bold** is the candidate the evidence chose (`tdh-calib solve --method auto`); below each table, its error over the "
+     << "best candidate's, and the model corrected by the 8 surveyed reference poses (4 LEDs each, the "
+     << "scenario's survey noise) against the oracle and against the refined model without an arm term.\n\n";
   for (const auto& c : kCases) {
     if (!o.shapes.empty()) {
       const std::string name = c.size_m == 0.0 ? "none" : tdh::sim::to_string(c.shape);

@@ -115,7 +115,7 @@ TEST(ArmReference, CompensatedSetPointsPutTheRealGripperOnTheTarget) {
   p.lateral_mid_m = 0.0;
   p.lateral_half_m = 0.38;
   p.coeffs = {Vec3(0.003, -0.008, -0.004), Vec3(0.002, 0.004, 0.003), Vec3(-0.001, 0.002, 0.0)};
-  for (const Vec2 target : {Vec2(0.0, 1.8), Vec2(-0.3, 1.6), Vec2(0.35, 1.95)}) {
+  for (const Vec2& target : {Vec2(0.0, 1.8), Vec2(-0.3, 1.6), Vec2(0.35, 1.95)}) {
     const IkResult r = inverse_compensated(g, p, target, -90 * kDeg);
     ASSERT_TRUE(r.ok());
     const Joints& q = r.joints;
