@@ -14,6 +14,8 @@ endif()
 option(TDH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(TDH_BUILD_TESTS "Build the GoogleTest suites and integration tests" ON)
 option(TDH_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(TDH_FUZZ "Build the libFuzzer targets (clang; scripts/fuzz.sh) instead of their corpus replays" OFF)
+option(TDH_TSAN "Build with ThreadSanitizer (scripts/test.sh --tsan)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -38,6 +40,20 @@ target_compile_options(tdh_warnings INTERFACE -Wall -Wextra -Werror)
 if(TDH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(TDH_FUZZ)
+  # Every library is instrumented for coverage and the sanitizers; the fuzz
+  # targets add libFuzzer's main (fuzz/CMakeLists.txt).
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TDH_FUZZ needs clang (scripts/fuzz.sh sets CC=clang-19 CXX=clang++-19)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(TDH_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 # Every component library links tdh_warnings and puts its public headers under
@@ -69,6 +85,8 @@ if(TDH_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+# After enable_testing(): the corpus replays are ctest tests.
+tdh_add_existing_subdirs(fuzz)
 if(TDH_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -15,7 +15,7 @@
 # The `can:` section, if present, belongs to the CAN side and is not read here.
 register_map:
   title: TDH Vision register map
-  version: 1
+  version: 2
   word_order: high_word_first
 
   # Vision -> PLC. One contiguous block from address 0: one FC04 reads it all.
@@ -309,7 +309,7 @@ register_map:
       address: 38
       type: u16
       range: [0, 65534]
-      initial: 1
+      initial: 2
       update: constant
       description: Version of this register map; the PLC program should check it at start-up.
     - name: grab_x_f32
@@ -333,6 +333,20 @@ register_map:
       range: [-10, 10]
       update: per result
       description: Float mirror of grab_z.
+    - name: modbus_writes_refused
+      address: 60
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: within 0.1 s of a refusal
+      description: Writes (FC06, FC16) refused with exception 01 because the client's address is not in modbus_tcp.write_clients; nothing of them was written. Counts since start, wraps. A rising value means a host on the network is writing that should not (the log names it).
+    - name: modbus_connections_refused
+      address: 61
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: within 0.1 s of a refusal
+      description: Modbus TCP connections closed at once, because max_clients or max_clients_per_address was reached or the address may neither read nor write. Counts since start, wraps.
 
   # PLC -> vision. Write with FC16 (FC06 for single 16-bit entries).
   holding:
@@ -429,7 +443,7 @@ register_map:
       type: u16
       access: R
       range: [0, 65534]
-      initial: 1
+      initial: 2
       update: constant
       description: Copy of map_version readable with FC03, for PLCs that cannot read input registers. Read-only (writes get exception 02).
 

@@ -16,7 +16,13 @@ modbus_tcp:
   enabled: true
   bind: 0.0.0.0
   port: 1502
+  # Who may write (FC06, FC16): addresses or CIDR blocks. Others get exception
+  # 01 and change nothing (docs/operations.md 2.1). Put the PLC's address here
+  # at commissioning; without the key every client may write.
+  write_clients: [127.0.0.1]
+  # read_clients: [10.20.0.0/24]   # who else may read; absent: every client
   max_clients: 8
+  max_clients_per_address: 4   # so that one host cannot take every slot
   idle_timeout_s: 60
   frame_timeout_s: 1.0
 

@@ -5,13 +5,24 @@
 #   scripts/test.sh --asan   then the unit tests again in an AddressSanitizer +
 #                            UndefinedBehaviorSanitizer build (doubles the build
 #                            time on a 2-core machine, so it is not CI's default)
+#   scripts/test.sh --tsan   then the tests of the threaded parts again in a
+#                            ThreadSanitizer build: the Modbus servers and the
+#                            register image's lock-free mirror, the CAN bridge,
+#                            the model-install worker and the service loop (its
+#                            integration tests run the instrumented tdh-vision).
+#                            Another cold build (about 20 minutes on 2 cores),
+#                            so not in CI's 30-minute budget.
+# Run it inside a private network namespace (the tests use fixed ports):
+#   unshare -rn sh -c 'ip link set lo up && scripts/test.sh --tsan'
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 asan=0
+tsan=0
 for arg in "$@"; do
   case "$arg" in
     --asan) asan=1 ;;
-    *) echo "usage: scripts/test.sh [--asan]" >&2; exit 2 ;;
+    --tsan) tsan=1 ;;
+    *) echo "usage: scripts/test.sh [--asan] [--tsan]" >&2; exit 2 ;;
   esac
 done
 # Compiler cache hits across clones of the repository (paths made relative).
@@ -28,4 +39,15 @@ if ((asan)); then
   cmake --build build/asan -j "$jobs"
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
     ctest --test-dir build/asan -L unit --output-on-failure -j "$jobs" --timeout 600
+fi
+if ((tsan)); then
+  cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g" \
+    -DTDH_TSAN=ON -DTDH_BUILD_BENCH=OFF >/dev/null
+  cmake --build build/tsan -j "$jobs"
+  # The threaded parts: servers and the image they share (TcpServer, TcpAccess,
+  # RegisterImage, BlockMirror), the CAN bridge and link, the model store's
+  # install worker, and the service loop end to end.
+  tsan_tests='TcpServerTest|TcpAccessTest|RegisterImage|BlockMirror|CanBridge|CanLink|ModelStore|service_|kill_during|fault_stop|closed_loop|modbus_tcp_peers|linktest'
+  TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4" \
+    ctest --test-dir build/tsan -R "$tsan_tests" --output-on-failure -j "$jobs" --timeout 900
 fi

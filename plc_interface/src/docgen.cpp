@@ -2,6 +2,7 @@
 
 #include "tdh/plc/codec.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cstdio>
 #include <sstream>
@@ -69,8 +70,20 @@ std::string entry_extra(const Entry& e) {
 void block_table(std::ostringstream& os, const RegisterMap& map, Block b) {
   os << "| Address | Ref | Name | Type | Regs | Scale | Unit | Range (SI) | Invalid code | Access | Update | Description |\n";
   os << "|---:|---:|---|---|---:|---:|---|---|---|---|---|---|\n";
+  unsigned next = 0;
   for (EntryId id : map.block_entries(b)) {
     const Entry& e = map.entry(id);
+    if (b == Block::input && e.address > next) {
+      // A gap in the input block: reserved, read as 0 by the whole-block FC04.
+      const unsigned last = e.address - 1u;
+      const std::string span = next == last ? std::to_string(next) : std::to_string(next) + "-" + std::to_string(last);
+      const std::string rspan = next == last ? std::to_string(modicon_reference(b, static_cast<std::uint16_t>(next)))
+                                             : std::to_string(modicon_reference(b, static_cast<std::uint16_t>(next))) +
+                                                   "-" + std::to_string(modicon_reference(b, static_cast<std::uint16_t>(last)));
+      os << "| " << span << " | " << rspan << " | *reserved* | - | " << (last - next + 1) << " | - | - | - | - | R | - | "
+         << "Reserved for later entries; reads 0. |\n";
+    }
+    next = std::max(next, static_cast<unsigned>(e.address + e.word_count()));
     std::string addr = std::to_string(e.address);
     std::string ref = std::to_string(modicon_reference(b, e.address));
     if (e.word_count() == 2) {
@@ -148,10 +161,20 @@ std::string render_register_map_markdown(const RegisterMap& map) {
   os << "| 06 Write Single Register | one 16-bit holding entry |\n";
   os << "| 16 Write Multiple Registers | holding entries, whole |\n\n";
   os << "| Exception | When |\n|---|---|\n";
-  os << "| 01 Illegal function | any other function code |\n";
+  os << "| 01 Illegal function | any other function code; over Modbus TCP, a write (FC06, FC16) from a client whose "
+        "address is not in `modbus_tcp.write_clients` |\n";
   os << "| 02 Illegal data address | outside the block, an unmapped register, a read-only entry, half of a 32-bit entry |\n";
   os << "| 03 Illegal data value | quantity outside 1..125 (1..123 for FC16), a value outside its range, its invalid code, an undefined enum value |\n\n";
 
+  os << "**Who may write (Modbus TCP).** When `modbus_tcp.write_clients` lists the PLC's address (addresses or CIDR\n"
+        "blocks, set at commissioning: docs/operations.md), FC06 and FC16 from any other client get exception 01 and change\n"
+        "nothing; they are counted in `modbus_writes_refused` (input " << ref_of(map, "modbus_writes_refused")
+     << ") and logged with the client's address, at most every\n"
+        "10 s per address. Reads are answered as usual (with `modbus_tcp.read_clients` set, a client in neither list is\n"
+        "closed as it connects, counted in `modbus_connections_refused`). Why 01: nothing is wrong with the address or\n"
+        "the value (02 and 03 say that here); the function is not an allowable action for this client, which is what the\n"
+        "Modbus specification gives 01 for. A PLC's Modbus block reports 01 as a configuration fault and does not\n"
+        "retry it, unlike 06 (busy), and 04 (device failure) would send the integrator looking for a broken box.\n\n";
   os << "## Input registers (vision -> PLC, FC04)\n\n";
   block_table(os, map, Block::input);
   definitions(os, map, Block::input);

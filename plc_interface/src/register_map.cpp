@@ -247,12 +247,8 @@ RegisterMap::RegisterMap(std::vector<Entry> entries, std::uint16_t version, std:
     throw config::ConfigError(source_, "input", "the input block has " + std::to_string(input_size_) +
                                                     " registers; one FC04 reads at most 125");
   }
-  for (std::size_t a = 0; a < input_owner_.size(); ++a) {
-    if (input_owner_[a] < 0) {
-      throw config::ConfigError(source_, "input", "input register " + std::to_string(a) +
-                                                      " is not mapped; the input block must be contiguous from 0");
-    }
-  }
+  // Input registers without an entry are reserved: they read 0, so that one
+  // FC04 still reads the whole block, and the generated map lists them.
 }
 
 std::optional<EntryId> RegisterMap::id(std::string_view name) const {

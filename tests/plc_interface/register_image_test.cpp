@@ -18,7 +18,7 @@ TEST(RegisterImage, StartsWithInvalidCodesAndInitialValues) {
   RegisterImage img(product_map());
   auto in = img.input();
   EXPECT_EQ(in->get(names::grab_x).status, CodecStatus::invalid_code);
-  EXPECT_EQ(in->get(names::map_version).value, 1.0);
+  EXPECT_EQ(in->get(names::map_version).value, 2.0);
   EXPECT_EQ(in->get(names::cmd_state).value, 0.0);
   EXPECT_EQ(img.holding()->get(names::gripper_height).status, CodecStatus::invalid_code);
   EXPECT_EQ(img.holding()->get(names::plc_heartbeat).value, 0.0);

@@ -1,5 +1,7 @@
 #include "tdh/config/config_error.hpp"
+#include "tdh/plc/docgen.hpp"
 #include "tdh/plc/names.hpp"
+#include "tdh/plc/register_image.hpp"
 #include "tdh/plc/register_map.hpp"
 
 #include <gtest/gtest.h>
@@ -34,10 +36,13 @@ std::string load_error(const std::string& text) {
 
 TEST(RegisterMap, ProductMapLoadsWithInputBlockContiguousFromZero) {
   auto map = load_register_map(kMapFile);
-  EXPECT_EQ(map->version(), 1);
-  EXPECT_EQ(map->input_size(), 45);  // one FC04 of 45 registers reads everything
+  EXPECT_EQ(map->version(), 2);
+  EXPECT_EQ(map->input_size(), 62);  // one FC04 of 62 registers reads everything
   EXPECT_LE(map->input_size(), 125);
-  for (std::uint16_t a = 0; a < map->input_size(); ++a) EXPECT_NE(map->at(Block::input, a), nullptr) << a;
+  // 45-59 are reserved (set aside for later entries, read 0); every other register has its entry.
+  for (std::uint16_t a = 0; a < map->input_size(); ++a) {
+    if (a < 45 || a > 59) EXPECT_NE(map->at(Block::input, a), nullptr) << a;
+  }
   const Entry* gx = map->find(names::grab_x);
   ASSERT_NE(gx, nullptr);
   EXPECT_EQ(gx->address, 4);
@@ -124,9 +129,19 @@ TEST(RegisterMap, AddressBeyondTheLastRegisterIsRejected) {
   EXPECT_NE(err.find("beyond"), std::string::npos) << err;
 }
 
-TEST(RegisterMap, GapInInputBlockIsRejected) {
-  std::string err = load_error(small_map("    - {name: far, address: 5, type: u16, range: [0, 1], update: x, description: d}\n"));
-  EXPECT_NE(err.find("input register 3 is not mapped"), std::string::npos) << err;
+TEST(RegisterMap, GapInInputBlockIsReservedAndReadsZero) {
+  // Numbers set aside for later entries: the block still reads whole with one FC04.
+  auto map = parse_register_map(small_map("    - {name: far, address: 5, type: u16, range: [0, 1], update: x, description: d}\n"),
+                                "gap.yaml", {.require_contract_names = false});
+  EXPECT_EQ(map->input_size(), 6);
+  EXPECT_EQ(map->at(Block::input, 3), nullptr);
+  EXPECT_EQ(map->at(Block::input, 4), nullptr);
+  RegisterImage image(map);
+  std::uint16_t words[6] = {9, 9, 9, 9, 9, 9};
+  ASSERT_TRUE(image.read_words(Block::input, 0, words));
+  EXPECT_EQ(words[3], 0);
+  EXPECT_EQ(words[4], 0);
+  EXPECT_NE(render_register_map_markdown(*map).find("| 3-4 | 300004-300005 | *reserved* |"), std::string::npos);
 }
 
 TEST(RegisterMap, WritableInputIsRejected) {

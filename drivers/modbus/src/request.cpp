@@ -23,10 +23,24 @@ RequestResult exception(modbus_t* ctx, const std::uint8_t* req, std::uint8_t fc,
 
 std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p[0] << 8) | p[1]); }
 
+constexpr std::size_t kMbapLength = 7;  // transaction, protocol, length, unit
+
 }  // namespace
 
+bool is_write_function(std::uint8_t fc) { return fc == kFcWriteSingle || fc == kFcWriteMultiple; }
+bool is_read_function(std::uint8_t fc) { return fc == kFcReadHolding || fc == kFcReadInput; }
+
+int tcp_frame_length(const std::uint8_t* buf, std::size_t len) {
+  if (len < kMbapLength) return 0;
+  const std::uint16_t protocol = be16(buf + 2);
+  const std::uint16_t mbap_len = be16(buf + 4);
+  if (protocol != 0 || mbap_len < 2 || mbap_len > MODBUS_TCP_MAX_ADU_LENGTH - 6) return -1;
+  const std::size_t frame = 6u + mbap_len;
+  return len < frame ? 0 : static_cast<int>(frame);
+}
+
 RequestResult handle_request(modbus_t* ctx, const std::uint8_t* req, int length, plc::RegisterImage& image,
-                             std::int64_t rx_time_ns) {
+                             std::int64_t rx_time_ns, ClientRights rights) {
   const int hl = modbus_get_header_length(ctx);
   const int crc = hl == 1 ? 2 : 0;  // RTU frames end with a CRC, TCP frames do not
   const int pdu_len = length - hl - crc;
@@ -36,6 +50,12 @@ RequestResult handle_request(modbus_t* ctx, const std::uint8_t* req, int length,
   const std::uint8_t* pdu = req + hl;
   const std::uint8_t fc = pdu[0];
   bad.function = fc;
+  if ((is_write_function(fc) && !rights.write) || (is_read_function(fc) && !rights.read)) {
+    // Refused before the PDU is read: nothing of it reaches the image.
+    RequestResult r = exception(ctx, req, fc, MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
+    if (r.outcome == RequestResult::Outcome::exception) r.outcome = RequestResult::Outcome::refused;
+    return r;
+  }
 
   switch (fc) {
     case kFcReadHolding:

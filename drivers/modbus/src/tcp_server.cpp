@@ -1,5 +1,6 @@
 #include "tdh/drivers/modbus/request.hpp"
 #include "tdh/drivers/modbus/server.hpp"
+#include "tdh/plc/names.hpp"
 
 #include <spdlog/spdlog.h>
 
@@ -14,6 +15,7 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <stdexcept>
@@ -24,9 +26,17 @@ namespace tdh::drivers::modbus {
 namespace {
 
 constexpr std::size_t kMbapLength = 7;  // transaction, protocol, length, unit
+// Refusals from one address are logged at once, then summed and logged at
+// most this often: a host retrying a refused write every scan must not fill
+// the journal, and the engineer still sees who it is.
+constexpr std::int64_t kRefusalLogIntervalNs = 10'000'000'000;
+// The refusal counters are published in the input block at most this often.
+constexpr std::int64_t kDiagnosticPeriodNs = 50'000'000;
 
 struct Connection {
   int fd = -1;
+  std::uint32_t address = 0;  // IPv4, host byte order
+  ClientRights rights;
   std::string peer;  // "ip:port", built once at accept for the log lines
   std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> buf{};
   std::size_t len = 0;
@@ -41,6 +51,72 @@ std::string peer_name(const sockaddr_in& a) {
 }
 
 std::int64_t seconds_to_ns(double s) { return static_cast<std::int64_t>(s * 1e9); }
+
+// Rate-limited log of refusals, per address and kind ("write", "read",
+// "connection"). Bounded: beyond kSources distinct sources the one logged
+// longest ago is reported and replaced, so a scan of the whole subnet costs
+// a fixed amount of memory.
+class RefusalLog {
+ public:
+  void note(std::uint32_t address, const char* kind, const std::string& first_text, std::int64_t now) {
+    for (auto& s : sources_) {
+      if (s.address == address && s.kind == kind) {
+        if (now - s.logged_ns >= kRefusalLogIntervalNs) {
+          report(s, now, 1);
+        } else {
+          ++s.suppressed;
+        }
+        return;
+      }
+    }
+    if (sources_.size() >= kSources) {
+      auto oldest = std::min_element(sources_.begin(), sources_.end(),
+                                     [](const Source& a, const Source& b) { return a.logged_ns < b.logged_ns; });
+      if (oldest->suppressed > 0) report(*oldest, now, 0);
+      sources_.erase(oldest);
+    }
+    spdlog::warn("modbus TCP: refused {} from {}: {} (further refusals from it are summed every {} s)", kind,
+                 ipv4_to_string(address), first_text, kRefusalLogIntervalNs / 1'000'000'000);
+    sources_.push_back({address, kind, now, 0});
+  }
+  // Reports the sums of sources quiet for a whole interval and forgets them.
+  void flush(std::int64_t now) {
+    for (std::size_t i = sources_.size(); i-- > 0;) {
+      Source& s = sources_[i];
+      if (now - s.logged_ns < kRefusalLogIntervalNs) continue;
+      if (s.suppressed > 0) report(s, now, 0);
+      sources_.erase(sources_.begin() + static_cast<std::ptrdiff_t>(i));
+    }
+  }
+
+ private:
+  struct Source {
+    std::uint32_t address;
+    const char* kind;
+    std::int64_t logged_ns;
+    std::uint64_t suppressed;
+  };
+  static constexpr std::size_t kSources = 32;
+  void report(Source& s, std::int64_t now, std::uint64_t extra) {
+    spdlog::warn("modbus TCP: refused {} more {}s from {} in the last {:.0f} s", s.suppressed + extra, s.kind,
+                 ipv4_to_string(s.address), static_cast<double>(now - s.logged_ns) * 1e-9);
+    s.logged_ns = now;
+    s.suppressed = 0;
+  }
+  std::vector<Source> sources_;
+};
+
+std::string refused_request_text(const std::uint8_t* pdu, std::size_t pdu_len, const AccessPolicy& access) {
+  char buf[160];
+  const unsigned fc = pdu[0];
+  const unsigned address = pdu_len >= 3 ? static_cast<unsigned>((pdu[1] << 8) | pdu[2]) : 0u;
+  const bool write = is_write_function(pdu[0]);
+  const std::string list = write ? (access.write_clients ? access.write_clients->to_string() : "")
+                                 : (access.read_clients ? access.read_clients->to_string() : "");
+  std::snprintf(buf, sizeof buf, "FC%02u at %u, exception 01: not in modbus_tcp.%s (%s)", fc, address,
+                write ? "write_clients" : "read_clients", list.c_str());
+  return buf;
+}
 
 }  // namespace
 
@@ -63,7 +139,13 @@ struct TcpServer::Impl {
   ContextPtr ctx;  // TCP backend used to build replies on each connection's socket
   std::vector<std::unique_ptr<Connection>> conns;
   std::atomic<std::uint64_t> requests{0}, exceptions{0}, writes{0}, connections{0}, refused{0}, dropped{0},
-      idle_closed{0}, active{0};
+      idle_closed{0}, active{0}, writes_refused{0};
+  RefusalLog refusal_log;
+  // The diagnostic entries of the map (absent in older maps: not published).
+  const plc::Entry* diag_writes = nullptr;
+  const plc::Entry* diag_connections = nullptr;
+  bool diag_dirty = false;
+  std::int64_t diag_published_ns = 0;
   ~Impl() {
     if (ctx) modbus_set_socket(ctx.get(), -1);  // the sockets are ours, not the context's
     for (auto& c : conns) ::close(c->fd);
@@ -114,10 +196,25 @@ void TcpServer::start() {
   ev.data.ptr = &im.wake_fd;
   ::epoll_ctl(im.epoll_fd, EPOLL_CTL_ADD, im.wake_fd, &ev);
   im.conns.reserve(static_cast<std::size_t>(cfg_.max_clients));
+  im.diag_writes = image_.map().find(plc::names::modbus_writes_refused);
+  im.diag_connections = image_.map().find(plc::names::modbus_connections_refused);
   stop_ = false;
-  spdlog::info("modbus TCP: serving {} input + {} holding registers on {}:{} (max {} clients, idle timeout {} s)",
+  spdlog::info("modbus TCP: serving {} input + {} holding registers on {}:{} (max {} clients, {} per address, "
+               "idle timeout {} s)",
                image_.map().input_size(), image_.map().holding_size(), cfg_.bind, bound_port_, cfg_.max_clients,
-               cfg_.idle_timeout_s);
+               cfg_.max_clients_per_address, cfg_.idle_timeout_s);
+  const auto& acc = cfg_.access;
+  if (acc.write_clients) {
+    spdlog::info("modbus TCP: writes only from {}", acc.write_clients->to_string());
+  } else if (acc.read_clients) {
+    spdlog::info("modbus TCP: reads and writes only from {}", acc.read_clients->to_string());
+  } else {
+    spdlog::warn("modbus TCP: any client that reaches {}:{} may write (set modbus_tcp.write_clients to the PLC's "
+                 "address at commissioning)", cfg_.bind, bound_port_);
+  }
+  if (acc.write_clients && acc.read_clients) {
+    spdlog::info("modbus TCP: reads also from {}", acc.read_clients->to_string());
+  }
   thread_ = std::thread([this] { run(); });
 }
 
@@ -131,7 +228,17 @@ void TcpServer::stop() {
 
 ServerStats TcpServer::stats() const {
   const Impl& im = *impl_;
-  return {im.requests, im.exceptions, im.writes, im.connections, im.refused, im.dropped, im.idle_closed, im.active};
+  ServerStats s;
+  s.requests = im.requests;
+  s.exceptions = im.exceptions;
+  s.writes = im.writes;
+  s.connections = im.connections;
+  s.refused = im.refused;
+  s.writes_refused = im.writes_refused;
+  s.dropped = im.dropped;
+  s.idle_closed = im.idle_closed;
+  s.active = im.active;
+  return s;
 }
 
 void TcpServer::run() {
@@ -156,18 +263,29 @@ void TcpServer::run() {
   // pipeline requests). False: the connection was dropped.
   auto serve = [&](Connection* c, std::int64_t now) {
     while (c->len >= kMbapLength) {
-      const std::uint16_t protocol = static_cast<std::uint16_t>((c->buf[2] << 8) | c->buf[3]);
-      const std::uint16_t mbap_len = static_cast<std::uint16_t>((c->buf[4] << 8) | c->buf[5]);
-      if (protocol != 0 || mbap_len < 2 || mbap_len > MODBUS_TCP_MAX_ADU_LENGTH - 6) {
+      const int flen = tcp_frame_length(c->buf.data(), c->len);
+      if (flen < 0) {
         drop(c, "not a Modbus TCP frame (bad MBAP header)", true);
         return false;
       }
-      const std::size_t frame = 6u + mbap_len;
-      if (c->len < frame) break;
+      if (flen == 0) break;
+      const auto frame = static_cast<std::size_t>(flen);
       modbus_set_socket(im.ctx.get(), c->fd);
-      const RequestResult r = handle_request(im.ctx.get(), c->buf.data(), static_cast<int>(frame), image_, now);
+      const RequestResult r =
+          handle_request(im.ctx.get(), c->buf.data(), flen, image_, now, c->rights);
       ++im.requests;
       if (r.outcome == RequestResult::Outcome::exception) ++im.exceptions;
+      if (r.outcome == RequestResult::Outcome::refused) {
+        // Rare by design (a misconfigured or hostile host): the log and the
+        // counters may allocate here.
+        ++im.exceptions;
+        const bool write = is_write_function(r.function);
+        if (write) ++im.writes_refused;
+        im.diag_dirty = true;
+        im.refusal_log.note(c->address, write ? "write" : "read",
+                            refused_request_text(c->buf.data() + kMbapLength, frame - kMbapLength, cfg_.access),
+                            now);
+      }
       if (r.wrote) ++im.writes;
       if (r.outcome == RequestResult::Outcome::malformed) {
         drop(c, "frame length does not match its function", true);
@@ -189,10 +307,27 @@ void TcpServer::run() {
     socklen_t plen = sizeof peer;
     const int fd = ::accept4(im.listen_fd, reinterpret_cast<sockaddr*>(&peer), &plen, SOCK_CLOEXEC);
     if (fd < 0) return;
-    if (static_cast<int>(im.conns.size()) >= cfg_.max_clients) {
-      spdlog::warn("modbus TCP: refusing {}: {} clients already connected", peer_name(peer), cfg_.max_clients);
+    const std::uint32_t address = ntohl(peer.sin_addr.s_addr);
+    const ClientRights rights = cfg_.access.rights_of(address);
+    const auto same_address = std::count_if(im.conns.begin(), im.conns.end(),
+                                            [&](const auto& c) { return c->address == address; });
+    const char* why = nullptr;
+    std::string text;
+    if (!rights.read && !rights.write) {
+      why = "not in modbus_tcp.read_clients or write_clients";
+    } else if (static_cast<int>(im.conns.size()) >= cfg_.max_clients) {
+      why = "max_clients reached";
+    } else if (same_address >= cfg_.max_clients_per_address) {
+      why = "max_clients_per_address reached for it";
+    }
+    if (why != nullptr) {
       ::close(fd);
       ++im.refused;
+      im.diag_dirty = true;
+      im.refusal_log.note(address, "connection",
+                          peer_name(peer) + ", closed: " + why + " (" + std::to_string(im.conns.size()) +
+                              " connected, " + std::to_string(same_address) + " from this address)",
+                          now);
       return;
     }
     int one = 1;
@@ -202,6 +337,8 @@ void TcpServer::run() {
     ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
     auto c = std::make_unique<Connection>();
     c->fd = fd;
+    c->address = address;
+    c->rights = rights;
     c->peer = peer_name(peer);
     c->last_activity_ns = now;
     epoll_event ev{};
@@ -215,7 +352,8 @@ void TcpServer::run() {
     im.conns.push_back(std::move(c));
     ++im.connections;
     im.active = im.conns.size();
-    spdlog::info("modbus TCP: client {} connected ({} active)", im.conns.back()->peer, im.conns.size());
+    spdlog::info("modbus TCP: client {} connected ({} active){}", im.conns.back()->peer, im.conns.size(),
+                 rights.write ? "" : ", read only");
   };
 
   std::array<epoll_event, 16> events;
@@ -267,6 +405,17 @@ void TcpServer::run() {
       }
     }
     if (pending_accept) accept_one(now);
+    im.refusal_log.flush(now);
+    if (im.diag_dirty && now - im.diag_published_ns >= kDiagnosticPeriodNs) {
+      // Counters wrap at 16 bits as the map's wrapping u16 entries do.
+      const auto wrap = [](std::uint64_t v) { return static_cast<double>(v & 0xFFFFu); };
+      image_.update_input([&](plc::InputUpdate& u) {
+        if (im.diag_writes) u.set(im.diag_writes->name, wrap(im.writes_refused));
+        if (im.diag_connections) u.set(im.diag_connections->name, wrap(im.refused));
+      });
+      im.diag_dirty = false;
+      im.diag_published_ns = now;
+    }
   }
   modbus_set_socket(im.ctx.get(), -1);
   for (auto& c : im.conns) ::close(c->fd);

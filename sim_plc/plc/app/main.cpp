@@ -42,7 +42,9 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <fstream>
 #include <memory>
+#include <random>
 #include <optional>
 #include <sstream>
 #include <unistd.h>
@@ -78,6 +80,72 @@ struct Options {
   // Fault injection for the commissioning tests (seconds after start; < 0 never).
   double stop_camera_at_s = -1.0;     // the camera feed stops, as a camera that dies
   double freeze_heartbeat_at_s = -1.0;  // the PLC heartbeat stops changing, as a PLC task that hangs
+  std::string faults;  // faults commanded while running (FaultScript)
+};
+
+// Faults commanded while the soft PLC runs, for the fault-storm soak
+// (bench/service/storm.sh): lines appended to a file, read from where the
+// file ended when the soft PLC started, so a restarted PLC does not replay
+// the old ones:
+//   camera_drop S          the camera feed stops for S seconds, then starts again
+//   heartbeat_pause S      the PLC heartbeat stops changing for S seconds
+//   heartbeat_jitter S H   for S seconds the heartbeat holds still for random spans of up to H seconds
+// Each is logged when applied, with its CLOCK_MONOTONIC time (the clock of
+// the truth log), so the soak can time the stop that follows.
+class FaultScript {
+ public:
+  explicit FaultScript(std::string file, unsigned seed) : file_(std::move(file)), rng_(seed) {
+    std::ifstream in(file_, std::ios::ate);
+    if (in) offset_ = in.tellg();
+  }
+  void poll(double t) {
+    if (t < next_poll_s_) return;
+    next_poll_s_ = t + 0.05;
+    std::ifstream in(file_);
+    if (!in) return;
+    in.seekg(offset_);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (in.eof()) break;  // a line still being written: read it whole next time
+      offset_ += static_cast<std::streamoff>(line.size() + 1);
+      apply(line, t);
+    }
+  }
+  bool camera_dropped(double t) const { return t < camera_until_s_; }
+  // Whether the heartbeat holds still this scan.
+  bool hold_heartbeat(double t) {
+    if (t < pause_until_s_ || t < hold_until_s_) return true;
+    if (t < jitter_until_s_ && std::uniform_real_distribution<double>(0.0, 1.0)(rng_) < 0.05) {
+      hold_until_s_ = t + std::uniform_real_distribution<double>(0.0, jitter_max_s_)(rng_);
+      return true;
+    }
+    return false;
+  }
+
+ private:
+  void apply(const std::string& line, double t) {
+    std::istringstream ss(line);
+    std::string what;
+    double a = 0.0, b = 0.0;
+    ss >> what >> a;
+    if (what == "camera_drop" && a > 0.0) {
+      camera_until_s_ = t + a;
+    } else if (what == "heartbeat_pause" && a > 0.0) {
+      pause_until_s_ = t + a;
+    } else if (what == "heartbeat_jitter" && a > 0.0 && (ss >> b) && b > 0.0) {
+      jitter_until_s_ = t + a;
+      jitter_max_s_ = b;
+    } else {
+      spdlog::error("fault injection: {}: cannot apply '{}'", file_, line);
+      return;
+    }
+    spdlog::warn("fault injection: {} at t={:.3f}", line, t);
+  }
+  std::string file_;
+  std::streamoff offset_ = 0;
+  std::mt19937 rng_;
+  double next_poll_s_ = 0.0, camera_until_s_ = 0.0, pause_until_s_ = 0.0, hold_until_s_ = 0.0,
+         jitter_until_s_ = 0.0, jitter_max_s_ = 0.0;
 };
 
 std::optional<Joints> parse_jog(const std::string& s) {
@@ -182,16 +250,18 @@ int run(const Options& o) {
 #ifdef TDH_SIMPLC_CAMERA_FEED
   // Declared after the timeline it reads, so it stops before the timeline goes.
   std::unique_ptr<feed::CameraFeed> camera;
-  if (!o.camera_shm.empty()) {
-    const double fps = o.fps > 0.0 ? o.fps : spec.camera_frame_rate_hz;
+  const double fps = o.fps > 0.0 ? o.fps : spec.camera_frame_rate_hz;
+  auto start_camera = [&]() {
     camera = std::make_unique<feed::CameraFeed>(world, render, o.camera_shm, fps, seed);
     std::string cam_err;
     if (!camera->start([&timeline](double t_s) { return timeline.at(t_s); }, &cam_err)) {
       spdlog::error("camera feed {}: {}", o.camera_shm, cam_err);
-      return kExitBadInput;
+      return false;
     }
     spdlog::info("camera feed: {} at {:.1f} fps", o.camera_shm, fps);
-  }
+    return true;
+  };
+  if (!o.camera_shm.empty() && !start_camera()) return kExitBadInput;
 #else
   if (!o.camera_shm.empty()) {
     spdlog::error("--camera-shm: tdh-simplc was built without the camera feed (drivers/camera)");
@@ -207,6 +277,9 @@ int run(const Options& o) {
   int exit_code = kExitOk;
   std::uint64_t overruns_logged = 0;
   std::optional<std::uint16_t> frozen_heartbeat;
+  std::optional<FaultScript> faults;
+  if (!o.faults.empty()) faults.emplace(o.faults, seed);
+  std::optional<std::uint16_t> held_heartbeat;
 
   while (!g_stop) {
     clock.begin_work();
@@ -220,7 +293,25 @@ int run(const Options& o) {
       }
       out.plc_heartbeat = *frozen_heartbeat;
     }
+    if (faults) {
+      faults->poll(t);
+      if (faults->hold_heartbeat(t)) {
+        if (!held_heartbeat) held_heartbeat = out.plc_heartbeat;
+        out.plc_heartbeat = *held_heartbeat;
+      } else {
+        held_heartbeat.reset();
+      }
+    }
 #ifdef TDH_SIMPLC_CAMERA_FEED
+    if (faults && !o.camera_shm.empty()) {
+      if (camera && faults->camera_dropped(t)) {
+        camera->stop();
+        camera.reset();
+      } else if (!camera && !faults->camera_dropped(t) && !start_camera()) {
+        exit_code = kExitBadInput;
+        break;
+      }
+    }
     if (camera && o.stop_camera_at_s >= 0.0 && t - t0 >= o.stop_camera_at_s) {
       camera->stop();
       camera.reset();
@@ -322,6 +413,9 @@ int main(int argc, char** argv) {
   app.add_option("--freeze-heartbeat-at", o.freeze_heartbeat_at_s,
                  "Fault injection: stop changing the PLC heartbeat S seconds after start (the robot must stop)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--faults", o.faults,
+                 "Fault injection while running: lines appended to FILE (camera_drop S, heartbeat_pause S, "
+                 "heartbeat_jitter S H), for bench/service/storm.sh");
   app.add_option("--log-level", o.log_level, "spdlog level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();

@@ -99,7 +99,9 @@ def main():
         pc.wait_port(PORT)
         words = snap["input_words"]
         n = len(words)
-        pc.check(n == 45, "input block has 45 registers")
+        # The highest input register in the map + 1 (reserved gaps read 0 inside the block).
+        size = max(e["address"] + e["registers"] for e in entries.values() if e["block"] == "input")
+        pc.check(n == size, f"input block has {size} registers")
 
         # mbpoll: the raw words, one FC04 of the whole block.
         got = pc.mbpoll_words(["-m", "tcp", "-p", str(PORT), "127.0.0.1"], n)

@@ -52,6 +52,10 @@ inline constexpr std::string_view accuracy_max = "accuracy_max";
 inline constexpr std::string_view accuracy_rms = "accuracy_rms";
 inline constexpr std::string_view plc_heartbeat_echo = "plc_heartbeat_echo";
 inline constexpr std::string_view map_version = "map_version";
+// Optional diagnostics of the Modbus TCP server's access control (published
+// by the server when the map has them; not in input_names).
+inline constexpr std::string_view modbus_writes_refused = "modbus_writes_refused";
+inline constexpr std::string_view modbus_connections_refused = "modbus_connections_refused";
 
 // ---- holding block (PLC -> vision) ----
 inline constexpr std::string_view plc_heartbeat = "plc_heartbeat";

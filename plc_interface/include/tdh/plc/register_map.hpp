@@ -99,8 +99,9 @@ class RegisterMap {
   // The entry that covers a register, or nullptr for a gap.
   const Entry* at(Block b, std::uint16_t address) const;
   std::optional<EntryId> id_at(Block b, std::uint16_t address) const;
-  // Number of registers of the block (highest used address + 1). The input
-  // block is contiguous from 0: one FC04 of input_size() registers reads it all.
+  // Number of registers of the block (highest used address + 1). One FC04
+  // of input_size() registers reads the whole input block; its registers
+  // without an entry are reserved and read 0.
   std::uint16_t block_size(Block b) const { return b == Block::input ? input_size_ : holding_size_; }
   std::uint16_t input_size() const { return input_size_; }
   std::uint16_t holding_size() const { return holding_size_; }

@@ -8,6 +8,12 @@
 //
 //   TcpServer tcp(image, load_tcp_server_config(vision.child("modbus_tcp")));
 //   tcp.start();   // throws std::runtime_error if the port cannot be bound
+//
+// The TCP server publishes its refusal counters in the input block itself
+// (modbus_writes_refused, modbus_connections_refused,
+// when the map has them), at most every 50 ms while refusals go on, so the
+// PLC sees a hostile or misconfigured host without the publisher's help.
+#include "tdh/drivers/modbus/access.hpp"
 #include "tdh/drivers/modbus/context.hpp"
 #include "tdh/plc/register_image.hpp"
 
@@ -28,6 +34,8 @@ struct TcpServerConfig {
   std::string bind = "0.0.0.0";
   std::uint16_t port = 1502;   // 502 when run as the systemd service with CAP_NET_BIND_SERVICE
   int max_clients = 8;         // further connections are accepted and closed at once
+  int max_clients_per_address = 4;  // so that one host (a reconnecting HMI) cannot take every slot
+  AccessPolicy access;         // write_clients / read_clients; absent lists let every client in
   double idle_timeout_s = 60;  // a client silent this long is disconnected
   double frame_timeout_s = 1;  // a started frame must complete within this
 };
@@ -51,7 +59,8 @@ struct ServerStats {
   std::uint64_t exceptions = 0;
   std::uint64_t writes = 0;
   std::uint64_t connections = 0;     // accepted and served
-  std::uint64_t refused = 0;         // over max_clients
+  std::uint64_t refused = 0;         // connections refused: over max_clients or max_clients_per_address, or no rights
+  std::uint64_t writes_refused = 0;  // FC06/FC16 from a client not in write_clients (exception 01, nothing written)
   std::uint64_t dropped = 0;         // garbage, truncated or wrong-length frames
   std::uint64_t idle_closed = 0;
   std::uint64_t active = 0;          // connections now

@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets (clang-19, AddressSanitizer and
+# UndefinedBehaviorSanitizer; fuzz/README.md) and runs them.
+#   scripts/fuzz.sh [TARGET|all] [SECONDS]     default: all, 60 s each
+# Targets: modbus_tcp modbus_rtu can_rx register_map vision_yaml scenario
+#          model_file samples_csv png_locate
+# Each runs for SECONDS from its committed corpus (fuzz/corpus/TARGET) into a
+# working corpus under build/fuzz/corpus/TARGET (kept between runs; the
+# committed one is never written). A finding (crash, leak, timeout, a
+# violated property) is written to build/fuzz/findings/ and makes the script
+# exit 1; copy it into fuzz/corpus/TARGET/ as a regression input and fix the
+# code. Per target it prints executions, executions per second and the total
+# over every run so far (build/fuzz/totals.txt).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+all=(modbus_tcp modbus_rtu can_rx register_map vision_yaml scenario model_file samples_csv png_locate)
+target=${1:-all}
+seconds=${2:-60}
+if [[ "$target" == all ]]; then
+  targets=("${all[@]}")
+elif [[ " ${all[*]} " == *" $target "* ]]; then
+  targets=("$target")
+else
+  echo "usage: scripts/fuzz.sh [TARGET|all] [SECONDS]; targets: ${all[*]}" >&2
+  exit 2
+fi
+for tool in clang-19 clang++-19; do
+  command -v "$tool" >/dev/null || { echo "fuzz.sh: $tool missing (apt-get install clang-19 libclang-rt-19-dev)" >&2; exit 2; }
+done
+export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
+cmake -S . -B build/fuzz -G Ninja -DCMAKE_C_COMPILER=clang-19 -DCMAKE_CXX_COMPILER=clang++-19 \
+  -DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -g" "-DCMAKE_C_FLAGS_RELEASE=-O1 -g" \
+  -DTDH_FUZZ=ON -DTDH_BUILD_TESTS=OFF -DTDH_BUILD_BENCH=OFF >/dev/null
+cmake --build build/fuzz -j "$(nproc)" --target "${targets[@]/#/fuzz_}"
+mkdir -p build/fuzz/findings /dev/shm/tdh-fuzz
+touch build/fuzz/totals.txt
+status=0
+for t in "${targets[@]}"; do
+  work=build/fuzz/corpus/$t
+  mkdir -p "$work"
+  # Room for the largest seed (the product's register map is about 30 kB).
+  case $t in
+    register_map) max_len=65536 ;;
+    png_locate | scenario | vision_yaml) max_len=16384 ;;
+    *) max_len=4096 ;;
+  esac
+  log=build/fuzz/$t.log
+  set +e
+  # Scratch files of the loaders that read a path go to /dev/shm.
+  TMPDIR=/dev/shm/tdh-fuzz "build/fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
+    -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 -artifact_prefix="build/fuzz/findings/$t-" \
+    "$work" "fuzz/corpus/$t" >"$log" 2>&1
+  rc=$?
+  set -e
+  execs=$(awk -F: '/stat::number_of_executed_units/ {gsub(/ /, "", $2); print $2}' "$log")
+  rate=$(awk -F: '/stat::average_exec_per_sec/ {gsub(/ /, "", $2); print $2}' "$log")
+  execs=${execs:-0}
+  prev=$(awk -v t="$t" '$1 == t {s += $2} END {print s + 0}' build/fuzz/totals.txt)
+  echo "$t $execs" >>build/fuzz/totals.txt
+  total=$((prev + execs))
+  if ((rc == 0)); then
+    verdict="no finding"
+  else
+    verdict="FINDING (exit $rc): $(grep -m1 -E 'ERROR|SUMMARY|violated|deadly' "$log" || true); see $log and build/fuzz/findings/"
+    status=1
+  fi
+  printf '%-13s %10s execs in %s s, %7s/s, %8.2f M in all runs; %s\n' "$t" "$execs" "$seconds" "${rate:-0}" \
+    "$(awk -v n="$total" 'BEGIN {print n / 1e6}')" "$verdict"
+done
+exit $status
