@@ -74,7 +74,10 @@ int run_write(const WriteOptions& o) {
                            : client->write_registers(e->address, std::span<const std::uint16_t>(enc.words.data(), 2));
   if (st.kind == drivers::modbus::Status::Kind::exception) {
     std::cerr << "tdh-regs: the box refused the write of '" << e->name << "': exception " << st.exception << " ("
-              << st.message << ")\n";
+              << st.message << ")";
+    // A mapped, writable entry gets 01 only from the box's access control.
+    if (st.exception == 1) std::cerr << ": this host is not in the box's modbus_tcp.write_clients";
+    std::cerr << "\n";
     return app::kExitUsage;
   }
   if (!st.ok()) {

@@ -279,7 +279,8 @@ int run(const Options& o) {
   std::optional<std::uint16_t> frozen_heartbeat;
   std::optional<FaultScript> faults;
   if (!o.faults.empty()) faults.emplace(o.faults, seed);
-  std::optional<std::uint16_t> held_heartbeat;
+  int held_heartbeat = -1;  // the value the fault script holds, -1 while it holds none
+  [[maybe_unused]] bool camera_dropped = false;  // by the fault script, to be started again
 
   while (!g_stop) {
     clock.begin_work();
@@ -296,10 +297,10 @@ int run(const Options& o) {
     if (faults) {
       faults->poll(t);
       if (faults->hold_heartbeat(t)) {
-        if (!held_heartbeat) held_heartbeat = out.plc_heartbeat;
-        out.plc_heartbeat = *held_heartbeat;
+        if (held_heartbeat < 0) held_heartbeat = out.plc_heartbeat;
+        out.plc_heartbeat = static_cast<std::uint16_t>(held_heartbeat);
       } else {
-        held_heartbeat.reset();
+        held_heartbeat = -1;
       }
     }
 #ifdef TDH_SIMPLC_CAMERA_FEED
@@ -307,9 +308,13 @@ int run(const Options& o) {
       if (camera && faults->camera_dropped(t)) {
         camera->stop();
         camera.reset();
-      } else if (!camera && !faults->camera_dropped(t) && !start_camera()) {
-        exit_code = kExitBadInput;
-        break;
+        camera_dropped = true;
+      } else if (camera_dropped && !faults->camera_dropped(t)) {
+        camera_dropped = false;
+        if (!start_camera()) {
+          exit_code = kExitBadInput;
+          break;
+        }
       }
     }
     if (camera && o.stop_camera_at_s >= 0.0 && t - t0 >= o.stop_camera_at_s) {
