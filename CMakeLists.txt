@@ -54,6 +54,12 @@ endif()
 if(TDH_TSAN)
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
   add_link_options(-fsanitize=thread)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # gcc warns that TSan does not model atomic_thread_fence (the block
+    # mirror's seqlock); every word there is a std::atomic, so TSan still
+    # checks each access, and the warning is not a finding.
+    add_compile_options(-Wno-tsan)
+  endif()
 endif()
 
 # Every component library links tdh_warnings and puts its public headers under

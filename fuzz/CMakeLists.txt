@@ -5,6 +5,12 @@
 #                 AddressSanitizer and UndefinedBehaviorSanitizer;
 #   otherwise:    fuzz_replay_<name>, the same source with replay_main.cpp,
 #                 and a ctest test of that name that replays the corpus.
+if(NOT TDH_FUZZ)
+  # Compiled once for all the replays.
+  add_library(tdh_fuzz_replay_main OBJECT replay_main.cpp)
+  target_link_libraries(tdh_fuzz_replay_main PRIVATE tdh_warnings)
+endif()
+
 function(tdh_fuzz_target name)
   cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
   if(TDH_FUZZ)
@@ -13,13 +19,14 @@ function(tdh_fuzz_target name)
     target_link_options(${exe} PRIVATE -fsanitize=fuzzer)
   else()
     set(exe fuzz_replay_${name})
-    add_executable(${exe} fuzz_${name}.cpp replay_main.cpp)
+    add_executable(${exe} fuzz_${name}.cpp $<TARGET_OBJECTS:tdh_fuzz_replay_main>)
     if(TDH_BUILD_TESTS)
       add_test(NAME fuzz_replay_${name} COMMAND ${exe} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
       set_tests_properties(fuzz_replay_${name} PROPERTIES LABELS unit TIMEOUT 120)
     endif()
   endif()
-  target_link_libraries(${exe} PRIVATE ${ARG_DEPS} tdh_warnings)
+  # fuzz_common.hpp has the product register map for every target.
+  target_link_libraries(${exe} PRIVATE ${ARG_DEPS} tdh_plc_interface tdh_warnings)
   target_compile_definitions(${exe} PRIVATE TDH_SOURCE_DIR="${TDH_SOURCE_DIR}")
 endfunction()
 

@@ -52,8 +52,8 @@ for t in "${targets[@]}"; do
     "$work" "fuzz/corpus/$t" >"$log" 2>&1
   rc=$?
   set -e
-  execs=$(awk -F: '/stat::number_of_executed_units/ {gsub(/ /, "", $2); print $2}' "$log")
-  rate=$(awk -F: '/stat::average_exec_per_sec/ {gsub(/ /, "", $2); print $2}' "$log")
+  execs=$(awk '/stat::number_of_executed_units/ {print $2}' "$log")
+  rate=$(awk '/stat::average_exec_per_sec/ {print $2}' "$log")
   execs=${execs:-0}
   prev=$(awk -v t="$t" '$1 == t {s += $2} END {print s + 0}' build/fuzz/totals.txt)
   echo "$t $execs" >>build/fuzz/totals.txt

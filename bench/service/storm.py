@@ -242,6 +242,8 @@ def garbage(port, duration_s, rng, stats):
                     c.s.sendall(bytes(r.randrange(256) for _ in range(r.randrange(1, 300))))
                 elif kind == 1:  # a random PDU in a valid MBAP header
                     pdu = bytes(r.randrange(256) for _ in range(r.randrange(1, 250)))
+                    if pdu[0] in (6, 16):  # the box refuses it (not in write_clients) and counts it
+                        stats["garbage_writes"] = stats.get("garbage_writes", 0) + 1
                     c.s.sendall(struct.pack(">HHHB", r.randrange(65536), 0, len(pdu) + 1, r.randrange(256)) + pdu)
                 else:  # half a header, then silence
                     c.s.sendall(b"\x00\x01\x00")
@@ -596,10 +598,12 @@ def main():
     unexplained = [s for s in stops if not any(a0 <= s[0] <= a1 for a0, a1 in fault_windows)]
     # A grab is on a valid result when the box said results_valid at that time
     # and the soft PLC's gate passed it in that scan.
-    grabs_invalid = 0
-    for t, gate in zip(grabs, gate_at_grab):
-        if mon.value_at(mon.valid_changes, t) == 0 or not gate:
-            grabs_invalid += 1
+    # The soft PLC's gate in the scan of the grab is what it acted on: it
+    # passes only with results_valid set and a fresh result counter, read
+    # in that scan. The 20 ms monitor, on its own connection, may have seen
+    # an older state; its disagreements are reported, not judged.
+    grabs_invalid = sum(1 for gate in gate_at_grab if not gate)
+    grabs_monitor_invalid = sum(1 for t in grabs if mon.value_at(mon.valid_changes, t) == 0)
     cpu = (tick1 - tick0) / hz / (t_end - t_start) * 100.0
     growth = rss1 - rss0
 
@@ -612,8 +616,9 @@ def main():
     print()
     print(f"storm: {t_end - t_start:.0f} s of faults ({len(faults)} faults), load average "
           f"{open('/proc/loadavg').read().split()[0:3]} on {os.cpu_count()} cores")
-    print(f"pipes racked: {racked}; grab attempts {len(grabs)}, of them on an invalid result: {grabs_invalid}; "
-          f"soft PLC runs {len(plc.runs)}; resumes after a stop {resumes}")
+    print(f"pipes racked: {racked}; grab attempts {len(grabs)}, of them on an invalid result (the PLC's gate in "
+          f"that scan): {grabs_invalid} (the monitor's last poll before them showed results_valid clear for "
+          f"{grabs_monitor_invalid}); soft PLC runs {len(plc.runs)}; resumes after a stop {resumes}")
     print(f"{'fault':<10} {'n':>3} {'moving':>6} {'stops':>5} {'PLC stop ms p50/max':>20} "
           f"{'box bit cleared ms p50/max':>27} {'limit ms':>8} {'late':>4} {'missed':>6} {'stops(no-stop faults)':>21}")
     for kind in kinds:
@@ -652,9 +657,11 @@ def main():
         print(("ok: " if ok else "FAIL: ") + what)
     late = sum(by_kind.get(k, {}).get("late", 0) + by_kind.get(k, {}).get("missed", 0) for k in expect_stop)
     verdict(late == 0, f"every fault gave its stop within the documented time ({late} late or missed)")
+    gw = stats.get("garbage_writes", 0)
     verdict(e01 == sent and sent > 0 and stats.get("unlisted_other_reply", 0) == 0 and
-            (mon.writes_refused is None or mon.writes_refused == sent % 65536),
-            f"every write from an unlisted address was refused ({e01} of {sent}, counted {mon.writes_refused})")
+            (mon.writes_refused is None or mon.writes_refused == (sent + gw) % 65536),
+            f"every write from an unlisted address was refused ({e01} of {sent} with exception 01; the box "
+            f"counted {mon.writes_refused} = these + {gw} FC06/FC16 PDUs of the garbage clients)")
     verdict(final_height_code not in attacker_codes and stats.get("attacker_value_stood", 0) == 0,
             f"no attacker's value stood in the holding block (checked after each burst and at the end)")
     verdict(growth < 1024, f"RSS growth under 1 MB ({growth} kB)")

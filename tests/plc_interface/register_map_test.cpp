@@ -41,7 +41,9 @@ TEST(RegisterMap, ProductMapLoadsWithInputBlockContiguousFromZero) {
   EXPECT_LE(map->input_size(), 125);
   // 45-59 are reserved (set aside for later entries, read 0); every other register has its entry.
   for (std::uint16_t a = 0; a < map->input_size(); ++a) {
-    if (a < 45 || a > 59) EXPECT_NE(map->at(Block::input, a), nullptr) << a;
+    if (a < 45 || a > 59) {
+      EXPECT_NE(map->at(Block::input, a), nullptr) << a;
+    }
   }
   const Entry* gx = map->find(names::grab_x);
   ASSERT_NE(gx, nullptr);

@@ -271,6 +271,9 @@ void TcpServer::run() {
       if (flen == 0) break;
       const auto frame = static_cast<std::size_t>(flen);
       modbus_set_socket(im.ctx.get(), c->fd);
+      // Counted before the exception reply goes out, so a client that has it
+      // finds it counted.
+      if (frame > kMbapLength && is_write_function(c->buf[kMbapLength]) && !c->rights.write) ++im.writes_refused;
       const RequestResult r =
           handle_request(im.ctx.get(), c->buf.data(), flen, image_, now, c->rights);
       ++im.requests;
@@ -280,7 +283,6 @@ void TcpServer::run() {
         // counters may allocate here.
         ++im.exceptions;
         const bool write = is_write_function(r.function);
-        if (write) ++im.writes_refused;
         im.diag_dirty = true;
         im.refusal_log.note(c->address, write ? "write" : "read",
                             refused_request_text(c->buf.data() + kMbapLength, frame - kMbapLength, cfg_.access),
@@ -321,11 +323,12 @@ void TcpServer::run() {
       why = "max_clients_per_address reached for it";
     }
     if (why != nullptr) {
+      ++im.refused;  // before the close, so a client that sees it closed finds it counted
       ::close(fd);
-      ++im.refused;
       im.diag_dirty = true;
       im.refusal_log.note(address, "connection",
-                          peer_name(peer) + ", closed: " + why + " (" + std::to_string(im.conns.size()) +
+                          "port " + std::to_string(ntohs(peer.sin_port)) + " closed: " + why + " (" +
+                              std::to_string(im.conns.size()) +
                               " connected, " + std::to_string(same_address) + " from this address)",
                           now);
       return;

@@ -260,6 +260,9 @@ TEST_F(TcpAccessTest, WritesFromUnlistedAddressesAreRefusedAndChangeNothing) {
   EXPECT_EQ(block.request(fc06(reg(n::plc_heartbeat), 100)), fc06(reg(n::plc_heartbeat), 100));
   EXPECT_EQ(image.holding()->words()[reg(n::plc_heartbeat)], 100);
 
+  // The server counts an accepted write after its reply; one more round trip
+  // on its single thread orders the count before this read of the stats.
+  ASSERT_EQ(block.request(fc04(0, 1)).size(), 4u);
   const ServerStats s = server->stats();
   EXPECT_EQ(s.writes_refused, 4u);
   EXPECT_EQ(s.writes, 2u);
