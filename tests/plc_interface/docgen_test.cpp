@@ -25,7 +25,8 @@ TEST(DocGen, MarkdownStatesWordOrderAndBothNotations) {
   EXPECT_NE(md.find("| 4-5 | 300005-300006 | `grab_x` | i32 |"), std::string::npos);
   EXPECT_NE(md.find("| 0 | 400001 | `plc_heartbeat` |"), std::string::npos);
   EXPECT_NE(md.find("```iecst"), std::string::npos);
-  EXPECT_NE(md.find("Quantity := 45"), std::string::npos);
+  // The PLC example reads the whole input block, reserved registers included.
+  EXPECT_NE(md.find("Quantity := " + std::to_string(map->input_size())), std::string::npos);
 }
 
 TEST(DocGen, CsvHasOneRowPerEntryAndPerBit) {
