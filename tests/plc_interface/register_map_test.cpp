@@ -41,9 +41,8 @@ TEST(RegisterMap, ProductMapLoadsWithInputBlockContiguousFromZero) {
   EXPECT_LE(map->input_size(), 125);
   // 45-59 are reserved (set aside for later entries, read 0); every other register has its entry.
   for (std::uint16_t a = 0; a < map->input_size(); ++a) {
-    if (a < 45 || a > 59) {
-      EXPECT_NE(map->at(Block::input, a), nullptr) << a;
-    }
+    const bool reserved = a >= 45 && a <= 59;
+    EXPECT_EQ(map->at(Block::input, a) == nullptr, reserved) << a;
   }
   const Entry* gx = map->find(names::grab_x);
   ASSERT_NE(gx, nullptr);
