@@ -61,8 +61,19 @@ def versioned_map(path, version):
         f.write("".join(out))
 
 
+def product_map_version():
+    """The version the product map declares (and the box publishes)."""
+    with open(pc.MAP) as f:
+        for line in f:
+            if line.startswith("  version: "):
+                return int(line.split(":", 1)[1])
+    raise SystemExit("%s: no register_map.version" % pc.MAP)
+
+
 def main():
     entries = pc.map_entries()
+    ver = product_map_version()
+    other = ver + 1
     work = tempfile.mkdtemp(prefix="tdh-regs-install-")
     elsewhere = os.path.join(work, "somewhere", "else")
     os.makedirs(elsewhere)
@@ -88,7 +99,7 @@ def main():
         # $TDH_REGISTER_MAP pointing at an /etc-style copy.
         r = regs(["read", "--tcp", BOX, "--verbose", "grab_x", "setpoint_theta1"], elsewhere, env_map=etc_map)
         pc.check(r.returncode == 0, "from %s with $TDH_REGISTER_MAP: exit 0 (%s)" % (elsewhere, r.stderr.strip()))
-        pc.check("register map %s (version 1, from $TDH_REGISTER_MAP)" % etc_map in r.stderr,
+        pc.check("register map %s (version %d, from $TDH_REGISTER_MAP)" % (etc_map, ver) in r.stderr,
                  "--verbose names the file and that it came from $TDH_REGISTER_MAP")
         values = {l.split()[2]: l.split()[3] for l in r.stdout.splitlines()[1:]}
         pc.check(values["grab_x"] == pc.text_at_resolution(entries["grab_x"], snap["values"]["grab_x"]),
@@ -127,7 +138,7 @@ def main():
                     + probe.stderr.strip())
         r = regs(["read", "--tcp", BOX, "--verbose", "--json", "grab_x"], elsewhere,
                  wrap=with_map_in_etc(os.path.dirname(etc_like)))
-        pc.check(r.returncode == 0 and "register map %s (version 1, from the installed package)" % SYSTEM_MAP in r.stderr,
+        pc.check(r.returncode == 0 and "register map %s (version %d, from the installed package)" % (SYSTEM_MAP, ver) in r.stderr,
                  "with nothing else, %s is used: %s" % (SYSTEM_MAP, r.stderr.strip()))
         pc.check(json.loads(r.stdout)[0]["value"] == pc.at_resolution(entries["grab_x"], snap["values"]["grab_x"]),
                  "... and decodes grab_x")
@@ -152,15 +163,15 @@ def main():
                  "dump --csv status: the set bits joined by | " + byname["status"]["value"])
 
         # A local map of another version: warned, writes refused unless --force.
-        v3 = os.path.join(work, "register_map_v3.yaml")
-        versioned_map(v3, 3)
+        v3 = os.path.join(work, "register_map_other.yaml")
+        versioned_map(v3, other)
         r = regs(["read", "--tcp", BOX, "grab_x"], elsewhere, env_map=v3)
         warning = r.stderr.strip()
         pc.check(r.returncode == 0 and r.stdout.count("grab_x") == 1, "read with another map version still reads")
-        pc.check("serves register map version 1" in warning and "is version 3" in warning
+        pc.check(("serves register map version %d" % ver) in warning and ("is version %d" % other) in warning
                  and "writes are refused" in warning, "... with a warning in words: " + warning)
         r = regs(["watch", "--tcp", BOX, "--count", "1", "grab_x"], elsewhere, env_map=v3)
-        pc.check("is version 3" in r.stderr and "MAP MISMATCH: box v1, local v3" in r.stdout,
+        pc.check(("is version %d" % other) in r.stderr and ("MAP MISMATCH: box v%d, local v%d" % (ver, other)) in r.stdout,
                  "watch warns too, and says it in its header")
         r = regs(["write", "--tcp", BOX, "gripper_height", "0.25"], elsewhere, env_map=v3)
         pc.check(r.returncode == 2 and "refused" in r.stderr, "write with another map version: refused, exit 2")
@@ -174,7 +185,7 @@ def main():
         pc.check(r.returncode == 0 and r.stderr == "", "with the matching map: written, no warning")
         r = regs(["check", "--tcp", BOX, "--duration", "0.5"], elsewhere, env_map=v3)
         line = next((l for l in r.stdout.splitlines() if "map version" in l), "")
-        pc.check(r.returncode == 1 and line.startswith("fail") and "box serves version 1" in line,
+        pc.check(r.returncode == 1 and line.startswith("fail") and ("box serves version %d" % ver) in line,
                  "check: the map version line fails: " + line)
     finally:
         pc.stop(proc)
