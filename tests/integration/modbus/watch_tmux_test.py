@@ -73,10 +73,19 @@ def main():
         header = next(l for l in lines if l.startswith("name "))
         unit_col, age_end = header.index("unit"), header.index("age_s") + len("age_s")
         rows = {}
+        inputs = [n for n, e in entries.items() if e["block"] == "input"]
         for line in lines:
             parts = line.split()
-            if parts and parts[0] in entries and " flags:" not in line:
-                rows[parts[0]] = line
+            if not parts or " flags:" in line:
+                continue
+            name = parts[0]
+            if name.endswith(".."):
+                # A name longer than its column is cut with "..": it must
+                # still name exactly one entry.
+                matches = [n for n in inputs if n.startswith(name[:-2]) and len(n) > len(name) - 2]
+                name = matches[0] if len(matches) == 1 else name
+            if name in entries:
+                rows[name] = line
         pc.check(len(rows) == sum(1 for e in entries.values() if e["block"] == "input"),
                  "one row per input entry (%d)" % len(rows))
         # Every row has its unit and age where the header has them.
