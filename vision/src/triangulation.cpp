@@ -44,6 +44,16 @@ const std::optional<DistortionCorrection>& correction(const StereoModel& m, Came
   return side == CameraSide::left ? m.correction_left : m.correction_right;
 }
 
+// The least-squares point of the four image rows M X = b through the normal
+// equations; false when they do not fix a point (the rays are parallel).
+bool least_squares_point(const Eigen::Matrix<double, 4, 3>& M, const Eigen::Vector4d& b, Vec3& p) {
+  Eigen::LDLT<Eigen::Matrix3d> ldlt(M.transpose() * M);
+  const Eigen::Vector3d d = ldlt.vectorD();
+  if (ldlt.info() != Eigen::Success || !(d.minCoeff() > 1e-14 * d.maxCoeff())) return false;
+  p = ldlt.solve(M.transpose() * b);
+  return p.allFinite();
+}
+
 }  // namespace
 
 const char* to_string(TriangulationStatus s) {
@@ -74,15 +84,8 @@ Triangulation triangulate_linear(const Mat34& Pl, const Mat34& Pr, const Vec2& l
   }
   const Eigen::Matrix<double, 4, 3> M = A.leftCols<3>();
   const Eigen::Vector4d b = -A.col(3);
-  const Eigen::Matrix3d N = M.transpose() * M;
-  Eigen::LDLT<Eigen::Matrix3d> ldlt(N);
-  const Eigen::Vector3d d = ldlt.vectorD();
-  if (ldlt.info() != Eigen::Success || !(d.minCoeff() > 1e-14 * d.maxCoeff())) {
-    return fail(TriangulationStatus::degenerate);
-  }
   Triangulation t;
-  t.p1 = ldlt.solve(M.transpose() * b);
-  if (!t.p1.allFinite()) return fail(TriangulationStatus::degenerate);
+  if (!least_squares_point(M, b, t.p1)) return fail(TriangulationStatus::degenerate);
   if (!in_front(Pl, t.p1) || !in_front(Pr, t.p1)) return fail(TriangulationStatus::behind_camera);
   t.status = TriangulationStatus::ok;
   return t;
@@ -96,15 +99,8 @@ Triangulation triangulate_affine(const Mat34& Pl, const Mat34& Pr, const Vec2& l
   Eigen::Matrix<double, 4, 3> M;
   M << Pl.topLeftCorner<2, 3>(), Pr.topLeftCorner<2, 3>();
   const Eigen::Vector4d b(l.x() - Pl(0, 3), l.y() - Pl(1, 3), r.x() - Pr(0, 3), r.y() - Pr(1, 3));
-  const Eigen::Matrix3d N = M.transpose() * M;
-  Eigen::LDLT<Eigen::Matrix3d> ldlt(N);
-  const Eigen::Vector3d d = ldlt.vectorD();
-  if (ldlt.info() != Eigen::Success || !(d.minCoeff() > 1e-14 * d.maxCoeff())) {
-    return fail(TriangulationStatus::degenerate);
-  }
   Triangulation t;
-  t.p1 = ldlt.solve(M.transpose() * b);
-  if (!t.p1.allFinite()) return fail(TriangulationStatus::degenerate);
+  if (!least_squares_point(M, b, t.p1)) return fail(TriangulationStatus::degenerate);
   t.status = TriangulationStatus::ok;
   return t;
 }
