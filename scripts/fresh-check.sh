@@ -6,9 +6,10 @@
 #   scripts/demo.sh    then    scripts/test.sh
 # inside it (chroot), then checks that scripts/install-deps.sh names a
 # Python module that was removed after its package was installed.
-# Prints how long each step took. Not part of CI (it takes most of an hour
-# on a 2-core machine: every package is installed and everything is built
-# from a cold compiler cache). Run it whenever the dependencies change.
+# Prints how long each step took. Not part of CI: every package is installed
+# and everything is built from a cold compiler cache (2 h 15 min in all, once,
+# on a 2-core machine that other builds kept at load 20-30; a quiet machine
+# has not been timed). Run it whenever the dependencies change.
 #
 #   scripts/fresh-check.sh [--keep] [--skip-demo] [--dir DIR]
 #     --keep       leave the root in place (it is deleted by default)
