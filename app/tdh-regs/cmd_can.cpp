@@ -2,12 +2,16 @@
 //   can watch --iface can0 [--json] [--count N] [--duration S] [--interval S]
 //       decodes every frame by the CAN map: value, unit, age, rate. Text mode
 //       prints a table every interval; --json prints one object per frame.
-//   can send FRAME SIGNAL=VALUE... [--iface can0] [--dry-run] [--json]
+//   can send FRAME SIGNAL=VALUE... [--iface can0] [--dry-run] [--json] [--force] [--timeout S]
 //       encodes one frame (values in SI units or enum names; signals left out
-//       carry their invalid code, counters 0) and sends it.
+//       carry their invalid code, counters 0) and sends it, once the box's
+//       heartbeat frame has shown the same map_version as the local map (a
+//       frame laid out by another version may mean something else to the
+//       box); --force sends anyway, as `tdh-regs write --force` does.
 //   can frames [--json]       the frames and signals of the map.
 //   can docs --out docs/      writes register_map.dbc and register_map_can.md.
-// Exit 0 ok, 1 CAN link error, 2 usage or validation error.
+// Exit 0 ok, 1 CAN link error, 2 usage or validation error, or a send refused
+// because the box's map_version differs or was not heard.
 #include "regs_common.hpp"
 #include "subcommand.hpp"
 #include "tdh/config/atomic_file.hpp"
@@ -51,6 +55,8 @@ struct CanOptions {
   std::string frame;
   std::vector<std::string> assignments;
   bool dry_run = false;
+  bool force = false;
+  double timeout_s = 1.0;  // listening for the box's map_version
   // docs
   std::string out = "docs";
 };
@@ -273,6 +279,47 @@ int run_watch(const CanOptions& o) {
   return app::kExitOk;
 }
 
+// The box's map_version, read from the frame that carries it (the box's
+// heartbeat, every 100 ms): listens up to timeout_s for one. Not checked
+// (match) when the local CAN map carries no map_version signal.
+regs::MapVersionCheck listen_map_version(CanLink& link, const plc::CanMap& map, double timeout_s) {
+  regs::MapVersionCheck v;
+  v.local = map.registers().version();
+  const plc::CanFrameDef* carrier = nullptr;
+  std::size_t index = 0;
+  for (const plc::CanFrameDef& f : map.frames()) {
+    for (std::size_t i = 0; i < f.signals.size() && carrier == nullptr; ++i) {
+      if (f.signals[i].name == plc::names::map_version) {
+        carrier = &f;
+        index = i;
+      }
+    }
+    if (carrier != nullptr) break;
+  }
+  if (carrier == nullptr) return v;
+  v.checked = true;
+  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(timeout_s));
+  while (Clock::now() < end) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - Clock::now());
+    link.wait_readable(std::max(std::chrono::milliseconds{1}, std::min(left, std::chrono::milliseconds{50})));
+    drivers::can::Received r;
+    while (link.receive(r, Clock::now()) == IoStatus::ok) {
+      if (r.is_error || r.frame.id != carrier->id || r.frame.extended != carrier->extended) continue;
+      plc::CanPayload p;
+      p.dlc = r.frame.dlc;
+      p.data = r.frame.data;
+      const plc::DecodedFrame d = plc::decode_frame(*carrier, p);
+      v.read_ok = true;
+      v.valid = d.dlc_ok && index < d.count && d.signals[index].valid();
+      v.box = v.valid ? static_cast<std::uint16_t>(d.signals[index].raw) : 0;
+      return v;
+    }
+  }
+  v.error = "no " + carrier->name + " frame (" + plc::format_can_id(carrier->id) + ") heard in " +
+            plc::format_fixed(timeout_s, 1) + " s: is the box on this bus and running?";
+  return v;
+}
+
 int run_send(const CanOptions& o) {
   auto map = load_or_report(o);
   if (!map) return app::kExitUsage;
@@ -323,7 +370,25 @@ int run_send(const CanOptions& o) {
   if (!o.dry_run) {
     drivers::can::SocketCanOptions so;
     so.iface = o.iface;
+    so.receive_error_frames = false;
     CanLink link(so);
+    if (!link.ensure_open(Clock::now())) {
+      std::cerr << "tdh-regs can send: " << link.last_error() << "\n";
+      return app::kExitCommError;
+    }
+    const regs::MapVersionCheck version = listen_map_version(link, *map, o.timeout_s);
+    if (!version.match()) {
+      std::cerr << "tdh-regs can send: " << version.warning("the box on " + o.iface, map->registers().source())
+                << "\n";
+      if (!o.force) {
+        std::cerr << "tdh-regs can send: " << f->name << " not sent: "
+                  << (version.read_ok && version.valid ? "the register maps differ"
+                                                       : "the box's map_version could not be compared with the local map")
+                  << " (see the warning)\n";
+        return app::kExitUsage;
+      }
+      std::cerr << "tdh-regs can send: --force: sending " << f->name << " although the register maps may differ\n";
+    }
     drivers::can::CanFrame cf;
     cf.id = f->id;
     cf.extended = f->extended;
@@ -407,7 +472,11 @@ const app::Subcommand reg{
       send->add_option("signals", o->assignments, "SIGNAL=VALUE (SI units or enum names)");
       send->add_option("--iface", o->iface, "SocketCAN interface")->capture_default_str();
       send->add_flag("--json", o->json, "Print the frame as JSON");
-      send->add_flag("--dry-run", o->dry_run, "Only encode and print");
+      send->add_flag("--dry-run", o->dry_run, "Only encode and print (no bus, no map_version check)");
+      send->add_flag("--force", o->force, "Send although the box's map_version differs from the local map's");
+      send->add_option("--timeout", o->timeout_s, "Seconds to listen for the box's heartbeat frame (its map_version)")
+          ->check(CLI::Range(0.1, 60.0))
+          ->capture_default_str();
       CLI::App* frames = sub.add_subcommand("frames", "List the frames and signals of the map");
       frames->add_flag("--json", o->json, "As JSON");
       CLI::App* docs = sub.add_subcommand("docs", "Write register_map.dbc and register_map_can.md");

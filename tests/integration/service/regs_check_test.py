@@ -4,10 +4,17 @@ camera feed, as real processes on 127.0.0.1.
   camera     the loop running: every item passes, exit 0; then the soft PLC
              stops the camera feed (--stop-camera-at): the cameras line
              fails, the PLC heartbeat and encoder lines still pass, exit 1;
+             The true model comes from a file, without accuracy test
+             figures: the calibrated line warns, in those words;
   heartbeat  the soft PLC's heartbeat frozen (--freeze-heartbeat-at): the
              plc heartbeat line fails naming the stuck value, the vision
-             heartbeat, cameras and encoder lines still pass, exit 1.
+             heartbeat, cameras and encoder lines still pass, exit 1. The
+             box runs a refined model that tdh-calib solved from the
+             simulator's sweep with a held-out accuracy test: the calibrated
+             line is ok with that test's figures, exactly as the model file
+             gives them at the registers' 0.01 mm.
     regs_check_test.py camera|heartbeat PORT"""
+import math
 import os
 import subprocess
 import sys
@@ -34,6 +41,27 @@ def run_check(port, duration=2.0):
     return r.returncode, lines
 
 
+def solve_model_with_accuracy(synth, model):
+    """A refined model from the simulator's calibration sweep with its
+    accuracy test on the held-out samples, as `tdh-calib solve` writes it;
+    returns the calibrated line check must print for it: the figures of the
+    model file through the registers' 0.01 mm steps (rms from mean and std)."""
+    r = subprocess.run([TDH_CALIB, "solve", "--samples", os.path.join(synth, "calib.csv"), "--holdout",
+                        os.path.join(synth, "holdout.csv"), "--method", "refined", "--out", model],
+                       capture_output=True, text=True, timeout=60)
+    print(r.stdout, r.stderr, end="")
+    check(r.returncode == 0, f"tdh-calib solve wrote a refined model with accuracy figures (exit {r.returncode})")
+    with open(model) as f:
+        fig = yaml.safe_load(f)["figures"]
+    check(fig["holdout_samples"] > 0, f"the model file has accuracy test figures: {fig}")
+
+    def mm(m):
+        return "%.2f" % (round(m / 1e-5) / 100.0)
+    rms = math.hypot(fig["mae_ed_m"], fig["std_ed_m"])
+    return (f"active model; accuracy test on {fig['holdout_samples']} held-out points: mean {mm(fig['mae_ed_m'])} mm, "
+            f"max {mm(fig['max_ed_m'])} mm, rms {mm(rms)} mm")
+
+
 def main():
     mode, port = sys.argv[1], int(sys.argv[2])
     fault_at_s = {"camera": 10.0, "heartbeat": 4.0}.get(mode)
@@ -44,7 +72,13 @@ def main():
     r = subprocess.run([TDH_CALIB, "synth", "--scenario", scenario, "--out", os.path.join(work, "synth")],
                        capture_output=True, text=True, timeout=60)
     check(r.returncode == 0, f"tdh-calib synth wrote the true model (exit {r.returncode})")
-    os.replace(os.path.join(work, "synth", "truth.yaml"), os.path.join(work, "model.yaml"))
+    model = os.path.join(work, "model.yaml")
+    calibrated_line = ("warn", "an active model, but no accuracy test figures (a model installed without the "
+                               "in-situ test)")
+    if mode == "camera":
+        os.replace(os.path.join(work, "synth", "truth.yaml"), model)
+    else:
+        calibrated_line = ("ok", solve_model_with_accuracy(os.path.join(work, "synth"), model))
     shm = f"/tdh_check_{port}_{os.getpid()}"
     cfg = write_config(work, port, camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}})
     with open(cfg) as f:
@@ -85,6 +119,7 @@ def main():
                 # warning and which passes; never a fail.
                 allowed = ("ok", "warn") if name in ("calibrated", "results", "cameras") else ("ok",)
                 check(verdict in allowed, f"healthy loop: {name}: {verdict} ({text})")
+            check(lines["calibrated"] == calibrated_line, f"the calibrated line: {lines['calibrated']}")
             check("steps/s" in lines["plc heartbeat"][1], "the PLC heartbeat's rate is given")
             check("samples/s" in lines["encoder"][1], "the encoder sample rate is given")
             time.sleep(max(0.0, t_plc + fault_at_s + 1.0 - time.time()))
@@ -103,6 +138,8 @@ def main():
                   and "PLC_LINK_LOST" in text, "the plc heartbeat line fails: " + text)
             for name in ("reachable", "map version", "vision heartbeat", "cameras", "encoder"):
                 check(lines[name][0] == "ok", f"heartbeat frozen: {name} still ok ({lines[name][1]})")
+            check(lines["calibrated"] == calibrated_line,
+                  f"the calibrated line is {calibrated_line}, got {lines['calibrated']}")
             check(lines["results"][0] == "fail", "no valid results without the PLC link: " + lines["results"][1])
     finally:
         if plc:
