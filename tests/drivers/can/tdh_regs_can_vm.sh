@@ -36,7 +36,7 @@ feed_while() {
 # d2 2.0 m -> 4000, theta3 -0.5 rad -> -2500, counter 9.
 box_heartbeat "$version" &
 hb=$!
-candump -L -n 1 -T 6000 vcan0,110:7FF >/tmp/send.dump &
+candump -L -n 1 -T 30000 vcan0,110:7FF >/tmp/send.dump &
 feed_while $! regs send plc_encoder encoder_theta1=1.0 encoder_d2=2 encoder_theta3=-0.5 encoder_counter=9 --iface vcan0
 cat /tmp/send.dump
 grep -q ' vcan0 110#8813A00F3CF60900$' /tmp/send.dump || fail "candump did not see 110#8813A00F3CF60900"
@@ -72,9 +72,20 @@ refused_then_forced() {
   echo $? >/tmp/forced.rc
   set -e
 }
-candump -L -n 1 -T 6000 vcan0,110:7FF >/tmp/mismatch.dump &
-feed_while $! refused_then_forced
+# Each round starts two programs and listens for the heartbeat twice, which
+# under emulation on a loaded host may take seconds: rounds until candump has
+# its frame (at most 20), and candump waits up to 30 s for it.
+candump -L -n 1 -T 30000 vcan0,110:7FF >/tmp/mismatch.dump &
+dump=$!
+i=0
+while kill -0 "$dump" 2>/dev/null && [ $i -lt 20 ]; do
+  refused_then_forced
+  sleep 0.2
+  i=$((i + 1))
+done
+wait "$dump" || true
 stop_heartbeat
+echo "tdh_regs_can_vm: $i rounds of refused and forced sends"
 cat /tmp/refused.err /tmp/mismatch.dump
 [ "$(cat /tmp/refused.rc)" = 2 ] || fail "map version $other against $version: send gave exit $(cat /tmp/refused.rc), expected 2"
 grep -q "the box on vcan0 serves register map version $other, but the local map $map is version $version" \
