@@ -1,1 +1,2 @@
 tdh_gtest_dir(vision DEPS tdh_vision)
+add_subdirectory(knock)
