@@ -1,5 +1,7 @@
-# TDH Vision service configuration: one section per component.
-# Camera, model and filter sections are added by their components.
+# TDH Vision service configuration: one section per component, read in one
+# place (app/service/include/tdh/service/service_config.hpp). An unknown key
+# at any level, or a section given as a value or a list, stops the service at
+# start with the file and the key (exit 2).
 
 # The PLC contract: which register map is served and the handshake timings.
 plc_contract:
@@ -43,8 +45,40 @@ modbus_rtu:
 # shm (the simulator's shared-memory ring), replay (a recording) or video (V4L2/GStreamer/files).
 camera:
   source: shm
-  reopen_interval_s: 0.5     # a lost source is reopened this often until it works
+  reopen_interval_s: 0.5     # a lost source is reopened this often until it works (the one reopen timer)
   shm: {name: /tdh_cameras, lost_after_s: 1.0}
+
+# The detectors. detect.pipe: what a pipe is on this rig and where it can be;
+# detect.leds: the in-situ calibration's LED tool.
+detect:
+  pipe:
+    diameter_m: 0.073          # the tubing handled (2 7/8 in)
+    width_tolerance: 0.15      # band width window around the model's prediction
+    diameter_tolerance: 0.12   # |3-D diameter / diameter_m - 1| accepted
+    max_width_ratio_gap: 0.05
+    lateral_m: 0.9             # where a pipe can be seen, torso frame {1}: |x1|,
+    forward_m: [1.2, 2.3]      #   forward z1
+    height_m: [-1.6, 1.4]      #   and height z0
+    workspace_x0_m: [-0.55, 0.55]  # where a pipe is presented, base frame {0}: the grab point's box
+    workspace_y0_m: [1.4, 2.1]
+    max_tilt_deg: 20.0535      # axis from the vertical (0.35 rad)
+    min_3d_points: 60
+    min_confidence: 0.7        # below: no grab point
+    ambiguity_m: 0.05          # two pipes further apart than this: ambiguous, refused
+    row_step: 2                # band scan: every row_step-th row
+    min_contrast_dn: 35        # background minus band level
+    max_band_to_background: 0.35
+    min_internal_step_dn: 10
+  leds:
+    threshold_dn: 200          # a pixel above this belongs to an LED
+    min_area_px: 3
+    max_area_px: 600
+    max_aspect: 2.5
+    min_fill: 0.35
+    max_candidates: 64
+    max_dy_px: 6.0             # epipolar band |y_l - y_r| of a left/right pair
+    min_disparity_px: 40.0
+    max_disparity_px: 400.0
 
 # The active stereo model. Absent: the box is not calibrated, publishes no
 # results, and can be calibrated in situ (CALIB_START ... CALIB_ACCEPT).
@@ -88,9 +122,10 @@ filter:
 # Online health.
 health:
   camera_timeout_s: 0.08     # no frame pair for this long: camera_*_ok and results_valid drop (< 100 ms)
-  camera_reopen_s: 0.5       # between attempts to build the source when it cannot be created
   encoder_max_age_s: 0.25    # newest encoder sample older than this: no results (fault encoder_stale)
   watchdog_period_s: 0.0     # systemd watchdog ping period; 0: half of the unit's WatchdogSec
+  processing_budget_s: 0.1   # a frame processed slower than this: PROCESSING_OVERRUN, its result not valid
+  on_degraded: warn          # model_degraded: warn (results stay valid) or stop (results_valid cleared)
   epipolar:                  # |y_l - y_r| of matched detections (thesis 4.2.2)
     window_frames: 150
     min_frames: 30

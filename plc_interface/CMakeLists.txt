@@ -4,4 +4,4 @@
 file(GLOB plc_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 tdh_library(tdh_plc_interface DIR ${CMAKE_CURRENT_SOURCE_DIR}
   SOURCES ${plc_sources}
-  DEPS tdh_config)
+  DEPS tdh_config tdh_drivers_clock)

@@ -9,17 +9,13 @@
 // service::write_setpoints (target_in_reach, and the invalid code instead of
 // set-points the robot cannot reach).
 #include "subcommand.hpp"
-#include "tdh/config/yaml_reader.hpp"
-#include "tdh/drivers/can/can_bridge.hpp"
-#include "tdh/drivers/can/can_config.hpp"
-#include "tdh/drivers/modbus/server.hpp"
-#include "tdh/plc/can_map.hpp"
 #include "tdh/plc/contract_config.hpp"
 #include "tdh/plc/handshake.hpp"
 #include "tdh/plc/names.hpp"
 #include "tdh/plc/register_image.hpp"
 #include "tdh/service/service_config.hpp"
 #include "tdh/service/setpoints.hpp"
+#include "tdh/service/transports.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -88,15 +84,13 @@ struct CalibSim {
 };
 
 int run_link_test(const LinkTestOptions& o) {
-  config::YamlReader root = config::YamlReader::load_file(o.config);
-  plc::ContractConfig contract = plc::load_contract_config(root);
-  // The robot geometry and grab theta3 exactly as `tdh-vision run` reads them.
-  const service::RobotConfig robot = service::parse_service_config(root).robot;
+  // The whole file exactly as `tdh-vision run` reads it (every section, unknown keys rejected).
+  service::ServiceConfig cfg = service::load_service_config(o.config);
+  const plc::ContractConfig& contract = cfg.contract;
+  const service::RobotConfig& robot = cfg.robot;
   auto map = plc::load_register_map(contract.register_map_path);
-  drivers::modbus::TcpServerConfig tcp;
-  drivers::modbus::RtuServerConfig rtu;
-  if (auto s = root.optional_child("modbus_tcp")) tcp = drivers::modbus::load_tcp_server_config(*s);
-  if (auto s = root.optional_child("modbus_rtu")) rtu = drivers::modbus::load_rtu_server_config(*s);
+  drivers::modbus::TcpServerConfig& tcp = cfg.fieldbus.tcp;
+  drivers::modbus::RtuServerConfig& rtu = cfg.fieldbus.rtu;
   if (o.tcp_port >= 0) tcp.port = static_cast<std::uint16_t>(o.tcp_port);
   if (!o.bind.empty()) tcp.bind = o.bind;
   if (o.no_tcp) tcp.enabled = false;
@@ -107,8 +101,7 @@ int run_link_test(const LinkTestOptions& o) {
   if (o.baud > 0) rtu.baud = o.baud;
   if (!o.parity.empty()) rtu.parity = o.parity[0];
   if (o.unit_id > 0) rtu.unit_id = o.unit_id;
-  drivers::can::CanBusConfig can_cfg;
-  if (auto s = root.optional_child("can")) can_cfg = drivers::can::load_can_bus_config(*s);
+  drivers::can::CanBusConfig& can_cfg = cfg.fieldbus.can;
   if (!o.can_iface.empty()) {
     can_cfg.enabled = true;
     can_cfg.iface = o.can_iface;
@@ -116,7 +109,7 @@ int run_link_test(const LinkTestOptions& o) {
 
   plc::RegisterImage image(map);
   plc::Handshake hs(contract.handshake);
-  drivers::modbus::ModbusServers servers(image, tcp, rtu);
+  auto transports = service::make_transports(cfg.fieldbus, image, map, contract.register_map_path);
 
   const auto t0 = std::chrono::steady_clock::now();
   auto clock_s = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
@@ -239,19 +232,14 @@ int run_link_test(const LinkTestOptions& o) {
 
   publish_result(now_s());
   handle_commands(now_s());
-  servers.start();
-  // The CAN bus as the service runs it: the bridge sends the tx frames of the
-  // map's can: section and writes received PLC frames into the holding block.
-  std::unique_ptr<drivers::can::CanLink> can_link;
-  std::unique_ptr<drivers::can::CanBridge> can_bridge;
-  std::jthread can_thread;
-  if (can_cfg.enabled) {
-    auto can_map = plc::load_can_map(contract.register_map_path, map);
-    can_link = std::make_unique<drivers::can::CanLink>(drivers::can::bridge_socket_options(*can_map, can_cfg.iface),
-                                                       can_cfg.retry_period());
-    can_bridge = std::make_unique<drivers::can::CanBridge>(can_map, image, *can_link);
-    can_thread = std::jthread([&can_bridge](std::stop_token st) { can_bridge->run(st); });
-    spdlog::info("link-test: CAN bridge on {}", can_cfg.iface);
+  // The transports as the service runs them (the CAN bridge sends the tx
+  // frames of the map's can: section and writes received PLC frames into the
+  // holding block).
+  std::uint16_t tcp_port = 0;
+  for (auto& t : transports) {
+    t->start();
+    if (t->tcp_port()) tcp_port = t->tcp_port();
+    spdlog::info("link-test: {}", t->describe());
   }
   if (o.print_snapshot) {
     auto snap = image.input();
@@ -263,7 +251,7 @@ int run_link_test(const LinkTestOptions& o) {
       values[map->entry(id).name] = d.valid() ? nlohmann::json(d.value) : nlohmann::json(nullptr);
     }
     j["values"] = values;
-    j["tcp_port"] = servers.tcp() ? servers.tcp()->port() : 0;
+    j["tcp_port"] = tcp_port;
     std::cout << j.dump() << std::endl;
   }
   spdlog::info("link-test: serving {} ({} input, {} holding registers){}", contract.register_map_path,
@@ -293,11 +281,7 @@ int run_link_test(const LinkTestOptions& o) {
       last_beats = beats;
     }
   }
-  if (can_thread.joinable()) {
-    can_thread.request_stop();
-    can_thread.join();
-  }
-  servers.stop();
+  for (auto& t : transports) t->stop();
   spdlog::info("link-test: stopped after {} PLC heartbeats", hs.heartbeats_seen());
   return app::kExitOk;
 }

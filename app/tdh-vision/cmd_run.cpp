@@ -2,7 +2,6 @@
 // (app/service). SIGTERM and SIGINT stop it cleanly within a second.
 #include "subcommand.hpp"
 
-#if defined(TDH_SERVICE_LOOP)
 #include "tdh/config/config_error.hpp"
 #include "tdh/service/service.hpp"
 
@@ -45,4 +44,3 @@ const tdh::app::Subcommand reg{"run", "Run the vision service (headless; systemd
                                }};
 
 }  // namespace
-#endif

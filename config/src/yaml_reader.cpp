@@ -32,7 +32,10 @@ YamlReader YamlReader::load_string(const std::string& text, const std::string& n
 }
 
 bool YamlReader::has(const std::string& key) const {
-  return node_.IsMap() && node_[key].IsDefined() && !node_[key].IsNull();
+  // A scalar or a list where a mapping belongs is an error, not an empty
+  // mapping: `logging: debug` must not start on the defaults.
+  if (!node_.IsMap()) fail("", "expected a mapping of keys");
+  return node_[key].IsDefined() && !node_[key].IsNull();
 }
 
 YAML::Node YamlReader::at(const std::string& key) const {
@@ -51,6 +54,17 @@ YamlReader YamlReader::child(const std::string& key) const { return YamlReader(a
 std::optional<YamlReader> YamlReader::optional_child(const std::string& key) const {
   if (!has(key)) return std::nullopt;
   return child(key);
+}
+
+YamlReader YamlReader::section(const std::string& key) const {
+  YamlReader c = child(key);
+  if (!c.node().IsMap()) c.fail("", "expected a mapping of keys, got " + std::string(c.node().IsSequence() ? "a list" : "'" + c.node().Scalar() + "'"));
+  return c;
+}
+
+std::optional<YamlReader> YamlReader::optional_section(const std::string& key) const {
+  if (!has(key)) return std::nullopt;
+  return section(key);
 }
 
 std::vector<YamlReader> YamlReader::sequence(const std::string& key) const {
@@ -163,6 +177,7 @@ std::string YamlReader::get_enum(const std::string& key, const std::vector<std::
 }
 
 void YamlReader::reject_unknown_keys(const std::vector<std::string>& known) const {
+  if (!node_.IsMap()) fail("", "expected a mapping of keys");
   for (const auto& k : keys()) {
     if (std::find(known.begin(), known.end(), k) == known.end()) fail(k, "unknown key");
   }

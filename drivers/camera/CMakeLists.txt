@@ -4,5 +4,5 @@
 file(GLOB camera_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 tdh_library(tdh_drivers_camera DIR ${CMAKE_CURRENT_SOURCE_DIR}
   SOURCES ${camera_sources}
-  DEPS tdh_config ${OpenCV_LIBS} Threads::Threads rt)
+  DEPS tdh_config tdh_drivers_clock ${OpenCV_LIBS} Threads::Threads rt)
 target_include_directories(tdh_drivers_camera SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

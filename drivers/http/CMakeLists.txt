@@ -2,11 +2,7 @@
 # connection handling around it (header size and time limits, slow readers,
 # connection floods, read-only methods) and its counters. The routes are the
 # application's (app/service/web).
-pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
-if(NOT HTTPLIB_FOUND)
-  message(STATUS "cpp-httplib not found: no web server (apt-get install libcpp-httplib-dev)")
-  return()
-endif()
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # libcpp-httplib-dev
 tdh_library(tdh_drivers_http DIR ${CMAKE_CURRENT_SOURCE_DIR}
   SOURCES src/server.cpp
   DEPS tdh_config spdlog::spdlog Threads::Threads)

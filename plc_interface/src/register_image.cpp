@@ -1,5 +1,7 @@
 #include "tdh/plc/register_image.hpp"
 
+#include "tdh/drivers/clock.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <limits>
@@ -107,10 +109,7 @@ RegisterImage::RegisterImage(std::shared_ptr<const RegisterMap> map)
   holding_.store(std::move(hold));
 }
 
-std::int64_t RegisterImage::now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
+std::int64_t RegisterImage::now_ns() { return drivers::monotonic_ns(); }
 
 void RegisterImage::update_input(const std::function<void(InputUpdate&)>& edit) {
   std::lock_guard lock(input_writer_);

@@ -2,6 +2,7 @@
 
 #include "tdh/config/yaml_reader.hpp"
 
+#include <array>
 #include <cmath>
 
 namespace tdh::service {
@@ -14,7 +15,65 @@ constexpr double kDeg = 3.14159265358979323846 / 180.0;
 // the service's camera watchdog lives in `health`.
 void parse_camera(const config::YamlReader& r, CameraHealthConfig& c) {
   c.timeout_s = r.get_or("camera_timeout_s", c.timeout_s, {0.005, 10.0});
-  c.reconnect_period_s = r.get_or("camera_reopen_s", c.reconnect_period_s, {0.01, 60.0});
+}
+
+// [min, max] with min < max, scaled by unit.
+void pair_key(const config::YamlReader& r, const char* key, std::array<double, 2>& v, double unit = 1.0) {
+  if (!r.has(key)) return;
+  const auto p = r.get_doubles(key, 2);
+  if (!(p[0] < p[1])) r.fail(key, "expected [min, max] with min < max");
+  v = {p[0] * unit, p[1] * unit};
+}
+
+// detect.pipe: what a pipe is on this rig (its diameter, where it can be
+// and where it is presented) and the band detector's thresholds.
+void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c) {
+  r.reject_unknown_keys({"diameter_m", "width_tolerance", "diameter_tolerance", "max_width_ratio_gap", "lateral_m",
+                         "forward_m", "height_m", "workspace_x0_m", "workspace_y0_m", "max_tilt_deg", "min_3d_points",
+                         "min_confidence", "ambiguity_m", "row_step", "min_contrast_dn", "max_band_to_background",
+                         "min_internal_step_dn"});
+  c.pipe_diameter_m = r.get_or("diameter_m", c.pipe_diameter_m, {0.01, 0.6});
+  c.width_tolerance = r.get_or("width_tolerance", c.width_tolerance, {0.01, 0.9});
+  c.diameter_tolerance = r.get_or("diameter_tolerance", c.diameter_tolerance, {0.01, 0.9});
+  c.max_width_ratio_gap = r.get_or("max_width_ratio_gap", c.max_width_ratio_gap, {0.0, 0.9});
+  c.lateral_m = r.get_or("lateral_m", c.lateral_m, {0.05, 10.0});
+  pair_key(r, "forward_m", c.forward_m);
+  pair_key(r, "height_m", c.height_m);
+  pair_key(r, "workspace_x0_m", c.workspace_x0_m);
+  pair_key(r, "workspace_y0_m", c.workspace_y0_m);
+  c.max_tilt_rad = r.get_or("max_tilt_deg", c.max_tilt_rad / kDeg, {0.0, 89.0}) * kDeg;
+  c.min_3d_points = r.get_or("min_3d_points", c.min_3d_points, {3, 100000});
+  c.min_confidence = r.get_or("min_confidence", c.min_confidence, {0.0, 1.0});
+  c.ambiguity_m = r.get_or("ambiguity_m", c.ambiguity_m, {0.0, 10.0});
+  c.scan.row_step = r.get_or("row_step", c.scan.row_step, {1, 64});
+  c.scan.min_contrast_dn = r.get_or("min_contrast_dn", c.scan.min_contrast_dn, {1, 255});
+  c.scan.max_band_to_background = r.get_or("max_band_to_background", c.scan.max_band_to_background, {0.01, 1.0});
+  c.scan.min_internal_step_dn = r.get_or("min_internal_step_dn", c.scan.min_internal_step_dn, {1, 255});
+}
+
+// detect.leds: the LED tool's blobs and their left/right matching.
+void parse_detect_leds(const config::YamlReader& r, DetectConfig& c) {
+  r.reject_unknown_keys({"threshold_dn", "min_area_px", "max_area_px", "max_aspect", "min_fill", "max_candidates",
+                         "max_dy_px", "min_disparity_px", "max_disparity_px"});
+  auto& d = c.leds;
+  d.threshold_dn = r.get_or("threshold_dn", d.threshold_dn, {1, 254});
+  d.min_area_px = r.get_or("min_area_px", d.min_area_px, {1, 100000});
+  d.max_area_px = r.get_or("max_area_px", d.max_area_px, {1, 1000000});
+  if (d.max_area_px < d.min_area_px) r.fail("max_area_px", "must not be below min_area_px");
+  d.max_aspect = r.get_or("max_aspect", d.max_aspect, {1.0, 100.0});
+  d.min_fill = r.get_or("min_fill", d.min_fill, {0.0, 1.0});
+  d.max_candidates = r.get_or("max_candidates", d.max_candidates, {1, 10000});
+  auto& m = c.led_match;
+  m.max_dy_px = r.get_or("max_dy_px", m.max_dy_px, {0.1, 100.0});
+  m.min_disparity_px = r.get_or("min_disparity_px", m.min_disparity_px, {0.0, 10000.0});
+  m.max_disparity_px = r.get_or("max_disparity_px", m.max_disparity_px, {0.0, 10000.0});
+  if (m.max_disparity_px <= m.min_disparity_px) r.fail("max_disparity_px", "must exceed min_disparity_px");
+}
+
+void parse_detect(const config::YamlReader& r, DetectConfig& c) {
+  r.reject_unknown_keys({"pipe", "leds"});
+  if (auto s = r.optional_section("pipe")) parse_detect_pipe(*s, c.pipe);
+  if (auto s = r.optional_section("leds")) parse_detect_leds(*s, c);
 }
 
 void parse_model(const config::YamlReader& r, ModelConfig& m) {
@@ -28,7 +87,7 @@ void parse_robot(const config::YamlReader& r, RobotConfig& c) {
   r.reject_unknown_keys({"a3_m", "theta3_grab_deg", "limits"});
   c.geometry.a3_m = r.get_or("a3_m", c.geometry.a3_m, {0.1, 5.0});
   c.theta3_grab_rad = r.get_or("theta3_grab_deg", c.theta3_grab_rad / kDeg, {-360.0, 360.0}) * kDeg;
-  if (auto l = r.optional_child("limits")) {
+  if (auto l = r.optional_section("limits")) {
     l->reject_unknown_keys({"theta1_deg", "d2_m", "theta3_deg"});
     auto& lim = c.geometry.limits;
     auto pair = [&](const char* key, double& lo, double& hi, double unit) {
@@ -59,7 +118,7 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
   g.max_prediction_s = r.get_or("max_prediction_s", g.max_prediction_s, {0.0, 2.0});
   f.lead_s = r.get_or("lead_s", f.lead_s, {0.0, 1.0});
   if (f.lead_s > g.max_prediction_s) r.fail("lead_s", "must not exceed max_prediction_s");
-  if (auto e = r.optional_child("encoder_history")) {
+  if (auto e = r.optional_section("encoder_history")) {
     e->reject_unknown_keys({"capacity", "max_extrapolation_s", "max_gap_s", "latency_s"});
     f.encoders.capacity = e->get_or<unsigned long>("capacity", f.encoders.capacity, {2, 1e6});
     f.encoders.max_extrapolation_s = e->get_or("max_extrapolation_s", f.encoders.max_extrapolation_s, {0.0, 1.0});
@@ -69,10 +128,14 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
 }
 
 void parse_health(const config::YamlReader& r, HealthConfig& h) {
-  r.reject_unknown_keys({"camera_timeout_s", "camera_reopen_s", "encoder_max_age_s", "watchdog_period_s", "epipolar"});
+  r.reject_unknown_keys({"camera_timeout_s", "encoder_max_age_s", "watchdog_period_s", "on_degraded",
+                         "processing_budget_s", "epipolar"});
+  if (r.has("on_degraded"))
+    h.on_degraded = r.get_enum("on_degraded", {"warn", "stop"}) == "stop" ? DegradedPolicy::stop : DegradedPolicy::warn;
+  h.processing_budget_s = r.get_or("processing_budget_s", h.processing_budget_s, {0.0001, 10.0});
   h.encoder_max_age_s = r.get_or("encoder_max_age_s", h.encoder_max_age_s, {0.01, 60.0});
   h.watchdog_period_s = r.get_or("watchdog_period_s", h.watchdog_period_s, {0.0, 600.0});
-  if (auto e = r.optional_child("epipolar")) {
+  if (auto e = r.optional_section("epipolar")) {
     e->reject_unknown_keys({"window_frames", "min_frames", "degrade_px", "recover_px", "ewma_alpha"});
     auto& m = h.epipolar;
     m.window_frames = e->get_or<unsigned long>("window_frames", m.window_frames, {1, 100000});
@@ -121,15 +184,25 @@ void parse_logging(const config::YamlReader& r, LoggingConfig& l) {
 }  // namespace
 
 ServiceConfig parse_service_config(const config::YamlReader& root) {
+  root.reject_unknown_keys({"plc_contract", "modbus_tcp", "modbus_rtu", "can", "camera", "detect", "model", "robot",
+                            "filter", "health", "calibration", "logging", "web"});
   ServiceConfig c;
   c.file = root.file();
-  if (auto s = root.optional_child("health")) parse_camera(*s, c.camera);
-  if (auto s = root.optional_child("model")) parse_model(*s, c.model);
-  if (auto s = root.optional_child("robot")) parse_robot(*s, c.robot);
-  if (auto s = root.optional_child("filter")) parse_filter(*s, c.filter);
-  if (auto s = root.optional_child("health")) parse_health(*s, c.health);
-  if (auto s = root.optional_child("calibration")) parse_calibration(*s, c.calibration);
-  if (auto s = root.optional_child("logging")) parse_logging(*s, c.logging);
+  c.contract = plc::load_contract_config(root);
+  if (auto s = root.optional_section("modbus_tcp")) c.fieldbus.tcp = drivers::modbus::load_tcp_server_config(*s);
+  if (auto s = root.optional_section("modbus_rtu")) c.fieldbus.rtu = drivers::modbus::load_rtu_server_config(*s);
+  if (auto s = root.optional_section("can")) c.fieldbus.can = drivers::can::load_can_bus_config(*s);
+  if (auto s = root.optional_section("camera")) c.camera_source = drivers::camera::parse_camera_config(*s);
+  if (auto s = root.optional_section("detect")) parse_detect(*s, c.detect);
+  if (auto s = root.optional_section("health")) parse_camera(*s, c.camera);
+  if (auto s = root.optional_section("model")) parse_model(*s, c.model);
+  if (auto s = root.optional_section("robot")) parse_robot(*s, c.robot);
+  if (auto s = root.optional_section("filter")) parse_filter(*s, c.filter);
+  if (auto s = root.optional_section("health")) parse_health(*s, c.health);
+  if (auto s = root.optional_section("calibration")) parse_calibration(*s, c.calibration);
+  if (auto s = root.optional_section("logging")) parse_logging(*s, c.logging);
+  if (auto s = root.optional_section("web")) c.web = web::load_web_config(*s);
+  c.detect.led_match.expected_leds = static_cast<int>(c.calibration.session.led_heights_m.size());
   if (c.model.backup_path.empty()) c.model.backup_path = c.model.path + ".bak";
   c.calibration.session.geometry = c.robot.geometry;
   return c;

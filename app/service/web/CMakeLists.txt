@@ -1,11 +1,6 @@
 # tdh_web: the operator view (page, JSON API, Prometheus metrics, live JPEG)
-# on the web server driver. Needs cpp-httplib and libturbojpeg; without them
-# the service runs without its web page.
-pkg_check_modules(TURBOJPEG IMPORTED_TARGET libturbojpeg)
-if(NOT TARGET tdh_drivers_http OR NOT TURBOJPEG_FOUND)
-  message(STATUS "web page off: needs libcpp-httplib-dev and libturbojpeg0-dev")
-  return()
-endif()
+# on the web server driver (cpp-httplib) and libturbojpeg.
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)  # libturbojpeg0-dev
 file(GLOB static_files CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/static/*)
 set(embedded ${CMAKE_CURRENT_BINARY_DIR}/static_files.cpp)
 add_custom_command(OUTPUT ${embedded}

@@ -1,15 +1,10 @@
 #include "tdh/drivers/camera/frame_source.hpp"
 
+
 #include <thread>
 #include <time.h>
 
 namespace tdh::drivers::camera {
-
-std::int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
 
 const char* to_string(ReadStatus s) {
   switch (s) {

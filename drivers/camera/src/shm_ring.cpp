@@ -15,7 +15,7 @@ namespace tdh::drivers::camera {
 namespace {
 
 constexpr std::uint64_t kMagic = 0x5444485f43414d31ULL;  // "TDH_CAM1"
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: per-camera valid flags in each slot
 
 struct alignas(64) RingHeader {
   std::uint64_t magic;
@@ -34,6 +34,7 @@ struct alignas(64) SlotHeader {
   std::int64_t capture_ns;
   double joints[3];
   std::uint32_t has_joints;
+  std::uint32_t cameras_ok;  // bit 0: left image valid, bit 1: right
 };
 
 static_assert(std::atomic<std::uint64_t>::is_always_lock_free, "shared-memory atomics must be lock-free");
@@ -129,6 +130,7 @@ bool ShmRingWriter::write(const StereoFrame& f) {
   slot->frame_id = f.frame_id;
   slot->capture_ns = f.capture_ns;
   slot->has_joints = f.joints ? 1u : 0u;
+  slot->cameras_ok = (f.left_ok ? 1u : 0u) | (f.right_ok ? 2u : 0u);
   if (f.joints) {
     slot->joints[0] = f.joints->theta1_rad;
     slot->joints[1] = f.joints->d2_m;
@@ -175,7 +177,7 @@ SourceStatus ShmSource::open() {
   if (h->magic != kMagic || h->version != kVersion || h->width == 0 || h->height == 0 || h->slots == 0 ||
       total_bytes(static_cast<int>(h->width), static_cast<int>(h->height), static_cast<int>(h->slots)) > size) {
     munmap(p, size);
-    return SourceStatus::failure(error_ = "shared memory " + cfg_.name + " is not a TDH camera ring (version 1)");
+    return SourceStatus::failure(error_ = "shared memory " + cfg_.name + " is not a TDH camera ring (version 2)");
   }
   base_ = p;
   bytes_ = size;
@@ -218,6 +220,7 @@ ReadStatus ShmSource::read(StereoFrame& out, std::chrono::milliseconds timeout) 
         const std::uint64_t frame_id = slot->frame_id;
         const std::int64_t capture_ns = slot->capture_ns;
         const bool has_joints = slot->has_joints != 0;
+        const std::uint32_t cameras_ok = slot->cameras_ok;
         const JointSample j{slot->joints[0], slot->joints[1], slot->joints[2]};
         std::memcpy(out.left.data, pixels, plane);
         std::memcpy(out.right.data, pixels + plane, plane);
@@ -228,6 +231,8 @@ ReadStatus ShmSource::read(StereoFrame& out, std::chrono::milliseconds timeout) 
           out.capture_ns = capture_ns;
           out.joints.reset();
           if (has_joints) out.joints = j;
+          out.left_ok = (cameras_ok & 1u) != 0;
+          out.right_ok = (cameras_ok & 2u) != 0;
           skipped_ += static_cast<long>(n - next_index_);
           next_index_ = n + 1;
           last_new_ = std::chrono::steady_clock::now();

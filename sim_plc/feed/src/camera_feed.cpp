@@ -1,6 +1,7 @@
 #include "tdh/sim/feed/camera_feed.hpp"
 
 #include "tdh/drivers/camera/shm_ring.hpp"
+#include "tdh/drivers/clock.hpp"
 
 #include <cerrno>
 #include <cmath>
@@ -11,11 +12,7 @@ namespace tdh::sim::feed {
 
 namespace {
 
-std::int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
+std::int64_t now_ns() { return drivers::monotonic_ns(); }
 
 // Sleeps until the absolute CLOCK_MONOTONIC instant t_ns (EINTR resumes the
 // same deadline, so a signal does not shift the frame grid).

@@ -16,7 +16,7 @@ ContractCodec::ContractCodec(std::shared_ptr<const tdh::plc::RegisterMap> map, v
     : map_(std::move(map)), limits_(limits) {
   for (auto n : {names::status, names::result_counter, names::vision_heartbeat, names::setpoint_theta1,
                  names::setpoint_d2, names::setpoint_theta3, names::grab_x, names::grab_y, names::grab_z,
-                 names::cmd_ack_seq, names::cmd_ack_command, names::cmd_state, names::accuracy_points,
+                 names::cmd_ack_seq, names::cmd_ack_command, names::cmd_state, names::fault_code, names::accuracy_points,
                  names::accuracy_rms, names::accuracy_max, names::accuracy_mae, names::plc_heartbeat, names::command,
                  names::command_seq, names::command_param, names::encoder_theta1, names::encoder_d2,
                  names::encoder_theta3, names::encoder_counter}) {
@@ -64,8 +64,8 @@ CommandState to_state(const tdh::plc::Decoded& d) {
     case tdh::plc::CommandState::idle: return CommandState::idle;
     case tdh::plc::CommandState::executing: return CommandState::executing;
     case tdh::plc::CommandState::completed: return CommandState::completed;
-    case tdh::plc::CommandState::failed:
-    case tdh::plc::CommandState::refused: return CommandState::failed;
+    case tdh::plc::CommandState::failed: return CommandState::failed;
+    case tdh::plc::CommandState::refused: return CommandState::refused;
   }
   return CommandState::unknown;
 }
@@ -130,6 +130,7 @@ VisionInput ContractCodec::decode_input(std::span<const std::uint16_t> block) co
   const auto cmd = get(need(names::cmd_ack_command), block);
   in.cmd_ack_command = cmd.valid() ? to_vision_command(cmd.code) : VisionCommand::none;
   in.cmd_state = to_state(get(need(names::cmd_state), block));
+  in.fault_code = static_cast<std::uint16_t>(get(need(names::fault_code), block).code);
 
   const auto pts = get(need(names::accuracy_points), block);
   const auto rms = get(need(names::accuracy_rms), block);

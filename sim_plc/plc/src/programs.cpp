@@ -247,14 +247,9 @@ void CalibrationProgram::send(VisionCommand c) {
   spdlog::info("{}: command {} seq {}", name(), to_string(c), seq_);
 }
 
-bool CalibrationProgram::acked(const VisionInput& in, bool* failed) const {
-  *failed = false;
-  if (!in.link_ok || in.cmd_ack_seq != seq_ || in.cmd_ack_command != cmd_) return false;
-  if (in.cmd_state == CommandState::failed) {
-    *failed = true;
-    return false;
-  }
-  return in.cmd_state == CommandState::executing || in.cmd_state == CommandState::completed;
+CommandState CalibrationProgram::answer(const VisionInput& in) const {
+  if (!in.link_ok || in.cmd_ack_seq != seq_ || in.cmd_ack_command != cmd_) return CommandState::unknown;
+  return in.cmd_state;
 }
 
 ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
@@ -262,7 +257,12 @@ ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
   const double t = ctx.t_s;
   if (entered_s_ < 0.0) entered_s_ = t;
   const double in_state_s = t - entered_s_;
-  bool nack = false;
+  // A PLC program judges every answer: executing is not done; failed and
+  // refused end the program (exit 3), as does no answer in time.
+  const CommandState ans = answer(ctx.vision);
+  const bool refused = ans == CommandState::refused || ans == CommandState::failed;
+  const std::string why = fmt::format("{} {} by the box (fault_code {})", to_string(cmd_), to_string(ans),
+                                      ctx.vision.fault_code);
   o.motion = MotionKind::hold;
   switch (state_) {
     case CalibState::start:
@@ -279,11 +279,11 @@ ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
           go(CalibState::failed, t, "the box does not see the PLC heartbeat");
           fail("the vision box never reported plc_link_ok");
         }
-      } else if (acked(ctx.vision, &nack)) {
-        go(CalibState::mount, t, "CALIB_START acknowledged");
-      } else if (nack) {
-        go(CalibState::failed, t, "CALIB_START refused by the box");
-        fail("the vision box refused CALIB_START");
+      } else if (ans == CommandState::completed) {
+        go(CalibState::mount, t, "CALIB_START completed");
+      } else if (refused) {
+        go(CalibState::failed, t, why);
+        fail(why);
       } else if (in_state_s > spec_.ack_timeout_s) {
         go(CalibState::failed, t, "no acknowledgement of CALIB_START");
         fail("no acknowledgement of CALIB_START within " + std::to_string(spec_.ack_timeout_s) + " s");
@@ -318,11 +318,12 @@ ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
 
     case CalibState::signal_done:
       o.leds = false;
-      if (acked(ctx.vision, &nack)) {
-        go(CalibState::wait_result, t, "CALIB_DONE acknowledged");
-      } else if (nack) {
-        go(CalibState::failed, t, "CALIB_DONE refused by the box");
-        fail("the vision box refused CALIB_DONE");
+      // Executing: the box is solving; completed: already solved.
+      if (ans == CommandState::executing || ans == CommandState::completed) {
+        go(CalibState::wait_result, t, std::string("CALIB_DONE ") + to_string(ans));
+      } else if (refused) {
+        go(CalibState::failed, t, why);
+        fail(why);
       } else if (in_state_s > spec_.ack_timeout_s) {
         go(CalibState::failed, t, "no acknowledgement of CALIB_DONE");
         fail("no acknowledgement of CALIB_DONE");
@@ -330,11 +331,15 @@ ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
       break;
 
     case CalibState::wait_result:
-      if (ctx.vision.link_ok && ctx.vision.calibration_failed) {
+      if (refused) {
+        final_ = CalibState::failed;
+        go(CalibState::unmount, t, why);
+        fail(why);
+      } else if (ctx.vision.link_ok && ctx.vision.calibration_failed) {
         final_ = CalibState::failed;
         go(CalibState::unmount, t, "the box reports calibration failed");
         fail("the vision box reports the calibration failed");
-      } else if (ctx.vision.link_ok && ctx.vision.calibration_done) {
+      } else if (ctx.vision.link_ok && ctx.vision.calibration_done && ans == CommandState::completed) {
         const double rms_mm = ctx.vision.accuracy_rms_m * 1000.0;
         const double max_mm = ctx.vision.accuracy_max_m * 1000.0;
         accept_ = ctx.vision.accuracy_valid && rms_mm <= spec_.accept_max_rms_mm && max_mm <= spec_.accept_max_error_mm;
@@ -350,13 +355,24 @@ ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
       break;
 
     case CalibState::decide:
-      if (acked(ctx.vision, &nack) || nack) {
+      // ACCEPT writes the model (executing meanwhile): only completed means
+      // the model is installed. A failed or refused decision keeps the old
+      // model and fails the program.
+      if (ans == CommandState::completed) {
         final_ = accept_ ? CalibState::accepted : CalibState::rejected;
-        go(CalibState::unmount, t, std::string(to_string(cmd_)) + (nack ? " refused" : " acknowledged"));
-      } else if (in_state_s > spec_.ack_timeout_s) {
+        go(CalibState::unmount, t, std::string(to_string(cmd_)) + " completed");
+      } else if (refused) {
+        final_ = CalibState::failed;
+        go(CalibState::unmount, t, why);
+        fail(why);
+      } else if (ans != CommandState::executing && in_state_s > spec_.ack_timeout_s) {
         final_ = CalibState::failed;
         go(CalibState::unmount, t, "no acknowledgement of the decision");
         fail("no acknowledgement of " + std::string(to_string(cmd_)));
+      } else if (in_state_s > spec_.result_timeout_s) {
+        final_ = CalibState::failed;
+        go(CalibState::unmount, t, std::string(to_string(cmd_)) + " still executing");
+        fail(std::string(to_string(cmd_)) + " not completed within " + std::to_string(spec_.result_timeout_s) + " s");
       }
       break;
 

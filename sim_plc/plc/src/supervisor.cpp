@@ -20,6 +20,7 @@ const char* to_string(CommandState s) {
     case CommandState::executing: return "executing";
     case CommandState::completed: return "completed";
     case CommandState::failed: return "failed";
+    case CommandState::refused: return "refused";
     case CommandState::unknown: return "unknown";
   }
   return "?";

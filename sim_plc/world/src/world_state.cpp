@@ -1,16 +1,14 @@
 #include "tdh/sim/world_state.hpp"
 
+#include "tdh/drivers/clock.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <ctime>
 
 namespace tdh::sim {
 
-double monotonic_now_s() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
+double monotonic_now_s() { return drivers::monotonic_s(); }
 
 std::optional<Vec3> plane_crossing(const PipeSegment& pipe, double plane_z_m) {
   const double dz = pipe.axis_dir.z();

@@ -8,6 +8,8 @@ import subprocess
 import tempfile
 import time
 
+import yaml
+
 from service_common import (TDH_VISION, check, fail, read, start_service, status_bits, stop, wait_port, write,
                             write_config)
 
@@ -21,6 +23,25 @@ def main():
     r = subprocess.run([TDH_VISION, "run", "--config", bad], capture_output=True, text=True, timeout=20)
     check(r.returncode == 2, f"bad config: exit 2 (got {r.returncode})")
     check("filter.lead_s" in r.stderr, "bad config: the message names filter.lead_s")
+    # A section given as a value or a list, and a misspelt top-level key: each
+    # stops `run` and `link-test` with exit 2 naming the file and the key
+    # (they used to start on the built-in defaults).
+    for key, value, what in (("modbus_rtu", True, "modbus_rtu: expected a mapping"),
+                             ("logging", "debug", "logging: expected a mapping"),
+                             ("health", [1, 2], "health: expected a mapping"),
+                             ("modbus_tpc", {"port": 16301}, "modbus_tpc: unknown key")):
+        with open(write_config(work, PORT)) as f:
+            doc = yaml.safe_load(f)
+        doc[key] = value
+        path = os.path.join(work, f"bad-{key}.yaml")
+        with open(path, "w") as f:
+            yaml.safe_dump(doc, f)
+        for sub in ("run", "link-test"):
+            r = subprocess.run([TDH_VISION, sub, "--config", path, "--duration", "1"] if sub == "link-test" else
+                               [TDH_VISION, sub, "--config", path], capture_output=True, text=True, timeout=20)
+            check(r.returncode == 2, f"{sub} with {key}: {value!r}: exit 2 (got {r.returncode})")
+            check(path in r.stderr and what in r.stderr, f"{sub}: the message names the file and '{what}' "
+                                                         f"(got {r.stderr.strip()!r})")
 
     cfg = write_config(work, PORT, plc_contract={}, camera={"shm": {"name": f"/tdh_headless_{PORT}"}})
     proc = start_service(cfg, os.path.join(work, "service.log"))

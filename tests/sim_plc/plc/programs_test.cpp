@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+
 #include <cmath>
 #include <functional>
 
@@ -211,33 +213,53 @@ TEST(Tripout, InvalidSetpointIsNotObeyed) {
   EXPECT_NEAR(h.q().theta1_rad, h.spec.tripout.ready.theta1_rad, 1e-9);
 }
 
-// ---- calibration, with a scripted box answering the command registers.
+// ---- calibration, with a scripted box answering the command registers as
+// the service does: START completes at once, DONE executes for 1 s (the
+// solve) and ACCEPT for 0.2 s (the model's writes), then each ends with its
+// scripted answer (completed unless the test says otherwise).
 struct ScriptedCalibBox {
   std::uint16_t last_seq = 0;
   VisionCommand last_cmd = VisionCommand::none;
   CommandState state = CommandState::idle;
   bool calibrating = false, done = false, failed = false;
-  double done_at_s = -1.0;
+  double done_at_s = -1.0, answer_at_s = -1.0;
   double rms_m = 0.001, max_m = 0.004;
   VisionCommand decision = VisionCommand::none;
+  std::map<VisionCommand, CommandState> answers;  // the final answer per command (default completed)
+  double accept_execution_s = 0.2;                // ACCEPT executes this long before its answer
+
+  CommandState answer(VisionCommand c) const {
+    auto it = answers.find(c);
+    return it == answers.end() ? CommandState::completed : it->second;
+  }
 
   VisionInput next(double t, const PlcOutputs& out, std::uint32_t scan) {
     if (out.command_seq != last_seq && out.command != VisionCommand::none) {
       last_seq = out.command_seq;
       last_cmd = out.command;
-      state = CommandState::executing;
-      if (last_cmd == VisionCommand::calib_start) calibrating = true;
-      if (last_cmd == VisionCommand::calib_done) done_at_s = t + 1.0;
+      state = answer(last_cmd);
+      if (last_cmd == VisionCommand::calib_start && state == CommandState::completed) calibrating = true;
+      if (last_cmd == VisionCommand::calib_done && state == CommandState::completed) {
+        state = CommandState::executing;
+        done_at_s = t + 1.0;
+      }
       if (last_cmd == VisionCommand::calib_accept || last_cmd == VisionCommand::calib_reject) {
         decision = last_cmd;
-        state = CommandState::completed;
-        done = false;
+        if (last_cmd == VisionCommand::calib_accept && state != CommandState::refused) {
+          state = CommandState::executing;
+          answer_at_s = t + accept_execution_s;
+        }
       }
     }
     if (done_at_s > 0.0 && t >= done_at_s) {
       done_at_s = -1.0;
       calibrating = false;
       done = true;
+      state = CommandState::completed;
+    }
+    if (answer_at_s > 0.0 && t >= answer_at_s) {
+      answer_at_s = -1.0;
+      state = answer(VisionCommand::calib_accept);
     }
     VisionInput in;
     in.link_ok = true;
@@ -301,6 +323,42 @@ TEST(Calibration, SweepsTheSectorAndAcceptsAGoodResult) {
   EXPECT_NEAR(r.t3_max, r.h.world.sweep.theta3_rad[1], 2e-3);
   EXPECT_LT(r.t1_dev, 1e-3);
   EXPECT_FALSE(r.h.plc->world_state().led_tool_mounted);
+}
+
+// A PLC program must not take an acknowledgement for success: ACCEPT that
+// the box answers failed (the model could not be written) fails the
+// program, as do a refused START and a refused DONE, and an ACCEPT that
+// stays executing past the result timeout.
+TEST(Calibration, AFailedAcceptFailsTheProgram) {
+  CalibRun r;
+  r.box.answers[VisionCommand::calib_accept] = CommandState::failed;
+  r.run();
+  EXPECT_EQ(r.box.decision, VisionCommand::calib_accept);
+  EXPECT_NE(r.prog().state(), CalibState::accepted);
+  EXPECT_EQ(r.h.plc->program().status(), ProgramStatus::failed);
+  EXPECT_EQ(r.h.plc->program().failure(), "CALIB_ACCEPT failed by the box (fault_code 0)");
+}
+
+TEST(Calibration, ARefusedCommandFailsTheProgram) {
+  for (VisionCommand c : {VisionCommand::calib_start, VisionCommand::calib_done, VisionCommand::calib_accept}) {
+    CalibRun r;
+    r.box.answers[c] = CommandState::refused;
+    r.run();
+    EXPECT_EQ(r.box.last_cmd, c) << to_string(c);
+    EXPECT_NE(r.prog().state(), CalibState::accepted) << to_string(c);
+    EXPECT_EQ(r.h.plc->program().status(), ProgramStatus::failed) << to_string(c);
+    EXPECT_EQ(r.h.plc->program().failure(), std::string(to_string(c)) + " refused by the box (fault_code 0)");
+  }
+}
+
+TEST(Calibration, ExecutingIsNotDone) {
+  CalibRun r;
+  r.box.accept_execution_s = 1e9;  // the model's writes never finish
+  r.run();
+  EXPECT_EQ(r.box.decision, VisionCommand::calib_accept);
+  EXPECT_NE(r.prog().state(), CalibState::accepted);
+  EXPECT_EQ(r.h.plc->program().status(), ProgramStatus::failed);
+  EXPECT_NE(r.h.plc->program().failure().find("CALIB_ACCEPT not completed within"), std::string::npos);
 }
 
 TEST(Calibration, RejectsAResultOutsideTheThresholds) {

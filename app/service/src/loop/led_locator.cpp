@@ -1,5 +1,4 @@
 // The LED locator of the in-situ calibration on vision's LED detector.
-#include "tdh/config/yaml_reader.hpp"
 #include "tdh/service/frame_source.hpp"
 #include "tdh/vision/detect_leds.hpp"
 
@@ -9,6 +8,8 @@ namespace {
 
 class DetectLedLocator : public LedLocator {
  public:
+  DetectLedLocator(const vision::LedDetectorConfig& detect, const vision::LedMatchConfig& match)
+      : detect_(detect), match_(match) {}
   LedObservation locate(const cv::Mat& left, const cv::Mat& right, int expected_leds) override {
     LedObservation out;
     const vision::LedDetection l = vision::detect_leds(left, detect_, scratch_l_);
@@ -35,6 +36,9 @@ class DetectLedLocator : public LedLocator {
 
 }  // namespace
 
-std::unique_ptr<LedLocator> make_led_locator(const config::YamlReader&) { return std::make_unique<DetectLedLocator>(); }
+std::unique_ptr<LedLocator> make_led_locator(const vision::LedDetectorConfig& detect,
+                                             const vision::LedMatchConfig& match) {
+  return std::make_unique<DetectLedLocator>(detect, match);
+}
 
 }  // namespace tdh::service

@@ -1,6 +1,5 @@
 // The pipe locator adapter on vision's PipeLocator (rebuilt per model: it
 // precomputes the expected band widths from the model).
-#include "tdh/config/yaml_reader.hpp"
 #include "tdh/service/frame_source.hpp"
 #include "tdh/vision/pipe_locator.hpp"
 
@@ -12,7 +11,8 @@ namespace {
 
 class VisionPipeLocator : public PipeLocator {
  public:
-  void set_model(const vision::StereoModel& model) override { locator_.emplace(model); }
+  explicit VisionPipeLocator(const vision::PipeLocatorConfig& cfg) : cfg_(cfg) {}
+  void set_model(const vision::StereoModel& model) override { locator_.emplace(model, cfg_); }
   PipeObservation locate(const cv::Mat& left, const cv::Mat& right, double theta1_rad,
                          double plane_height_m) override {
     PipeObservation o;
@@ -31,17 +31,19 @@ class VisionPipeLocator : public PipeLocator {
     o.stereo_points = static_cast<int>(r.points);
     o.fit_rms_m = r.rms_residual_m;
     o.quality = r.confidence;
+    o.diameter_m = r.diameter_m;
     return o;
   }
 
  private:
+  vision::PipeLocatorConfig cfg_;  // detect.pipe
   std::optional<vision::PipeLocator> locator_;
 };
 
 }  // namespace
 
-std::unique_ptr<PipeLocator> make_pipe_locator(const config::YamlReader&) {
-  return std::make_unique<VisionPipeLocator>();
+std::unique_ptr<PipeLocator> make_pipe_locator(const vision::PipeLocatorConfig& cfg) {
+  return std::make_unique<VisionPipeLocator>(cfg);
 }
 
 }  // namespace tdh::service

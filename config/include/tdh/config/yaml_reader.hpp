@@ -33,9 +33,16 @@ class YamlReader {
   // Parses text; `name` stands in for the file name in messages.
   static YamlReader load_string(const std::string& text, const std::string& name);
 
+  // Whether the mapping has the key (null counts as absent). On a node that
+  // is not a mapping it fails: a section given as a scalar or a list is an
+  // error, never an empty section.
   bool has(const std::string& key) const;
   YamlReader child(const std::string& key) const;             // required map/sequence
   std::optional<YamlReader> optional_child(const std::string& key) const;
+  // A key whose value must be a mapping (a config section): a scalar or a
+  // list there is an error naming the key.
+  YamlReader section(const std::string& key) const;
+  std::optional<YamlReader> optional_section(const std::string& key) const;
   std::vector<YamlReader> sequence(const std::string& key) const;  // required sequence
   std::vector<std::string> keys() const;                      // keys of this map
 
@@ -52,7 +59,8 @@ class YamlReader {
   std::string get_enum(const std::string& key, const std::vector<std::string>& allowed) const;
 
   // Keys present in this map that are not in `known` are an error (typos are
-  // caught at load time, not discovered on the rig).
+  // caught at load time, not discovered on the rig). A node that is not a
+  // mapping fails too.
   void reject_unknown_keys(const std::vector<std::string>& known) const;
 
   [[noreturn]] void fail(const std::string& key, const std::string& what) const;

@@ -1,9 +1,12 @@
 #pragma once
-// What the loop needs from a stereo camera and from the pipe locator, as two
-// small interfaces; adapters (src/loop/adapters.cpp) implement them on the
-// camera drivers and on vision's detection code. Keeping the loop on these
-// lets the tests drive it frame by frame.
+// What the runner needs from a stereo camera and from the detectors, as small
+// interfaces; adapters implement them on the camera drivers
+// (src/runner/frame_source_camera.cpp) and on vision's detection code
+// (src/loop/pipe_locator.cpp, led_locator.cpp). Their results are the
+// plain data the cycle (cycle.hpp) takes in.
+#include "tdh/vision/detect_leds.hpp"
 #include "tdh/vision/frames.hpp"
+#include "tdh/vision/pipe_locator.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
 #include <opencv2/core.hpp>
@@ -12,8 +15,8 @@
 #include <memory>
 #include <string>
 
-namespace tdh::config {
-class YamlReader;
+namespace tdh::drivers::camera {
+struct CameraConfig;
 }
 
 namespace tdh::service {
@@ -21,27 +24,30 @@ namespace tdh::service {
 struct StereoFrame {
   cv::Mat left;              // 8-bit mono
   cv::Mat right;
-  double capture_time_s = 0; // steady clock (CLOCK_MONOTONIC), the capture instant
+  double capture_time_s = 0; // the box's clock (drivers::monotonic_s), the capture instant
   std::uint64_t id = 0;
+  // Whether each camera delivered its image of this pair (the driver's
+  // per-camera valid flag); a failed camera's image is black.
+  bool left_ok = true, right_ok = true;
 };
 
-enum class FrameStatus : std::uint8_t { ok = 0, timeout, lost };
+enum class FrameStatus : std::uint8_t { ok = 0, timeout };
 
 class FrameSource {
  public:
   virtual ~FrameSource() = default;
-  virtual bool open() = 0;  // false: not (yet) available; retried
-  // Waits up to timeout_s for the next pair.
+  // Starts the source; one that is not there yet is retried by the driver
+  // (camera.reopen_interval_s, the one reopen timer), never by the loop.
+  virtual void open() = 0;
+  // Waits up to timeout_s for the next pair: ok, or timeout (no pair; the
+  // source may be down and reopening).
   virtual FrameStatus next(StereoFrame& out, double timeout_s) = 0;
   virtual void close() = 0;
   virtual std::string describe() const = 0;
-  // Which camera of the pair is missing when status is lost (both by default).
-  virtual bool left_ok() const { return true; }
-  virtual bool right_ok() const { return true; }
 };
 
-// Opens the source the `camera` section of vision.yaml names.
-std::unique_ptr<FrameSource> open_frame_source(const config::YamlReader& camera_section);
+// The source the `camera` section of vision.yaml describes.
+std::unique_ptr<FrameSource> make_frame_source(const drivers::camera::CameraConfig& cfg);
 
 // The pipe in one frame pair: its axis and grab point in {0}, with theta1
 // at the capture time and the gripper plane z0 = h0 (thesis 4.3, 4.4).
@@ -52,6 +58,7 @@ struct PipeObservation {
   int stereo_points = 0;
   double fit_rms_m = 0.0;
   double quality = 0.0;               // 0..1
+  double diameter_m = 0.0;            // the pipe's diameter from its band widths and the fitted depth
   double epipolar_residual_px = NAN;  // for the health monitor; NaN when the locator gives none
   std::string why;                    // when not found
 };
@@ -63,7 +70,7 @@ class PipeLocator {
   virtual PipeObservation locate(const cv::Mat& left, const cv::Mat& right, double theta1_rad,
                                  double plane_height_m) = 0;
 };
-std::unique_ptr<PipeLocator> make_pipe_locator(const config::YamlReader& root);
+std::unique_ptr<PipeLocator> make_pipe_locator(const vision::PipeLocatorConfig& cfg);
 
 // The LED tool in one frame pair: matched pairs top to bottom.
 struct LedObservation {
@@ -76,6 +83,7 @@ class LedLocator {
   virtual ~LedLocator() = default;
   virtual LedObservation locate(const cv::Mat& left, const cv::Mat& right, int expected_leds) = 0;
 };
-std::unique_ptr<LedLocator> make_led_locator(const config::YamlReader& root);
+std::unique_ptr<LedLocator> make_led_locator(const vision::LedDetectorConfig& detect,
+                                             const vision::LedMatchConfig& match);
 
 }  // namespace tdh::service

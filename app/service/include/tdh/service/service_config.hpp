@@ -1,24 +1,38 @@
 #pragma once
-// The service's own sections of config/vision.yaml, parsed and validated in
-// one place (the fieldbus sections belong to plc_interface and drivers and
-// are read by them from the same file):
+// config/vision.yaml, read in one place: every section is parsed once into
+// its struct (the fieldbus and camera sections by their drivers' parsers,
+// called from here), and `tdh-vision run` and `link-test` both take their
+// settings from this one struct.
 //
-//   camera:      the frame source (read by drivers/camera, not here)
+//   plc_contract: register map and handshake timings (plc_interface)
+//   modbus_tcp, modbus_rtu, can: the fieldbus transports (drivers)
+//   camera:      the frame source (drivers/camera); absent: no camera
+//   detect:      the pipe locator (detect.pipe) and the LED detector (detect.leds)
 //   model:       where the active model lives and its backup
 //   robot:       the TDH geometry for forward and inverse kinematics
 //   filter:      grab-point Kalman filter and encoder history
-//   health:      camera watchdog (camera_timeout_s, camera_reopen_s), epipolar monitor, encoder staleness
+//   health:      camera watchdog, epipolar monitor, encoder staleness, processing budget
 //   calibration: the in-situ calibration session and where samples are saved
 //   logging:     level and repeat rate limit
+//   web:         the operator page and the image log (app/service/web); absent: no page
 //
-// Every key is optional (defaults below are the product's); unknown keys are
-// errors, so a typo fails at start-up rather than being silently ignored.
+// Every key is optional (defaults below are the product's). An unknown key
+// at any level, the top included, and a section given as a scalar or a list
+// are errors naming the file and the dotted key, so a typo fails at start-up
+// (exit 2) rather than running on built-in defaults.
+#include "tdh/drivers/camera/source_config.hpp"
+#include "tdh/drivers/can/can_config.hpp"
+#include "tdh/drivers/modbus/server.hpp"
+#include "tdh/plc/contract_config.hpp"
 #include "tdh/vision/calibration_session.hpp"
+#include "tdh/vision/detect_leds.hpp"
 #include "tdh/vision/encoder_clock.hpp"
 #include "tdh/vision/encoder_history.hpp"
 #include "tdh/vision/epipolar_monitor.hpp"
 #include "tdh/vision/kalman.hpp"
 #include "tdh/vision/kinematics.hpp"
+#include "tdh/vision/pipe_locator.hpp"
+#include "tdh/web/web_service.hpp"
 
 #include <optional>
 #include <string>
@@ -30,8 +44,22 @@ class YamlReader;
 namespace tdh::service {
 
 struct CameraHealthConfig {
-  double timeout_s = 0.08;           // no frame pair for this long: camera-ok drops (< 100 ms)
-  double reconnect_period_s = 0.5;   // between attempts to create the source when it cannot be built
+  // No frame pair for this long: camera-ok drops (< 100 ms). A lost source
+  // is reopened by the camera driver (camera.reopen_interval_s), the one
+  // reopen timer.
+  double timeout_s = 0.08;
+};
+
+struct FieldbusConfig {
+  drivers::modbus::TcpServerConfig tcp;
+  drivers::modbus::RtuServerConfig rtu;
+  drivers::can::CanBusConfig can;
+};
+
+struct DetectConfig {
+  vision::PipeLocatorConfig pipe;
+  vision::LedDetectorConfig leds;
+  vision::LedMatchConfig led_match;  // expected_leds comes from calibration.led_heights_m
 };
 
 struct ModelConfig {
@@ -56,8 +84,18 @@ struct FilterConfig {
   vision::EncoderClockConfig encoder_clock;
 };
 
+enum class DegradedPolicy { warn, stop };
+
 struct HealthConfig {
   vision::EpipolarMonitorConfig epipolar;
+  // What model_degraded does to the results: warn keeps publishing them
+  // (the PLC decides), stop clears results_valid until the model is healthy
+  // again or a new one is installed.
+  DegradedPolicy on_degraded = DegradedPolicy::warn;
+  // A frame whose processing (frame ready to snapshot) takes longer than
+  // this is an overrun: its result is not published as valid and the fault
+  // PROCESSING_OVERRUN is set until a frame is processed within the budget.
+  double processing_budget_s = 0.1;
   double encoder_max_age_s = 0.25;  // newest encoder sample older than this: encoder stale
   double watchdog_period_s = 0.0;   // systemd watchdog pings; 0: half of WatchdogSec from the environment
 };
@@ -84,6 +122,10 @@ struct LoggingConfig {
 
 struct ServiceConfig {
   std::string file;  // the config file, for messages
+  plc::ContractConfig contract;
+  FieldbusConfig fieldbus;
+  std::optional<drivers::camera::CameraConfig> camera_source;  // absent: the service runs without a camera
+  DetectConfig detect;
   CameraHealthConfig camera;
   ModelConfig model;
   RobotConfig robot;
@@ -91,9 +133,10 @@ struct ServiceConfig {
   HealthConfig health;
   CalibrationConfig calibration;
   LoggingConfig logging;
+  std::optional<web::WebConfig> web;  // absent: no page, no image log
 };
 
-// Reads the service sections of an already loaded vision.yaml. Throws
+// Reads every section of an already loaded vision.yaml. Throws
 // config::ConfigError naming the file and the dotted key.
 ServiceConfig parse_service_config(const config::YamlReader& root);
 ServiceConfig load_service_config(const std::string& file);

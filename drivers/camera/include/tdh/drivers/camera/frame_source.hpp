@@ -4,6 +4,8 @@
 // the small lifecycle every driver here has: open, start, read(timeout), stop.
 // ReopeningSource adds the automatic reopen after a loss that a box running
 // headless for months needs (DESIGN.md section 2).
+#include "tdh/drivers/clock.hpp"
+
 #include <opencv2/core.hpp>
 
 #include <chrono>
@@ -14,8 +16,8 @@
 
 namespace tdh::drivers::camera {
 
-// CLOCK_MONOTONIC now, in nanoseconds: the clock of every capture timestamp.
-std::int64_t monotonic_ns();
+// Every capture timestamp is on the box's one clock (drivers::monotonic_ns).
+using drivers::monotonic_ns;
 
 // Joint values recorded with a frame (replay files, the simulator's truth).
 struct JointSample {
@@ -30,6 +32,11 @@ struct StereoFrame {
   std::int64_t capture_ns = 0;  // CLOCK_MONOTONIC at capture
   std::uint64_t frame_id = 0;   // increasing per source; gaps mean dropped frames
   std::optional<JointSample> joints;
+  // Whether each camera delivered its image: a pair from a two-camera source
+  // where one camera failed carries the other's image and a black one, and
+  // the failed side is flagged here (the shared-memory ring carries the flags).
+  bool left_ok = true;
+  bool right_ok = true;
 };
 
 enum class ReadStatus : std::uint8_t {

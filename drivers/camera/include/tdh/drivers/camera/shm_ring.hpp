@@ -3,7 +3,7 @@
 //
 // Layout: a header (magic, version, image size, slot count, the count of
 // frames written so far) and `slots` slots, each a small header (sequence,
-// frame index, frame id, capture time, joints) followed by the left and right
+// frame index, frame id, capture time, joints, per-camera valid flags) followed by the left and right
 // pixels. Each slot is a seqlock: the writer makes its sequence odd, copies,
 // then makes it even again; a reader copies the slot and accepts it only if
 // the sequence was even and unchanged across the copy and the slot still

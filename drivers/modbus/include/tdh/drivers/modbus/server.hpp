@@ -110,25 +110,4 @@ class RtuServer {
   std::atomic<std::uint64_t> requests_{0}, exceptions_{0}, writes_{0}, dropped_{0};
 };
 
-// Both servers as config/vision.yaml enables them: what link-test and the
-// service start. Sections missing from the file keep their defaults
-// (TCP enabled on 1502, RTU disabled).
-class ModbusServers {
- public:
-  ModbusServers(plc::RegisterImage& image, TcpServerConfig tcp, RtuServerConfig rtu);
-  static ModbusServers from_config(plc::RegisterImage& image, const config::YamlReader& vision_root);
-  void start();
-  void stop();
-  TcpServer* tcp() { return tcp_.get(); }
-  RtuServer* rtu() { return rtu_.get(); }
-  const TcpServerConfig& tcp_config() const { return tcp_cfg_; }
-  const RtuServerConfig& rtu_config() const { return rtu_cfg_; }
-
- private:
-  TcpServerConfig tcp_cfg_;
-  RtuServerConfig rtu_cfg_;
-  std::unique_ptr<TcpServer> tcp_;
-  std::unique_ptr<RtuServer> rtu_;
-};
-
 }  // namespace tdh::drivers::modbus

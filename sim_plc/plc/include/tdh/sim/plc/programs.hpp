@@ -145,7 +145,9 @@ class CalibrationProgram : public Program {
  private:
   void go(CalibState s, double t_s, const std::string& why);
   void send(VisionCommand c);
-  bool acked(const VisionInput& in, bool* failed) const;
+  // The box's answer to our last command: unknown while it has not
+  // acknowledged this sequence (or the link is down), else its state.
+  CommandState answer(const VisionInput& in) const;
   RobotSpec robot_;
   CalibrationSweep sweep_;
   CalibrationProgramSpec spec_;

@@ -15,7 +15,7 @@ enum class VisionCommand : std::uint8_t { none, calib_start, calib_done, calib_a
 const char* to_string(VisionCommand c);
 
 // Acknowledgement state of the last command (enum CommandState).
-enum class CommandState : std::uint8_t { idle, executing, completed, failed, unknown };
+enum class CommandState : std::uint8_t { idle, executing, completed, failed, refused, unknown };
 const char* to_string(CommandState s);
 
 struct VisionInput {
@@ -41,6 +41,7 @@ struct VisionInput {
   std::uint16_t cmd_ack_seq = 0;
   VisionCommand cmd_ack_command = VisionCommand::none;
   CommandState cmd_state = CommandState::unknown;
+  std::uint16_t fault_code = 0;  // for the log when a command fails
   bool accuracy_valid = false;
   std::uint32_t accuracy_points = 0;
   double accuracy_rms_m = 0.0;

@@ -1,18 +1,9 @@
 // The frame source adapter on drivers/camera: the configured source inside
-// its ReopeningSource, which reopens it after a loss by itself; the loop
-// judges camera-ok from the age of the last frame.
-#include "tdh/config/yaml_reader.hpp"
-#include "tdh/service/frame_source.hpp"
-
-// The camera drivers' configuration entry point (drivers/camera, in progress
-// while this was written); without it the service runs without cameras.
-#if __has_include("tdh/drivers/camera/source_config.hpp")
+// its ReopeningSource, which reopens it after a loss by itself (the one
+// reopen timer, camera.reopen_interval_s); the cycle judges camera-ok from
+// the age of the last pair and from the per-camera flags of the pair.
 #include "tdh/drivers/camera/source_config.hpp"
-#define TDH_SERVICE_CAMERA_CONFIG 1
-#else
-#include "tdh/drivers/camera/frame_source.hpp"
-#include "tdh/drivers/camera/shm_ring.hpp"
-#endif
+#include "tdh/service/frame_source.hpp"
 
 #include <chrono>
 #include <thread>
@@ -24,11 +15,10 @@ namespace {
 class CameraSource : public FrameSource {
  public:
   explicit CameraSource(std::unique_ptr<drivers::camera::ReopeningSource> src) : src_(std::move(src)) {}
-  bool open() override {
+  void open() override {
     // A failed open is retried by the ReopeningSource on every read.
     (void)src_->open();
     (void)src_->start();
-    return true;
   }
   FrameStatus next(StereoFrame& out, double timeout_s) override {
     const auto st = src_->read(frame_, std::chrono::milliseconds(static_cast<long>(timeout_s * 1000.0)));
@@ -44,6 +34,8 @@ class CameraSource : public FrameSource {
     cv::swap(out.right, frame_.right);
     out.capture_time_s = static_cast<double>(frame_.capture_ns) * 1e-9;
     out.id = frame_.frame_id;
+    out.left_ok = frame_.left_ok;
+    out.right_ok = frame_.right_ok;
     return FrameStatus::ok;
   }
   void close() override { src_->stop(); }
@@ -56,22 +48,8 @@ class CameraSource : public FrameSource {
 
 }  // namespace
 
-std::unique_ptr<FrameSource> open_frame_source(const config::YamlReader& camera_section) {
-#if defined(TDH_SERVICE_CAMERA_CONFIG)
-  return std::make_unique<CameraSource>(drivers::camera::open_source_from_config(camera_section));
-#else
-  // Adapter until the drivers' config parser is in: the shared-memory source only.
-  const config::YamlReader& r = camera_section;
-  r.get_enum("source", {"shm"});
-  drivers::camera::ShmSourceConfig sc;
-  if (auto shm = r.optional_child("shm")) {
-    sc.name = shm->get_or<std::string>("name", sc.name);
-    sc.lost_after = std::chrono::milliseconds(static_cast<long>(shm->get_or("lost_after_s", 1.0, {0.01, 60.0}) * 1000.0));
-  }
-  const double reopen_s = r.get_or("reopen_interval_s", 1.0, {0.01, 60.0});
-  return std::make_unique<CameraSource>(std::make_unique<drivers::camera::ReopeningSource>(
-      std::make_unique<drivers::camera::ShmSource>(sc), std::chrono::milliseconds(static_cast<long>(reopen_s * 1000.0))));
-#endif
+std::unique_ptr<FrameSource> make_frame_source(const drivers::camera::CameraConfig& cfg) {
+  return std::make_unique<CameraSource>(drivers::camera::make_source(cfg));
 }
 
 }  // namespace tdh::service

@@ -1,0 +1,522 @@
+#include "tdh/service/cycle.hpp"
+
+#include "tdh/config/samples_csv.hpp"
+#include "tdh/plc/names.hpp"
+#include "tdh/service/calibration_solver.hpp"
+#include "tdh/service/setpoints.hpp"
+#include "tdh/vision/geometry.hpp"
+#include "tdh/vision/triangulation.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <string>
+
+namespace tdh::service {
+
+namespace names = plc::names;
+using plc::Command;
+using plc::CommandError;
+using plc::FaultCode;
+using S = vision::CalibrationState;
+
+namespace {
+
+plc::CalibPhase phase_of(vision::CalibrationState s) {
+  switch (s) {
+    case S::idle: return plc::CalibPhase::idle;
+    case S::collecting: return plc::CalibPhase::collecting;
+    case S::solving: return plc::CalibPhase::solving;
+    case S::completed: return plc::CalibPhase::awaiting_decision;
+    case S::failed: return plc::CalibPhase::failed;
+    case S::accepted: return plc::CalibPhase::accepted;
+    case S::rejected: return plc::CalibPhase::rejected;
+    case S::aborted: return plc::CalibPhase::aborted;
+  }
+  return plc::CalibPhase::idle;
+}
+
+LogEvent line(spdlog::level::level_enum level, std::string text) { return {LogKind::line, level, {}, std::move(text)}; }
+LogEvent change(std::string key, std::string value, spdlog::level::level_enum level = spdlog::level::info) {
+  return {LogKind::change, level, std::move(key), std::move(value)};
+}
+LogEvent repeat(std::string key, std::string text, spdlog::level::level_enum level = spdlog::level::warn) {
+  return {LogKind::repeat, level, std::move(key), std::move(text)};
+}
+
+std::string mm(double m) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f mm", m * 1e3);
+  return b;
+}
+
+std::string ms(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f ms", s * 1e3);
+  return b;
+}
+
+std::string px(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f px", v);
+  return b;
+}
+
+}  // namespace
+
+const char* to_string(CycleResult r) {
+  switch (r) {
+    case CycleResult::ok: return "ok";
+    case CycleResult::no_holding: return "no holding snapshot";
+    case CycleResult::time_backwards: return "time went backwards";
+  }
+  return "unknown";
+}
+
+Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int counter_bits,
+             std::optional<vision::StereoModel> model, bool model_file_error)
+    : cfg_(cfg),
+      handshake_(handshake),
+      encoders_(cfg.filter.encoders),
+      encoder_clock_([&] {
+        vision::EncoderClockConfig ec = cfg.filter.encoder_clock;
+        ec.counter_bits = counter_bits;
+        return ec;
+      }()),
+      filter_(cfg.filter.grab),
+      epipolar_(cfg.health.epipolar),
+      model_file_error_(model_file_error) {
+  session_ = make_session(cfg_.calibration.session);
+  if (model) {
+    CycleOutput ignored;
+    activate(*model, ignored);
+  }
+}
+
+std::unique_ptr<vision::CalibrationSession> Cycle::make_session(const vision::CalibrationSessionConfig& sc) {
+  vision::RefineOptions ro;
+  ro.estimate_k2 = cfg_.calibration.estimate_k2;
+  ro.estimate_arm_sag = cfg_.calibration.estimate_arm_sag;
+  ro.arm_sag_reference_d2_m = cfg_.robot.geometry.limits.d2_max_m;
+  // The solver is made when the session starts, from the image size of the
+  // frames seen by then.
+  return std::make_unique<vision::CalibrationSession>(
+      sc, [this, ro] { return std::make_unique<StereoCalibrationSolver>(image_size_, ro); });
+}
+
+void Cycle::activate(const vision::StereoModel& m, CycleOutput& out) {
+  model_ = m;
+  image_size_ = m.image;
+  fundamental_ = vision::fundamental_matrix(m);
+  filter_.reset();
+  epipolar_.reset();
+  out.activated = m;
+}
+
+void Cycle::add_encoders(const std::vector<EncoderReading>& readings) {
+  for (const EncoderReading& r : readings) {
+    vision::EncoderSample s;
+    s.joints = r.joints;
+    s.counter = r.counter;
+    s.time_s = encoder_clock_.stamp(r.rx_time_s, r.counter, r.plc_time_s);
+    encoders_.push(s);
+  }
+}
+
+FrameTask Cycle::task_for(double capture_time_s, const plc::BlockSnapshot& holding) const {
+  FrameTask t;
+  const vision::EncoderAt q = encoders_.at(capture_time_s);
+  t.joints_ok = q.ok();
+  if (q.ok()) t.joints = q.joints;
+  if (session_->state() == S::collecting) {
+    // Calibration mode: the LEDs instead of the pipe (thesis 3.6.2).
+    t.kind = DetectKind::leds;
+    t.expected_leds = static_cast<int>(session_->config().led_heights_m.size());
+    return t;
+  }
+  if (!model_ || !q.ok()) return t;
+  t.kind = DetectKind::pipe;
+  t.theta1_rad = q.joints.theta1_rad;
+  const plc::Decoded h0 = holding.get(names::gripper_height);
+  t.plane_height_m = h0.valid() ? h0.value : 0.0;
+  return t;
+}
+
+CycleResult Cycle::update(const CycleInput& in, CycleOutput& out) {
+  out = CycleOutput{};
+  out.now_s = in.now_s;
+  if (!in.holding) return CycleResult::no_holding;
+  if (in.now_s < last_now_s_) return CycleResult::time_backwards;
+  last_now_s_ = in.now_s;
+  const double t = in.now_s;
+
+  if (in.internal_error) {
+    if (!internal_error_) out.log.push_back(line(spdlog::level::err, "internal error: " + *in.internal_error));
+    internal_error_ = in.internal_error;
+  }
+  if (in.install_error) on_install_done(*in.install_error, out);
+
+  const auto req = handshake_.on_holding(*in.holding, t);
+  const bool link = handshake_.plc_link_ok(t);
+  out.log.push_back(change("plc link", link ? "yes" : "no", link ? spdlog::level::info : spdlog::level::warn));
+  const plc::Decoded h0 = in.holding->get(names::gripper_height);
+  gripper_height_m_ = h0.valid() ? h0.value : 0.0;
+  if (req) handle_command(*req, t, out);
+
+  if (in.solve) on_solve_done(in.solve->first, in.solve->second, out);
+  if (in.frame) process_frame(*in.frame, t, out);
+  if (!pending_calib_.empty()) drain_calibration_frames(t, false, out);
+  publish(t, in.frame.has_value(), in.camera_configured, out);
+  return CycleResult::ok;
+}
+
+void Cycle::on_install_done(const std::string& error, CycleOutput& out) {
+  if (!install_seq_) return;
+  const std::uint16_t seq = *install_seq_;
+  install_seq_.reset();
+  if (!error.empty()) {
+    out.log.push_back(line(spdlog::level::err, "model install: " + error));
+    model_file_error_ = true;
+    handshake_.failed(seq, CommandError::execution_failed);
+    return;
+  }
+  const vision::StereoModel* m = session_->pending_model();
+  if (!m) {  // the session moved on meanwhile (cannot happen: commands wait for the install)
+    handshake_.failed(seq, CommandError::execution_failed);
+    return;
+  }
+  model_file_error_ = false;
+  activate(*m, out);
+  session_->accept();
+  handshake_.completed(seq);
+  out.log.push_back(change("calibration", "accepted; model installed"));
+}
+
+void Cycle::on_solve_done(std::uint64_t id, vision::CalibrationOutcome outcome, CycleOutput& out) {
+  session_->finish(id, std::move(outcome));
+  const auto& o = session_->outcome();
+  if (session_->state() == S::completed) {
+    const auto f = o->headline();
+    out.log.push_back(line(spdlog::level::info, "calibration: completed; held-out mean " + mm(f->mae_ed_m) + ", max " +
+                                                    mm(f->max_ed_m) + " over " +
+                                                    std::to_string(f->holdout_samples) + " points"));
+    handshake_.completed(done_seq_);
+    out.log.push_back(change("calibration", "awaiting decision"));
+  } else if (session_->state() == S::failed) {
+    handshake_.failed(done_seq_, CommandError::execution_failed);
+    out.log.push_back(change("calibration", "failed: " + (o ? o->message : std::string()), spdlog::level::warn));
+  }
+}
+
+void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOutput& out) {
+  out.log.push_back(line(spdlog::level::info, "command: " + std::string(plc::to_string(req.command)) + " (seq " +
+                                                  std::to_string(req.seq) + ", param " + std::to_string(req.param) +
+                                                  ")"));
+  using R = vision::CommandResult;
+  switch (req.command) {
+    case Command::calib_start: {
+      if (session_->state() == S::collecting || session_->state() == S::solving || install_seq_) {
+        handshake_.refuse(req.seq, CommandError::busy);
+        return;
+      }
+      pending_calib_.clear();
+      auto sc = cfg_.calibration.session;
+      if (req.param > 0) {
+        // The parameter counts samples (LED detections); the session counts frames.
+        const long leds = static_cast<long>(sc.led_heights_m.size());
+        sc.target_frames = (req.param + leds - 1) / leds;
+        sc.min_fit_frames = std::min<long>(sc.min_fit_frames, std::max<long>(10, sc.target_frames / 2));
+      }
+      session_ = make_session(sc);
+      session_->start();
+      handshake_.completed(req.seq);
+      out.log.push_back(change("calibration", "collecting"));
+      return;
+    }
+    case Command::calib_done: {
+      drain_calibration_frames(now_s, true, out);
+      if (session_->done() != R::ok) {
+        handshake_.refuse(req.seq, CommandError::not_allowed_now);
+        return;
+      }
+      out.save_samples = samples_csv();
+      if (session_->state() == S::failed) {
+        handshake_.failed(req.seq, CommandError::execution_failed);
+        out.log.push_back(
+            change("calibration", std::string("failed: ") + session_->outcome()->message, spdlog::level::warn));
+        return;
+      }
+      handshake_.executing(req.seq);
+      done_seq_ = req.seq;
+      out.solve = session_->take_job();
+      out.log.push_back(change("calibration", "solving"));
+      return;
+    }
+    case Command::calib_accept: {
+      const vision::StereoModel* m = session_->pending_model();
+      if (!m || install_seq_) {
+        handshake_.refuse(req.seq, install_seq_ ? CommandError::busy : CommandError::not_allowed_now);
+        return;
+      }
+      // Two atomic file writes with fsyncs (model_store.hpp) on the runner's
+      // worker, so the loop keeps publishing with the old model meanwhile.
+      handshake_.executing(req.seq);
+      install_seq_ = req.seq;
+      out.install = InstallAction{*m, req.seq};
+      return;
+    }
+    case Command::calib_reject:
+      if (session_->reject() != R::ok) {
+        handshake_.refuse(req.seq, CommandError::not_allowed_now);
+        return;
+      }
+      handshake_.completed(req.seq);
+      out.log.push_back(change("calibration", "rejected"));
+      return;
+    case Command::calib_abort:
+      pending_calib_.clear();
+      session_->abort();
+      handshake_.completed(req.seq);
+      out.log.push_back(change("calibration", "aborted"));
+      return;
+    case Command::reset_faults:
+      // The latched faults: a model file that could not be read or written,
+      // and an internal error. A condition still present sets its fault again.
+      model_file_error_ = false;
+      internal_error_.reset();
+      handshake_.completed(req.seq);
+      return;
+    case Command::none:
+      return;
+  }
+}
+
+std::optional<SamplesAction> Cycle::samples_csv() const {
+  const auto& samples = session_->samples();
+  if (samples.empty()) return std::nullopt;
+  SamplesAction a;
+  const std::vector<std::string> extra{"frame", "led", "theta3", "time"};
+  a.fit_csv = config::samples_csv_header(extra);
+  a.holdout_csv = a.fit_csv;
+  for (const auto& p : samples) {
+    // The same fields the solver fits (to_sample), in the CSV's row.
+    const vision::CalibrationSample cs = to_sample(p);
+    const config::SampleRow row{cs.p0, cs.theta1_rad, cs.left_px, cs.right_px, cs.d2_m};
+    config::append_sample_row(p.holdout ? a.holdout_csv : a.fit_csv, row,
+                              {static_cast<double>(p.frame), static_cast<double>(p.led), p.joints.theta3_rad, p.time_s});
+  }
+  a.samples = samples.size();
+  return a;
+}
+
+// Mean distance of the matched LEDs to their epipolar lines under the
+// active model, in ideal pixels (thesis 4.2.2).
+double Cycle::led_epipolar_px(const LedObservation& leds) const {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < leds.left_px.size(); ++i) {
+    const vision::Vec2 l = vision::undistort_observed(*model_, vision::CameraSide::left, leds.left_px[i]);
+    const vision::Vec2 r = vision::undistort_observed(*model_, vision::CameraSide::right, leds.right_px[i]);
+    const Eigen::Vector3d ln = fundamental_ * l.homogeneous();
+    sum += std::abs(ln.dot(r.homogeneous())) / ln.head<2>().norm();
+  }
+  return leds.left_px.empty() ? NAN : sum / static_cast<double>(leds.left_px.size());
+}
+
+void Cycle::feed_epipolar(double residual_px, CycleOutput& out) {
+  const auto ch = epipolar_.add(residual_px);
+  if (ch == vision::EpipolarChange::became_degraded)
+    out.log.push_back(line(spdlog::level::warn, "model degraded: epipolar residual median " +
+                                                    px(epipolar_.status().median_px) +
+                                                    " (camera knocked out of alignment? recalibrate)"));
+  else if (ch == vision::EpipolarChange::recovered)
+    out.log.push_back(
+        line(spdlog::level::info, "model healthy again: epipolar residual median " + px(epipolar_.status().median_px)));
+}
+
+// Calibration frames whose encoder samples have come: each takes the
+// joints at its capture time from a line through the samples around it.
+// A frame waits at most max_pending_s (final: no more waiting, at DONE).
+void Cycle::drain_calibration_frames(double now_s, bool final, CycleOutput& out) {
+  while (!pending_calib_.empty()) {
+    const PendingCalibFrame& p = pending_calib_.front();
+    const vision::EncoderAt q = encoders_.fitted_at(p.capture_time_s, cfg_.calibration.encoder_fit_samples);
+    if (q.status == vision::EncoderLookup::too_new && !final &&
+        now_s - p.capture_time_s < cfg_.calibration.max_pending_s)
+      return;  // its samples are on their way
+    if (q.ok() && session_->state() == S::collecting) {
+      session_->add_frame(p.capture_time_s, q.joints, p.leds.left_px, p.leds.right_px);
+    } else if (!q.ok()) {
+      out.log.push_back(repeat("calibration frame", std::string("dropped, no encoder samples around its capture time: ") +
+                                                        vision::to_string(q.status)));
+    }
+    pending_calib_.pop_front();
+  }
+}
+
+void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
+  last_frame_s_ = now_s;
+  last_left_ok_ = f.left_ok;
+  last_right_ok_ = f.right_ok;
+  if (f.image.width > 0) image_size_ = f.image;
+  overrun_ = f.processing_s > cfg_.health.processing_budget_s;
+  if (overrun_)
+    out.log.push_back(repeat("overrun", "frame processing took " + ms(f.processing_s) + ", over the budget of " +
+                                            ms(cfg_.health.processing_budget_s)));
+  FrameValues v;
+  v.capture_time_s = f.capture_time_s;
+  v.processing_s = f.processing_s;
+  const vision::EncoderAt q = encoders_.at(f.capture_time_s);
+  if (!q.ok())
+    out.log.push_back(repeat("encoders", std::string("no joints at the capture time: ") + vision::to_string(q.status)));
+  if (f.leds) {
+    if (f.leds->ok) {
+      if (model_) feed_epipolar(led_epipolar_px(*f.leds), out);
+      // The frame waits for the encoder samples after it (drain_calibration_frames).
+      if (session_->state() == S::collecting) pending_calib_.push_back({f.capture_time_s, *f.leds});
+    } else {
+      out.log.push_back(repeat("calibration frame", "LEDs not used: " + f.leds->why, spdlog::level::debug));
+    }
+  }
+  if (f.pipe) {
+    const PipeObservation& pipe = *f.pipe;
+    if (std::isfinite(pipe.epipolar_residual_px)) feed_epipolar(pipe.epipolar_residual_px, out);
+    if (!pipe.found) {
+      out.log.push_back(repeat("pipe", "not found: " + pipe.why, spdlog::level::debug));
+    } else if (model_ && q.ok()) {
+      vision::Vec2 xy = pipe.grab_point_m.head<2>();
+      // Predicted to the time the PLC's motion controller acts on it.
+      const double publish_s = now_s + cfg_.filter.lead_s;
+      if (cfg_.filter.enabled) {
+        filter_.update(f.capture_time_s, xy);
+        if (auto e = filter_.predict(publish_s)) xy = e->position_m;
+      }
+      v.ik = solve_setpoints(cfg_.robot, xy);
+      v.have_result = true;
+      v.grab_m = {xy.x(), xy.y(), gripper_height_m_};
+      v.axis0 = pipe.axis_dir.normalized();
+      v.quality = pipe.quality;
+      v.stereo_points = pipe.stereo_points;
+      v.fit_rms_m = pipe.fit_rms_m;
+    }
+  }
+  last_ = v;
+  out.frame = v;
+}
+
+void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutput& out) {
+  // camera-ok: a pair within camera_timeout_s; before the first pair, not ok.
+  const bool cam_fresh = camera_configured && t - last_frame_s_ <= cfg_.camera.timeout_s;
+  const bool left_ok = cam_fresh && last_left_ok_;
+  const bool right_ok = cam_fresh && last_right_ok_;
+  out.log.push_back(change("camera ok", left_ok && right_ok ? "yes"
+                                        : left_ok           ? "left only"
+                                        : right_ok          ? "right only"
+                                                            : "no",
+                           left_ok && right_ok ? spdlog::level::info : spdlog::level::warn));
+  const bool enc_fresh = !encoders_.empty() && t - encoders_.newest().time_s <= cfg_.health.encoder_max_age_s;
+  if (enc_fresh)
+    out.log.push_back(change("encoder samples timed by the PLC clock (encoder_time)",
+                             encoder_clock_.using_plc_time() ? "yes" : "no"));
+  const bool link = handshake_.plc_link_ok(t);
+  const auto state = session_->state();
+  const bool calibrating = state == S::collecting || state == S::solving;
+  const bool degraded = epipolar_.status().degraded;
+  const bool degraded_stops = degraded && cfg_.health.on_degraded == DegradedPolicy::stop;
+  // Everything a result needs besides its own age (the handshake's rule).
+  const bool gates = left_ok && right_ok && link && enc_fresh && model_.has_value() && !calibrating && !overrun_ &&
+                     !degraded_stops && !internal_error_;
+  if (new_frame) handshake_.on_result(gates && last_.have_result && last_.ik.ok(), last_.capture_time_s, t);
+
+  FaultCode fault = FaultCode::none;
+  if (!left_ok && !right_ok) fault = FaultCode::cameras_lost;
+  else if (!left_ok) fault = FaultCode::camera_left_lost;
+  else if (!right_ok) fault = FaultCode::camera_right_lost;
+  else if (internal_error_) fault = FaultCode::internal_error;
+  else if (model_file_error_) fault = FaultCode::model_file_error;
+  else if (!link) fault = FaultCode::plc_link_lost;
+  else if (!enc_fresh) fault = FaultCode::encoder_stale;
+  else if (overrun_) fault = FaultCode::processing_overrun;
+  else if (state == S::failed) fault = FaultCode::calibration_failed;
+  else if (!model_) fault = FaultCode::no_calibration;
+  out.log.push_back(change("fault", std::to_string(static_cast<int>(fault)),
+                           fault == FaultCode::none ? spdlog::level::info : spdlog::level::warn));
+
+  StatusBits& s = out.status;
+  s.online = true;
+  s.results_valid = gates && handshake_.results_valid(t);
+  s.plc_link_ok = link;
+  s.camera_left_ok = left_ok;
+  s.camera_right_ok = right_ok;
+  s.calibrated = model_.has_value();
+  // A bit that describes the result goes with results_valid.
+  s.target_in_reach = s.results_valid && last_.have_result && last_.ik.ok();
+  s.calibrating = calibrating;
+  s.calibration_done = state == S::completed || state == S::accepted;
+  s.calibration_failed = state == S::failed;
+  s.model_degraded = degraded;
+  s.fault = fault != FaultCode::none && fault != FaultCode::no_calibration;
+  out.fault = fault;
+
+  CalibrationValues& c = out.calibration;
+  c.phase = phase_of(state);
+  c.samples = static_cast<double>(session_->progress().frames *
+                                  static_cast<long>(session_->config().led_heights_m.size()));
+  c.progress_percent = session_->progress().percent;
+  const auto& outcome = session_->outcome();
+  std::optional<vision::ModelFigures> fig =
+      outcome ? outcome->headline() : (model_ ? std::optional(model_->figures) : std::nullopt);
+  if (fig && fig->holdout_samples > 0) c.figures = fig;
+  out.handshake = handshake_;
+}
+
+void write_registers(const CycleOutput& out, plc::InputUpdate& u) {
+  out.handshake.write(u, out.now_s);
+  const StatusBits& s = out.status;
+  u.set_bit(names::status, names::bit_online, s.online);
+  u.set_bit(names::status, names::bit_results_valid, s.results_valid);
+  u.set_bit(names::status, names::bit_plc_link_ok, s.plc_link_ok);
+  u.set_bit(names::status, names::bit_camera_left_ok, s.camera_left_ok);
+  u.set_bit(names::status, names::bit_camera_right_ok, s.camera_right_ok);
+  u.set_bit(names::status, names::bit_calibrated, s.calibrated);
+  u.set_bit(names::status, names::bit_calibrating, s.calibrating);
+  u.set_bit(names::status, names::bit_calibration_done, s.calibration_done);
+  u.set_bit(names::status, names::bit_calibration_failed, s.calibration_failed);
+  u.set_bit(names::status, names::bit_model_degraded, s.model_degraded);
+  u.set_bit(names::status, names::bit_fault, s.fault);
+  u.set(names::fault_code, static_cast<double>(out.fault));
+  if (out.frame) {
+    const FrameValues& v = *out.frame;
+    if (v.have_result) {
+      u.set(names::grab_x, v.grab_m.x());
+      u.set(names::grab_y, v.grab_m.y());
+      u.set(names::grab_z, v.grab_m.z());
+      u.set(names::axis_x, v.axis0.x());
+      u.set(names::axis_y, v.axis0.y());
+      u.set(names::axis_z, v.axis0.z());
+      u.set(names::detection_quality, v.quality);
+      u.set(names::stereo_points, v.stereo_points);
+      u.set(names::axis_fit_rms, v.fit_rms_m);
+    } else {
+      for (auto n : {names::grab_x, names::grab_y, names::grab_z, names::axis_x, names::axis_y, names::axis_z,
+                     names::detection_quality, names::axis_fit_rms})
+        u.set_invalid(n);
+      u.set(names::stereo_points, 0);
+    }
+    // The same code path as link-test: IK set-points (target_in_reach is set below).
+    write_setpoints(u, v.have_result ? &v.ik : nullptr);
+    u.set(names::capture_time, v.capture_time_s);
+    u.set(names::processing_latency, v.processing_s);
+  }
+  u.set_bit(names::status, names::bit_target_in_reach, s.target_in_reach);
+  const CalibrationValues& c = out.calibration;
+  u.set(names::calib_phase, static_cast<double>(c.phase));
+  u.set(names::calib_samples, c.samples);
+  u.set(names::calib_progress, c.progress_percent);
+  if (c.figures) {
+    u.set(names::accuracy_points, static_cast<double>(c.figures->holdout_samples));
+    u.set(names::accuracy_mae, c.figures->mae_ed_m);
+    u.set(names::accuracy_max, c.figures->max_ed_m);
+    u.set(names::accuracy_rms, rms_ed_m(*c.figures));
+  }
+}
+
+}  // namespace tdh::service

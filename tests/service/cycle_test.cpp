@@ -1,0 +1,466 @@
+// The service's cycle driven with numbers: every status bit and fault code
+// set and cleared, the command handshake, the calibration phases, the
+// filter's lead and the fault ranking. The register image is the real one
+// (the PLC's writes go through write_holding_values, the cycle's output is
+// written with write_registers and read back by name).
+#include "tdh/service/cycle.hpp"
+
+#include "tdh/config/yaml_reader.hpp"
+#include "tdh/plc/names.hpp"
+#include "tdh/plc/register_image.hpp"
+#include "tdh/plc/register_map.hpp"
+#include "tdh/sim/world.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace tdh::service {
+namespace {
+
+namespace n = plc::names;
+using plc::FaultCode;
+
+vision::StereoModel true_model() {
+  const sim::World w = sim::default_world();
+  vision::StereoModel m;
+  m.method = vision::ModelMethod::refined;
+  m.image = {640, 480};
+  m.left = w.rig.left;
+  m.right = w.rig.right;
+  m.figures.holdout_samples = 400;
+  m.figures.mae_ed_m = 0.002;
+  m.figures.max_ed_m = 0.006;
+  return m;
+}
+
+ServiceConfig test_config(const std::string& extra = "") {
+  return parse_service_config(config::YamlReader::load_string(
+      "plc_contract: {register_map: " + std::string(TDH_SOURCE_DIR) + "/config/register_map.yaml}\n" + extra,
+      "vision.yaml"));
+}
+
+// The PLC, the encoders and the camera around one cycle, on a clock the test owns.
+struct Bench {
+  explicit Bench(bool with_model = true, const std::string& extra = "", bool model_file_error = false)
+      : cfg(test_config(extra)),
+        map(plc::load_register_map(cfg.contract.register_map_path)),
+        image(map),
+        cycle(cfg, cfg.contract.handshake, 16, with_model ? std::optional(true_model()) : std::nullopt,
+              model_file_error) {}
+
+  ServiceConfig cfg;
+  std::shared_ptr<const plc::RegisterMap> map;
+  plc::RegisterImage image;
+  Cycle cycle;
+  double t = 1000.0;
+  std::uint16_t heartbeat = 0, seq = 0;
+  bool plc_alive = true, encoders_alive = true;
+  CycleOutput out;
+
+  void write(std::string_view name, double v) { ASSERT_TRUE(image.write_holding_value(name, v, 0).ok()) << name; }
+  void command(plc::Command c, double param = 0) {
+    write(n::command, static_cast<double>(c));
+    write(n::command_param, param);
+    write(n::command_seq, ++seq);
+  }
+  // One pass `dt` later; `frame`: a pair captured 20 ms before.
+  CycleResult step(double dt, std::optional<FrameInput> frame = std::nullopt, CycleInput in = {}) {
+    t += dt;
+    if (plc_alive) write(n::plc_heartbeat, ++heartbeat);
+    if (encoders_alive) {
+      EncoderReading r;
+      r.rx_time_s = t;
+      // The PLC's sample counter counts its 10 ms scans, written or not.
+      r.counter = static_cast<std::uint16_t>(std::lround((t - 1000.0) / 0.01));
+      r.joints = {0.0, 0.8, -1.5707963};
+      cycle.add_encoders({r});
+    }
+    in.now_s = t;
+    in.holding = image.holding();
+    if (frame && std::isnan(frame->capture_time_s)) frame->capture_time_s = t - 0.02;
+    in.frame = std::move(frame);
+    const CycleResult res = cycle.update(in, out);
+    if (res == CycleResult::ok) image.update_input([&](plc::InputUpdate& u) { write_registers(out, u); });
+    return res;
+  }
+  // A pipe seen with its grab point at (x, y), in a pair captured 20 ms
+  // before the pass it is given to.
+  FrameInput pipe(double x = 0.0, double y = 1.75, double processing_s = 0.01) const {
+    FrameInput f;
+    f.capture_time_s = NAN;
+    f.image = {640, 480};
+    PipeObservation p;
+    p.found = true;
+    p.grab_point_m = {x, y, 0.0};
+    p.axis_dir = vision::Vec3::UnitZ();
+    p.stereo_points = 150;
+    p.quality = 0.9;
+    p.fit_rms_m = 0.001;
+    p.diameter_m = 0.073;
+    f.pipe = p;
+    f.processing_s = processing_s;
+    return f;
+  }
+  // Runs the cycle for `seconds` at 30 Hz with a pipe in view.
+  void track(double seconds, double x = 0.0) {
+    for (double s = 0.0; s < seconds; s += 1.0 / 30.0) step(1.0 / 30.0, pipe(x));
+  }
+  bool bit(std::string_view b) const { return image.input()->bit(n::status, b); }
+  double value(std::string_view name) const { return image.input()->get(name).value; }
+  bool valid(std::string_view name) const { return image.input()->get(name).valid(); }
+  FaultCode fault() const { return static_cast<FaultCode>(image.input()->get(n::fault_code).code); }
+  plc::CommandState cmd_state() const { return static_cast<plc::CommandState>(image.input()->get(n::cmd_state).code); }
+  plc::CommandError cmd_error() const { return static_cast<plc::CommandError>(image.input()->get(n::cmd_error).code); }
+  plc::CalibPhase phase() const { return static_cast<plc::CalibPhase>(image.input()->get(n::calib_phase).code); }
+};
+
+TEST(Cycle, StartsWithCamerasNotOkUntilTheFirstPair) {
+  Bench b;
+  b.step(0.01);
+  EXPECT_TRUE(b.bit(n::bit_online));
+  EXPECT_FALSE(b.bit(n::bit_camera_left_ok));
+  EXPECT_FALSE(b.bit(n::bit_camera_right_ok));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.bit(n::bit_target_in_reach));
+  EXPECT_TRUE(b.bit(n::bit_calibrated));
+  EXPECT_TRUE(b.bit(n::bit_fault));
+  EXPECT_EQ(b.fault(), FaultCode::cameras_lost);
+}
+
+TEST(Cycle, ATrackedPipeGivesValidSetPointsInReach) {
+  Bench b;
+  b.track(0.5);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_FALSE(b.bit(n::bit_fault));
+  EXPECT_TRUE(b.bit(n::bit_camera_left_ok));
+  EXPECT_TRUE(b.bit(n::bit_camera_right_ok));
+  EXPECT_TRUE(b.bit(n::bit_plc_link_ok));
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+  EXPECT_TRUE(b.bit(n::bit_target_in_reach));
+  EXPECT_NEAR(b.value(n::grab_x), 0.0, 1e-3);
+  EXPECT_NEAR(b.value(n::grab_y), 1.75, 1e-3);
+  EXPECT_TRUE(b.valid(n::setpoint_d2));
+  EXPECT_EQ(b.value(n::stereo_points), 150);
+  EXPECT_NEAR(b.value(n::processing_latency), 0.01, 1e-4);
+}
+
+TEST(Cycle, ALostCameraClearsResultsAndTargetInReachWithinItsTimeout) {
+  Bench b;
+  b.track(0.5);
+  ASSERT_TRUE(b.bit(n::bit_target_in_reach));
+  b.step(0.05);  // 50 ms without a pair: still within camera_timeout_s (80 ms)
+  EXPECT_TRUE(b.bit(n::bit_camera_left_ok));
+  b.step(0.04);  // 90 ms
+  EXPECT_FALSE(b.bit(n::bit_camera_left_ok));
+  EXPECT_FALSE(b.bit(n::bit_camera_right_ok));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.bit(n::bit_target_in_reach));  // never left set with results_valid clear
+  EXPECT_EQ(b.fault(), FaultCode::cameras_lost);
+  b.track(0.1);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, OneFailedCameraNamesTheCamera) {
+  Bench b;
+  b.track(0.3);
+  FrameInput f = b.pipe();
+  f.left_ok = false;
+  b.step(1.0 / 30.0, f);
+  EXPECT_FALSE(b.bit(n::bit_camera_left_ok));
+  EXPECT_TRUE(b.bit(n::bit_camera_right_ok));
+  EXPECT_EQ(b.fault(), FaultCode::camera_left_lost);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.bit(n::bit_target_in_reach));
+  f = b.pipe();
+  f.right_ok = false;
+  b.step(1.0 / 30.0, f);
+  EXPECT_TRUE(b.bit(n::bit_camera_left_ok));
+  EXPECT_FALSE(b.bit(n::bit_camera_right_ok));
+  EXPECT_EQ(b.fault(), FaultCode::camera_right_lost);
+  b.track(0.1);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+}
+
+TEST(Cycle, PlcHeartbeatTimeoutIsPlcLinkLost) {
+  Bench b;
+  b.track(0.5);
+  b.plc_alive = false;
+  b.track(0.9);  // plc_heartbeat_timeout_s 1.0 after the last change
+  EXPECT_TRUE(b.bit(n::bit_plc_link_ok));
+  b.track(0.2);
+  EXPECT_FALSE(b.bit(n::bit_plc_link_ok));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.bit(n::bit_target_in_reach));
+  EXPECT_EQ(b.fault(), FaultCode::plc_link_lost);
+  b.plc_alive = true;
+  b.track(0.1);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+}
+
+TEST(Cycle, StaleEncodersAreEncoderStale) {
+  Bench b;
+  b.track(0.5);
+  b.encoders_alive = false;
+  b.track(0.2);  // newest sample stamped 14 ms before its arrival: 0.214 s old
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  b.track(0.1);
+  EXPECT_EQ(b.fault(), FaultCode::encoder_stale);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  b.encoders_alive = true;
+  b.track(0.2);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, AnOverrunFrameIsNotValidAndSetsProcessingOverrun) {
+  Bench b;
+  b.track(0.5);
+  b.step(1.0 / 30.0, b.pipe(0.0, 1.75, 0.15));  // over the 0.1 s budget
+  EXPECT_EQ(b.fault(), FaultCode::processing_overrun);
+  EXPECT_TRUE(b.bit(n::bit_fault));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.bit(n::bit_target_in_reach));
+  b.step(1.0 / 30.0, b.pipe(0.0, 1.75, 0.02));  // within: cleared by the next frame
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, AnInternalErrorIsLatchedUntilResetFaults) {
+  Bench b;
+  b.track(0.5);
+  CycleInput in;
+  in.internal_error = "detector: cv::Exception";
+  b.step(1.0 / 30.0, b.pipe(), in);
+  EXPECT_EQ(b.fault(), FaultCode::internal_error);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  b.track(1.0);
+  EXPECT_EQ(b.fault(), FaultCode::internal_error);
+  b.command(plc::Command::reset_faults);
+  b.track(0.1);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, NoModelIsNoCalibrationWithoutTheFaultBit) {
+  Bench b(false);
+  b.track(0.5);
+  EXPECT_EQ(b.fault(), FaultCode::no_calibration);
+  EXPECT_FALSE(b.bit(n::bit_fault));
+  EXPECT_FALSE(b.bit(n::bit_calibrated));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.valid(n::grab_x));
+}
+
+TEST(Cycle, AnUnreadableModelFileIsLatchedUntilResetFaults) {
+  Bench b(false, "", true);
+  b.track(0.3);
+  EXPECT_EQ(b.fault(), FaultCode::model_file_error);
+  EXPECT_TRUE(b.bit(n::bit_fault));
+  b.command(plc::Command::reset_faults);
+  b.track(0.1);
+  EXPECT_EQ(b.fault(), FaultCode::no_calibration);
+}
+
+TEST(Cycle, FaultsAreRankedCamerasFirst) {
+  Bench b(false, "", true);  // model file error and no calibration
+  b.plc_alive = false;
+  b.encoders_alive = false;
+  b.step(2.0);
+  EXPECT_EQ(b.fault(), FaultCode::cameras_lost);
+  b.step(0.02, b.pipe());
+  EXPECT_EQ(b.fault(), FaultCode::model_file_error);
+  b.command(plc::Command::reset_faults);  // not taken: the PLC link is down
+  b.step(0.02, b.pipe());
+  EXPECT_EQ(b.fault(), FaultCode::model_file_error);
+  b.plc_alive = true;
+  b.step(0.02, b.pipe());
+  b.step(0.02, b.pipe());  // the link is up; a new sequence is now taken
+  b.command(plc::Command::reset_faults);
+  b.step(0.02, b.pipe());
+  EXPECT_EQ(b.fault(), FaultCode::encoder_stale);
+  b.encoders_alive = true;
+  b.step(0.02, b.pipe());
+  EXPECT_EQ(b.fault(), FaultCode::no_calibration);
+}
+
+TEST(Cycle, TheFilterPredictsToPublishTimePlusLead) {
+  Bench b;
+  // A pipe moving at 0.1 m/s in x: the published grab point leads the
+  // measurement (captured 20 ms before the pass) by 20 ms + lead_s (40 ms).
+  double x = 0.0;
+  for (int i = 0; i < 90; ++i) {
+    x = 0.1 * (b.t + 1.0 / 30.0 - 0.02 - 1000.0);
+    b.step(1.0 / 30.0, b.pipe(x));
+  }
+  EXPECT_NEAR(b.value(n::grab_x), x + 0.1 * (0.02 + 0.04), 0.0015);
+}
+
+TEST(Cycle, CommandsThatDoNotApplyAreRefused) {
+  Bench b;
+  b.track(0.3);
+  b.command(plc::Command::calib_accept);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::refused);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::not_allowed_now);
+  b.command(plc::Command::calib_done);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::refused);
+  b.command(static_cast<plc::Command>(6));  // RESET_FAULTS: always completes
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_EQ(b.value(n::cmd_ack_seq), b.seq);
+}
+
+// LED frames for the calibration: four LEDs matched in both images.
+FrameInput led_frame(double capture_s, int i) {
+  FrameInput f;
+  f.capture_time_s = capture_s;
+  f.image = {640, 480};
+  LedObservation l;
+  l.ok = true;
+  for (int k = 0; k < 4; ++k) {
+    l.left_px.push_back({300.0 + i, 100.0 + 80.0 * k});
+    l.right_px.push_back({120.0 + i, 100.0 + 80.0 * k});
+  }
+  f.leds = l;
+  return f;
+}
+
+TEST(Cycle, CalibrationPhasesFromStartToAccept) {
+  Bench b;
+  b.track(0.3);
+  b.command(plc::Command::calib_start, 80);  // 80 samples: 20 frames of 4 LEDs
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_EQ(b.phase(), plc::CalibPhase::collecting);
+  EXPECT_TRUE(b.bit(n::bit_calibrating));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));  // no results while calibrating
+  EXPECT_EQ(b.cycle.task_for(b.t, *b.image.holding()).kind, DetectKind::leds);
+  // A second START while collecting is busy.
+  b.command(plc::Command::calib_start);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::refused);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::busy);
+  for (int i = 0; i < 30; ++i) b.step(1.0 / 30.0, led_frame(b.t + 1.0 / 30.0 - 0.05, i));
+  b.step(0.1);  // the last frames' encoder samples arrive
+  EXPECT_EQ(b.value(n::calib_samples), 120);
+  EXPECT_EQ(b.value(n::calib_progress), 100);
+  b.command(plc::Command::calib_done);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::executing);
+  EXPECT_EQ(b.phase(), plc::CalibPhase::solving);
+  ASSERT_TRUE(b.out.solve.has_value());
+  ASSERT_TRUE(b.out.save_samples.has_value());
+  EXPECT_EQ(b.out.save_samples->samples, 120u);
+  // The runner's worker finishes the solve: a model that passed the accuracy test.
+  vision::CalibrationOutcome o;
+  o.model = true_model();
+  o.refined = o.model->figures;
+  CycleInput done;
+  done.solve = std::make_pair(b.out.solve->id, o);
+  b.step(0.01, std::nullopt, done);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_EQ(b.phase(), plc::CalibPhase::awaiting_decision);
+  EXPECT_TRUE(b.bit(n::bit_calibration_done));
+  EXPECT_FALSE(b.bit(n::bit_calibrating));
+  EXPECT_EQ(b.value(n::accuracy_points), 400);
+  EXPECT_NEAR(b.value(n::accuracy_mae), 0.002, 1e-4);
+  b.command(plc::Command::calib_accept);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::executing);  // the install is running
+  ASSERT_TRUE(b.out.install.has_value());
+  EXPECT_EQ(b.cycle.install_in_flight(), b.seq);
+  CycleInput installed;
+  installed.install_error = "";
+  b.step(0.01, std::nullopt, installed);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_EQ(b.phase(), plc::CalibPhase::accepted);
+  ASSERT_TRUE(b.out.activated.has_value());
+  EXPECT_TRUE(b.bit(n::bit_calibrated));
+}
+
+TEST(Cycle, AFailedInstallFailsAcceptAndKeepsTheOldModel) {
+  Bench b(false);
+  b.track(0.3);
+  b.command(plc::Command::calib_start, 80);
+  b.step(0.01);
+  for (int i = 0; i < 30; ++i) b.step(1.0 / 30.0, led_frame(b.t + 1.0 / 30.0 - 0.05, i));
+  b.step(0.1);
+  b.command(plc::Command::calib_done);
+  b.step(0.01);
+  ASSERT_TRUE(b.out.solve.has_value());
+  vision::CalibrationOutcome o;
+  o.model = true_model();
+  o.refined = o.model->figures;
+  CycleInput done;
+  done.solve = std::make_pair(b.out.solve->id, o);
+  b.step(0.01, std::nullopt, done);
+  b.command(plc::Command::calib_accept);
+  b.step(0.01);
+  CycleInput installed;
+  installed.install_error = "model.yaml: No space left on device";
+  b.step(0.01, b.pipe(), installed);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::failed);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::execution_failed);
+  EXPECT_EQ(b.fault(), FaultCode::model_file_error);
+  EXPECT_FALSE(b.bit(n::bit_calibrated));
+  EXPECT_EQ(b.phase(), plc::CalibPhase::awaiting_decision);  // still decidable: REJECT or ACCEPT again
+}
+
+TEST(Cycle, CalibrationFailsWithTooFewFramesAndCanBeAborted) {
+  Bench b;
+  b.track(0.3);
+  b.command(plc::Command::calib_start, 80);
+  b.step(0.01);
+  for (int i = 0; i < 3; ++i) b.step(1.0 / 30.0, led_frame(b.t + 1.0 / 30.0 - 0.05, i));
+  b.command(plc::Command::calib_done);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::failed);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::execution_failed);
+  EXPECT_EQ(b.phase(), plc::CalibPhase::failed);
+  EXPECT_TRUE(b.bit(n::bit_calibration_failed));
+  b.step(0.01, b.pipe());
+  EXPECT_EQ(b.fault(), FaultCode::calibration_failed);
+  b.command(plc::Command::calib_start, 80);
+  b.step(0.01);
+  b.command(plc::Command::calib_abort);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_EQ(b.phase(), plc::CalibPhase::aborted);
+  EXPECT_FALSE(b.bit(n::bit_calibrating));
+  b.track(0.2);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));  // the old model is still in use
+}
+
+TEST(Cycle, ADegradedModelStopsResultsOnlyWithPolicyStop) {
+  for (const bool stop : {false, true}) {
+    Bench b(true, stop ? "health: {on_degraded: stop}\n" : "");
+    for (int i = 0; i < 60; ++i) {
+      FrameInput f = b.pipe();
+      f.pipe->epipolar_residual_px = 4.0;  // above degrade_px 2.0 for more than min_frames
+      b.step(1.0 / 30.0, f);
+    }
+    EXPECT_TRUE(b.bit(n::bit_model_degraded));
+    EXPECT_EQ(b.bit(n::bit_results_valid), !stop);
+    EXPECT_EQ(b.bit(n::bit_target_in_reach), !stop);
+  }
+}
+
+TEST(Cycle, InputErrorsAreValues) {
+  Bench b;
+  CycleInput in;
+  in.now_s = 10.0;
+  CycleOutput out;
+  EXPECT_EQ(b.cycle.update(in, out), CycleResult::no_holding);
+  b.step(0.01);
+  in.holding = b.image.holding();
+  in.now_s = b.t - 1.0;
+  EXPECT_EQ(b.cycle.update(in, out), CycleResult::time_backwards);
+}
+
+}  // namespace
+}  // namespace tdh::service
