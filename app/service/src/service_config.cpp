@@ -202,6 +202,7 @@ ServiceConfig parse_service_config(const config::YamlReader& root) {
   if (auto s = root.optional_section("calibration")) parse_calibration(*s, c.calibration);
   if (auto s = root.optional_section("logging")) parse_logging(*s, c.logging);
   if (auto s = root.optional_section("web")) c.web = web::load_web_config(*s);
+  c.fieldbus.rtu.repeat_interval_s = c.logging.repeat_interval_s;
   c.detect.led_match.expected_leds = static_cast<int>(c.calibration.session.led_heights_m.size());
   if (c.model.backup_path.empty()) c.model.backup_path = c.model.path + ".bak";
   c.calibration.session.geometry = c.robot.geometry;

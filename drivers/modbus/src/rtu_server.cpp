@@ -1,6 +1,8 @@
 #include "tdh/drivers/modbus/request.hpp"
 #include "tdh/drivers/modbus/server.hpp"
 
+#include "tdh/drivers/clock.hpp"
+
 #include <spdlog/spdlog.h>
 
 #include <cerrno>
@@ -8,7 +10,8 @@
 
 namespace tdh::drivers::modbus {
 
-RtuServer::RtuServer(plc::RegisterImage& image, RtuServerConfig cfg) : image_(image), cfg_(std::move(cfg)) {}
+RtuServer::RtuServer(plc::RegisterImage& image, RtuServerConfig cfg)
+    : image_(image), cfg_(std::move(cfg)), warn_limit_(cfg_.repeat_interval_s) {}
 
 RtuServer::~RtuServer() { stop(); }
 
@@ -52,7 +55,10 @@ void RtuServer::run() {
     if (rc < 0) {
       if (errno == ETIMEDOUT) continue;
       // Bad CRC, garbage or a truncated frame: discard what is buffered and resynchronise.
-      spdlog::warn("modbus RTU: {}: discarding input", modbus_error_text(errno));
+      std::uint64_t suppressed = 0;
+      if (warn_limit_.allow(drivers::monotonic_s(), suppressed))
+        spdlog::warn("modbus RTU: {}: discarding input{}", modbus_error_text(errno),
+                     suppressed ? " (" + std::to_string(suppressed) + " more since the last line)" : std::string());
       ++dropped_;
       modbus_flush(ctx_.get());
       continue;

@@ -244,6 +244,8 @@ int run(const Options& o) {
     program = std::make_unique<IdleProgram>(jog, spec.jog_speed_fraction);
   }
 
+  const double t0 = monotonic_now_s();
+  SoftPlc plc(world, pipes, spec, std::move(program), start, seed, t0);
   WorldTimeline timeline;
 #ifdef TDH_SIMPLC_CAMERA_FEED
   // Declared after the timeline it reads, so it stops before the timeline goes.
@@ -266,11 +268,6 @@ int run(const Options& o) {
     return kExitBadInput;
   }
 #endif
-  // The clock of the run (and of every fault injection's S) starts after the
-  // camera feed is built: its renderer's set-up takes a few hundred ms on a
-  // loaded machine, which must not shift the faults against the first scan.
-  const double t0 = monotonic_now_s();
-  SoftPlc plc(world, pipes, spec, std::move(program), start, seed, t0);
   ScanClock clock(spec.scan_period_s, t0 + spec.scan_period_s);
   // The first write already carries the real encoder values, not zeros.
   PlcOutputs out;

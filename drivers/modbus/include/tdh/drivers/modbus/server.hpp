@@ -15,6 +15,7 @@
 // PLC sees a hostile or misconfigured host without the publisher's help.
 #include "tdh/drivers/modbus/access.hpp"
 #include "tdh/drivers/modbus/context.hpp"
+#include "tdh/drivers/modbus/repeat_limit.hpp"
 #include "tdh/plc/register_image.hpp"
 
 #include <atomic>
@@ -48,6 +49,9 @@ struct RtuServerConfig {
   int data_bits = 8;
   int stop_bits = 1;
   int unit_id = 1;
+  // A bad frame (line noise, CRC) is logged at most this often, with the
+  // count of those not logged (the service sets it from logging.repeat_interval_s).
+  double repeat_interval_s = 10.0;
 };
 
 // Sections `modbus_tcp` and `modbus_rtu` of config/vision.yaml.
@@ -108,6 +112,7 @@ class RtuServer {
   std::thread thread_;
   std::atomic<bool> stop_{false};
   std::atomic<std::uint64_t> requests_{0}, exceptions_{0}, writes_{0}, dropped_{0};
+  RepeatLimit warn_limit_;  // the server thread's
 };
 
 }  // namespace tdh::drivers::modbus
