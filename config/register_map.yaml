@@ -55,6 +55,7 @@ register_map:
         - {value: 8, name: PROCESSING_OVERRUN, description: Frames are dropped because processing is too slow.}
         - {value: 9, name: CALIBRATION_FAILED, description: The last calibration failed.}
         - {value: 10, name: INTERNAL_ERROR, description: Unexpected internal error; see the log.}
+        - {value: 11, name: MODEL_DEGRADED, description: 'The stereo model no longer fits the cameras (one was knocked or moved since calibration); the journal names the cue; recalibrate.'}
     - name: result_counter
       address: 2
       type: u16

@@ -66,9 +66,10 @@ detect:
     min_confidence: 0.7        # below: no grab point
     ambiguity_m: 0.05          # two pipes further apart than this: ambiguous, refused
     row_step: 2                # band scan: every row_step-th row
-    min_contrast_dn: 35        # background minus band level
-    max_band_to_background: 0.35
-    min_internal_step_dn: 10
+    min_contrast_dn: 12        # background minus band level: the floor, about six times the noise
+    threshold_share: 0.7       # local threshold between the deck (0) and the band (1) levels
+    max_gap_px: 4              # brighter pixels (a highlight, a rain streak) inside one band
+    min_internal_step_dn: 10   # a dark run is split at a step this large (pipe in front of clutter)
   leds:
     threshold_dn: 200          # a pixel above this belongs to an LED
     min_area_px: 3
@@ -132,6 +133,11 @@ health:
     degrade_px: 2.0          # windowed median above: model_degraded
     recover_px: 1.2          # below: cleared (hysteresis)
     ewma_alpha: 0.05
+  diameter:                  # the pipe's 3-D diameter / detect.pipe.diameter_m: a panned camera changes the depth
+    window_frames: 30        # found pipes in the median (1 s at 30 Hz)
+    min_frames: 15
+    degrade: 0.04            # median off by more than 4 %: model_degraded (fault MODEL_DEGRADED)
+    recover: 0.025
 
 # In-situ calibration over the registers (thesis 3.6.2).
 calibration:

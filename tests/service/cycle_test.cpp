@@ -445,9 +445,38 @@ TEST(Cycle, ADegradedModelStopsResultsOnlyWithPolicyStop) {
       b.step(1.0 / 30.0, f);
     }
     EXPECT_TRUE(b.bit(n::bit_model_degraded));
+    EXPECT_EQ(b.fault(), FaultCode::model_degraded);
+    EXPECT_TRUE(b.bit(n::bit_fault));
     EXPECT_EQ(b.bit(n::bit_results_valid), !stop);
     EXPECT_EQ(b.bit(n::bit_target_in_reach), !stop);
   }
+}
+
+// A camera panned in its mount changes the depth, so the pipe's measured
+// diameter: a steady bias beyond health.diameter.degrade (4 %) flags the model
+// within the window's majority (30 frames at 30 Hz: 16 frames, 0.53 s), a
+// new model clears it.
+TEST(Cycle, ThePipesDiameterDriftingDegradesTheModel) {
+  Bench b(true, "health: {on_degraded: stop}\n");
+  for (int i = 0; i < 60; ++i) {
+    FrameInput f = b.pipe();
+    f.pipe->diameter_m = 0.073 * (i % 2 ? 1.03 : 0.97);  // noise, no bias
+    b.step(1.0 / 30.0, f);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+  int frames = 0;
+  while (!b.bit(n::bit_model_degraded) && frames < 100) {
+    FrameInput f = b.pipe();
+    f.pipe->diameter_m = 0.073 * 0.94;
+    b.step(1.0 / 30.0, f);
+    ++frames;
+  }
+  EXPECT_EQ(frames, 16);
+  EXPECT_EQ(b.fault(), FaultCode::model_degraded);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.bit(n::bit_target_in_reach));
+  EXPECT_NEAR(b.cycle.diameter().median, 0.94, 1e-9);
 }
 
 TEST(Cycle, InputErrorsAreValues) {

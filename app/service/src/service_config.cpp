@@ -30,8 +30,8 @@ void pair_key(const config::YamlReader& r, const char* key, std::array<double, 2
 void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c) {
   r.reject_unknown_keys({"diameter_m", "width_tolerance", "diameter_tolerance", "max_width_ratio_gap", "lateral_m",
                          "forward_m", "height_m", "workspace_x0_m", "workspace_y0_m", "max_tilt_deg", "min_3d_points",
-                         "min_confidence", "ambiguity_m", "row_step", "min_contrast_dn", "max_band_to_background",
-                         "min_internal_step_dn"});
+                         "min_confidence", "ambiguity_m", "row_step", "min_contrast_dn", "threshold_share",
+                         "max_gap_px", "min_internal_step_dn"});
   c.pipe_diameter_m = r.get_or("diameter_m", c.pipe_diameter_m, {0.01, 0.6});
   c.width_tolerance = r.get_or("width_tolerance", c.width_tolerance, {0.01, 0.9});
   c.diameter_tolerance = r.get_or("diameter_tolerance", c.diameter_tolerance, {0.01, 0.9});
@@ -47,7 +47,8 @@ void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c
   c.ambiguity_m = r.get_or("ambiguity_m", c.ambiguity_m, {0.0, 10.0});
   c.scan.row_step = r.get_or("row_step", c.scan.row_step, {1, 64});
   c.scan.min_contrast_dn = r.get_or("min_contrast_dn", c.scan.min_contrast_dn, {1, 255});
-  c.scan.max_band_to_background = r.get_or("max_band_to_background", c.scan.max_band_to_background, {0.01, 1.0});
+  c.scan.threshold_share = r.get_or("threshold_share", c.scan.threshold_share, {0.05, 0.95});
+  c.scan.max_gap_px = r.get_or("max_gap_px", c.scan.max_gap_px, {0, 64});
   c.scan.min_internal_step_dn = r.get_or("min_internal_step_dn", c.scan.min_internal_step_dn, {1, 255});
 }
 
@@ -129,7 +130,7 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
 
 void parse_health(const config::YamlReader& r, HealthConfig& h) {
   r.reject_unknown_keys({"camera_timeout_s", "encoder_max_age_s", "watchdog_period_s", "on_degraded",
-                         "processing_budget_s", "epipolar"});
+                         "processing_budget_s", "epipolar", "diameter"});
   if (r.has("on_degraded"))
     h.on_degraded = r.get_enum("on_degraded", {"warn", "stop"}) == "stop" ? DegradedPolicy::stop : DegradedPolicy::warn;
   h.processing_budget_s = r.get_or("processing_budget_s", h.processing_budget_s, {0.0001, 10.0});
@@ -145,6 +146,16 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
     m.ewma_alpha = e->get_or("ewma_alpha", m.ewma_alpha, {1e-4, 1.0});
     if (m.min_frames > m.window_frames) e->fail("min_frames", "must not exceed window_frames");
     if (m.recover_px > m.degrade_px) e->fail("recover_px", "must not exceed degrade_px (hysteresis)");
+  }
+  if (auto e = r.optional_section("diameter")) {
+    e->reject_unknown_keys({"window_frames", "min_frames", "degrade", "recover"});
+    auto& m = h.diameter;
+    m.window = e->get_or<unsigned long>("window_frames", m.window, {1, 100000});
+    m.min_samples = e->get_or<unsigned long>("min_frames", m.min_samples, {1, 100000});
+    m.degrade = e->get_or("degrade", m.degrade, {0.001, 0.5});
+    m.recover = e->get_or("recover", m.recover, {0.0, 0.5});
+    if (m.min_samples > m.window) e->fail("min_frames", "must not exceed window_frames");
+    if (m.recover > m.degrade) e->fail("recover", "must not exceed degrade (hysteresis)");
   }
 }
 

@@ -28,7 +28,7 @@ void sleep_until_ns(std::int64_t t_ns) {
 
 CameraFeed::CameraFeed(const World& world, RenderOptions options, std::string shm_name, double fps, unsigned seed,
                        int slots)
-    : renderer_(world, options, seed), shm_name_(std::move(shm_name)), fps_(fps), slots_(slots) {
+    : renderer_(world, options, seed), seed_(seed), shm_name_(std::move(shm_name)), fps_(fps), slots_(slots) {
   if (!(fps_ > 0.0) || !std::isfinite(fps_)) throw std::invalid_argument("CameraFeed: fps must be > 0");
   if (slots_ < 2) throw std::invalid_argument("CameraFeed: at least 2 ring slots");
 }
@@ -65,6 +65,30 @@ void CameraFeed::stop() {
   writer_.reset();  // unlinks the segment
 }
 
+void CameraFeed::fail_camera(int camera) {
+  if (camera != 0 && camera != 1) throw std::invalid_argument("CameraFeed::fail_camera: camera 0 (left) or 1 (right)");
+  failed_camera_.store(camera);
+}
+
+void CameraFeed::knock(int camera, const Vec3& deg) {
+  if (camera != 0 && camera != 1) throw std::invalid_argument("CameraFeed::knock: camera 0 (left) or 1 (right)");
+  std::lock_guard lock(knock_mu_);
+  knocks_.emplace_back(camera, deg);
+}
+
+void CameraFeed::apply_knocks() {
+  std::vector<std::pair<int, Vec3>> knocks;
+  {
+    std::lock_guard lock(knock_mu_);
+    knocks.swap(knocks_);
+  }
+  if (knocks.empty()) return;
+  World w = renderer_.world();
+  for (const auto& [camera, deg] : knocks) (camera == 0 ? w.rig_spec.left : w.rig_spec.right).misalign_deg += deg;
+  w.rig = build_rig(w.rig_spec);
+  renderer_ = StereoRenderer(w, renderer_.options(), seed_);
+}
+
 CameraFeedStats CameraFeed::stats() const {
   std::lock_guard lock(stats_mu_);
   return stats_;
@@ -84,9 +108,15 @@ void CameraFeed::run() {
       std::lock_guard lock(stats_mu_);
       ++stats_.paused_ticks;
     } else if (auto state = state_at_(static_cast<double>(capture_ns) * 1e-9)) {
+      apply_knocks();
       renderer_.render(*state, next_id, pair);
       frame.left = pair.left;
       frame.right = pair.right;
+      const int failed = failed_camera_.load();
+      frame.left_ok = failed != 0;
+      frame.right_ok = failed != 1;
+      if (failed == 0) frame.left.setTo(0);
+      if (failed == 1) frame.right.setTo(0);
       frame.capture_ns = capture_ns;
       frame.frame_id = next_id;
       const bool ok = writer_->write(frame);

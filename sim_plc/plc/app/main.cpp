@@ -47,6 +47,8 @@
 #include <random>
 #include <optional>
 #include <sstream>
+#include <string>
+#include <vector>
 #include <unistd.h>
 
 namespace {
@@ -78,7 +80,8 @@ struct Options {
   std::string camera_shm;  // empty: no rendering
   double fps = 0.0;        // 0: the scenario's camera_feed.frame_rate_hz
   // Fault injection for the commissioning tests (seconds after start; < 0 never).
-  double stop_camera_at_s = -1.0;     // the camera feed stops, as a camera that dies
+  std::string stop_camera_at;         // "S[:left|right]": the feed (or one camera) dies S s after start
+  std::vector<std::string> knock_camera_at;  // "S:left|right:TILT,PAN,ROLL" (deg), each once
   double freeze_heartbeat_at_s = -1.0;  // the PLC heartbeat stops changing, as a PLC task that hangs
   std::string faults;  // faults commanded while running (FaultScript)
 };
@@ -169,6 +172,86 @@ std::string status_line(const SoftPlc& plc, const VisionLink& link, const WorldS
       r.ctx.vision.result_counter, link.stats().reads_ok, link.stats().reads_failed);
 }
 
+// --stop-camera-at S[:left|right] and --knock-camera-at S:left|right:TILT,PAN,ROLL.
+struct CameraFault {
+  double at_s = -1.0;
+  int camera = -1;  // -1: the whole feed, 0 left, 1 right
+  Vec3 deg = Vec3::Zero();
+  bool done = false;
+};
+
+int parse_side(const std::string& s) {
+  if (s == "left") return 0;
+  if (s == "right") return 1;
+  return -2;
+}
+
+std::optional<double> parse_seconds(const std::string& s) {
+  try {
+    std::size_t n = 0;
+    const double v = std::stod(s, &n);
+    if (n != s.size() || !std::isfinite(v) || v < 0.0) return std::nullopt;
+    return v;
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+std::optional<CameraFault> parse_stop_camera(const std::string& text, std::string& err) {
+  CameraFault f;
+  const auto colon = text.find(':');
+  const auto t = parse_seconds(text.substr(0, colon));
+  if (!t) {
+    err = "--stop-camera-at: expected S[:left|right] with S >= 0 seconds, got '" + text + "'";
+    return std::nullopt;
+  }
+  f.at_s = *t;
+  if (colon != std::string::npos) {
+    f.camera = parse_side(text.substr(colon + 1));
+    if (f.camera < 0) {
+      err = "--stop-camera-at: the camera is 'left' or 'right', got '" + text.substr(colon + 1) + "'";
+      return std::nullopt;
+    }
+  }
+  return f;
+}
+
+std::optional<CameraFault> parse_knock(const std::string& text, std::string& err) {
+  const auto c1 = text.find(':'), c2 = c1 == std::string::npos ? c1 : text.find(':', c1 + 1);
+  CameraFault f;
+  const auto t = parse_seconds(text.substr(0, c1));
+  if (c2 == std::string::npos || !t) {
+    err = "--knock-camera-at: expected S:left|right:TILT,PAN,ROLL (seconds, degrees), got '" + text + "'";
+    return std::nullopt;
+  }
+  f.at_s = *t;
+  f.camera = parse_side(text.substr(c1 + 1, c2 - c1 - 1));
+  if (f.camera < 0) {
+    err = "--knock-camera-at: the camera is 'left' or 'right', got '" + text.substr(c1 + 1, c2 - c1 - 1) + "'";
+    return std::nullopt;
+  }
+  std::stringstream ss(text.substr(c2 + 1));
+  std::string item;
+  int i = 0;
+  while (std::getline(ss, item, ',')) {
+    if (i >= 3) break;
+    try {
+      std::size_t n = 0;
+      f.deg[i] = std::stod(item, &n);
+      if (n != item.size() || !std::isfinite(f.deg[i])) i = 99;
+    } catch (const std::exception&) {
+      i = 99;
+    }
+    ++i;
+  }
+  if (i != 3 || f.deg.cwiseAbs().maxCoeff() > 10.0) {
+    err = "--knock-camera-at: TILT,PAN,ROLL are three angles in degrees, each within 10, got '" + text.substr(c2 + 1) +
+          "'";
+    return std::nullopt;
+  }
+  return f;
+}
+
 int run(const Options& o) {
   // ---- inputs: every problem here is exit 2 with a message naming the file/key.
   World world;
@@ -212,6 +295,28 @@ int run(const Options& o) {
       spdlog::error("{}", e.what());
       return kExitBadInput;
     }
+  }
+
+  std::optional<CameraFault> stop_camera;
+  std::vector<CameraFault> knocks;
+  if (!o.stop_camera_at.empty()) {
+    stop_camera = parse_stop_camera(o.stop_camera_at, err);
+    if (!stop_camera) {
+      spdlog::error("{}", err);
+      return kExitBadInput;
+    }
+  }
+  for (const std::string& k : o.knock_camera_at) {
+    auto f = parse_knock(k, err);
+    if (!f) {
+      spdlog::error("{}", err);
+      return kExitBadInput;
+    }
+    knocks.push_back(*f);
+  }
+  if ((stop_camera || !knocks.empty()) && o.camera_shm.empty()) {
+    spdlog::error("--stop-camera-at and --knock-camera-at need the camera feed (--camera-shm NAME)");
+    return kExitBadInput;
   }
 
   // ---- the link: unreachable is exit 1, bounded by the connect timeout.
@@ -317,10 +422,23 @@ int run(const Options& o) {
         }
       }
     }
-    if (camera && o.stop_camera_at_s >= 0.0 && t - t0 >= o.stop_camera_at_s) {
-      camera->stop();
-      camera.reset();
-      spdlog::warn("fault injection: camera feed stopped");
+    if (camera && stop_camera && !stop_camera->done && t - t0 >= stop_camera->at_s) {
+      stop_camera->done = true;
+      if (stop_camera->camera < 0) {
+        camera->stop();
+        camera.reset();
+        spdlog::warn("fault injection: camera feed stopped");
+      } else {
+        camera->fail_camera(stop_camera->camera);
+        spdlog::warn("fault injection: {} camera failed", stop_camera->camera == 0 ? "left" : "right");
+      }
+    }
+    for (CameraFault& k : knocks) {
+      if (!camera || k.done || t - t0 < k.at_s) continue;
+      k.done = true;
+      camera->knock(k.camera, k.deg);
+      spdlog::warn("fault injection: {} camera knocked by tilt {:.2f}, pan {:.2f}, roll {:.2f} deg",
+                   k.camera == 0 ? "left" : "right", k.deg.x(), k.deg.y(), k.deg.z());
     }
 #endif
     const WorldState w = plc.world_state();
@@ -412,9 +530,12 @@ int main(int argc, char** argv) {
   app.add_option("--camera-shm", o.camera_shm, "Render the cameras into shared-memory ring NAME (default: none)");
   app.add_option("--fps", o.fps, "Camera frame rate (default: the scenario's camera_feed.frame_rate_hz)")
       ->check(CLI::Range(0.5, 200.0));
-  app.add_option("--stop-camera-at", o.stop_camera_at_s,
-                 "Fault injection: stop the camera feed S seconds after start (the robot must stop)")
-      ->check(CLI::NonNegativeNumber);
+  app.add_option("--stop-camera-at", o.stop_camera_at,
+                 "Fault injection: S[:left|right]: stop the camera feed S seconds after start, or fail one "
+                 "camera (black, flagged invalid) while the other goes on (the robot must stop)");
+  app.add_option("--knock-camera-at", o.knock_camera_at,
+                 "Fault injection: S:left|right:TILT,PAN,ROLL: turn that camera by those degrees about its own "
+                 "x, y, z axes S seconds after start, as a shock does (repeatable)");
   app.add_option("--freeze-heartbeat-at", o.freeze_heartbeat_at_s,
                  "Fault injection: stop changing the PLC heartbeat S seconds after start (the robot must stop)")
       ->check(CLI::NonNegativeNumber);

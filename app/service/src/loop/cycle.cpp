@@ -7,6 +7,8 @@
 #include "tdh/vision/geometry.hpp"
 #include "tdh/vision/triangulation.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <string>
@@ -84,6 +86,7 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
       }()),
       filter_(cfg.filter.grab),
       epipolar_(cfg.health.epipolar),
+      diameter_(cfg.health.diameter, 1.0),
       model_file_error_(model_file_error) {
   session_ = make_session(cfg_.calibration.session);
   if (model) {
@@ -109,6 +112,7 @@ void Cycle::activate(const vision::StereoModel& m, CycleOutput& out) {
   fundamental_ = vision::fundamental_matrix(m);
   filter_.reset();
   epipolar_.reset();
+  diameter_.reset();
   out.activated = m;
 }
 
@@ -321,6 +325,17 @@ double Cycle::led_epipolar_px(const LedObservation& leds) const {
   return leds.left_px.empty() ? NAN : sum / static_cast<double>(leds.left_px.size());
 }
 
+void Cycle::feed_diameter(double ratio, CycleOutput& out) {
+  const auto ch = diameter_.add(ratio);
+  const std::string pct = fmt::format("{:+.1f} %", (diameter_.status().median - 1.0) * 100.0);
+  if (ch == vision::DriftChange::became_drifted)
+    out.log.push_back(line(spdlog::level::warn, "model degraded: the pipe's measured diameter is off by " + pct +
+                                                    " (median of " + std::to_string(diameter_.status().samples) +
+                                                    " pipes): a camera turned in its mount? recalibrate"));
+  else if (ch == vision::DriftChange::recovered)
+    out.log.push_back(line(spdlog::level::info, "pipe diameter consistent again: off by " + pct));
+}
+
 void Cycle::feed_epipolar(double residual_px, CycleOutput& out) {
   const auto ch = epipolar_.add(residual_px);
   if (ch == vision::EpipolarChange::became_degraded)
@@ -379,6 +394,7 @@ void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
   if (f.pipe) {
     const PipeObservation& pipe = *f.pipe;
     if (std::isfinite(pipe.epipolar_residual_px)) feed_epipolar(pipe.epipolar_residual_px, out);
+    if (pipe.found && pipe.diameter_m > 0.0) feed_diameter(pipe.diameter_m / cfg_.detect.pipe.pipe_diameter_m, out);
     if (!pipe.found) {
       out.log.push_back(repeat("pipe", "not found: " + pipe.why, spdlog::level::debug));
     } else if (model_ && q.ok()) {
@@ -419,7 +435,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   const bool link = handshake_.plc_link_ok(t);
   const auto state = session_->state();
   const bool calibrating = state == S::collecting || state == S::solving;
-  const bool degraded = epipolar_.status().degraded;
+  const bool degraded = this->degraded();
   const bool degraded_stops = degraded && cfg_.health.on_degraded == DegradedPolicy::stop;
   // Everything a result needs besides its own age (the handshake's rule).
   const bool gates = left_ok && right_ok && link && enc_fresh && model_.has_value() && !calibrating && !overrun_ &&
@@ -435,6 +451,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   else if (!link) fault = FaultCode::plc_link_lost;
   else if (!enc_fresh) fault = FaultCode::encoder_stale;
   else if (overrun_) fault = FaultCode::processing_overrun;
+  else if (degraded) fault = FaultCode::model_degraded;
   else if (state == S::failed) fault = FaultCode::calibration_failed;
   else if (!model_) fault = FaultCode::no_calibration;
   out.log.push_back(change("fault", std::to_string(static_cast<int>(fault)),

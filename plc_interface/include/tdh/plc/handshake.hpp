@@ -66,6 +66,7 @@ enum class FaultCode : std::uint16_t {
   processing_overrun = 8,
   calibration_failed = 9,
   internal_error = 10,
+  model_degraded = 11,
 };
 
 enum class CalibPhase : std::uint16_t {

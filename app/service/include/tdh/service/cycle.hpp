@@ -23,6 +23,7 @@
 #include "tdh/service/frame_source.hpp"
 #include "tdh/service/service_config.hpp"
 #include "tdh/vision/calibration_session.hpp"
+#include "tdh/vision/drift_monitor.hpp"
 #include "tdh/vision/encoder_clock.hpp"
 #include "tdh/vision/encoder_history.hpp"
 #include "tdh/vision/epipolar_monitor.hpp"
@@ -191,6 +192,7 @@ class Cycle {
   const std::optional<vision::StereoModel>& model() const { return model_; }
   vision::CalibrationState calibration_state() const { return session_->state(); }
   const vision::EpipolarStatus& epipolar() const { return epipolar_.status(); }
+  const vision::DriftStatus& diameter() const { return diameter_.status(); }
   const vision::CalibrationSession& session() const { return *session_; }
 
  private:
@@ -204,6 +206,8 @@ class Cycle {
   std::optional<SamplesAction> samples_csv() const;
   double led_epipolar_px(const LedObservation& leds) const;
   void feed_epipolar(double residual_px, CycleOutput& out);
+  void feed_diameter(double ratio, CycleOutput& out);
+  bool degraded() const { return epipolar_.status().degraded || diameter_.status().drifted; }
   void publish(double now_s, bool new_frame, bool camera_configured, CycleOutput& out);
 
   ServiceConfig cfg_;
@@ -212,6 +216,7 @@ class Cycle {
   vision::EncoderClock encoder_clock_;
   vision::GrabPointFilter filter_;
   vision::EpipolarMonitor epipolar_;
+  vision::DriftMonitor diameter_;  // measured / configured pipe diameter
   std::unique_ptr<vision::CalibrationSession> session_;
   std::optional<vision::StereoModel> model_;
   Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();

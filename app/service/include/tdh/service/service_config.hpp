@@ -26,6 +26,7 @@
 #include "tdh/plc/contract_config.hpp"
 #include "tdh/vision/calibration_session.hpp"
 #include "tdh/vision/detect_leds.hpp"
+#include "tdh/vision/drift_monitor.hpp"
 #include "tdh/vision/encoder_clock.hpp"
 #include "tdh/vision/encoder_history.hpp"
 #include "tdh/vision/epipolar_monitor.hpp"
@@ -88,6 +89,11 @@ enum class DegradedPolicy { warn, stop };
 
 struct HealthConfig {
   vision::EpipolarMonitorConfig epipolar;
+  // The pipe's 3-D diameter over the configured one, per found pipe: a
+  // camera panned in its mount changes the disparity, so the depth, so the
+  // measured diameter (thesis 4.2.2); a drift of the window's median is a
+  // degraded model. Relative units (0.04 = 4 %).
+  vision::DriftMonitorConfig diameter{.window = 30, .min_samples = 15, .degrade = 0.04, .recover = 0.025};
   // What model_degraded does to the results: warn keeps publishing them
   // (the PLC decides), stop clears results_valid until the model is healthy
   // again or a new one is installed.

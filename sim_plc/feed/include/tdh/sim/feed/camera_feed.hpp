@@ -30,6 +30,8 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <utility>
+#include <vector>
 
 namespace tdh::drivers::camera {
 class ShmRingWriter;
@@ -73,13 +75,25 @@ class CameraFeed {
   void pause(bool paused) { paused_.store(paused); }
   bool paused() const { return paused_.load(); }
 
+  // Fault injection, taken by the feed thread before its next frame.
+  // One camera dies (0 left, 1 right): its image in each pair is black and
+  // flagged invalid, as a two-camera driver delivers it; the other camera
+  // goes on. Not undone.
+  void fail_camera(int camera);
+  // One camera (0 left, 1 right) is knocked: turned by `deg` about its own
+  // x (tilt), y (pan) and z (roll) axes on top of its misalignment, as a
+  // shock turns it in its mount (thesis 1.4, 4.2.2). Knocks add up.
+  void knock(int camera, const Vec3& deg);
+
   CameraFeedStats stats() const;
   double fps() const { return fps_; }
   const std::string& shm_name() const { return shm_name_; }
 
  private:
   void run();
+  void apply_knocks();
   StereoRenderer renderer_;
+  unsigned seed_;
   std::string shm_name_;
   double fps_;
   int slots_;
@@ -89,6 +103,9 @@ class CameraFeed {
   std::atomic<bool> running_{false};
   std::atomic<bool> stop_{false};
   std::atomic<bool> paused_{false};
+  std::atomic<int> failed_camera_{-1};
+  std::mutex knock_mu_;
+  std::vector<std::pair<int, Vec3>> knocks_;  // guarded by knock_mu_; applied by the feed thread
   mutable std::mutex stats_mu_;
   CameraFeedStats stats_;
 };
