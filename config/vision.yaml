@@ -134,8 +134,8 @@ health:
     recover_px: 1.2          # below: cleared (hysteresis)
     ewma_alpha: 0.05
   diameter:                  # the pipe's 3-D diameter / detect.pipe.diameter_m: a panned camera changes the depth
-    window_frames: 30        # found pipes in the median (1 s at 30 Hz)
-    min_frames: 15
+    window_frames: 20        # found pipes in the median (0.7 s at 30 Hz)
+    min_frames: 10
     degrade: 0.04            # median off by more than 4 %: model_degraded (fault MODEL_DEGRADED)
     recover: 0.025
 

@@ -454,8 +454,7 @@ TEST(Cycle, ADegradedModelStopsResultsOnlyWithPolicyStop) {
 
 // A camera panned in its mount changes the depth, so the pipe's measured
 // diameter: a steady bias beyond health.diameter.degrade (4 %) flags the model
-// within the window's majority (30 frames at 30 Hz: 16 frames, 0.53 s), a
-// new model clears it.
+// within the window's majority (20 frames: 11 frames, 0.37 s at 30 Hz).
 TEST(Cycle, ThePipesDiameterDriftingDegradesTheModel) {
   Bench b(true, "health: {on_degraded: stop}\n");
   for (int i = 0; i < 60; ++i) {
@@ -472,7 +471,7 @@ TEST(Cycle, ThePipesDiameterDriftingDegradesTheModel) {
     b.step(1.0 / 30.0, f);
     ++frames;
   }
-  EXPECT_EQ(frames, 16);
+  EXPECT_EQ(frames, 11);
   EXPECT_EQ(b.fault(), FaultCode::model_degraded);
   EXPECT_FALSE(b.bit(n::bit_results_valid));
   EXPECT_FALSE(b.bit(n::bit_target_in_reach));

@@ -28,7 +28,13 @@ void sleep_until_ns(std::int64_t t_ns) {
 
 CameraFeed::CameraFeed(const World& world, RenderOptions options, std::string shm_name, double fps, unsigned seed,
                        int slots)
-    : renderer_(world, options, seed), seed_(seed), shm_name_(std::move(shm_name)), fps_(fps), slots_(slots) {
+    : renderer_(world, options, seed),
+      seed_(seed),
+      options_(options),
+      shm_name_(std::move(shm_name)),
+      fps_(fps),
+      slots_(slots) {
+  world_ = world;
   if (!(fps_ > 0.0) || !std::isfinite(fps_)) throw std::invalid_argument("CameraFeed: fps must be > 0");
   if (slots_ < 2) throw std::invalid_argument("CameraFeed: at least 2 ring slots");
 }
@@ -61,6 +67,12 @@ bool CameraFeed::start(StateAt state_at, std::string* error) {
 void CameraFeed::stop() {
   stop_.store(true);
   if (thread_.joinable()) thread_.join();
+  std::vector<std::thread> knocks;
+  {
+    std::lock_guard lock(knock_mu_);
+    knocks.swap(knock_threads_);
+  }
+  for (auto& t : knocks) t.join();
   running_.store(false);
   writer_.reset();  // unlinks the segment
 }
@@ -73,20 +85,23 @@ void CameraFeed::fail_camera(int camera) {
 void CameraFeed::knock(int camera, const Vec3& deg) {
   if (camera != 0 && camera != 1) throw std::invalid_argument("CameraFeed::knock: camera 0 (left) or 1 (right)");
   std::lock_guard lock(knock_mu_);
-  knocks_.emplace_back(camera, deg);
+  auto& spec = camera == 0 ? world_.rig_spec.left : world_.rig_spec.right;
+  spec.misalign_deg += deg;
+  world_.rig = build_rig(world_.rig_spec);
+  knock_threads_.emplace_back([this, w = world_] {
+    auto r = std::make_unique<StereoRenderer>(w, options_, seed_);
+    std::lock_guard l(knock_mu_);
+    knocked_ = std::move(r);  // a later knock's renderer, built from the later world, replaces an earlier one
+  });
 }
 
-void CameraFeed::apply_knocks() {
-  std::vector<std::pair<int, Vec3>> knocks;
+void CameraFeed::apply_knock() {
+  std::unique_ptr<StereoRenderer> r;
   {
     std::lock_guard lock(knock_mu_);
-    knocks.swap(knocks_);
+    r = std::move(knocked_);
   }
-  if (knocks.empty()) return;
-  World w = renderer_.world();
-  for (const auto& [camera, deg] : knocks) (camera == 0 ? w.rig_spec.left : w.rig_spec.right).misalign_deg += deg;
-  w.rig = build_rig(w.rig_spec);
-  renderer_ = StereoRenderer(w, renderer_.options(), seed_);
+  if (r) renderer_ = std::move(*r);
 }
 
 CameraFeedStats CameraFeed::stats() const {
@@ -108,7 +123,7 @@ void CameraFeed::run() {
       std::lock_guard lock(stats_mu_);
       ++stats_.paused_ticks;
     } else if (auto state = state_at_(static_cast<double>(capture_ns) * 1e-9)) {
-      apply_knocks();
+      apply_knock();
       renderer_.render(*state, next_id, pair);
       frame.left = pair.left;
       frame.right = pair.right;

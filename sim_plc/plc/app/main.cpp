@@ -389,6 +389,7 @@ int run(const Options& o) {
 
   while (!g_stop) {
     clock.begin_work();
+    std::vector<std::string> injected;  // the faults injected in this scan, for the truth log
     const double t = monotonic_now_s();
     const VisionInput in = link->exchange(t, out);
     out = plc.scan(t, in, clock.deadline_s());
@@ -396,6 +397,7 @@ int run(const Options& o) {
       if (!frozen_heartbeat) {
         frozen_heartbeat = out.plc_heartbeat;
         spdlog::warn("fault injection: PLC heartbeat frozen at {}", *frozen_heartbeat);
+        injected.push_back("fault:heartbeat_freeze");
       }
       out.plc_heartbeat = *frozen_heartbeat;
     }
@@ -428,7 +430,9 @@ int run(const Options& o) {
         camera->stop();
         camera.reset();
         spdlog::warn("fault injection: camera feed stopped");
+        injected.push_back("fault:camera_stop");
       } else {
+        injected.push_back(stop_camera->camera == 0 ? "fault:camera_stop:left" : "fault:camera_stop:right");
         camera->fail_camera(stop_camera->camera);
         spdlog::warn("fault injection: {} camera failed", stop_camera->camera == 0 ? "left" : "right");
       }
@@ -437,13 +441,15 @@ int run(const Options& o) {
       if (!camera || k.done || t - t0 < k.at_s) continue;
       k.done = true;
       camera->knock(k.camera, k.deg);
+      injected.push_back(fmt::format("fault:knock:{}:{:g},{:g},{:g}", k.camera == 0 ? "left" : "right", k.deg.x(),
+                                     k.deg.y(), k.deg.z()));
       spdlog::warn("fault injection: {} camera knocked by tilt {:.2f}, pan {:.2f}, roll {:.2f} deg",
                    k.camera == 0 ? "left" : "right", k.deg.x(), k.deg.y(), k.deg.z());
     }
 #endif
     const WorldState w = plc.world_state();
     timeline.push(w);
-    if (truth) truth->write(plc, w);
+    if (truth) truth->write(plc, w, injected);
 
     if (t >= next_status_s) {
       const std::string line = status_line(plc, *link, w, t0);

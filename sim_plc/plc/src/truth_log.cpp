@@ -45,13 +45,14 @@ void TruthLog::flush() {
   if (f_) std::fflush(f_);
 }
 
-void TruthLog::write(const SoftPlc& plc, const WorldState& truth) {
+void TruthLog::write(const SoftPlc& plc, const WorldState& truth, const std::vector<std::string>& injected) {
   const ScanRecord& r = plc.last();
   const auto& c = r.ctx;
   const Joints v = plc.plant().motion().velocity();
   const double speed = std::sqrt(v.theta1_rad * v.theta1_rad + v.d2_m * v.d2_m + v.theta3_rad * v.theta3_rad);
   std::string events;
   for (const auto& e : r.events) events += (events.empty() ? "" : ";") + e;
+  for (const auto& e : injected) events += (events.empty() ? "" : ";") + e;
   const bool have_pipe = !truth.pipes.empty();
   const Vec3 gp = have_pipe ? truth.pipes.front().grab_point_m : Vec3(NAN, NAN, NAN);
   const std::string vals[] = {

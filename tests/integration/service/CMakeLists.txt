@@ -27,20 +27,27 @@ if(closed_loop_truth_test IN_LIST tests)
   set_tests_properties(closed_loop_fast_sway_test PROPERTIES LABELS integration TIMEOUT 150 ENVIRONMENT "${env}")
   list(APPEND tests closed_loop_fast_sway_test)
 endif()
-# A dead camera and a hung PLC heartbeat stop the robot (about 6 s each).
+# A dead camera feed, one dead camera (left, right) and a hung PLC heartbeat stop the robot (about 6 s each).
 if(closed_loop_truth_test IN_LIST tests)
-  foreach(fault IN ITEMS camera heartbeat)
-    if(fault STREQUAL "camera")
-      set(port 15450)
-    else()
-      set(port 15451)
-    endif()
+  set(port_camera 15450)
+  set(port_heartbeat 15451)
+  set(port_camera_left 15452)
+  set(port_camera_right 15453)
+  foreach(fault IN ITEMS camera heartbeat camera_left camera_right)
+    set(port ${port_${fault}})
     add_test(NAME fault_stop_${fault}_test
              COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/fault_stop_test.py ${fault} ${port}
              WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
     set_tests_properties(fault_stop_${fault}_test PROPERTIES LABELS integration TIMEOUT 90 ENVIRONMENT "${env}")
     list(APPEND tests fault_stop_${fault}_test)
   endforeach()
+endif()
+# A camera knocked mid-trip-out is flagged within 2 s and the robot stops (about 12 s).
+if(closed_loop_truth_test IN_LIST tests)
+  add_test(NAME knock_test COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/knock_test.py 15455
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(knock_test PROPERTIES LABELS integration TIMEOUT 90 ENVIRONMENT "${env}")
+  list(APPEND tests knock_test)
 endif()
 # tdh-regs check against the loop: all pass while it runs, the right line
 # fails when the camera feed stops or the PLC heartbeat freezes (about 12 s each).

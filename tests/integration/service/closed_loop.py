@@ -244,6 +244,10 @@ def main():
                   f"in-situ model on {area}: mean {m['mae_ed_m']*1e3:.2f} mm within {a.max_oracle_ratio:.2f} x "
                   f"the true rig's {o['mae_ed_m']*1e3:.2f} mm")
     check(s["racked"] >= a.min_grabs, f"at least {a.min_grabs} of {a.pipes} pipes racked (got {s['racked']})")
+    # Nothing was knocked: the knock monitors must not cry wolf.
+    with open(vision_log) as f:
+        degraded = [l.strip() for l in f if "model degraded" in l]
+    check(not degraded, "no false 'model degraded' with an unmoved rig" + (f": {degraded[0]}" if degraded else ""))
 
 
 if __name__ == "__main__":

@@ -93,7 +93,7 @@ struct HealthConfig {
   // camera panned in its mount changes the disparity, so the depth, so the
   // measured diameter (thesis 4.2.2); a drift of the window's median is a
   // degraded model. Relative units (0.04 = 4 %).
-  vision::DriftMonitorConfig diameter{.window = 30, .min_samples = 15, .degrade = 0.04, .recover = 0.025};
+  vision::DriftMonitorConfig diameter{.window = 20, .min_samples = 10, .degrade = 0.04, .recover = 0.025};
   // What model_degraded does to the results: warn keeps publishing them
   // (the PLC decides), stop clears results_valid until the model is healthy
   // again or a new one is installed.

@@ -91,9 +91,10 @@ class CameraFeed {
 
  private:
   void run();
-  void apply_knocks();
+  void apply_knock();
   StereoRenderer renderer_;
   unsigned seed_;
+  RenderOptions options_;
   std::string shm_name_;
   double fps_;
   int slots_;
@@ -104,8 +105,14 @@ class CameraFeed {
   std::atomic<bool> stop_{false};
   std::atomic<bool> paused_{false};
   std::atomic<int> failed_camera_{-1};
+  // A knock builds the knocked rig's renderer on a thread of its own (its
+  // caches take longer than a frame period) and hands it to the feed thread,
+  // which swaps it in between two frames: the frames never stop, as a real
+  // camera's do not when it is knocked.
   std::mutex knock_mu_;
-  std::vector<std::pair<int, Vec3>> knocks_;  // guarded by knock_mu_; applied by the feed thread
+  World world_;                                  // the rig as knocked so far; guarded by knock_mu_
+  std::unique_ptr<StereoRenderer> knocked_;      // ready to swap in; guarded by knock_mu_
+  std::vector<std::thread> knock_threads_;       // joined by stop()
   mutable std::mutex stats_mu_;
   CameraFeedStats stats_;
 };

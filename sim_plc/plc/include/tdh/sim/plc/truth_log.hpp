@@ -15,6 +15,7 @@
 
 #include <cstdio>
 #include <string>
+#include <vector>
 
 namespace tdh::sim::plc {
 
@@ -27,7 +28,10 @@ class TruthLog {
   TruthLog(const TruthLog&) = delete;
   TruthLog& operator=(const TruthLog&) = delete;
 
-  void write(const SoftPlc& plc, const WorldState& truth);
+  // `injected`: the faults the soft PLC injected in this scan ("fault:camera_stop",
+  // "fault:knock:right:0,1,0", ...), logged with its events, so a test times
+  // its checks from the scan the fault came in.
+  void write(const SoftPlc& plc, const WorldState& truth, const std::vector<std::string>& injected = {});
   void flush();
 
  private:
