@@ -454,7 +454,8 @@ TEST(Cycle, ADegradedModelStopsResultsOnlyWithPolicyStop) {
 
 // A camera panned in its mount changes the depth, so the pipe's measured
 // diameter: a steady bias beyond health.diameter.degrade (4 %) flags the model
-// within the window's majority (20 frames: 11 frames, 0.37 s at 30 Hz).
+// with half the window (20 frames: at 10 the median is (0.94 + 0.97) / 2,
+// 4.5 % off; 0.33 s at 30 Hz).
 TEST(Cycle, ThePipesDiameterDriftingDegradesTheModel) {
   Bench b(true, "health: {on_degraded: stop}\n");
   for (int i = 0; i < 60; ++i) {
@@ -471,11 +472,11 @@ TEST(Cycle, ThePipesDiameterDriftingDegradesTheModel) {
     b.step(1.0 / 30.0, f);
     ++frames;
   }
-  EXPECT_EQ(frames, 11);
+  EXPECT_EQ(frames, 10);
   EXPECT_EQ(b.fault(), FaultCode::model_degraded);
   EXPECT_FALSE(b.bit(n::bit_results_valid));
   EXPECT_FALSE(b.bit(n::bit_target_in_reach));
-  EXPECT_NEAR(b.cycle.diameter().median, 0.94, 1e-9);
+  EXPECT_NEAR(b.cycle.diameter().median, 0.955, 1e-9);
 }
 
 TEST(Cycle, InputErrorsAreValues) {

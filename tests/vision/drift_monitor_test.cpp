@@ -20,8 +20,9 @@ TEST(DriftMonitor, NoVerdictBeforeMinSamples) {
 
 TEST(DriftMonitor, NoiseAroundTheExpectedValueIsNotDrift) {
   DriftMonitor m(cfg(), 1.0);
-  // +-8 % alternating: every sample beyond the threshold, the median on it.
-  for (int i = 0; i < 100; ++i) EXPECT_EQ(m.add(i % 2 ? 1.08 : 0.93), DriftChange::none) << i;
+  // +8 %, -7 %, 0 in turn: two of three samples beyond the threshold, the median on the expected value.
+  const double noise[] = {1.08, 0.93, 1.0};
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(m.add(noise[i % 3]), DriftChange::none) << i;
   EXPECT_FALSE(m.status().drifted);
 }
 
@@ -37,14 +38,15 @@ TEST(DriftMonitor, ABiasOfEitherSignFlagsAndRecoversWithHysteresis) {
   int flagged_after = -1;
   for (int i = 0; i < 10 && flagged_after < 0; ++i)
     if (m.add(0.94) == DriftChange::became_drifted) flagged_after = i + 1;
-  EXPECT_EQ(flagged_after, 6);  // the median crosses when the biased samples are the majority of 10
+  EXPECT_EQ(flagged_after, 6);  // 6 of 10 biased: both middle values are 0.94
   // Between recover and degrade: stays flagged.
   for (int i = 0; i < 20; ++i) EXPECT_EQ(m.add(0.96), DriftChange::none);
   EXPECT_TRUE(m.status().drifted);
+  // 5 of 10 at 1.0: the median is (0.96 + 1.0) / 2, 2 % off, under recover.
   int recovered_after = -1;
   for (int i = 0; i < 20 && recovered_after < 0; ++i)
     if (m.add(1.0) == DriftChange::recovered) recovered_after = i + 1;
-  EXPECT_EQ(recovered_after, 6);
+  EXPECT_EQ(recovered_after, 5);
 }
 
 TEST(DriftMonitor, NonFiniteIgnoredAndNewExpectedStartsAgain) {

@@ -35,10 +35,13 @@ DriftChange DriftMonitor::add(double value) {
     ring_[head_] = value;
     head_ = (head_ + 1) % cfg_.window;
   }
+  // The median proper: the mean of the two middle values of an even window,
+  // so noise alternating about the expected value is not taken as a bias.
   scratch_.assign(ring_.begin(), ring_.end());
   const auto mid = scratch_.begin() + static_cast<std::ptrdiff_t>(scratch_.size() / 2);
   std::nth_element(scratch_.begin(), mid, scratch_.end());
   status_.median = *mid;
+  if (scratch_.size() % 2 == 0) status_.median = 0.5 * (status_.median + *std::max_element(scratch_.begin(), mid));
   status_.samples = ring_.size();
   if (ring_.size() < cfg_.min_samples) return DriftChange::none;
   const double off = std::abs(status_.median - expected_);
