@@ -32,6 +32,9 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+# GigE Vision cameras (drivers/camera gige_source) and the simulator's cameras
+# (sim_plc/feed) on Aravis; its .pc file needs libusb-1.0's as well.
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
 
 # Warnings are errors on our own code; third-party headers come in as SYSTEM.
 add_library(tdh_warnings INTERFACE)

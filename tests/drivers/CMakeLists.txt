@@ -1,1 +1,1 @@
-tdh_add_existing_subdirs(camera modbus can http)
+tdh_add_existing_subdirs(camera gige modbus can http)

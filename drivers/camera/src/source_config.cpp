@@ -1,6 +1,7 @@
 #include "tdh/drivers/camera/source_config.hpp"
 
 #include <cmath>
+#include <cstdio>
 
 namespace tdh::drivers::camera {
 
@@ -10,16 +11,104 @@ std::chrono::milliseconds seconds_key(const config::YamlReader& r, const std::st
   if (!r.has(key)) return def;
   return std::chrono::milliseconds(std::lround(1000.0 * r.get<double>(key, {0.01, 3600.0})));
 }
+
+// [min, max] of a two-number sequence, naming the key when it is not one.
+std::pair<double, double> limits(const config::YamlReader& r, const std::string& key, std::pair<double, double> def,
+                                 config::Range range) {
+  if (!r.has(key)) return def;
+  const std::vector<double> v = r.get_doubles(key, 2);
+  if (!(v[0] <= v[1]) || v[0] < range.min || v[1] > range.max) {
+    r.fail(key, "expected [min, max] with min <= max within " + std::to_string(range.min) + ".." +
+                    std::to_string(range.max));
+  }
+  return {v[0], v[1]};
+}
+
+GigeCameraId camera_id(const config::YamlReader& r, const std::string& key) {
+  const config::YamlReader s = r.child(key);
+  s.reject_unknown_keys({"address", "serial"});
+  GigeCameraId id;
+  id.address = s.get_or<std::string>("address", "");
+  id.serial = s.get_or<std::string>("serial", "");
+  if (id.address.empty() && id.serial.empty()) {
+    r.fail(key, "expected the camera's address, its serial number, or both (the serial is then checked)");
+  }
+  if (!id.address.empty()) {
+    unsigned a = 0, b = 0, c = 0, d = 0;
+    char tail = 0;
+    if (std::sscanf(id.address.c_str(), "%u.%u.%u.%u%c", &a, &b, &c, &d, &tail) != 4 || a > 255 || b > 255 ||
+        c > 255 || d > 255) {
+      s.fail("address", "expected an IPv4 address like 192.168.10.11, got '" + id.address + "'");
+    }
+  }
+  return id;
+}
+
 }  // namespace
 
+GigeSourceConfig parse_gige_config(const config::YamlReader& s) {
+  s.reject_unknown_keys({"left", "right", "width", "height", "offset_x", "offset_y", "packet_size", "packet_delay_ns",
+                         "exposure_us", "exposure_limits_us", "gain", "gain_limits", "trigger", "trigger_line",
+                         "trigger_rate_hz", "max_skew_ms", "lost_after_s", "clock", "stream_buffers"});
+  GigeSourceConfig g;
+  g.left = camera_id(s, "left");
+  g.right = camera_id(s, "right");
+  if (!g.left.address.empty() && g.left.address == g.right.address) {
+    s.fail("right.address", "is the left camera's address too");
+  }
+  if (!g.left.serial.empty() && g.left.serial == g.right.serial) {
+    s.fail("right.serial", "is the left camera's serial number too");
+  }
+  g.width = s.get_or<int>("width", g.width, {16, 16384});
+  g.height = s.get_or<int>("height", g.height, {16, 16384});
+  g.offset_x = s.get_or<int>("offset_x", g.offset_x, {0, 16384});
+  g.offset_y = s.get_or<int>("offset_y", g.offset_y, {0, 16384});
+  // 576 is the smallest datagram every IPv4 link carries; 16404 is the
+  // largest GVSP packet a GigE Vision camera may be asked for.
+  g.packet_size = s.get_or<int>("packet_size", g.packet_size, {576, 16404});
+  g.packet_delay_ns = s.get_or<std::int64_t>("packet_delay_ns", g.packet_delay_ns, {0, 1e9});
+  const auto [emin, emax] = limits(s, "exposure_limits_us", {g.exposure_min_us, g.exposure_max_us}, {1.0, 10e6});
+  g.exposure_min_us = emin;
+  g.exposure_max_us = emax;
+  g.exposure_us = s.get_or<double>("exposure_us", g.exposure_us, {emin, emax});
+  const auto [gmin, gmax] = limits(s, "gain_limits", {g.gain_min, g.gain_max}, {-100.0, 100.0});
+  g.gain_min = gmin;
+  g.gain_max = gmax;
+  g.gain = s.get_or<double>("gain", g.gain, {gmin, gmax});
+  if (s.has("trigger")) {
+    const std::string t = s.get_enum("trigger", {"software", "line", "free_run"});
+    g.trigger = t == "software" ? GigeSourceConfig::Trigger::software
+                : t == "line"   ? GigeSourceConfig::Trigger::line
+                                : GigeSourceConfig::Trigger::free_run;
+  }
+  g.trigger_line = s.get_or<std::string>("trigger_line", g.trigger_line);
+  if (g.trigger_line.empty()) s.fail("trigger_line", "expected the camera's trigger input, like Line1");
+  g.trigger_rate_hz = s.get_or<double>("trigger_rate_hz", g.trigger_rate_hz, {0.1, 1000.0});
+  g.max_skew = std::chrono::nanoseconds(std::llround(1e6 * s.get_or<double>("max_skew_ms", 2.0, {0.0, 1000.0})));
+  g.lost_after = seconds_key(s, "lost_after_s", g.lost_after);
+  if (s.has("clock")) {
+    g.clock = s.get_enum("clock", {"monotonic", "camera"}) == "monotonic" ? GigeSourceConfig::Clock::monotonic
+                                                                           : GigeSourceConfig::Clock::camera;
+  }
+  g.stream_buffers = s.get_or<int>("stream_buffers", g.stream_buffers, {2, 64});
+  return g;
+}
+
 CameraConfig parse_camera_config(const config::YamlReader& r) {
-  r.reject_unknown_keys({"source", "reopen_interval_s", "shm", "replay", "video"});
+  r.reject_unknown_keys({"source", "reopen_interval_s", "shm", "replay", "video", "gige"});
   CameraConfig c;
-  const std::string kind = r.get_enum("source", {"shm", "replay", "video"});
-  c.kind = kind == "shm" ? CameraConfig::Kind::shm
+  const std::string kind = r.get_enum("source", {"shm", "replay", "video", "gige"});
+  c.kind = kind == "shm"      ? CameraConfig::Kind::shm
            : kind == "replay" ? CameraConfig::Kind::replay
+           : kind == "gige"   ? CameraConfig::Kind::gige
                               : CameraConfig::Kind::video;
   c.reopen_interval = seconds_key(r, "reopen_interval_s", c.reopen_interval);
+  if (auto s = r.optional_child("gige")) {
+    c.gige = parse_gige_config(*s);
+  } else if (c.kind == CameraConfig::Kind::gige) {
+    r.fail("gige", "source is gige but the gige section (left and right cameras) is missing");
+  }
+  c.gige.reconnect_interval = c.reopen_interval;
   if (auto s = r.optional_child("shm")) {
     s->reject_unknown_keys({"name", "lost_after_s"});
     c.shm.name = s->get_or<std::string>("name", c.shm.name);
@@ -67,6 +156,7 @@ std::unique_ptr<ReopeningSource> make_source(const CameraConfig& c) {
     case CameraConfig::Kind::shm: inner = std::make_unique<ShmSource>(c.shm); break;
     case CameraConfig::Kind::replay: inner = std::make_unique<ReplaySource>(c.replay); break;
     case CameraConfig::Kind::video: inner = std::make_unique<VideoCaptureSource>(c.video); break;
+    case CameraConfig::Kind::gige: inner = std::make_unique<GigeSource>(c.gige); break;
   }
   return std::make_unique<ReopeningSource>(std::move(inner), c.reopen_interval);
 }

@@ -26,10 +26,24 @@ struct JointSample {
   double theta3_rad = 0.0;
 };
 
+// One camera's part of a pair: who took the image and when, on its own clock.
+struct CameraRecord {
+  std::string serial;
+  std::string firmware;
+  std::uint64_t timestamp_ns = 0;  // the camera's timestamp of the image (its clock)
+  std::uint64_t frame_id = 0;      // the camera's block id
+};
+struct CameraPairRecord {
+  CameraRecord left, right;
+};
+
 struct StereoFrame {
   cv::Mat left;   // CV_8UC1
   cv::Mat right;  // CV_8UC1, same size
   std::int64_t capture_ns = 0;  // CLOCK_MONOTONIC at capture
+  // The two cameras that took this pair (GigE Vision sources), for the
+  // record and for the model's check that these are the calibrated cameras.
+  std::optional<CameraPairRecord> cameras;
   std::uint64_t frame_id = 0;   // increasing per source; gaps mean dropped frames
   std::optional<JointSample> joints;
   // Whether each camera delivered its image: a pair from a two-camera source
