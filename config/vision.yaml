@@ -42,7 +42,8 @@ modbus_rtu:
 # Every key below is optional; the values shown are the defaults.
 
 # The stereo frame source (drivers/camera/include/tdh/drivers/camera/source_config.hpp):
-# shm (the simulator's shared-memory ring), replay (a recording) or video (V4L2/GStreamer/files).
+# shm (the simulator's shared-memory ring), replay (a recording), video (V4L2/GStreamer/files)
+# or gige (two GigE Vision cameras through Aravis: docs/operations.md section 2.2).
 camera:
   source: shm
   reopen_interval_s: 0.5     # a lost source is reopened this often until it works (the one reopen timer)

@@ -127,6 +127,8 @@ struct GigeSource::Camera {
   std::int64_t next_attempt_ns = 0;
   std::string close_why;  // set: the supervisor closes the camera
   std::deque<std::int64_t> offsets;  // receive minus stamp, camera clock mode
+  std::int64_t drop_logged_ns = 0;   // the journal's last line about a dropped image
+  std::uint64_t drops_unlogged = 0;
   GigeCameraStats st;
 
   std::atomic<bool> control_lost{false};
@@ -533,6 +535,14 @@ void GigeSource::drain(Camera& c, std::int64_t now_ns, std::deque<Image>& pendin
                     : status == ARV_BUFFER_STATUS_SIZE_MISMATCH ? "larger than the configured ROI"
                                                                 : "incomplete (status " + std::to_string(status) + ")");
       arv_stream_push_buffer(c.stream, b);
+      // At most one line per 10 s and camera: a lossy link must not flood the journal.
+      if (now_ns - c.drop_logged_ns > 10'000'000'000LL) {
+        spdlog::warn("{}: {} ({} more dropped since the last line)", c.name(), c.st.error, c.drops_unlogged);
+        c.drop_logged_ns = now_ns;
+        c.drops_unlogged = 0;
+      } else {
+        ++c.drops_unlogged;
+      }
       continue;
     }
     const int w = arv_buffer_get_image_width(b);
@@ -628,6 +638,13 @@ ReadStatus GigeSource::read(StereoFrame& out, std::chrono::milliseconds timeout)
     if (skew_dropped > 0) {
       std::lock_guard lock(stats_mu_);
       stats_.skew_dropped += skew_dropped;
+      if (now - skew_logged_ns_ > 10'000'000'000LL) {
+        spdlog::warn("GigE Vision: {} image(s) dropped without a partner within max_skew_ms {} "
+                     "({} in all since the start)",
+                     skew_dropped, std::chrono::duration<double, std::milli>(cfg_.max_skew).count(),
+                     stats_.skew_dropped);
+        skew_logged_ns_ = now;
+      }
     }
     if (pair || single) {
       auto record = [&](int side, const Image* img) {
@@ -663,6 +680,14 @@ ReadStatus GigeSource::read(StereoFrame& out, std::chrono::milliseconds timeout)
         rec.right = record(1, single_side == 1 ? &*single : nullptr);
         std::lock_guard lock(stats_mu_);
         ++stats_.single;
+      }
+      {
+        std::lock_guard lock(stats_mu_);
+        rec.images_unpaired = stats_.skew_dropped;
+      }
+      for (int i = 0; i < 2; ++i) {
+        std::lock_guard lock(cams_[i]->mu);
+        rec.images_incomplete += cams_[i]->st.incomplete;
       }
       out.cameras = std::move(rec);
       out.frame_id = next_id_++;

@@ -7,10 +7,17 @@
 //              --program tripout|calibrate|idle|jog [--duration S] [--seed N]
 //              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
 //              [--camera-shm NAME [--fps N]]
+//              [--camera gige [--gige-left ADDR] [--gige-right ADDR] [--gige-serials L,R]]
 //
 // --camera-shm renders the world at each camera tick into the shared-memory
 // ring NAME (sim_plc/feed CameraFeed), which the vision box reads as its
 // cameras (camera: {type: shm, name: NAME}); without it nothing is rendered.
+// --camera gige serves the renders as two GigE Vision cameras (Aravis' fake
+// camera, sim_plc/feed GigeStereoFeed) on --gige-left / --gige-right
+// (127.0.0.1 and 127.0.0.2; the second address must be on an interface, as
+// in a test's network namespace), serials TDHSIM-L / TDHSIM-R: each image is
+// rendered from the world at the instant the camera takes it, on its
+// software trigger or free-running, as the box set it.
 //
 // Exit codes: 0 ok (program finished, or --duration elapsed without a failure);
 // 1 the vision box is unreachable at start or the link stayed lost for
@@ -31,6 +38,7 @@
 #include "tdh/sim/world_state.hpp"
 #ifdef TDH_SIMPLC_CAMERA_FEED
 #include "tdh/sim/feed/camera_feed.hpp"
+#include "tdh/sim/feed/gige_camera.hpp"
 #endif
 
 #include <CLI/CLI.hpp>
@@ -79,6 +87,9 @@ struct Options {
   std::string log_level = "info";
   std::string camera_shm;  // empty: no rendering
   double fps = 0.0;        // 0: the scenario's camera_feed.frame_rate_hz
+  std::string camera;      // "gige": two GigE Vision cameras; "shm" or empty: --camera-shm
+  std::string gige_left = "127.0.0.1", gige_right = "127.0.0.2";
+  std::string gige_serials = "TDHSIM-L,TDHSIM-R";
   // Fault injection for the commissioning tests (seconds after start; < 0 never).
   std::string stop_camera_at;         // "S[:left|right]": the feed (or one camera) dies S s after start
   std::vector<std::string> knock_camera_at;  // "S:left|right:TILT,PAN,ROLL" (deg), each once
@@ -314,8 +325,9 @@ int run(const Options& o) {
     }
     knocks.push_back(*f);
   }
-  if ((stop_camera || !knocks.empty()) && o.camera_shm.empty()) {
-    spdlog::error("--stop-camera-at and --knock-camera-at need the camera feed (--camera-shm NAME)");
+  if ((stop_camera && o.camera_shm.empty() && o.camera != "gige") || (!knocks.empty() && o.camera_shm.empty())) {
+    spdlog::error("--stop-camera-at needs a camera feed (--camera-shm NAME or --camera gige), --knock-camera-at "
+                  "the shared-memory one");
     return kExitBadInput;
   }
 
@@ -367,9 +379,30 @@ int run(const Options& o) {
     return true;
   };
   if (!o.camera_shm.empty() && !start_camera()) return kExitBadInput;
+  // The GigE Vision pair: powered up with their defaults; the box sets them.
+  std::unique_ptr<feed::GigeStereoFeed> gige;
+  auto start_gige = [&]() {
+    feed::GigeStereoFeedConfig gc;
+    gc.left_address = o.gige_left;
+    gc.right_address = o.gige_right;
+    const auto comma = o.gige_serials.find(',');
+    gc.left_serial = o.gige_serials.substr(0, comma);
+    gc.right_serial = o.gige_serials.substr(comma + 1);
+    gige = std::make_unique<feed::GigeStereoFeed>(world, render, seed, gc);
+    std::string err;
+    if (!gige->start([&timeline](double t_s) { return timeline.at(t_s); }, &err)) {
+      spdlog::error("--camera gige: {}", err);
+      gige.reset();
+      return false;
+    }
+    spdlog::info("GigE Vision cameras: {} on {}, {} on {}", gc.left_serial, gc.left_address, gc.right_serial,
+                 gc.right_address);
+    return true;
+  };
+  if (o.camera == "gige" && !start_gige()) return kExitBadInput;
 #else
-  if (!o.camera_shm.empty()) {
-    spdlog::error("--camera-shm: tdh-simplc was built without the camera feed (drivers/camera)");
+  if (!o.camera_shm.empty() || o.camera == "gige") {
+    spdlog::error("--camera-shm / --camera gige: tdh-simplc was built without the camera feed (drivers/camera)");
     return kExitBadInput;
   }
 #endif
@@ -422,6 +455,29 @@ int run(const Options& o) {
           exit_code = kExitBadInput;
           break;
         }
+      }
+    }
+    if (faults && gige && faults->camera_dropped(t) && gige->running()) {
+      gige->stop();  // unplugged; back with their defaults, as after a power cycle
+      camera_dropped = true;
+    } else if (gige && camera_dropped && !faults->camera_dropped(t)) {
+      camera_dropped = false;
+      if (!start_gige()) {
+        exit_code = kExitBadInput;
+        break;
+      }
+    }
+    if (gige && stop_camera && !stop_camera->done && t - t0 >= stop_camera->at_s) {
+      stop_camera->done = true;
+      if (stop_camera->camera < 0) {
+        gige->stop();
+        spdlog::warn("fault injection: GigE Vision cameras stopped");
+        injected.push_back("fault:camera_stop");
+      } else {
+        // One camera unplugged: the other goes on.
+        gige->power(stop_camera->camera, false);
+        injected.push_back(stop_camera->camera == 0 ? "fault:camera_stop:left" : "fault:camera_stop:right");
+        spdlog::warn("fault injection: {} GigE Vision camera stopped", stop_camera->camera == 0 ? "left" : "right");
       }
     }
     if (camera && stop_camera && !stop_camera->done && t - t0 >= stop_camera->at_s) {
@@ -499,6 +555,13 @@ int run(const Options& o) {
       exit_code);
   (void)overruns_logged;
 #ifdef TDH_SIMPLC_CAMERA_FEED
+  if (gige) {
+    const feed::GigeStereoFeedStats gs = gige->stats();
+    std::printf("gige cameras: captures %llu, images left %llu right %llu, without state %llu, render max %.2f ms\n",
+                static_cast<unsigned long long>(gs.captures), static_cast<unsigned long long>(gs.images[0]),
+                static_cast<unsigned long long>(gs.images[1]), static_cast<unsigned long long>(gs.no_state),
+                gs.max_render_s * 1000.0);
+  }
   if (camera) {
     const feed::CameraFeedStats cs = camera->stats();
     std::printf("camera: frames %llu, overruns %llu, ticks without state %llu, render max %.2f ms\n",
@@ -536,6 +599,16 @@ int main(int argc, char** argv) {
   app.add_option("--camera-shm", o.camera_shm, "Render the cameras into shared-memory ring NAME (default: none)");
   app.add_option("--fps", o.fps, "Camera frame rate (default: the scenario's camera_feed.frame_rate_hz)")
       ->check(CLI::Range(0.5, 200.0));
+  app.add_option("--camera", o.camera, "Cameras: shm (the ring of --camera-shm) or gige (two GigE Vision cameras)")
+      ->check(CLI::IsMember({"shm", "gige"}));
+  app.add_option("--gige-left", o.gige_left, "Address of the left GigE Vision camera")->capture_default_str();
+  app.add_option("--gige-right", o.gige_right, "Address of the right GigE Vision camera")->capture_default_str();
+  app.add_option("--gige-serials", o.gige_serials, "Serial numbers of the two cameras, LEFT,RIGHT")
+      ->check([](const std::string& v) {
+        const auto c = v.find(',');
+        return c == std::string::npos || c == 0 || c + 1 == v.size() ? std::string("expected LEFT,RIGHT") : std::string();
+      })
+      ->capture_default_str();
   app.add_option("--stop-camera-at", o.stop_camera_at,
                  "Fault injection: S[:left|right]: stop the camera feed S seconds after start, or fail one "
                  "camera (black, flagged invalid) while the other goes on (the robot must stop)");
@@ -556,6 +629,14 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);
     return rc == 0 ? kExitOk : kExitBadInput;
+  }
+  if (o.camera == "shm" && o.camera_shm.empty()) {
+    std::fprintf(stderr, "tdh-simplc: --camera shm needs --camera-shm NAME\n");
+    return kExitBadInput;
+  }
+  if (o.camera == "gige" && !o.camera_shm.empty()) {
+    std::fprintf(stderr, "tdh-simplc: --camera gige and --camera-shm are two camera feeds; choose one\n");
+    return kExitBadInput;
   }
   spdlog::set_default_logger(spdlog::stderr_color_mt("simplc"));
   spdlog::set_level(spdlog::level::from_str(o.log_level));

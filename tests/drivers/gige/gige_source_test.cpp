@@ -1,5 +1,5 @@
 // GigeSource against two of Aravis' fake GigE Vision cameras in this
-// process's own network namespace (private_network.cpp): real GVCP control
+// process's own network namespace (gige_main.cpp): real GVCP control
 // and GVSP streams over UDP on 127.0.0.1 and 127.0.0.2.
 #include "tdh/config/config_error.hpp"
 #include "tdh/config/yaml_reader.hpp"

@@ -27,6 +27,16 @@ if(closed_loop_truth_test IN_LIST tests)
   set_tests_properties(closed_loop_fast_sway_test PROPERTIES LABELS integration TIMEOUT 150 ENVIRONMENT "${env}")
   list(APPEND tests closed_loop_fast_sway_test)
 endif()
+# The same loop through GigE Vision: the soft PLC's cameras on 127.0.0.1 and
+# 127.0.0.2 (Aravis' fake camera), the service on Aravis, 10 pipes, inside a
+# network namespace the test makes itself.
+if(closed_loop_truth_test IN_LIST tests)
+  add_test(NAME closed_loop_gige_test
+           COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/closed_loop_gige_test.py 15446
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(closed_loop_gige_test PROPERTIES LABELS "integration;gige" TIMEOUT 150 ENVIRONMENT "${env}")
+  list(APPEND tests closed_loop_gige_test)
+endif()
 # A dead camera feed, one dead camera (left, right) and a hung PLC heartbeat stop the robot (about 6 s each).
 if(closed_loop_truth_test IN_LIST tests)
   set(port_camera 15450)
@@ -81,7 +91,7 @@ if(closed_loop_truth_test IN_LIST tests AND TARGET tdh_web)
 endif()
 foreach(name IN ITEMS web_api_test web_image_log_test web_page_test closed_loop_truth_test closed_loop_fast_sway_test
                       closed_loop_calibration_test fault_stop_camera_test fault_stop_heartbeat_test kill_during_install_test
-                      regs_check_camera_test regs_check_heartbeat_test)
+                      regs_check_camera_test regs_check_heartbeat_test closed_loop_gige_test)
   if(name IN_LIST tests)
     set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
   endif()

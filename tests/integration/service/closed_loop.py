@@ -42,7 +42,9 @@ TDH_SIMPLC = os.environ.get("TDH_SIMPLC", "")
 
 
 def simplc(args, port, shm, log_path, timeout, vision_url=None, fps=None):
-    cmd = [TDH_SIMPLC, "--vision", vision_url or f"tcp://127.0.0.1:{port}", "--camera-shm", shm,
+    """shm None: the soft PLC serves its cameras as GigE Vision devices (--camera gige)."""
+    cameras = ["--camera-shm", shm] if shm else ["--camera", "gige"]
+    cmd = [TDH_SIMPLC, "--vision", vision_url or f"tcp://127.0.0.1:{port}"] + cameras + [
            "--register-map", os.path.join(ROOT, "config", "register_map.yaml")] + args
     if fps:
         cmd += ["--fps", str(fps)]
@@ -140,6 +142,9 @@ def main():
     ap.add_argument("--scenario-set", action="append", default=[], metavar="KEY.PATH=VALUE",
                     help="override a key of the scenario (a copy; VALUE parsed as YAML); repeatable")
     ap.add_argument("--fps", type=float, default=None, help="camera frame rate (default: the scenario's)")
+    ap.add_argument("--camera", choices=["shm", "gige"], default="shm",
+                    help="the cameras: the soft PLC's shared-memory ring, or its two GigE Vision cameras on "
+                         "127.0.0.1 and 127.0.0.2 through Aravis (run inside a network namespace holding both)")
     ap.add_argument("--start-timeout", type=float, default=15.0, help="seconds for the service to serve on --port")
     a = ap.parse_args()
     if not TDH_SIMPLC:
@@ -159,11 +164,20 @@ def main():
         calib_scenario = os.path.join(out, "calibration_scenario.yaml")
         with open(calib_scenario, "w") as f:
             yaml.safe_dump(sc, f)
-    shm = f"/tdh_closed_loop_{a.port}_{os.getpid()}"
+    shm = f"/tdh_closed_loop_{a.port}_{os.getpid()}" if a.camera == "shm" else None
     if a.model:
         shutil.copyfile(a.model, os.path.join(out, "model.yaml"))
-    cfg = write_config(out, a.port, logging={"level": "info", "repeat_interval_s": 10.0},
-                       camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}})
+    if shm:
+        camera = {"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}}
+    else:
+        # The soft PLC's cameras come and go with each of its runs: the
+        # driver reopens them by itself.
+        camera = {"source": "gige", "reopen_interval_s": 0.5,
+                  "gige": {"left": {"address": "127.0.0.1", "serial": "TDHSIM-L"},
+                           "right": {"address": "127.0.0.2", "serial": "TDHSIM-R"},
+                           "trigger": "software", "trigger_rate_hz": a.fps or 30.0,
+                           "max_skew_ms": 10.0, "lost_after_s": 1.0}}
+    cfg = write_config(out, a.port, logging={"level": "info", "repeat_interval_s": 10.0}, camera=camera)
     if a.service_set:
         set_keys(cfg, a.service_set)
     vision_log = os.path.join(out, "vision.log")
@@ -206,7 +220,7 @@ def main():
     s = summarise_truth(truth)
     with open(vision_log) as f:
         stats = [l for l in f if "stats:" in l]
-    summary = [l for l in open(os.path.join(out, "tripout.log")) if l.startswith(("summary:", "camera:"))]
+    summary = [l for l in open(os.path.join(out, "tripout.log")) if l.startswith(("summary:", "camera:", "gige cameras:"))]
 
     print()
     v = {k: acc[k].get("value") for k in acc} if acc else {}

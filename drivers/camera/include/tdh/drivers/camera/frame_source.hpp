@@ -35,6 +35,9 @@ struct CameraRecord {
 };
 struct CameraPairRecord {
   CameraRecord left, right;
+  // The source's dropped images since start: no partner within the skew,
+  // and missing packets (both cameras).
+  std::uint64_t images_unpaired = 0, images_incomplete = 0;
 };
 
 struct StereoFrame {

@@ -150,6 +150,7 @@ class GigeSource : public FrameSource {
   std::array<std::deque<Image>, 2> pending_;  // complete images not yet paired (read()'s thread)
   std::uint64_t next_id_ = 1;
   std::int64_t started_ns_ = 0;
+  std::int64_t skew_logged_ns_ = 0;  // the journal's last line about unpaired images
   std::string error_;
 };
 

@@ -1,19 +1,14 @@
-// The GigE tests' main: before gtest (and before any thread) the process
-// enters a new user and network namespace with only its loopback, brought up
-// with 127.0.0.2 beside 127.0.0.1, so both fake cameras and the driver talk
-// over a loopback no other process shares. A process that cannot make the
-// namespace fails and says why: it never falls back to the host's network.
-#include <gtest/gtest.h>
+#include "private_network.hpp"
 
 #include <sched.h>
 #include <unistd.h>
 
 #include <cerrno>
-#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
-#include <string>
+
+namespace tdh::testing {
 
 namespace {
 
@@ -24,6 +19,8 @@ bool write_file(const char* path, const std::string& text, std::string& why) {
   if (!f) why = std::string("cannot write ") + path;
   return static_cast<bool>(f);
 }
+
+}  // namespace
 
 bool enter_private_network(std::string& why) {
   const uid_t uid = getuid();
@@ -45,19 +42,4 @@ bool enter_private_network(std::string& why) {
   return true;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  bool listing = false;
-  for (int i = 1; i < argc; ++i) listing = listing || std::strncmp(argv[i], "--gtest_list_tests", 18) == 0;
-  if (!listing) {
-    std::string why;
-    if (!enter_private_network(why)) {
-      std::fprintf(stderr, "FAILED: the GigE Vision tests run only in a network namespace of their own, "
-                           "and it cannot be made: %s\n", why.c_str());
-      return 1;
-    }
-  }
-  testing::InitGoogleTest(&argc, argv);
-  return RUN_ALL_TESTS();
-}
+}  // namespace tdh::testing
