@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
+#include <sys/time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -103,6 +104,54 @@ std::string local_address_towards(const std::string& remote, std::string& error)
   return out;
 }
 
+// Whether a GigE Vision device answers GVCP at `address` within timeout_ms:
+// one READREG of the bootstrap Version register (GigE Vision 2.0, 0x0000) on
+// a socket of our own. Aravis' open waits out its full control timeout
+// (seconds) for an absent camera, and must not do so while it holds the
+// creation lock the other camera's open needs.
+bool gvcp_answers(const std::string& address, int timeout_ms, std::string& error) {
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(3956);
+  if (inet_pton(AF_INET, address.c_str(), &to.sin_addr) != 1) {
+    error = "'" + address + "' is not an IPv4 address";
+    return false;
+  }
+  const int fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) {
+    error = std::string("socket: ") + std::strerror(errno);
+    return false;
+  }
+  // GVCP command header: key 0x42, flags (ack wanted), command READREG
+  // 0x0080, payload length 4, request id; then the register address.
+  const std::uint8_t cmd[12] = {0x42, 0x01, 0x00, 0x80, 0x00, 0x04, 0x7d, 0x01, 0x00, 0x00, 0x00, 0x00};
+  bool ok = false;
+  if (sendto(fd, cmd, sizeof cmd, 0, reinterpret_cast<sockaddr*>(&to), sizeof to) != static_cast<ssize_t>(sizeof cmd)) {
+    error = "GVCP to " + address + ": " + std::strerror(errno);
+  } else {
+    const std::int64_t end = monotonic_ns() + static_cast<std::int64_t>(timeout_ms) * 1'000'000;
+    while (!ok) {
+      const std::int64_t left_ns = end - monotonic_ns();
+      if (left_ns <= 0) break;
+      timeval tv{};
+      tv.tv_sec = static_cast<time_t>(left_ns / 1'000'000'000);
+      tv.tv_usec = static_cast<suseconds_t>((left_ns % 1'000'000'000) / 1000);
+      setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+      std::uint8_t ack[64];
+      sockaddr_in from{};
+      socklen_t len = sizeof from;
+      const ssize_t n = recvfrom(fd, ack, sizeof ack, 0, reinterpret_cast<sockaddr*>(&from), &len);
+      if (n < 0) break;
+      // READREG_ACK 0x0081 for our request id, from the camera's address.
+      ok = n >= 8 && ack[2] == 0x00 && ack[3] == 0x81 && ack[6] == 0x7d && ack[7] == 0x01 &&
+           from.sin_addr.s_addr == to.sin_addr.s_addr;
+    }
+    if (!ok) error = "no GigE Vision camera answers (no GVCP reply within " + std::to_string(timeout_ms) + " ms)";
+  }
+  close(fd);
+  return ok;
+}
+
 std::string fmt_num(double v) {
   std::ostringstream s;
   s << v;
@@ -185,6 +234,10 @@ SourceStatus GigeSource::open_camera(Camera& c) {
   const std::string who = c.name();
   auto fail = [&](const std::string& why) { return SourceStatus::failure(who + ": " + why); };
   GError* err = nullptr;
+  if (!c.id.address.empty()) {
+    std::string probe_error;
+    if (!gvcp_answers(c.id.address, 300, probe_error)) return fail(probe_error);
+  }
   std::unique_ptr<ArvCamera, GObjectUnref> cam;
   // Aravis builds its GenICam node tables lazily and not thread-safely: two
   // devices created at once corrupt them. One creation at a time.

@@ -78,7 +78,9 @@ GigeSourceConfig config() {
   // between two triggers, so no image can pair with another trigger's.
   c.trigger_rate_hz = 20.0;
   c.max_skew = 10ms;
-  c.lost_after = 300ms;
+  // A camera is lost after 1 s without a complete image: on a loaded
+  // 2-core machine the fake cameras' threads can stall for a few hundred ms.
+  c.lost_after = 1000ms;
   c.reconnect_interval = 200ms;
   return c;
 }
@@ -186,7 +188,7 @@ TEST(GigeSource, ImagesFurtherApartThanTheMaxSkewAreDroppedAndCounted) {
   auto right = fake("127.0.0.2", "CAM-R", late);
   GigeSourceConfig cfg = config();
   cfg.trigger_rate_hz = 5.0;
-  cfg.lost_after = 1500ms;
+  cfg.lost_after = 1500ms;  // 7 trigger periods
   GigeSource src(cfg);
   ASSERT_TRUE(src.open().ok);
   ASSERT_TRUE(src.start().ok);
@@ -240,7 +242,7 @@ TEST(GigeSource, LosingOneCameraFlagsItAndItComesBackSetAgainAfterAPowerCycle) {
   ASSERT_EQ(read_until(src, 5, 3s, [](const StereoFrame& f) { return f.left_ok && f.right_ok; }), 5);
 
   right.reset();  // unplugged
-  EXPECT_EQ(read_until(src, 5, 3s, [](const StereoFrame& f) { return f.left_ok && !f.right_ok; }), 5);
+  EXPECT_EQ(read_until(src, 5, 6s, [](const StereoFrame& f) { return f.left_ok && !f.right_ok; }), 5);
   GigeStats s = src.stats();
   EXPECT_FALSE(s.right.up);
   EXPECT_TRUE(s.left.up);
@@ -272,11 +274,19 @@ TEST(GigeSource, LosingOneCameraFlagsItAndItComesBackSetAgainAfterAPowerCycle) {
 TEST(GigeSource, BothCamerasGoneIsATimeoutNamingBoth) {
   GigeSourceConfig cfg = config();
   GigeSource src(cfg);
+  const auto t0 = std::chrono::steady_clock::now();
   const SourceStatus st = src.open();
+  // Not Aravis' seconds of control timeouts per camera: a GVCP probe first.
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s);
   ASSERT_FALSE(st.ok);
-  EXPECT_NE(st.error.find("left camera (127.0.0.1, serial CAM-L): no GigE Vision camera answers"), std::string::npos)
+  EXPECT_NE(st.error.find("left camera (127.0.0.1, serial CAM-L): no GigE Vision camera answers (no GVCP reply"),
+            std::string::npos)
       << st.error;
   EXPECT_NE(st.error.find("right camera (127.0.0.2, serial CAM-R)"), std::string::npos) << st.error;
+  ASSERT_TRUE(src.start().ok);
+  StereoFrame f;
+  EXPECT_EQ(src.read(f, 300ms), ReadStatus::timeout);
+  EXPECT_NE(src.last_error().find("no GVCP reply"), std::string::npos) << src.last_error();
 }
 
 TEST(GigeSource, ARefusedFeatureIsNamed) {

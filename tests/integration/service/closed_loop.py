@@ -188,6 +188,12 @@ def main():
     try:
         if not wait_port(a.port, a.start_timeout):
             fail("tdh-vision run does not serve on %d" % a.port)
+        if a.camera == "gige":
+            # The service's first values follow its first try at the cameras
+            # (a GVCP probe of each, before the soft PLC serves them).
+            deadline = time.time() + 10.0
+            while not status_bits(a.port)["online"] and time.time() < deadline:
+                time.sleep(0.1)
         if a.model:
             check(status_bits(a.port)["calibrated"], "starts calibrated with the given model")
         else:
