@@ -19,11 +19,10 @@ int template_radius(const StereoConsistencyConfig& cfg, int level) {
   return std::max(3, cfg.patch_radius_px - 2 * level);
 }
 
-// The field's least squares with a weak prior on the disparity term: when
-// the matches' disparities hardly differ, the offset and that term cannot be
-// told apart, and the offset is then taken to carry it all.
+// The field's least squares with a weak prior on the disparity term (zero
+// when all matches have one disparity, so that the system stays solvable).
 Eigen::Vector3d solve_field(Eigen::Matrix3d AtA, const Eigen::Vector3d& Atb) {
-  AtA(2, 2) += 1e-4;
+  AtA(2, 2) += 1e-6 * (1.0 + AtA(0, 0));
   return AtA.ldlt().solve(Atb);
 }
 
@@ -476,19 +475,31 @@ void StereoConsistencyCheck::consensus(StereoConsistency& out, const ImageSize& 
   // Columns from the centre in focal lengths, so that the slopes are roll
   // angles and the system is well scaled.
   const double f = std::max(1.0, model_focal_px_);
-  const double cx = 0.5 * (sz.width - 1);
+  const double cx = 0.5 * (sz.width - 1), cy = 0.5 * (sz.height - 1);
   const std::size_t n = out.matches.size();
+  // A field no knock of the rig could make (a turn above max_knock_deg)
+  // is not a consensus: with three free terms a few false matches can
+  // otherwise be fitted by a field that bends through them.
+  const double max_term = f * std::tan(cfg_.max_knock_deg * M_PI / 180.0);
+  const auto plausible = [max_term](const Eigen::Vector3d& c) {
+    return std::abs(c.x()) <= max_term && std::abs(c.y()) <= max_term && std::abs(c.z()) <= max_term;
+  };
   std::vector<Eigen::Vector3d> rows(n);
-  std::vector<double> d(n);
+  std::vector<double> d(n), disparity(n);
+  for (std::size_t i = 0; i < n; ++i) disparity[i] = (out.matches[i].left_px.x() - out.matches[i].right_px.x()) / f;
+  // The disparity term about the matches' median disparity: without it, when
+  // the disparities hardly differ, that term and the offset could not be
+  // told apart; this way the offset is the field at the typical depth.
+  const double disparity_mid = median_of(disparity);
   for (std::size_t i = 0; i < n; ++i) {
     const ConsistencyMatch& m = out.matches[i];
-    const double xl = (m.left_px.x() - cx) / f, xr = (m.right_px.x() - cx) / f;
-    rows[i] = Eigen::Vector3d(1.0, 0.5 * (xl + xr), xl - xr);
+    const double xl = (m.left_px.x() - cx) / f, xr = (m.right_px.x() - cx) / f, y = (m.right_px.y() - cy) / f;
+    // A tilt moves a row by f (1 + y^2) angle (the small-rotation flow).
+    rows[i] = Eigen::Vector3d(1.0 + y * y, 0.5 * (xl + xr), xl - xr - disparity_mid);
     d[i] = m.residual_px;
   }
   const auto agrees = [&](const Eigen::Vector3d& c, std::size_t i) {
-    const double pred = rows[i].dot(c);
-    return std::abs(d[i] - pred) <= std::max(cfg_.inlier_px, cfg_.inlier_fraction * std::abs(pred));
+    return std::abs(d[i] - rows[i].dot(c)) <= cfg_.inlier_px + cfg_.inlier_fraction * std::abs(c.x());
   };
   // Deterministic triples: all of them for a few matches, else a fixed
   // pseudo-random subset (the verdict of a pair must not depend on a clock).
@@ -525,7 +536,7 @@ void StereoConsistencyCheck::consensus(StereoConsistency& out, const ImageSize& 
     A.row(2) = rows[ic].transpose();
     const Eigen::Vector3d b(d[ia], d[ib], d[ic]);
     const Eigen::Vector3d c = solve_field(A.transpose() * A, A.transpose() * b);
-    if (!c.allFinite()) continue;
+    if (!c.allFinite() || !plausible(c)) continue;
     int count = 0;
     for (std::size_t i = 0; i < n; ++i) count += agrees(c, i) ? 1 : 0;
     if (count > best_count) {
@@ -543,7 +554,7 @@ void StereoConsistencyCheck::consensus(StereoConsistency& out, const ImageSize& 
       Atb += rows[i] * d[i];
     }
     const Eigen::Vector3d c = solve_field(AtA, Atb);
-    if (!c.allFinite()) break;
+    if (!c.allFinite() || !plausible(c)) break;
     int count = 0;
     for (std::size_t i = 0; i < n; ++i) count += agrees(c, i) ? 1 : 0;
     if (count < best_count) break;

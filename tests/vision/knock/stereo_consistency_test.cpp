@@ -61,8 +61,33 @@ TEST(StereoConsistency, KnownVerticalShiftIsMeasuredToAFewHundredthsOfAPixel) {
     EXPECT_NEAR(c.median_signed_px, down, 0.05) << "shift " << down;
     EXPECT_NEAR(c.median_abs_px, std::abs(down), 0.05);
     EXPECT_LT(c.spread_px, 0.1);
-    EXPECT_NEAR(c.field_offset_px, down, 0.05);
+    // The field's offset is that of a tilt, f (1 + y^2) angle: a plain shift
+    // of the image is fitted by an offset a few percent smaller.
+    EXPECT_NEAR(c.field_offset_px, down, 0.05 + 0.04 * std::abs(down));
   }
+}
+
+TEST(StereoConsistency, LinearModelGivesTheSameResidualAsTheRefinedOne) {
+  // The same rig as a DLT (thesis eq. 3-7): H = K [R | t] scaled so that
+  // H(2,3) = 1, here with the camera centres 2 m behind the origin so that
+  // the scale is defined.
+  StereoModel m = parallel_model();
+  m.left.t = Vec3(0.0, 0.0, 2.0);
+  m.right.t = Vec3(-0.53, 0.0, 2.0);
+  StereoModel dlt;
+  dlt.method = ModelMethod::dlt;
+  dlt.image = m.image;
+  dlt.H_left = m.left.projection_matrix() / m.left.projection_matrix()(2, 3);
+  dlt.H_right = m.right.projection_matrix() / m.right.projection_matrix()(2, 3);
+  const cv::Mat l = texture(7);
+  const cv::Mat r = right_view(l, 60.0, -0.7);
+  const StereoConsistency a = StereoConsistencyCheck(m).measure(l, r);
+  const StereoConsistency b = StereoConsistencyCheck(dlt).measure(l, r);
+  ASSERT_TRUE(a.has_verdict()) << a.reason;
+  ASSERT_TRUE(b.has_verdict()) << b.reason;
+  EXPECT_NEAR(a.median_signed_px, -0.7, 0.05);
+  EXPECT_NEAR(b.median_signed_px, a.median_signed_px, 1e-6);
+  EXPECT_EQ(b.agreeing, a.agreeing);
 }
 
 TEST(StereoConsistency, ShiftBeyondTheBandGivesNoVerdictRatherThanASmallResidual) {

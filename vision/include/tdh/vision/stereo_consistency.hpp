@@ -67,16 +67,20 @@ struct StereoConsistencyConfig {
   double left_right_tolerance_px = 1.0;  // the right match, searched back, lands this close
   // Verdict: the matches must agree. A false match (a repeated structure
   // whose true match is hidden, the corner where a near edge crosses a far
-  // one) has a residual of its own; true ones share the knock's field. The
-  // field of a small turn of either camera is, across the image, about an
-  // offset plus a term linear in each image's column (tilt and roll of the
-  // left or the right camera; thesis 4.2.2; see StereoConsistency). A consensus of that form is
-  // searched (RANSAC over triples); a match agrees with it within
-  // max(inlier_px, inlier_fraction x |the field there|).
+  // one, a pipe's silhouette, which is not the same line of the pipe in the
+  // two views) has a residual of its own; true ones share the knock's field.
+  // The field of a small turn of either camera is, across the image, about
+  // an offset (times 1 + y^2) plus terms linear in the columns (tilt and roll
+  // of the left or the right camera; thesis 4.2.2; see StereoConsistency). A
+  // consensus of that form, for turns up to max_knock_deg, is searched
+  // (RANSAC over triples); a match agrees with it within
+  // inlier_px + inlier_fraction x |the field's offset| (the flow of a pan and
+  // second-order terms, a few percent of a tilt's).
   int min_matches = 8;              // agreeing matches needed for a verdict
   double min_agreeing_fraction = 0.6;  // of all matches
   double inlier_px = 1.0;
-  double inlier_fraction = 0.1;
+  double inlier_fraction = 0.05;
+  double max_knock_deg = 5.0;
 };
 
 enum class ConsistencyStatus : std::uint8_t {
@@ -111,8 +115,8 @@ struct StereoConsistency {
   double median_abs_px = 0.0;    // median |residual|: the figure for EpipolarMonitor::add
   double median_signed_px = 0.0;
   double spread_px = 0.0;        // 1.4826 x median absolute deviation of the signed residuals
-  // The consensus field d = offset + slope x_m + disparity_term (x_l - x_r),
-  // with x_m the mean of the match's two columns and x_l, x_r the columns,
+  // The consensus field d = offset (1 + y^2) + slope x_m + disparity_term
+  // (x_l - x_r - their median over the matches), with y the right row, x_m the mean of the match's two columns and x_l, x_r the columns,
   // all from the image centre in units of the focal length. A tilt shows in
   // the offset (f tan(angle)), a roll in the slope (about f x the roll of
   // the left camera minus that of the right) and in the disparity term (half
