@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -210,6 +211,44 @@ void expect_tilt_seen(const Scenario& s, const char* name) {
 
 TEST(StereoConsistencyRendered, StainedDeckTiltOfEitherCameraByAThirdOfADegreeShows) {
   expect_tilt_seen(load("field/stains_paint"), "field/stains_paint");
+}
+
+TEST(StereoConsistencyRendered, StormTiltOfEitherCameraByAThirdOfADegreeShows) {
+  expect_tilt_seen(load("field/storm"), "field/storm");
+}
+
+// A roll moves a point across the line by its column x angle: the field's
+// slope is f x angle (15.3 px for 1 deg), whichever camera turned, while
+// the median |d| grows only as the mean |column| does.
+TEST(StereoConsistencyRendered, StormRollOfOneDegreeShowsInTheFieldSlope) {
+  const Scenario s = load("field/storm");
+  for (const bool right : {false, true}) {
+    const std::vector<StereoConsistency> k = measure_all(s, knocked(s.world, right, 2, 1.0));
+    // Measured (20 poses): 11-17 verdicts, |slope| 14.3-15.7 px.
+    EXPECT_GE(verdicts(k), 4);
+    std::vector<double> slopes;
+    for (const auto& c : k) {
+      if (c.has_verdict()) slopes.push_back(std::abs(c.field_slope_px));
+    }
+    std::sort(slopes.begin(), slopes.end());
+    ASSERT_FALSE(slopes.empty());
+    EXPECT_NEAR(slopes[slopes.size() / 2], 15.3, 3.0) << (right ? "right" : "left");
+  }
+}
+
+// A pan changes disparity, which the epipolar constraint does not see: its
+// across-line part is the saddle x y angle / f. Measured on the storm deck
+// (20 poses): median |d| 0.2-0.4 px for pans of 0.3 to 2 deg of either
+// camera, the unknocked 0.22 px. This cue does not see pans.
+TEST(StereoConsistencyRendered, StormPanOfTwoDegreesStaysAtTheUnknockedResidual) {
+  const Scenario s = load("field/storm");
+  const std::vector<StereoConsistency> k = measure_all(s, knocked(s.world, true, 1, 2.0));
+  EXPECT_GE(verdicts(k), 4);
+  for (const auto& c : k) {
+    if (c.has_verdict()) {
+      EXPECT_LT(c.median_abs_px, 1.0);
+    }
+  }
 }
 
 }  // namespace
