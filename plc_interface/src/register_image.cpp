@@ -99,7 +99,11 @@ bool InputUpdate::set_bit(std::string_view entry, std::string_view bit_name, boo
 Decoded InputUpdate::get(std::string_view name) const { return snap_->get(name); }
 
 RegisterImage::RegisterImage(std::shared_ptr<const RegisterMap> map)
-    : map_(std::move(map)), input_words_(map_->input_size()), holding_words_(map_->holding_size()) {
+    : map_(std::move(map)),
+      input_(nullptr),
+      holding_(nullptr),
+      input_words_(map_->input_size()),
+      holding_words_(map_->holding_size()) {
   auto in = std::make_shared<BlockSnapshot>(map_, Block::input);
   auto hold = std::make_shared<BlockSnapshot>(map_, Block::holding);
   in->time_ns_ = hold->time_ns_ = now_ns();
@@ -113,14 +117,14 @@ std::int64_t RegisterImage::now_ns() { return drivers::monotonic_ns(); }
 
 void RegisterImage::update_input(const std::function<void(InputUpdate&)>& edit) {
   std::lock_guard lock(input_writer_);
-  auto copy = std::make_shared<BlockSnapshot>(*input_.load(std::memory_order_acquire));
+  auto copy = std::make_shared<BlockSnapshot>(*input_.load());
   const std::int64_t t = now_ns();
   InputUpdate u(copy, t);
   edit(u);
   copy->generation_ += 1;
   copy->time_ns_ = t;
   input_words_.publish(copy->words_);
-  input_.store(std::move(copy), std::memory_order_release);
+  input_.store(std::move(copy));
 }
 
 WriteResult RegisterImage::write_holding(std::uint16_t address, std::span<const std::uint16_t> words,
@@ -167,14 +171,14 @@ WriteResult RegisterImage::commit_holding(std::uint16_t address, std::span<const
   std::shared_ptr<const BlockSnapshot> after;
   {
     std::lock_guard lock(holding_writer_);
-    auto copy = std::make_shared<BlockSnapshot>(*holding_.load(std::memory_order_acquire));
+    auto copy = std::make_shared<BlockSnapshot>(*holding_.load());
     std::copy(words.begin(), words.end(), copy->words_.begin() + address);
     for (EntryId id : ids) copy->entry_time_ns_[id] = rx_time_ns;
     copy->generation_ += 1;
     copy->time_ns_ = rx_time_ns;
     after = copy;
     holding_words_.publish(copy->words_);
-    holding_.store(std::move(copy), std::memory_order_release);
+    holding_.store(std::move(copy));
     if (listener_) listener_(HoldingWrite{after, ids, rx_time_ns});
   }
   return res;
@@ -207,7 +211,7 @@ WriteResult RegisterImage::write_holding_values(std::span<const NamedValue> valu
     enc.emplace_back(e, en);
   }
   std::lock_guard lock(holding_writer_);
-  auto copy = std::make_shared<BlockSnapshot>(*holding_.load(std::memory_order_acquire));
+  auto copy = std::make_shared<BlockSnapshot>(*holding_.load());
   std::vector<EntryId> ids;
   for (const auto& [e, en] : enc) {
     for (unsigned i = 0; i < e->word_count(); ++i) copy->words_[e->address + i] = en.words[i];
@@ -219,7 +223,7 @@ WriteResult RegisterImage::write_holding_values(std::span<const NamedValue> valu
   copy->time_ns_ = rx_time_ns;
   std::shared_ptr<const BlockSnapshot> after = copy;
   holding_words_.publish(copy->words_);
-  holding_.store(std::move(copy), std::memory_order_release);
+  holding_.store(std::move(copy));
   if (listener_) listener_(HoldingWrite{after, ids, rx_time_ns});
   return res;
 }

@@ -77,6 +77,43 @@ TEST(RegisterImage, ConcurrentReadersSeeWholeResults) {
   EXPECT_EQ(torn, 0u);
 }
 
+// Two fieldbuses (a Modbus connection and the CAN receiver) write the
+// holding block at once while the loop reads it: every accepted write is one
+// swap (the generation counts them all, none lost to the other writer), a
+// reader's generation never goes back, and the two entries of one write are
+// always seen together.
+TEST(RegisterImage, ConcurrentHoldingWritersAreEachOneSwapAndReadersSeeWholeWrites) {
+  RegisterImage img(product_map());
+  const auto g0 = img.holding()->generation();
+  constexpr int kWrites = 5000;
+  std::atomic<int> done{0};
+  auto writer = [&](double theta1) {
+    for (int i = 0; i < kWrites; ++i) {
+      // theta1 names the writer, the counter is 1 for one and 2 for the other.
+      RegisterImage::NamedValue vals[] = {{names::encoder_theta1, theta1},
+                                          {names::encoder_counter, theta1 > 0 ? 1.0 : 2.0}};
+      EXPECT_TRUE(img.write_holding_values(vals, i).ok());
+    }
+    ++done;
+  };
+  std::thread a(writer, 0.5), b(writer, -0.5);
+  std::uint64_t last = 0, reads = 0, backwards = 0, mixed = 0;
+  while (done < 2) {
+    const auto s = img.holding();
+    if (s->generation() < last) ++backwards;
+    last = s->generation();
+    const double t1 = s->get(names::encoder_theta1).value, c = s->get(names::encoder_counter).value;
+    if (s->generation() > g0 && !((t1 > 0 && c == 1.0) || (t1 < 0 && c == 2.0))) ++mixed;
+    ++reads;
+  }
+  a.join();
+  b.join();
+  EXPECT_GT(reads, 0u);
+  EXPECT_EQ(backwards, 0u);
+  EXPECT_EQ(mixed, 0u);
+  EXPECT_EQ(img.holding()->generation(), g0 + 2 * kWrites);
+}
+
 TEST(RegisterImage, HoldingWriteIsValidatedWhole) {
   RegisterImage img(product_map());
   const auto& map = *product_map();

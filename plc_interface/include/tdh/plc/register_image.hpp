@@ -3,24 +3,27 @@
 // between the publisher (the vision pipeline, link-test), the fieldbus
 // servers (Modbus TCP/RTU, CAN) and the handshake.
 //
-// Each block is an immutable BlockSnapshot behind an atomic shared_ptr. A
-// writer copies the latest snapshot, edits the copy and swaps it in whole;
-// a reader takes one shared_ptr and answers a whole request from it. So a
-// PLC reading the input block in one FC04 never sees a torn 32-bit value or
-// half of a result, and readers never block the publisher. Writers of the
-// same block serialise on a small mutex (copy + swap of ~50 words).
+// Each block is an immutable BlockSnapshot behind a shared_ptr
+// (SnapshotCell). A writer copies the latest snapshot, edits the copy and
+// swaps it in whole; a reader takes one shared_ptr and answers a whole
+// request from it. So a PLC reading the input block in one FC04 never sees a
+// torn 32-bit value or half of a result. Readers and the publisher share
+// only the cell's lock, held for one pointer copy or swap, never for the
+// copy or the edit. Writers of the same block serialise on a small mutex
+// (copy + swap of ~50 words). The fieldbus servers read words without any
+// lock from the blocks' mirrors (read_words).
 //
 //   image.update_input([&](InputUpdate& u) {
 //     u.set(names::grab_x, p.x_m);
 //     u.set_bit(names::status, names::bit_results_valid, true);
 //   });
-//   auto snap = image.input();               // lock-free
+//   auto snap = image.input();               // one pointer copy
 //   Decoded x = snap->get("grab_x");
 #include "tdh/plc/block_mirror.hpp"
 #include "tdh/plc/codec.hpp"
 #include "tdh/plc/register_map.hpp"
+#include "tdh/plc/snapshot_cell.hpp"
 
-#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -112,9 +115,9 @@ class RegisterImage {
   const RegisterMap& map() const { return *map_; }
   const std::shared_ptr<const RegisterMap>& map_ptr() const { return map_; }
 
-  // Lock-free, never blocks on writers.
-  std::shared_ptr<const BlockSnapshot> input() const { return input_.load(std::memory_order_acquire); }
-  std::shared_ptr<const BlockSnapshot> holding() const { return holding_.load(std::memory_order_acquire); }
+  // Waits for a writer at most for its pointer swap, never for its copy or edit.
+  std::shared_ptr<const BlockSnapshot> input() const { return input_.load(); }
+  std::shared_ptr<const BlockSnapshot> holding() const { return holding_.load(); }
   std::shared_ptr<const BlockSnapshot> snapshot(Block b) const { return b == Block::input ? input() : holding(); }
   // Copies registers [address, address + out.size()) of the latest swap of
   // block `b` into `out`: the words of one swap (never torn), without a lock,
@@ -149,8 +152,8 @@ class RegisterImage {
  private:
   WriteResult commit_holding(std::uint16_t address, std::span<const std::uint16_t> words, std::int64_t rx_time_ns);
   std::shared_ptr<const RegisterMap> map_;
-  std::atomic<std::shared_ptr<const BlockSnapshot>> input_;
-  std::atomic<std::shared_ptr<const BlockSnapshot>> holding_;
+  SnapshotCell<const BlockSnapshot> input_;
+  SnapshotCell<const BlockSnapshot> holding_;
   // Written with every swap, under the block's writer mutex.
   BlockMirror input_words_;
   BlockMirror holding_words_;
