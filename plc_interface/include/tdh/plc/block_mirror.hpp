@@ -9,7 +9,7 @@
 // lapped the ring during its copy (three more swaps); then the counter
 // tells, and the reader copies the newer slot. read() therefore never waits
 // for the writer (a preempted publisher cannot stall a Modbus reply, unlike
-// the lock bit of std::atomic<std::shared_ptr>), never allocates, and hands
+// the lock of the snapshot cell), never allocates, and hands
 // out words of one swap only, so no 32-bit value is ever torn.
 #include <array>
 #include <atomic>
