@@ -9,8 +9,10 @@
 # committed one is never written). A finding (crash, leak, timeout, a
 # violated property) is written to build/fuzz/findings/ and makes the script
 # exit 1; copy it into fuzz/corpus/TARGET/ as a regression input and fix the
-# code. Per target it prints executions, executions per second and the total
-# over every run so far (build/fuzz/totals.txt).
+# code. Per target it prints executions, executions per second, the coverage
+# at the end (libFuzzer's cov: edges and ft: features) and the total over
+# every run so far (build/fuzz/totals.txt). The runs are niced (10), one
+# process each, so a shared machine's builds keep their share.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 all=(modbus_tcp modbus_rtu can_rx register_map vision_yaml scenario model_file samples_csv png_locate)
@@ -25,7 +27,7 @@ else
   exit 2
 fi
 for tool in clang-19 clang++-19; do
-  command -v "$tool" >/dev/null || { echo "fuzz.sh: $tool missing (apt-get install clang-19 libclang-rt-19-dev)" >&2; exit 2; }
+  command -v "$tool" >/dev/null || { echo "fuzz.sh: $tool missing (scripts/install-deps.sh installs clang-19 and libclang-rt-19-dev)" >&2; exit 2; }
 done
 export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 cmake -S . -B build/fuzz -G Ninja -DCMAKE_C_COMPILER=clang-19 -DCMAKE_CXX_COMPILER=clang++-19 \
@@ -38,16 +40,17 @@ status=0
 for t in "${targets[@]}"; do
   work=build/fuzz/corpus/$t
   mkdir -p "$work"
-  # Room for the largest seed (the product's register map is about 30 kB).
+  # Room for the seeds. The register map's 23 kB product map would make
+  # every input that size (7 executions a second); its compact seed has every
+  # feature in 11 kB, and the product map is replayed whole by ctest.
   case $t in
-    register_map) max_len=65536 ;;
-    png_locate | scenario | vision_yaml) max_len=16384 ;;
+    register_map | png_locate | scenario | vision_yaml) max_len=16384 ;;
     *) max_len=4096 ;;
   esac
   log=build/fuzz/$t.log
   set +e
   # Scratch files of the loaders that read a path go to /dev/shm.
-  TMPDIR=/dev/shm/tdh-fuzz "build/fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
+  TMPDIR=/dev/shm/tdh-fuzz nice -n 10 "build/fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
     -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 -artifact_prefix="build/fuzz/findings/$t-" \
     "$work" "fuzz/corpus/$t" >"$log" 2>&1
   rc=$?
@@ -55,6 +58,7 @@ for t in "${targets[@]}"; do
   execs=$(awk '/stat::number_of_executed_units/ {print $2}' "$log")
   rate=$(awk '/stat::average_exec_per_sec/ {print $2}' "$log")
   execs=${execs:-0}
+  cov=$(sed -nE 's/^#[0-9]+[[:space:]]+DONE[[:space:]]+cov: ([0-9]+) ft: ([0-9]+) corp: ([0-9]+).*/cov \1, ft \2, corpus \3/p' "$log")
   prev=$(awk -v t="$t" '$1 == t {s += $2} END {print s + 0}' build/fuzz/totals.txt)
   echo "$t $execs" >>build/fuzz/totals.txt
   total=$((prev + execs))
@@ -64,7 +68,7 @@ for t in "${targets[@]}"; do
     verdict="FINDING (exit $rc): $(grep -m1 -E 'ERROR|SUMMARY|violated|deadly' "$log" || true); see $log and build/fuzz/findings/"
     status=1
   fi
-  printf '%-13s %10s execs in %s s, %7s/s, %8.2f M in all runs; %s\n' "$t" "$execs" "$seconds" "${rate:-0}" \
-    "$(awk -v n="$total" 'BEGIN {print n / 1e6}')" "$verdict"
+  printf '%-13s %10s execs in %s s, %7s/s, %s, %8.2f M in all runs; %s\n' "$t" "$execs" "$seconds" "${rate:-0}" \
+    "${cov:-no coverage line}" "$(awk -v n="$total" 'BEGIN {print n / 1e6}')" "$verdict"
 done
 exit $status
