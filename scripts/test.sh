@@ -6,12 +6,14 @@
 #                            UndefinedBehaviorSanitizer build (doubles the build
 #                            time on a 2-core machine, so it is not CI's default)
 #   scripts/test.sh --tsan   then the tests of the threaded parts again in a
-#                            ThreadSanitizer build: the Modbus servers and the
-#                            register image's lock-free mirror, the CAN bridge,
-#                            the model-install worker and the service loop (its
-#                            integration tests run the instrumented tdh-vision).
-#                            Another cold build (about 20 minutes on 2 cores),
-#                            so not in CI's 30-minute budget.
+#                            ThreadSanitizer build: the Modbus servers, the
+#                            register image and its mirror, the CAN link and
+#                            bridge (in the VM), the model-install worker, the
+#                            service loop (its integration tests run the
+#                            instrumented tdh-vision) and three minutes of the
+#                            fault storm; any report fails it. Another cold
+#                            build (about 20 minutes on 2 cores), so not in
+#                            CI's 30-minute budget.
 # Run it inside a private network namespace (the tests use fixed ports):
 #   unshare -rn sh -c 'ip link set lo up && scripts/test.sh --tsan'
 set -euo pipefail
@@ -44,10 +46,34 @@ if ((tsan)); then
   cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g" \
     -DTDH_TSAN=ON -DTDH_BUILD_BENCH=OFF >/dev/null
   cmake --build build/tsan -j "$jobs"
-  # The threaded parts: servers and the image they share (TcpServer, TcpAccess,
-  # RegisterImage, BlockMirror), the CAN bridge and link, the model store's
-  # install worker, and the service loop end to end.
-  tsan_tests='TcpServerTest|TcpAccessTest|RegisterImage|BlockMirror|CanBridge|CanLink|ModelStore|service_|kill_during|fault_stop|closed_loop|modbus_tcp_peers|linktest'
-  TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4" \
-    ctest --test-dir build/tsan -R "$tsan_tests" --output-on-failure -j "$jobs" --timeout 900
+  # The threaded parts: the Modbus and web servers and the image they share
+  # (TcpServer, TcpAccess, HttpServer, RegisterImage, BlockMirror), the image
+  # log's writer, the CAN link and bridge (vm_socketcan: the
+  # instrumented test binary in the VM, where a report fails it with TSan's
+  # exit status 66), the model store's install worker, and the service loop
+  # end to end (the integration tests start the instrumented tdh-vision and
+  # tdh-simplc). Every instrumented process writes its reports to
+  # build/tsan/reports/, so a report in a child process whose exit status a
+  # test does not look at still fails the run.
+  tsan_tests='TcpServerTest|TcpAccessTest|HttpServer|RegisterImage|BlockMirror|CanLink|vm_socketcan|ModelStore|ImageLog|service_|kill_during|fault_stop|closed_loop|modbus_tcp|modbus_rtu|fieldbus_loop|linktest'
+  reports=$PWD/build/tsan/reports
+  rm -rf "$reports"
+  mkdir -p "$reports"
+  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4 log_path=$reports/tsan"
+  tsan_status=0
+  ctest --test-dir build/tsan -R "$tsan_tests" --output-on-failure -j "$jobs" --timeout 900 || tsan_status=1
+  # The fault storm for three minutes on the instrumented programs: garbage
+  # and reconnecting clients, unlisted writers, heartbeat pauses, camera
+  # drops and kill -9 of the soft PLC, all at once with the loop's threads.
+  # Its stop-time targets do not hold at ThreadSanitizer's speed, so only
+  # the reports count here.
+  bench/service/storm.sh --build build/tsan --duration 180 --warmup 30 --gap 6 12 --fps 15 \
+    --work build/tsan/storm >build/tsan/storm.log 2>&1 || true
+  unset TSAN_OPTIONS
+  if compgen -G "$reports/tsan.*" >/dev/null; then
+    echo "test.sh: ThreadSanitizer reports:" >&2
+    cat "$reports"/tsan.* >&2
+    tsan_status=1
+  fi
+  ((tsan_status == 0)) || exit 1
 fi

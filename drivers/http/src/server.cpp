@@ -378,7 +378,7 @@ HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::
     const int one = 1;
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
   });
-  s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+  s.set_pre_routing_handler([](const httplib::Request& req, httplib::Response& res) {
     if (req.method == "GET" || req.method == "HEAD") return httplib::Server::HandlerResponse::Unhandled;
     // Read-only: commands stay with the PLC.
     tl_close = true;
