@@ -80,7 +80,17 @@ std::vector<YamlReader> YamlReader::sequence(const std::string& key) const {
 std::vector<std::string> YamlReader::keys() const {
   std::vector<std::string> out;
   if (!node_.IsMap()) return out;
-  for (const auto& kv : node_) out.push_back(kv.first.as<std::string>());
+  for (const auto& kv : node_) {
+    // YAML allows a mapping or a sequence as a key ("? {a: 1}\n: 2"); no
+    // file of ours has one, and it must not escape as yaml-cpp's conversion
+    // error instead of naming the file and where.
+    if (!kv.first.IsScalar()) {
+      const std::string line = mark_line(kv.first.Mark());
+      fail("", (line.empty() ? std::string{} : line + ": ") + "a key must be a name, not a " +
+                   (kv.first.IsSequence() ? "sequence" : kv.first.IsMap() ? "mapping" : "null"));
+    }
+    out.push_back(kv.first.Scalar());
+  }
   return out;
 }
 

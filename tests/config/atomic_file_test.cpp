@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <utility>
 
 namespace tdh::config {
 namespace {
@@ -53,6 +54,24 @@ TEST(YamlReader, ErrorsNameFileAndKeyPath) {
   }
   EXPECT_THROW(r.child("robot").get<double>("missing"), ConfigError);
   EXPECT_THROW(r.child("robot").reject_unknown_keys({"a3_m"}), ConfigError);
+}
+
+// Found by the model_file fuzz target: a mapping as a key ("? samples: 4500"
+// under figures:) escaped reject_unknown_keys as yaml-cpp's conversion
+// error, past every catch of ConfigError.
+TEST(YamlReader, AKeyThatIsAMappingOrASequenceIsAConfigErrorWithItsLine) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"figures:\n  inliers: 4\n  ? samples: 4500\n  : 1\n", "model.yaml: figures: line 3: a key must be a name, not a mapping"},
+      {"figures:\n  inliers: 4\n  ? [a, b]\n  : 1\n", "model.yaml: figures: line 3: a key must be a name, not a sequence"}};
+  for (const auto& [text, message] : cases) {
+    auto r = YamlReader::load_string(text, "model.yaml");
+    try {
+      r.child("figures").reject_unknown_keys({"inliers", "samples"});
+      FAIL() << text;
+    } catch (const ConfigError& e) {
+      EXPECT_STREQ(e.what(), message);
+    }
+  }
 }
 
 TEST(YamlReader, SyntaxErrorNamesTheLine) {

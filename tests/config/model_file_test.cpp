@@ -173,6 +173,10 @@ TEST(ModelFile, NamesTheWrongKey) {
   EXPECT_NE(error_of(replaced("  rms_reproj_px: ", "  rms_reproj_px: nan #")).find("figures.rms_reproj_px"),
             std::string::npos);
   EXPECT_NE(error_of(good + "dlt:\n  H_left: []\n").find("dlt: unknown key"), std::string::npos);
+  // A mapping as a key (the model_file fuzz target's finding) is an error of
+  // the file, not an exception from the YAML library.
+  EXPECT_NE(error_of(replaced("  samples: 4500", "  ? samples: 4500\n  : 1")).find("figures: line"),
+            std::string::npos);
 }
 
 TEST(ModelFile, ArmSagOfARefinedModelRoundTripsAndIsValidated) {
