@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Builds the project and runs every test: unit tests, integration tests with
 # real processes on loopback and the SocketCAN tests in a VM.
-#   scripts/test.sh          everything, release build (what CI runs)
+#   scripts/test.sh          everything, release build (what CI runs), and the
+#                            unit tests of the register image and the Modbus
+#                            servers in a ThreadSanitizer build (about 2 min)
 #   scripts/test.sh --asan   then the unit tests again in an AddressSanitizer +
 #                            UndefinedBehaviorSanitizer build (doubles the build
 #                            time on a 2-core machine, so it is not CI's default)
@@ -36,6 +38,22 @@ cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLA
   -DTDH_BUILD_BENCH=OFF >/dev/null
 cmake --build build/release -j "$jobs"
 ctest --test-dir build/release --output-on-failure -j "$jobs" --timeout 600
+tsan_configure() {
+  cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g" \
+    -DTDH_TSAN=ON -DTDH_BUILD_BENCH=OFF >/dev/null
+}
+if ((!tsan)); then
+  # ThreadSanitizer on what every thread of the box shares, in every run (CI
+  # too): the register image, its mirror and the Modbus servers with their
+  # access control. Measured on the 2-core machine: 2.6 CPU-minutes to
+  # compile cold, 19 s to run, so about 2 minutes of CI's 30. --tsan runs
+  # the rest of the threaded tests.
+  tsan_configure
+  cmake --build build/tsan -j "$jobs" --target tdh_plc_interface_tests tdh_drivers_modbus_tests
+  for t in build/tsan/tests/plc_interface/tdh_plc_interface_tests build/tsan/tests/drivers/modbus/tdh_drivers_modbus_tests; do
+    TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4" "$t" --gtest_brief=1
+  done
+fi
 if ((asan)); then
   cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTDH_SANITIZE=ON -DTDH_BUILD_BENCH=OFF >/dev/null
   cmake --build build/asan -j "$jobs"
@@ -43,8 +61,7 @@ if ((asan)); then
     ctest --test-dir build/asan -L unit --output-on-failure -j "$jobs" --timeout 600
 fi
 if ((tsan)); then
-  cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g" \
-    -DTDH_TSAN=ON -DTDH_BUILD_BENCH=OFF >/dev/null
+  tsan_configure
   cmake --build build/tsan -j "$jobs"
   # The threaded parts: the Modbus and web servers and the image they share
   # (TcpServer, TcpAccess, HttpServer, RegisterImage, BlockMirror), the image
