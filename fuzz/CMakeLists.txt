@@ -12,7 +12,7 @@ if(NOT TDH_FUZZ)
 endif()
 
 function(tdh_fuzz_target name)
-  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "DEPS;INCLUDES" ${ARGN})
   if(TDH_FUZZ)
     set(exe fuzz_${name})
     add_executable(${exe} fuzz_${name}.cpp)
@@ -28,6 +28,7 @@ function(tdh_fuzz_target name)
   # fuzz_common.hpp has the product register map for every target.
   target_link_libraries(${exe} PRIVATE ${ARG_DEPS} tdh_plc_interface tdh_warnings)
   target_compile_definitions(${exe} PRIVATE TDH_SOURCE_DIR="${TDH_SOURCE_DIR}")
+  target_include_directories(${exe} PRIVATE ${ARG_INCLUDES})
 endfunction()
 
 tdh_fuzz_target(modbus_tcp DEPS tdh_drivers_modbus)
@@ -38,4 +39,5 @@ tdh_fuzz_target(vision_yaml DEPS tdh_service tdh_drivers_modbus tdh_drivers_came
 tdh_fuzz_target(scenario DEPS tdh_sim_world)
 tdh_fuzz_target(model_file DEPS tdh_calib_io)
 tdh_fuzz_target(samples_csv DEPS tdh_calib_io)
-tdh_fuzz_target(png_locate DEPS tdh_calib_io tdh_vision)
+# The image reader of tdh-vision locate (app/tdh-vision/image_input.hpp).
+tdh_fuzz_target(png_locate DEPS tdh_calib_io tdh_vision INCLUDES ${TDH_SOURCE_DIR}/app/tdh-vision)

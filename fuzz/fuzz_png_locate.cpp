@@ -1,11 +1,14 @@
-// An image file into `tdh-vision locate`: decoded as the command decodes it
-// (cv::imdecode, IMREAD_UNCHANGED, so 16-bit, colour and alpha images
-// arrive as they are), then the pipe locator on it as the left and the right
-// image, with the default world's true model (fuzz/data/model.yaml). A bad
-// image is a PipeStatus::bad_image with a reason, never a crash.
+// An image file into `tdh-vision locate`: read as the command reads it
+// (app::read_image: PNG files only, a declared size beyond the decoder's
+// limit refused, then cv::imread with IMREAD_UNCHANGED, so 16-bit, colour
+// and alpha images arrive as they are), then the pipe locator on it as the
+// left and the right image, with the default world's true model
+// (fuzz/data/model.yaml). A bad image is a message or a
+// PipeStatus::bad_image with a reason, never a crash.
 #include "fuzz_common.hpp"
 #include "tdh/config/model_file.hpp"
 #include "tdh/vision/pipe_locator.hpp"
+#include "image_input.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -23,15 +26,9 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const vision::PipeLocator locator(config::load_model(fuzz::source_file("fuzz/data/model.yaml")));
-  if (size == 0) return 0;
-  const cv::Mat buf(1, static_cast<int>(size), CV_8U, const_cast<std::uint8_t*>(data));
+  const std::string file = fuzz::write_scratch(data, size, ".png");
   cv::Mat img;
-  try {
-    img = cv::imdecode(buf, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    return 0;  // the decoder's own refusal: locate is never reached, as in the command
-  }
-  if (img.empty()) return 0;
+  if (!app::read_image(file, "left", std::nullopt, img).empty()) return 0;  // refused with a message, as the command
   const vision::PipeResult r = locator.locate(img, img, 0.0, 0.0);
   if (r.status == vision::PipeStatus::bad_image && r.reason.empty()) fuzz::violated("bad_image without a reason");
   return 0;

@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <fstream>
@@ -32,12 +33,29 @@ inline std::optional<std::array<std::uint32_t, 2>> png_declared_size(const std::
   return std::array<std::uint32_t, 2>{be32(16), be32(20)};
 }
 
-// Reads `path` (which = "left" / "right") into `out`. With an expected size,
-// a PNG declaring another size is refused before it is decoded. Returns an
-// empty string on success, else the message.
+// True when the file starts with the PNG signature.
+inline bool starts_as_png(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  unsigned char h[8];
+  static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  return f.read(reinterpret_cast<char*>(h), sizeof h) && std::equal(h, h + 8, sig);
+}
+
+// Reads `path` (which = "left" / "right") into `out`. Only PNG files are
+// decoded: OpenCV picks a decoder by the content, and some of its decoders
+// abort the process on a bad file (GDCM asserts on a truncated DICOM header,
+// which a file with "DICM" at byte 128 reaches; the png_locate fuzz target
+// found it). With an expected size, a PNG declaring another size is refused
+// before it is decoded. Returns an empty string on success, else the message.
 inline std::string read_image(const std::string& path, const char* which, const std::optional<cv::Size>& expected,
                               cv::Mat& out) {
   auto size_text = [](long w, long h) { return std::to_string(w) + "x" + std::to_string(h) + " px"; };
+  {
+    std::ifstream probe(path, std::ios::binary);
+    if (probe && probe.peek() != std::ifstream::traits_type::eof() && !starts_as_png(path)) {
+      return std::string(which) + " image " + path + " is not a PNG file (the images are read as PNG only)";
+    }
+  }
   const std::string expect = expected ? ", the model is calibrated for " + size_text(expected->width, expected->height) : "";
   if (const auto d = png_declared_size(path)) {
     const bool differs = expected && (static_cast<long>((*d)[0]) != expected->width || static_cast<long>((*d)[1]) != expected->height);

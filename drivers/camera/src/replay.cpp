@@ -3,6 +3,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -21,7 +22,18 @@ std::vector<std::string> split_csv(const std::string& line) {
   return out;
 }
 
+// Recordings are PNG pairs. Anything else is not handed to OpenCV, which
+// picks a decoder by the content and some of whose decoders abort the
+// process on a bad file (GDCM's assertion on a short DICOM header).
+bool starts_as_png(const std::string& path) {
+  static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  unsigned char h[8];
+  std::ifstream f(path, std::ios::binary);
+  return f.read(reinterpret_cast<char*>(h), sizeof h) && std::equal(h, h + 8, sig);
+}
+
 cv::Mat load_mono(const std::string& path) {
+  if (!starts_as_png(path)) return {};
   cv::Mat m = cv::imread(path, cv::IMREAD_UNCHANGED);
   if (m.empty()) return m;
   if (m.type() == CV_8UC3) cv::cvtColor(m, m, cv::COLOR_BGR2GRAY);

@@ -201,6 +201,17 @@ TEST(Replay, RecorderOutputPlaysBackFrameForFrameAndATruncatedPngIsALossNotACras
   EXPECT_EQ(src.read(f, 100ms), ReadStatus::lost);
   EXPECT_NE(src.last_error().find("00000002_l.png"), std::string::npos);
   EXPECT_EQ(src.read(f, 100ms), ReadStatus::ok);
+
+  // A frame that is not a PNG (here a DICOM header, whose decoder aborts the
+  // process on a short file) is a loss naming it, never handed to a decoder.
+  {
+    std::ofstream(dir + "/00000004_r.png", std::ios::binary | std::ios::trunc)
+        << std::string(128, '\xff') << "DICM" << '\xff';
+  }
+  ASSERT_TRUE(src.start().ok);
+  for (int i = 0; i < 4; ++i) src.read(f, 100ms);
+  EXPECT_EQ(src.read(f, 100ms), ReadStatus::lost);
+  EXPECT_NE(src.last_error().find("00000004_r.png"), std::string::npos) << src.last_error();
   std::filesystem::remove_all(dir);
 }
 

@@ -179,6 +179,16 @@ def main():
             f.write(png[: len(png) // 3])
         rc, _, err = locate(d, "pipe", right=trunc)
         check_bad_input("locate on a truncated PNG", rc, err, trunc)
+        # Not a PNG: refused by its first bytes, before any decoder sees it.
+        # A file with "DICM" at byte 128 reached OpenCV's DICOM decoder,
+        # whose library asserts and aborts the process on a short header.
+        dicom = os.path.join(d, "dicom.png")
+        with open(dicom, "wb") as f:
+            f.write(b"\xff" * 128 + b"DICM" + b"\xff")
+        rc, _, err = locate(d, "pipe", left=dicom)
+        check_bad_input("locate on a DICOM header named .png", rc, err, "left image", dicom, "not a PNG file")
+        rc, _, err = leds(d, "leds", right=dicom)
+        check_bad_input("leds on a DICOM header named .png", rc, err, "right image", dicom, "not a PNG file")
         rc, _, err = locate(d, "pipe", left=os.path.join(d, "absent.png"))
         check_bad_input("locate on a missing image", rc, err, "absent.png")
         missing = os.path.join(d, "no_such_model.yaml")
