@@ -134,6 +134,13 @@ health:
     degrade_px: 2.0          # windowed median above: model_degraded
     recover_px: 1.2          # below: cleared (hysteresis)
     ewma_alpha: 0.05
+  scene:                     # corners of the whole scene matched without the epipolar constraint (a tilt or roll)
+    enabled: true
+    period_s: 0.15           # one check on a worker every period_s while tracking pipes (6-10 ms of CPU each)
+    window_checks: 8         # checks with a verdict in the median (a textureless scene gives none)
+    min_checks: 4
+    degrade_px: 2.0          # median |distance to the epipolar line| above: model_degraded
+    recover_px: 1.2
   diameter:                  # the pipe's 3-D diameter / detect.pipe.diameter_m: a panned camera changes the depth
     window_frames: 20        # found pipes in the median (0.7 s at 30 Hz)
     min_frames: 10

@@ -479,6 +479,43 @@ TEST(Cycle, ThePipesDiameterDriftingDegradesTheModel) {
   EXPECT_NEAR(b.cycle.diameter().median, 0.955, 1e-9);
 }
 
+// The scene check's verdicts (a tilted camera moves the scene's corners off
+// their epipolar lines): 4 verdicts above 2 px in a window of 8 flag the
+// model; checks without a verdict (a textureless scene) are no votes.
+TEST(Cycle, SceneChecksOffTheirEpipolarLinesDegradeTheModel) {
+  Bench b;
+  vision::StereoConsistency none;
+  none.status = vision::ConsistencyStatus::few_corners;
+  none.reason = "too few textured points";
+  for (int i = 0; i < 20; ++i) {
+    CycleInput in;
+    in.scene = none;
+    b.step(1.0 / 30.0, b.pipe(), in);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  EXPECT_EQ(b.cycle.scene().total, 0u);
+  vision::StereoConsistency ok;
+  ok.status = vision::ConsistencyStatus::ok;
+  ok.median_abs_px = 0.6;
+  for (int i = 0; i < 8; ++i) {
+    CycleInput in;
+    in.scene = ok;
+    b.step(1.0 / 30.0, b.pipe(), in);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  vision::StereoConsistency tilted = ok;
+  tilted.median_abs_px = 4.6;  // the right camera tilted 0.3 deg at f = 875 px
+  int checks = 0;
+  while (!b.bit(n::bit_model_degraded) && checks < 20) {
+    CycleInput in;
+    in.scene = tilted;
+    b.step(1.0 / 30.0, b.pipe(), in);
+    ++checks;
+  }
+  EXPECT_EQ(checks, 4);  // the epipolar monitor takes the upper middle of an even window: 4 of 8
+  EXPECT_EQ(b.fault(), FaultCode::model_degraded);
+}
+
 TEST(Cycle, InputErrorsAreValues) {
   Bench b;
   CycleInput in;

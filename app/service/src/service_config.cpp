@@ -130,7 +130,7 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
 
 void parse_health(const config::YamlReader& r, HealthConfig& h) {
   r.reject_unknown_keys({"camera_timeout_s", "encoder_max_age_s", "watchdog_period_s", "on_degraded",
-                         "processing_budget_s", "epipolar", "diameter"});
+                         "processing_budget_s", "epipolar", "diameter", "scene"});
   if (r.has("on_degraded"))
     h.on_degraded = r.get_enum("on_degraded", {"warn", "stop"}) == "stop" ? DegradedPolicy::stop : DegradedPolicy::warn;
   h.processing_budget_s = r.get_or("processing_budget_s", h.processing_budget_s, {0.0001, 10.0});
@@ -145,6 +145,22 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
     m.recover_px = e->get_or("recover_px", m.recover_px, {0.0, 1000.0});
     m.ewma_alpha = e->get_or("ewma_alpha", m.ewma_alpha, {1e-4, 1.0});
     if (m.min_frames > m.window_frames) e->fail("min_frames", "must not exceed window_frames");
+    if (m.recover_px > m.degrade_px) e->fail("recover_px", "must not exceed degrade_px (hysteresis)");
+  }
+  if (auto e = r.optional_section("scene")) {
+    e->reject_unknown_keys({"enabled", "period_s", "window_checks", "min_checks", "degrade_px", "recover_px",
+                            "band_half_width_px", "min_matches"});
+    auto& c = h.scene;
+    c.enabled = e->get_or("enabled", c.enabled);
+    c.period_s = e->get_or("period_s", c.period_s, {0.01, 60.0});
+    auto& m = c.monitor;
+    m.window_frames = e->get_or<unsigned long>("window_checks", m.window_frames, {1, 10000});
+    m.min_frames = e->get_or<unsigned long>("min_checks", m.min_frames, {1, 10000});
+    m.degrade_px = e->get_or("degrade_px", m.degrade_px, {0.1, 1000.0});
+    m.recover_px = e->get_or("recover_px", m.recover_px, {0.0, 1000.0});
+    c.check.band_half_width_px = e->get_or("band_half_width_px", c.check.band_half_width_px, {2.0, 200.0});
+    c.check.min_matches = e->get_or("min_matches", c.check.min_matches, {3, 10000});
+    if (m.min_frames > m.window_frames) e->fail("min_checks", "must not exceed window_checks");
     if (m.recover_px > m.degrade_px) e->fail("recover_px", "must not exceed degrade_px (hysteresis)");
   }
   if (auto e = r.optional_section("diameter")) {

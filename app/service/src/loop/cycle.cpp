@@ -87,6 +87,7 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
       filter_(cfg.filter.grab),
       epipolar_(cfg.health.epipolar),
       diameter_(cfg.health.diameter, 1.0),
+      scene_(cfg.health.scene.monitor),
       model_file_error_(model_file_error) {
   session_ = make_session(cfg_.calibration.session);
   if (model) {
@@ -113,6 +114,7 @@ void Cycle::activate(const vision::StereoModel& m, CycleOutput& out) {
   filter_.reset();
   epipolar_.reset();
   diameter_.reset();
+  scene_.reset();
   out.activated = m;
 }
 
@@ -168,6 +170,7 @@ CycleResult Cycle::update(const CycleInput& in, CycleOutput& out) {
 
   if (in.solve) on_solve_done(in.solve->first, in.solve->second, out);
   if (in.frame) process_frame(*in.frame, t, out);
+  if (in.scene && model_ && session_->state() != S::collecting) feed_scene(*in.scene, out);
   if (!pending_calib_.empty()) drain_calibration_frames(t, false, out);
   publish(t, in.frame.has_value(), in.camera_configured, out);
   return CycleResult::ok;
@@ -323,6 +326,23 @@ double Cycle::led_epipolar_px(const LedObservation& leds) const {
     sum += std::abs(ln.dot(r.homogeneous())) / ln.head<2>().norm();
   }
   return leds.left_px.empty() ? NAN : sum / static_cast<double>(leds.left_px.size());
+}
+
+void Cycle::feed_scene(const vision::StereoConsistency& s, CycleOutput& out) {
+  if (!s.has_verdict()) {
+    out.log.push_back(repeat("scene check", std::string("no verdict: ") + s.reason, spdlog::level::debug));
+    return;
+  }
+  const auto ch = scene_.add(s.median_abs_px);
+  if (ch == vision::EpipolarChange::became_degraded)
+    out.log.push_back(line(spdlog::level::warn,
+                           "model degraded: scene points are " + px(scene_.status().median_px) +
+                               " off their epipolar lines (median of " + std::to_string(scene_.status().frames) +
+                               " checks; offset " + px(s.field_offset_px) + ", slope " + px(s.field_slope_px) +
+                               "): a camera tilted or rolled in its mount? recalibrate"));
+  else if (ch == vision::EpipolarChange::recovered)
+    out.log.push_back(line(spdlog::level::info, "scene points on their epipolar lines again: " +
+                                                    px(scene_.status().median_px)));
 }
 
 void Cycle::feed_diameter(double ratio, CycleOutput& out) {

@@ -90,6 +90,8 @@ class Runner {
     has_encoder_time_ = map_->find(names::encoder_time) != nullptr;
     LoadedModel l = store_.load();
     if (!l.error.empty()) spdlog::error("model: {}", l.error);
+    if (l.model && cfg_.health.scene.enabled)
+      scene_check_ = std::make_shared<const vision::StereoConsistencyCheck>(*l.model, cfg_.health.scene.check);
     if (l.model) {
       spdlog::info("model: {} ({} from {}), held-out mean error {:.1f} mm", vision::to_string(l.model->method),
                    to_string(l.source), l.source == ModelSource::backup ? store_.backup_path() : store_.path(),
@@ -162,6 +164,7 @@ class Runner {
     if (camera_) camera_->close();
     if (solve_.valid()) solve_.wait();
     if (install_.valid()) install_.wait();
+    if (scene_.valid()) scene_.wait();
     return 0;
   }
 
@@ -202,6 +205,16 @@ class Runner {
       }
     }
     std::optional<FrameFindings> findings;
+    if (scene_.valid() && scene_.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+      try {
+        auto [generation, result] = scene_.get();
+        // A check of the model that was active when it started: a new model
+        // since then makes its verdict moot.
+        if (generation == scene_generation_) in.scene = std::move(result);
+      } catch (const std::exception& e) {
+        in.internal_error = std::string("scene check: ") + e.what();
+      }
+    }
     if (frame) {
       FrameInput f;
       f.capture_time_s = frame->capture_time_s;
@@ -209,6 +222,7 @@ class Runner {
       f.left_ok = frame->left_ok;
       f.right_ok = frame->right_ok;
       const FrameTask task = cycle_->task_for(frame->capture_time_s, *in.holding);
+      if (task.kind == DetectKind::pipe) start_scene_check(*frame);
       try {
         if (task.kind == DetectKind::leds) f.leds = leds_->locate(frame->left, frame->right, task.expected_leds);
         else if (task.kind == DetectKind::pipe)
@@ -245,7 +259,13 @@ class Runner {
         case LogKind::repeat: log_.repeat(e.key, e.text, e.level); break;
       }
     }
-    if (out.activated) pipes_->set_model(*out.activated);
+    if (out.activated) {
+      pipes_->set_model(*out.activated);
+      ++scene_generation_;
+      scene_check_ = cfg_.health.scene.enabled ? std::make_shared<const vision::StereoConsistencyCheck>(
+                                                     *out.activated, cfg_.health.scene.check)
+                                               : nullptr;
+    }
     if (out.save_samples) save_samples(*out.save_samples);
     if (out.solve) {
       solve_ = std::async(std::launch::async, [j = std::move(*out.solve)] { return std::make_pair(j.id, j.run()); });
@@ -256,6 +276,17 @@ class Runner {
       install_model_ = std::move(out.install->model);
       install_ = std::async(std::launch::async, [this] { return store_.install(*install_model_); });
     }
+  }
+
+  // The scene's epipolar check (health.scene) on a copy of the pair, on a
+  // worker, at most every period_s and one at a time: its cost (tens of ms)
+  // never delays a frame's registers.
+  void start_scene_check(const StereoFrame& frame) {
+    const double t = now_s();
+    if (!scene_check_ || scene_.valid() || t < next_scene_s_ || !frame.left_ok || !frame.right_ok) return;
+    next_scene_s_ = t + cfg_.health.scene.period_s;
+    scene_ = std::async(std::launch::async, [check = scene_check_, g = scene_generation_, l = frame.left.clone(),
+                                             r = frame.right.clone()] { return std::make_pair(g, check->measure(l, r)); });
   }
 
   // The raw samples in the tdh-calib schema, fit and held-out frames in two
@@ -323,6 +354,10 @@ class Runner {
   // an install waits for its writes to finish.
   std::optional<vision::StereoModel> install_model_;
   std::future<std::string> install_;
+  std::shared_ptr<const vision::StereoConsistencyCheck> scene_check_;  // of the active model; null: off
+  std::uint64_t scene_generation_ = 0;  // counts model activations
+  std::future<std::pair<std::uint64_t, vision::StereoConsistency>> scene_;
+  double next_scene_s_ = 0.0;
   LoopStats stats_;
   std::unique_ptr<WebFeed> web_;  // the operator page; after image_, which it reads
 };

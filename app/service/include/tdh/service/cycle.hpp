@@ -29,6 +29,7 @@
 #include "tdh/vision/epipolar_monitor.hpp"
 #include "tdh/vision/kalman.hpp"
 #include "tdh/vision/kinematics.hpp"
+#include "tdh/vision/stereo_consistency.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
 #include <spdlog/common.h>
@@ -86,6 +87,9 @@ struct CycleInput {
   // Completions of the actions of earlier passes:
   std::optional<std::string> install_error;  // the model install finished: empty = written
   std::optional<std::pair<std::uint64_t, vision::CalibrationOutcome>> solve;  // a solve job finished
+  // The scene check the runner ran on a worker (health.scene) finished:
+  // its verdict on a pair of this model, or why it has none.
+  std::optional<vision::StereoConsistency> scene;
   // The runner caught an exception (a detector, a worker): latched as
   // INTERNAL_ERROR until RESET_FAULTS.
   std::optional<std::string> internal_error;
@@ -193,6 +197,7 @@ class Cycle {
   vision::CalibrationState calibration_state() const { return session_->state(); }
   const vision::EpipolarStatus& epipolar() const { return epipolar_.status(); }
   const vision::DriftStatus& diameter() const { return diameter_.status(); }
+  const vision::EpipolarStatus& scene() const { return scene_.status(); }
   const vision::CalibrationSession& session() const { return *session_; }
 
  private:
@@ -207,7 +212,10 @@ class Cycle {
   double led_epipolar_px(const LedObservation& leds) const;
   void feed_epipolar(double residual_px, CycleOutput& out);
   void feed_diameter(double ratio, CycleOutput& out);
-  bool degraded() const { return epipolar_.status().degraded || diameter_.status().drifted; }
+  void feed_scene(const vision::StereoConsistency& s, CycleOutput& out);
+  bool degraded() const {
+    return epipolar_.status().degraded || diameter_.status().drifted || scene_.status().degraded;
+  }
   void publish(double now_s, bool new_frame, bool camera_configured, CycleOutput& out);
 
   ServiceConfig cfg_;
@@ -217,6 +225,7 @@ class Cycle {
   vision::GrabPointFilter filter_;
   vision::EpipolarMonitor epipolar_;
   vision::DriftMonitor diameter_;  // measured / configured pipe diameter
+  vision::EpipolarMonitor scene_;  // the scene check's median |epipolar distance|
   std::unique_ptr<vision::CalibrationSession> session_;
   std::optional<vision::StereoModel> model_;
   Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();

@@ -33,6 +33,7 @@
 #include "tdh/vision/kalman.hpp"
 #include "tdh/vision/kinematics.hpp"
 #include "tdh/vision/pipe_locator.hpp"
+#include "tdh/vision/stereo_consistency.hpp"
 #include "tdh/web/web_service.hpp"
 
 #include <optional>
@@ -87,12 +88,26 @@ struct FilterConfig {
 
 enum class DegradedPolicy { warn, stop };
 
+// The scene's own epipolar check (vision/stereo_consistency.hpp): corners of
+// the whole left image matched in the right one without the constraint; a
+// camera tilted or rolled in its mount moves them off their epipolar lines.
+// Run on a worker every period_s beside the pipe detection; a textureless
+// scene gives no verdict (and so no vote), never a guess.
+struct SceneCheckConfig {
+  bool enabled = true;
+  double period_s = 0.15;
+  vision::EpipolarMonitorConfig monitor{.window_frames = 8, .min_frames = 4, .degrade_px = 2.0, .recover_px = 1.2,
+                                        .ewma_alpha = 0.2};
+  vision::StereoConsistencyConfig check;
+};
+
 struct HealthConfig {
   vision::EpipolarMonitorConfig epipolar;
   // The pipe's 3-D diameter over the configured one, per found pipe: a
   // camera panned in its mount changes the disparity, so the depth, so the
   // measured diameter (thesis 4.2.2); a drift of the window's median is a
   // degraded model. Relative units (0.04 = 4 %).
+  SceneCheckConfig scene;
   vision::DriftMonitorConfig diameter{.window = 20, .min_samples = 10, .degrade = 0.04, .recover = 0.025};
   // What model_degraded does to the results: warn keeps publishing them
   // (the PLC decides), stop clears results_valid until the model is healthy
