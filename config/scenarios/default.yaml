@@ -33,6 +33,11 @@ world:
     sag_max_drop_m: 0.01                 # thesis 6.1.5: the arm sags when retracted
   tool:
     led_heights_m: [0.085, 0.185, 0.285, 0.385]
+  # One LED on the gripper, lit whenever the tool's LEDs are not, drawn where
+  # the gripper really is (arm error included); the box checks it against
+  # forward kinematics (health.marker). offset_m: along the gripper arm,
+  # sideways to its left, up from the gripper point. Absent: on, as here.
+  gripper_marker: {enabled: true, offset_m: [0.0, 0.12, 0.10]}
   noise:
     pixel_sigma_px: 0.15
     encoder_theta_resolution_rad: 9.587e-05   # 16-bit absolute encoder

@@ -514,6 +514,97 @@ TEST(Cycle, SceneChecksOffTheirEpipolarLinesDegradeTheModel) {
   }
   EXPECT_EQ(checks, 4);  // the epipolar monitor takes the upper middle of an even window: 4 of 8
   EXPECT_EQ(b.fault(), FaultCode::model_degraded);
+// The gripper marker found off its prediction in one camera: that camera
+// turned in its mount (about f * angle: 4.6 px per 0.3 deg at f = 875).
+// health.marker: window 10, at least 6 frames, degrade 3 px, recover 2 px.
+vision::MarkerCheck marker_seen(const vision::Vec2& left_off, const vision::Vec2& right_off) {
+  vision::MarkerCheck m;
+  m.status = vision::MarkerStatus::ok;
+  m.left.status = m.right.status = vision::MarkerStatus::ok;
+  m.left.offset_px = left_off;
+  m.right.offset_px = right_off;
+  m.epipolar_px = std::abs(left_off.y() - right_off.y());
+  return m;
+}
+
+TEST(Cycle, TheGripperMarkerIsAskedForWhenPredictedInView) {
+  Bench b;
+  b.step(0.01);
+  FrameTask t = b.cycle.task_for(b.t - 0.005, *b.image.holding());
+  EXPECT_EQ(t.kind, DetectKind::pipe);
+  EXPECT_TRUE(t.marker);  // the gripper at y0 = 1.8 m, straight ahead: in both images
+  Bench off(true, "health: {marker: {enabled: false}}\n");
+  off.step(0.01);
+  EXPECT_FALSE(off.cycle.task_for(off.t - 0.005, *off.image.holding()).marker);
+  // Sideways by 3 m: outside the images.
+  Bench far(true, "health: {marker: {offset_m: [0.0, 3.0, 0.1]}}\n");
+  far.step(0.01);
+  EXPECT_FALSE(far.cycle.task_for(far.t - 0.005, *far.image.holding()).marker);
+}
+
+TEST(Cycle, TheGripperMarkerOffInOneCameraDegradesTheModelAndNamesTheCamera) {
+  Bench b(true, "health: {on_degraded: stop}\n");
+  for (int i = 0; i < 60; ++i) {
+    FrameInput f = b.pipe();
+    const double e = i % 2 ? 0.6 : -0.6;  // detection noise, no bias
+    f.marker = marker_seen({e, -e}, {-e, e});
+    b.step(1.0 / 30.0, f);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+  // Frames the marker is not measured in (hidden, not visible) feed nothing.
+  for (int i = 0; i < 30; ++i) {
+    FrameInput f = b.pipe();
+    f.marker = vision::MarkerCheck{};
+    f.marker->status = vision::MarkerStatus::behind_pipe;
+    f.marker->why = "behind the pipe in the left image";
+    b.step(1.0 / 30.0, f);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  EXPECT_EQ(b.cycle.marker(vision::CameraSide::left).samples, 10u);
+  int frames = 0;
+  std::string journal;
+  while (!b.bit(n::bit_model_degraded) && frames < 100) {
+    FrameInput f = b.pipe();
+    f.marker = marker_seen({0.2, -0.1}, {0.4, 6.1});  // the right camera tilted by 0.4 deg
+    b.step(1.0 / 30.0, f);
+    for (const LogEvent& e : b.out.log)
+      if (e.text.find("model degraded") != std::string::npos) journal = e.text;
+    ++frames;
+  }
+  EXPECT_EQ(frames, 6);  // the window's majority: 0.2 s at 30 Hz
+  EXPECT_EQ(b.fault(), FaultCode::model_degraded);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.cycle.marker(vision::CameraSide::left).drifted);
+  EXPECT_TRUE(b.cycle.marker(vision::CameraSide::right).drifted);
+  EXPECT_NE(journal.find("the gripper marker is 6.1 px off in the right camera (median of 10"), std::string::npos)
+      << journal;
+  // Put back (or recalibrated): healthy again below recover_px.
+  for (int i = 0; i < 10; ++i) {
+    FrameInput f = b.pipe();
+    f.marker = marker_seen({0.2, -0.1}, {0.3, 0.5});
+    b.step(1.0 / 30.0, f);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  EXPECT_EQ(b.fault(), FaultCode::none);
+}
+
+TEST(Cycle, TheGripperMarkerSectionRejectsUnknownKeysAndBadValues) {
+  auto error = [](const std::string& yaml) {
+    try {
+      test_config(yaml);
+    } catch (const config::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(error("health: {marker: {radius_px: 20}}\n").find("health.marker.radius_px"), std::string::npos);
+  EXPECT_NE(error("health: {marker: {degrade_px: 2, recover_px: 3}}\n").find("health.marker.recover_px"),
+            std::string::npos);
+  EXPECT_NE(error("health: {marker: {offset_m: [0, 0.1]}}\n").find("health.marker.offset_m"), std::string::npos);
+  const ServiceConfig c = test_config("health: {marker: {search_radius_px: 30, offset_m: [0.05, -0.1, 0.2]}}\n");
+  EXPECT_EQ(c.health.marker.finder.search_radius_px, 30.0);
+  EXPECT_EQ(c.health.marker.offset.side_m, -0.1);
 }
 
 TEST(Cycle, InputErrorsAreValues) {

@@ -122,6 +122,39 @@ TEST(ArmError, ScenarioKeysChooseTheShapeAndRefuseUnknownOnes) {
   std::filesystem::remove(path);
 }
 
+TEST(GripperMarker, ScenarioKeySwitchesAndPlacesItAndTheTrueMarkerSagsWithTheArm) {
+  const World d = load_world(kDefault);
+  EXPECT_TRUE(d.marker.enabled);
+  EXPECT_EQ(d.marker.offset.side_m, 0.12);
+  // The true marker is the nominal one lowered by the arm's sag at the gripper.
+  const Joints q{0.1, 0.6, -1.4};
+  const Vec3 t = true_marker_point(d.robot, d.marker, q, true_gripper_point(d.robot, q));
+  const Vec3 n = vision::nominal_marker_point(d.robot.geometry, q, d.marker.offset);
+  EXPECT_NEAR((t - n).x(), 0.0, 1e-12);
+  EXPECT_NEAR((t - n).z(), true_gripper_point(d.robot, q).z() - vision::forward(d.robot.geometry, q).z(), 1e-12);
+  EXPECT_LT((t - n).z(), -0.005);
+  auto path = std::filesystem::temp_directory_path() / "tdh_gripper_marker_scenario.yaml";
+  {
+    std::ofstream f(path);
+    f << "world:\n  gripper_marker: {enabled: false, offset_m: [0.05, -0.1, 0.2]}\n";
+  }
+  const World w = load_world(path.string());
+  EXPECT_FALSE(w.marker.enabled);
+  EXPECT_EQ(w.marker.offset.along_m, 0.05);
+  EXPECT_EQ(w.marker.offset.up_m, 0.2);
+  {
+    std::ofstream f(path);
+    f << "world:\n  gripper_marker: {lit: false}\n";
+  }
+  try {
+    load_world(path.string());
+    FAIL();
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.where(), "world.gripper_marker.lit");
+  }
+  std::filesystem::remove(path);
+}
+
 // The reference poses cover the sector in both joints, inset from its edges,
 // and are visited round its centre (so the radial joint comes both ways).
 TEST(ReferencePoses, EightPosesRingTheSector) {

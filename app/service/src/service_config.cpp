@@ -130,7 +130,7 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
 
 void parse_health(const config::YamlReader& r, HealthConfig& h) {
   r.reject_unknown_keys({"camera_timeout_s", "encoder_max_age_s", "watchdog_period_s", "on_degraded",
-                         "processing_budget_s", "epipolar", "diameter", "scene"});
+                         "processing_budget_s", "epipolar", "diameter", "scene", "marker"});
   if (r.has("on_degraded"))
     h.on_degraded = r.get_enum("on_degraded", {"warn", "stop"}) == "stop" ? DegradedPolicy::stop : DegradedPolicy::warn;
   h.processing_budget_s = r.get_or("processing_budget_s", h.processing_budget_s, {0.0001, 10.0});
@@ -172,6 +172,27 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
     m.recover = e->get_or("recover", m.recover, {0.0, 0.5});
     if (m.min_samples > m.window) e->fail("min_frames", "must not exceed window_frames");
     if (m.recover > m.degrade) e->fail("recover", "must not exceed degrade (hysteresis)");
+  }
+  if (auto e = r.optional_section("marker")) {
+    e->reject_unknown_keys({"enabled", "offset_m", "search_radius_px", "min_contrast_dn", "window_frames", "min_frames",
+                            "degrade_px", "recover_px"});
+    auto& k = h.marker;
+    k.enabled = e->get_or("enabled", k.enabled);
+    if (e->has("offset_m")) {
+      const auto o = e->get_doubles("offset_m", 3);
+      for (double v : o)
+        if (!(std::abs(v) <= 1.0)) e->fail("offset_m", "each of along, side, up must be within 1 m of the gripper point");
+      k.offset = {o[0], o[1], o[2]};
+    }
+    k.finder.search_radius_px = e->get_or("search_radius_px", k.finder.search_radius_px, {2.0, 200.0});
+    k.finder.min_contrast_dn = e->get_or<int>("min_contrast_dn", k.finder.min_contrast_dn, {5, 250});
+    auto& m = k.drift;
+    m.window = e->get_or<unsigned long>("window_frames", m.window, {1, 100000});
+    m.min_samples = e->get_or<unsigned long>("min_frames", m.min_samples, {1, 100000});
+    m.degrade = e->get_or("degrade_px", m.degrade, {0.1, 1000.0});
+    m.recover = e->get_or("recover_px", m.recover, {0.0, 1000.0});
+    if (m.min_samples > m.window) e->fail("min_frames", "must not exceed window_frames");
+    if (m.recover > m.degrade) e->fail("recover_px", "must not exceed degrade_px (hysteresis)");
   }
 }
 

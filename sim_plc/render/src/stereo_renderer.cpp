@@ -788,7 +788,21 @@ void StereoRenderer::render_one(const vision::PinholeCamera& cam, const CameraCa
   std::stable_sort(tubes.begin(), tubes.end(), [](const Tube& a, const Tube& b) { return a.depth_m > b.depth_m; });
 
   Painter painter(cam, size, cache, img, light1);
-  for (const Tube& t : tubes) painter.tube(t);
+  // The gripper marker, drawn at its depth among the tubes so that a pipe
+  // nearer the camera hides it; not while the calibration tool's LEDs are
+  // lit (their detection sees only the tool).
+  const bool marker = world_.marker.enabled && !(state.led_tool_mounted && state.leds_on);
+  const Vec3 marker1 = to1(true_marker_point(world_.robot, world_.marker, state.true_joints, state.true_gripper_p0));
+  const double marker_depth = cam.to_camera(marker1).z();
+  bool marker_drawn = !marker;
+  for (const Tube& t : tubes) {
+    if (!marker_drawn && t.depth_m < marker_depth) {
+      painter.led(marker1, world_.tool.led_radius_m, options_.led_peak_dn, options_.led_bloom_dn);
+      marker_drawn = true;
+    }
+    painter.tube(t);
+  }
+  if (!marker_drawn) painter.led(marker1, world_.tool.led_radius_m, options_.led_peak_dn, options_.led_bloom_dn);
   if (state.led_tool_mounted && state.leds_on) {
     for (const Vec3& p0 : state.true_led_points_m) {
       painter.led(to1(p0), world_.tool.led_radius_m, options_.led_peak_dn, options_.led_bloom_dn);

@@ -123,6 +123,16 @@ Vec3 true_gripper_point(const RobotSpec& robot, const Joints& q, double d2_direc
   return true_tool_point(robot, q, 0.0, d2_direction);
 }
 
+Vec3 true_marker_point(const RobotSpec& robot, const GripperMarkerSpec& marker, const Joints& q,
+                       const Vec3& true_gripper_p0) {
+  // The lean of the vertical part alone (a twist leans the bar); d2's
+  // direction cancels out of the difference.
+  const Vec3 lean = true_tool_point(robot, q, marker.offset.up_m) - true_tool_point(robot, q, 0.0);
+  vision::MarkerOffset flat = marker.offset;
+  flat.up_m = 0.0;
+  return true_gripper_p0 + lean + vision::marker_offset_base(q, flat);
+}
+
 std::vector<Vec3> nominal_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q) {
   const Vec3 g = vision::forward(robot.geometry, q);
   std::vector<Vec3> out;
@@ -182,7 +192,7 @@ World load_world(const std::string& scenario_file) {
   w.seed = root.get_or<unsigned>("seed", w.seed);
 
   if (auto world = root.optional_child("world")) {
-    world->reject_unknown_keys({"rig", "robot", "tool", "noise"});
+    world->reject_unknown_keys({"rig", "robot", "tool", "gripper_marker", "noise"});
     if (auto rig = world->optional_child("rig")) {
       rig->reject_unknown_keys({"image", "baseline_m", "height_m", "forward_m", "tilt_deg", "left", "right"});
       RigSpec& s = w.rig_spec;
@@ -252,6 +262,17 @@ World load_world(const std::string& scenario_file) {
       w.tool.led_radius_m = tool->get_or<double>("led_radius_m", w.tool.led_radius_m, {0.001, 0.05});
       w.tool.plate_width_m = tool->get_or<double>("plate_width_m", w.tool.plate_width_m, {0.01, 1.0});
       w.tool.plate_height_m = tool->get_or<double>("plate_height_m", w.tool.plate_height_m, {0.01, 2.0});
+    }
+    if (auto gm = world->optional_child("gripper_marker")) {
+      gm->reject_unknown_keys({"enabled", "offset_m"});
+      w.marker.enabled = gm->get_or<bool>("enabled", w.marker.enabled);
+      if (gm->has("offset_m")) {
+        const auto o = gm->get_doubles("offset_m", 3);
+        for (std::size_t i = 0; i < 3; ++i) {
+          if (!(std::abs(o[i]) <= 1.0)) gm->fail("offset_m", "each of along, side, up must be within 1 m");
+        }
+        w.marker.offset = {o[0], o[1], o[2]};
+      }
     }
     if (auto noise = world->optional_child("noise")) {
       noise->reject_unknown_keys({"pixel_sigma_px", "encoder_theta_resolution_rad", "encoder_d2_resolution_m",

@@ -68,7 +68,22 @@ def true_model(work, scenario):
         fail(f"tdh-calib synth: exit {r.returncode}: {r.stderr}")
     model = os.path.join(work, "model.yaml")
     os.replace(os.path.join(out, "truth.yaml"), model)
+    # The true rig with the arm's true sag, as an in-situ calibration
+    # estimates it (thesis 6.1.5): the gripper marker is predicted where a
+    # calibrated box predicts it, so the knock is all the offset there is.
+    sag, d2_min, d2_max = scenario_sag(scenario)
+    if sag > 0.0:
+        with open(model, "a") as f:
+            f.write(f"  arm_sag: {{reference_d2_m: {d2_max!r}, drop_per_m: {sag / (d2_max - d2_min)!r}}}\n")
     return model
+
+
+def scenario_sag(scenario):
+    """(sag_max_drop_m, d2 min, d2 max) of a scenario's robot (the default world's when absent)."""
+    import yaml
+    robot = ((yaml.safe_load(open(scenario)) or {}).get("world") or {}).get("robot") or {}
+    d2 = (robot.get("limits") or {}).get("d2_m", [0.3, 1.4])
+    return float(robot.get("sag_max_drop_m", 0.01)), float(d2[0]), float(d2[1])
 
 
 def run_knock(port, knock=None, scenario=None, duration_s=12.0, policy="warn", work=None):

@@ -69,7 +69,10 @@ TEST(LedAccuracy, DefaultNoiseGivesCentroidsWithinThreeTenthsOfAPixelRms) {
 }
 
 TEST(LedAccuracy, LedsOffGiveNoMatchAndAnOccludedLedIsRefused) {
-  const World w = default_world();
+  // Without the gripper marker, which is lit whenever the tool's LEDs are
+  // not (gripper_marker_test.cpp).
+  World w = default_world();
+  w.marker.enabled = false;
   StereoRenderer r(w, {}, 5);
   const Joints q{0.0, 0.85, -1.5708};
   WorldState s = testing::led_state(w, q);

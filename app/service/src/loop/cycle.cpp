@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <string>
+#include <tuple>
 
 namespace tdh::service {
 
@@ -88,6 +89,8 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
       epipolar_(cfg.health.epipolar),
       diameter_(cfg.health.diameter, 1.0),
       scene_(cfg.health.scene.monitor),
+      marker_left_(cfg.health.marker.drift, 0.0),
+      marker_right_(cfg.health.marker.drift, 0.0),
       model_file_error_(model_file_error) {
   session_ = make_session(cfg_.calibration.session);
   if (model) {
@@ -115,6 +118,8 @@ void Cycle::activate(const vision::StereoModel& m, CycleOutput& out) {
   epipolar_.reset();
   diameter_.reset();
   scene_.reset();
+  marker_left_.reset();
+  marker_right_.reset();
   out.activated = m;
 }
 
@@ -144,6 +149,9 @@ FrameTask Cycle::task_for(double capture_time_s, const plc::BlockSnapshot& holdi
   t.theta1_rad = q.joints.theta1_rad;
   const plc::Decoded h0 = holding.get(names::gripper_height);
   t.plane_height_m = h0.valid() ? h0.value : 0.0;
+  const auto& mk = cfg_.health.marker;
+  t.marker = mk.enabled &&
+             vision::predict_marker(*model_, cfg_.robot.geometry, q.joints, mk.offset, mk.finder).ok();
   return t;
 }
 
@@ -356,6 +364,32 @@ void Cycle::feed_diameter(double ratio, CycleOutput& out) {
     out.log.push_back(line(spdlog::level::info, "pipe diameter consistent again: off by " + pct));
 }
 
+// Each camera's offset of the gripper marker (found - predicted): a camera
+// turned in its mount moves its own image of the marker, by about f * angle
+// for a tilt or a pan (thesis 4.2.2), and forward kinematics says where the
+// marker is, so the camera is named.
+void Cycle::feed_marker(const vision::MarkerCheck& m, CycleOutput& out) {
+  if (!m.ok()) {
+    out.log.push_back(repeat("gripper marker", "not used: " + m.why, spdlog::level::debug));
+    return;
+  }
+  for (auto [mon, side, name] : {std::tuple{&marker_left_, &m.left, "left"}, std::tuple{&marker_right_, &m.right, "right"}}) {
+    const auto ch = mon->add(side->offset_px.norm());
+    const auto& st = mon->status();
+    if (ch == vision::DriftChange::became_drifted)
+      out.log.push_back(line(spdlog::level::warn,
+                             fmt::format("model degraded: the gripper marker is {:.1f} px off in the {} camera (median of "
+                                         "{}; this frame {:+.1f}, {:+.1f} px, epipolar residual {:.1f} px): the {} "
+                                         "camera turned in its mount? recalibrate",
+                                         st.median, name, st.samples, side->offset_px.x(), side->offset_px.y(),
+                                         m.epipolar_px, name)));
+    else if (ch == vision::DriftChange::recovered)
+      out.log.push_back(line(spdlog::level::info, fmt::format("gripper marker where predicted again in the {} camera: "
+                                                              "{:.1f} px off (median of {})",
+                                                              name, st.median, st.samples)));
+  }
+}
+
 void Cycle::feed_epipolar(double residual_px, CycleOutput& out) {
   const auto ch = epipolar_.add(residual_px);
   if (ch == vision::EpipolarChange::became_degraded)
@@ -411,6 +445,7 @@ void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
       out.log.push_back(repeat("calibration frame", "LEDs not used: " + f.leds->why, spdlog::level::debug));
     }
   }
+  if (f.marker && model_) feed_marker(*f.marker, out);
   if (f.pipe) {
     const PipeObservation& pipe = *f.pipe;
     if (std::isfinite(pipe.epipolar_residual_px)) feed_epipolar(pipe.epipolar_residual_px, out);

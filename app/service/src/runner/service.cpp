@@ -227,6 +227,15 @@ class Runner {
         if (task.kind == DetectKind::leds) f.leds = leds_->locate(frame->left, frame->right, task.expected_leds);
         else if (task.kind == DetectKind::pipe)
           f.pipe = pipes_->locate(frame->left, frame->right, task.theta1_rad, task.plane_height_m);
+        if (task.marker && cycle_->model()) {
+          std::optional<vision::MarkerPipe> pipe;  // to refuse a marker the pipe hides
+          if (f.pipe && f.pipe->found)
+            pipe = vision::MarkerPipe{f.pipe->grab_point_m, f.pipe->axis_dir,
+                                      f.pipe->diameter_m > 0.0 ? f.pipe->diameter_m : cfg_.detect.pipe.pipe_diameter_m};
+          const auto& mk = cfg_.health.marker;
+          f.marker = vision::check_marker(frame->left, frame->right, *cycle_->model(), cfg_.robot.geometry, task.joints,
+                                          mk.offset, mk.finder, pipe);
+        }
       } catch (const std::exception& e) {
         in.internal_error = std::string("detector: ") + e.what();
       }

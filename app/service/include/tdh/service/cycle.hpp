@@ -27,10 +27,12 @@
 #include "tdh/vision/encoder_clock.hpp"
 #include "tdh/vision/encoder_history.hpp"
 #include "tdh/vision/epipolar_monitor.hpp"
+#include "tdh/vision/gripper_marker.hpp"
 #include "tdh/vision/kalman.hpp"
 #include "tdh/vision/kinematics.hpp"
 #include "tdh/vision/stereo_consistency.hpp"
 #include "tdh/vision/stereo_model.hpp"
+#include "tdh/vision/triangulation.hpp"
 
 #include <spdlog/common.h>
 
@@ -66,6 +68,10 @@ struct FrameTask {
   // (the operator view and the image log show them; pipe detection uses theta1).
   bool joints_ok = false;
   vision::Joints joints;
+  // pipe: the gripper marker is predicted in both images at `joints`
+  // (health.marker): the runner checks it too (vision::check_marker, with
+  // the frame's pipe, the active model, robot.geometry and health.marker).
+  bool marker = false;
 };
 
 struct FrameInput {
@@ -76,6 +82,7 @@ struct FrameInput {
   bool left_ok = true, right_ok = true;
   std::optional<PipeObservation> pipe;  // the task was the pipe
   std::optional<LedObservation> leds;   // the task was the LEDs
+  std::optional<vision::MarkerCheck> marker;  // the task asked for the gripper marker
   double processing_s = 0.0;            // the detection's duration (frame ready to detection done)
 };
 
@@ -198,6 +205,10 @@ class Cycle {
   const vision::EpipolarStatus& epipolar() const { return epipolar_.status(); }
   const vision::DriftStatus& diameter() const { return diameter_.status(); }
   const vision::EpipolarStatus& scene() const { return scene_.status(); }
+  // The gripper marker's offset (found - predicted, px) per camera.
+  const vision::DriftStatus& marker(vision::CameraSide side) const {
+    return side == vision::CameraSide::left ? marker_left_.status() : marker_right_.status();
+  }
   const vision::CalibrationSession& session() const { return *session_; }
 
  private:
@@ -213,8 +224,10 @@ class Cycle {
   void feed_epipolar(double residual_px, CycleOutput& out);
   void feed_diameter(double ratio, CycleOutput& out);
   void feed_scene(const vision::StereoConsistency& s, CycleOutput& out);
+  void feed_marker(const vision::MarkerCheck& m, CycleOutput& out);
   bool degraded() const {
-    return epipolar_.status().degraded || diameter_.status().drifted || scene_.status().degraded;
+    return epipolar_.status().degraded || diameter_.status().drifted || scene_.status().degraded ||
+           marker_left_.status().drifted || marker_right_.status().drifted;
   }
   void publish(double now_s, bool new_frame, bool camera_configured, CycleOutput& out);
 
@@ -226,6 +239,7 @@ class Cycle {
   vision::EpipolarMonitor epipolar_;
   vision::DriftMonitor diameter_;  // measured / configured pipe diameter
   vision::EpipolarMonitor scene_;  // the scene check's median |epipolar distance|
+  vision::DriftMonitor marker_left_, marker_right_;  // |found - predicted| of the gripper marker, px
   std::unique_ptr<vision::CalibrationSession> session_;
   std::optional<vision::StereoModel> model_;
   Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();

@@ -11,7 +11,8 @@
 //   model:       where the active model lives and its backup
 //   robot:       the TDH geometry for forward and inverse kinematics
 //   filter:      grab-point Kalman filter and encoder history
-//   health:      camera watchdog, epipolar monitor, encoder staleness, processing budget
+//   health:      camera watchdog, epipolar, diameter and gripper-marker monitors, encoder
+//                staleness, processing budget
 //   calibration: the in-situ calibration session and where samples are saved
 //   logging:     level and repeat rate limit
 //   web:         the operator page and the image log (app/service/web); absent: no page
@@ -29,6 +30,7 @@
 #include "tdh/vision/drift_monitor.hpp"
 #include "tdh/vision/encoder_clock.hpp"
 #include "tdh/vision/encoder_history.hpp"
+#include "tdh/vision/gripper_marker.hpp"
 #include "tdh/vision/epipolar_monitor.hpp"
 #include "tdh/vision/kalman.hpp"
 #include "tdh/vision/kinematics.hpp"
@@ -109,6 +111,18 @@ struct HealthConfig {
   // degraded model. Relative units (0.04 = 4 %).
   SceneCheckConfig scene;
   vision::DriftMonitorConfig diameter{.window = 20, .min_samples = 10, .degrade = 0.04, .recover = 0.025};
+  // The gripper marker (vision/gripper_marker.hpp): the LED on the gripper
+  // found near where forward kinematics and the model put it, on the pipe
+  // frames where it is predicted in view (thesis 2.2.1, 6.2.1). A camera
+  // turned in its mount moves its image by about f * angle (tilt, pan); the
+  // window's median of each camera's offset (px) over `degrade` is a
+  // degraded model.
+  struct Marker {
+    bool enabled = true;
+    vision::MarkerOffset offset;         // along the arm, sideways, up (m)
+    vision::MarkerFinderConfig finder;   // search_radius_px, min_contrast_dn
+    vision::DriftMonitorConfig drift{.window = 10, .min_samples = 6, .degrade = 3.0, .recover = 2.0};
+  } marker;
   // What model_degraded does to the results: warn keeps publishing them
   // (the PLC decides), stop clears results_valid until the model is healthy
   // again or a new one is installed.

@@ -5,6 +5,9 @@
 //   - the pipe as a shaded cylinder with an anti-aliased silhouette and its
 //     perspective width;
 //   - the LED tool as bright spots with bloom on its dark plate;
+//   - the gripper marker (world.gripper_marker) as one such spot at the true
+//     gripper's offset, among the tubes by depth (a nearer pipe hides it),
+//     whenever the tool's LEDs are not lit;
 //   - the monkey board, its fingers and the racked pipes as clutter (some as
 //     dark as the pipe, with other widths);
 //   - sensor noise, vignetting and optional motion blur.

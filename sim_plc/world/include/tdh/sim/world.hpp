@@ -8,6 +8,7 @@
 // The vision box never sees this: it sees pixels and encoder values. Tests and
 // reports judge the box against it.
 #include "tdh/vision/camera_model.hpp"
+#include "tdh/vision/gripper_marker.hpp"
 #include "tdh/vision/kinematics.hpp"
 
 #include <array>
@@ -100,6 +101,21 @@ std::vector<Vec3> nominal_led_points(const RobotSpec& robot, const LedTool& tool
 std::vector<Vec3> true_led_points(const RobotSpec& robot, const LedTool& tool, const Joints& q,
                                   double d2_direction = 1.0);
 
+// The gripper marker (vision/gripper_marker.hpp): one LED on the gripper
+// like the calibration tool's, lit whenever the tool's LEDs are not, drawn
+// where the gripper really is (the arm error included). The scenario key
+// world.gripper_marker: {enabled: true, offset_m: [along, side, up]}.
+struct GripperMarkerSpec {
+  bool enabled = true;
+  vision::MarkerOffset offset;
+};
+
+// Where the marker really is: the true gripper point `true_gripper_p0` (the
+// arm error at the gripper) plus its offset, the vertical part leaning with
+// the arm as the tool's bar does.
+Vec3 true_marker_point(const RobotSpec& robot, const GripperMarkerSpec& marker, const Joints& q,
+                       const Vec3& true_gripper_p0);
+
 struct NoiseSpec {
   double pixel_sigma_px = 0.15;          // detection noise on each image coordinate
   double encoder_theta_resolution_rad = 2.0 * 3.14159265358979 / 65536.0;  // 16-bit absolute
@@ -148,6 +164,7 @@ struct World {
   vision::StereoRig rig;  // built from rig_spec
   RobotSpec robot;
   LedTool tool;
+  GripperMarkerSpec marker;
   NoiseSpec noise;
   CalibrationSweep sweep;
   ValidationSpec validation;

@@ -1,0 +1,192 @@
+// The gripper marker on rendered pairs: drawn where the gripper really is,
+// found near where the model and forward kinematics predict it; a camera
+// knocked in its mount shows as that camera's offset (tilt and pan about
+// f * angle, roll as far as the marker is from the principal point).
+#include "render_fixtures.hpp"
+
+#include "tdh/vision/detect_leds.hpp"
+#include "tdh/vision/frames.hpp"
+#include "tdh/vision/gripper_marker.hpp"
+#include "tdh/vision/triangulation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+namespace tdh::sim {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+// The model of the unknocked rig, with the arm sag the default world has
+// (what an in-situ calibration estimates, thesis 6.1.5).
+vision::StereoModel true_model(const World& w) {
+  vision::StereoModel m;
+  m.method = vision::ModelMethod::refined;
+  m.image = w.rig.image;
+  m.left = w.rig.left;
+  m.right = w.rig.right;
+  const auto& lim = w.robot.geometry.limits;
+  m.arm_sag = vision::ArmSag{lim.d2_max_m, w.robot.arm_error.size_m / (lim.d2_max_m - lim.d2_min_m)};
+  return m;
+}
+
+// The robot tracking a pipe: the gripper in the gripper plane ahead of the torso.
+WorldState tracking_state(const World& w, const Joints& q) {
+  WorldState s;
+  s.true_joints = q;
+  s.true_gripper_p0 = true_gripper_point(w.robot, q);
+  return s;
+}
+
+World knocked(World w, bool right, const Vec3& deg) {
+  CameraSpec& c = right ? w.rig_spec.right : w.rig_spec.left;
+  c.misalign_deg += deg;
+  w.rig = build_rig(w.rig_spec);
+  return w;
+}
+
+// Where the knocked rig really shows the marker minus where the model predicts it, per camera.
+std::pair<Vec2, Vec2> true_shift(const World& w, const World& k, const vision::StereoModel& m, const Joints& q) {
+  const Vec3 p1 = vision::base_to_torso(
+      q.theta1_rad, true_marker_point(k.robot, k.marker, q, true_gripper_point(k.robot, q)));
+  const vision::MarkerCheck pred = vision::predict_marker(m, w.robot.geometry, q, w.marker.offset, {});
+  return {*vision::project(k.rig.left, p1) - pred.left.predicted_px,
+          *vision::project(k.rig.right, p1) - pred.right.predicted_px};
+}
+
+const Joints kTrack{0.0, 0.70, -M_PI / 2};   // gripper at y0 = 1.7 m, straight ahead
+const Joints kAside{-0.35, 0.95, -1.25};     // torso turned, arm reaching out and across
+
+TEST(GripperMarker, UnknockedRigFindsTheMarkerWithinAFewTenthsOfAPixelOfItsPrediction) {
+  const World w = default_world();
+  ASSERT_TRUE(w.marker.enabled);  // on in the default world
+  const vision::StereoModel m = true_model(w);
+  StereoRenderer r(w, {}, 7);
+  double worst = 0.0;
+  int n = 0;
+  for (double t1 : {-0.3, 0.0, 0.2}) {
+    for (double d2 : {0.55, 0.75, 1.0}) {
+      for (double t3 : {-1.9, -1.5708, -1.3}) {
+        const Joints q{t1, d2, t3};
+        const StereoPair img = r.render(tracking_state(w, q), static_cast<std::uint64_t>(n));
+        const vision::MarkerCheck c = vision::check_marker(img.left, img.right, m, w.robot.geometry, q, w.marker.offset, {});
+        ASSERT_TRUE(c.ok()) << c.why << " at " << t1 << ", " << d2 << ", " << t3;
+        worst = std::max({worst, c.left.offset_px.norm(), c.right.offset_px.norm()});
+        EXPECT_LT(c.epipolar_px, 0.5);
+        EXPECT_GT(c.left.contrast_dn, 60);
+        ++n;
+      }
+    }
+  }
+  std::printf("unknocked: worst offset %.3f px over %d poses\n", worst, n);
+  EXPECT_LT(worst, 0.4);
+}
+
+TEST(GripperMarker, KnockedCameraShowsAsItsOwnOffset) {
+  const World w = default_world();
+  const vision::StereoModel m = true_model(w);
+  for (bool right : {false, true}) {
+    for (int axis = 0; axis < 3; ++axis) {
+      for (double deg : {0.3, 0.5, 1.0, 2.0}) {
+        Vec3 a = Vec3::Zero();
+        a[axis] = deg;
+        const World k = knocked(w, right, a);
+        StereoRenderer r(k, {}, 11);
+        const Joints q = axis == 2 ? kAside : kTrack;  // roll moves a pixel by its distance from the centre
+        const StereoPair img = r.render(tracking_state(k, q), 1);
+        const vision::MarkerCheck c = vision::check_marker(img.left, img.right, m, w.robot.geometry, q, w.marker.offset, {});
+        ASSERT_TRUE(c.ok()) << c.why;
+        const auto [tl, tr] = true_shift(w, k, m, q);
+        const Vec2 knocked_off = right ? c.right.offset_px : c.left.offset_px;
+        const Vec2 other_off = right ? c.left.offset_px : c.right.offset_px;
+        const Vec2 truth = right ? tr : tl;
+        std::printf("%s %s %.1f deg: knocked camera %.2f px (true %.2f), other %.2f px, epipolar %.2f px\n",
+                    right ? "right" : "left", axis == 0 ? "tilt" : axis == 1 ? "pan" : "roll", deg,
+                    knocked_off.norm(), truth.norm(), other_off.norm(), c.epipolar_px);
+        // The offset found is the camera's true shift of the marker ...
+        EXPECT_LT((knocked_off - truth).norm(), 0.4);
+        EXPECT_LT(other_off.norm(), 0.4);
+        // ... about f * angle for tilt and pan (4.6 px per 0.3 deg at f = 875).
+        if (axis < 2) EXPECT_GT(knocked_off.norm(), 0.85 * 875.0 * deg * kDeg);
+        else EXPECT_GT(knocked_off.norm(), 1.0);
+      }
+    }
+  }
+}
+
+TEST(GripperMarker, RefusesWithAReasonWhenOutsideTheImageHiddenOrAmbiguous) {
+  const World w = default_world();
+  const vision::StereoModel m = true_model(w);
+  StereoRenderer r(w, {}, 3);
+  // Far out to the side: outside the images.
+  {
+    vision::MarkerOffset aside = w.marker.offset;
+    aside.side_m = 2.0;
+    const vision::MarkerCheck c = vision::predict_marker(m, w.robot.geometry, kTrack, aside, {});
+    EXPECT_EQ(c.status, vision::MarkerStatus::outside_image);
+    EXPECT_NE(c.why.find("image"), std::string::npos);
+  }
+  // The marker switched off in the world: nothing bright near the prediction.
+  {
+    World off = w;
+    off.marker.enabled = false;
+    StereoRenderer ro(off, {}, 3);
+    const StereoPair img = ro.render(tracking_state(off, kTrack), 0);
+    const vision::MarkerCheck c = vision::check_marker(img.left, img.right, m, w.robot.geometry, kTrack, w.marker.offset, {});
+    EXPECT_EQ(c.status, vision::MarkerStatus::not_visible);
+    EXPECT_NE(c.why.find("left image"), std::string::npos) << c.why;
+  }
+  // A pipe standing between the cameras and the marker.
+  {
+    WorldState s = tracking_state(w, kTrack);
+    const vision::MarkerCheck free = vision::predict_marker(m, w.robot.geometry, kTrack, w.marker.offset, {});
+    const Vec3 mk = free.predicted_p0;
+    const Vec3 cam0 = vision::torso_to_base(kTrack.theta1_rad, w.rig.left.centre_torso());
+    const Vec3 mid = cam0 + 0.6 * (mk - cam0);  // on the left camera's sight line, at 60 %
+    s.pipes.push_back(testing::hanging_pipe(mid.x(), mid.y(), 0.0, 0.0));
+    vision::MarkerPipe pipe{s.pipes[0].grab_point_m, Vec3::UnitZ(), 0.073};
+    const vision::MarkerCheck c = vision::predict_marker(m, w.robot.geometry, kTrack, w.marker.offset, {}, pipe);
+    EXPECT_EQ(c.status, vision::MarkerStatus::behind_pipe) << c.why;
+    EXPECT_NE(c.why.find("left image"), std::string::npos) << c.why;
+    // ... and the renderer hides it there too.
+    const StereoPair img = r.render(s, 0);
+    vision::MarkerCheck seen = free;
+    vision::find_marker(img.left, {}, seen.left);
+    vision::find_marker(img.right, {}, seen.right);
+    EXPECT_NE(seen.left.status, vision::MarkerStatus::ok);
+  }
+  // Two LEDs in the search window: refused, not guessed.
+  {
+    World twice = w;
+    StereoRenderer r2(twice, {}, 3);
+    WorldState s = tracking_state(w, kTrack);
+    s.led_tool_mounted = true;  // mounted, dark: the marker is drawn; one tool LED lit beside it below
+    StereoPair img = r.render(s, 0);
+    const vision::MarkerCheck pred = vision::predict_marker(m, w.robot.geometry, kTrack, w.marker.offset, {});
+    // A second LED-like spot 10 px from the marker in the left image.
+    const int x = static_cast<int>(pred.left.predicted_px.x()) + 10, y = static_cast<int>(pred.left.predicted_px.y());
+    for (int dy = -2; dy <= 2; ++dy)
+      for (int dx = -2; dx <= 2; ++dx) img.left.at<std::uint8_t>(y + dy, x + dx) = 255;
+    const vision::MarkerCheck c = vision::check_marker(img.left, img.right, m, w.robot.geometry, kTrack, w.marker.offset, {});
+    EXPECT_EQ(c.status, vision::MarkerStatus::ambiguous) << c.why;
+  }
+}
+
+TEST(GripperMarker, NotDrawnWhileTheCalibrationToolIsLit) {
+  const World w = default_world();
+  StereoRenderer r(w, {}, 5);
+  const Joints q{0.0, 0.85, -1.5708};
+  const StereoPair lit = r.render(testing::led_state(w, q), 0);
+  // The tool's four LEDs only: the marker would be a fifth.
+  EXPECT_EQ(vision::detect_leds(lit.left).blobs.size(), 4u);
+  EXPECT_EQ(vision::detect_leds(lit.right).blobs.size(), 4u);
+  WorldState dark = testing::led_state(w, q);
+  dark.leds_on = false;
+  const StereoPair unlit = r.render(dark, 0);
+  EXPECT_EQ(vision::detect_leds(unlit.left).blobs.size(), 1u);  // the marker
+}
+
+}  // namespace
+}  // namespace tdh::sim
