@@ -146,6 +146,15 @@ health:
     min_frames: 10
     degrade: 0.04            # median off by more than 4 %: model_degraded (fault MODEL_DEGRADED)
     recover: 0.025
+  marker:                    # the gripper's LED found against forward kinematics (thesis 2.2.1, 6.2.1)
+    enabled: true
+    offset_m: [0.0, 0.12, 0.10]   # from the gripper point: along the arm, sideways to its left, up
+    search_radius_px: 40     # around each predicted pixel (holds a camera turned by 2.5 deg)
+    min_contrast_dn: 40      # the LED's peak over its surroundings (the window's median)
+    window_frames: 10        # frames with the marker found in both images
+    min_frames: 6
+    degrade_px: 3.0          # one camera's median offset above: model_degraded, naming the camera
+    recover_px: 2.0
 
 # In-situ calibration over the registers (thesis 3.6.2).
 calibration:

@@ -529,16 +529,16 @@ vision::MarkerCheck marker_seen(const vision::Vec2& left_off, const vision::Vec2
 
 TEST(Cycle, TheGripperMarkerIsAskedForWhenPredictedInView) {
   Bench b;
-  b.step(0.01);
+  for (int i = 0; i < 5; ++i) b.step(0.01);
   FrameTask t = b.cycle.task_for(b.t - 0.005, *b.image.holding());
   EXPECT_EQ(t.kind, DetectKind::pipe);
   EXPECT_TRUE(t.marker);  // the gripper at y0 = 1.8 m, straight ahead: in both images
   Bench off(true, "health: {marker: {enabled: false}}\n");
-  off.step(0.01);
+  for (int i = 0; i < 5; ++i) off.step(0.01);
   EXPECT_FALSE(off.cycle.task_for(off.t - 0.005, *off.image.holding()).marker);
-  // Sideways by 3 m: outside the images.
-  Bench far(true, "health: {marker: {offset_m: [0.0, 3.0, 0.1]}}\n");
-  far.step(0.01);
+  // A metre back towards the torso: below the images.
+  Bench far(true, "health: {marker: {offset_m: [-1.0, 0.0, 0.1]}}\n");
+  for (int i = 0; i < 5; ++i) far.step(0.01);
   EXPECT_FALSE(far.cycle.task_for(far.t - 0.005, *far.image.holding()).marker);
 }
 
@@ -572,12 +572,16 @@ TEST(Cycle, TheGripperMarkerOffInOneCameraDegradesTheModelAndNamesTheCamera) {
       if (e.text.find("model degraded") != std::string::npos) journal = e.text;
     ++frames;
   }
-  EXPECT_EQ(frames, 6);  // the window's majority: 0.2 s at 30 Hz
+  // Half the window and one: the median of the even window is the mean of
+  // its two middle values, (0.x + 6.1) / 2 > 3 px at the fifth frame (0.17 s at 30 Hz).
+  EXPECT_EQ(frames, 5);
   EXPECT_EQ(b.fault(), FaultCode::model_degraded);
   EXPECT_FALSE(b.bit(n::bit_results_valid));
   EXPECT_FALSE(b.cycle.marker(vision::CameraSide::left).drifted);
   EXPECT_TRUE(b.cycle.marker(vision::CameraSide::right).drifted);
-  EXPECT_NE(journal.find("the gripper marker is 6.1 px off in the right camera (median of 10"), std::string::npos)
+  EXPECT_NEAR(b.cycle.marker(vision::CameraSide::right).median, 0.5 * (std::hypot(0.6, 0.6) + std::hypot(0.4, 6.1)),
+              1e-9);
+  EXPECT_NE(journal.find("px off in the right camera (median of 10; this frame +0.4, +6.1 px"), std::string::npos)
       << journal;
   // Put back (or recalibrated): healthy again below recover_px.
   for (int i = 0; i < 10; ++i) {

@@ -109,8 +109,14 @@ TEST(GripperMarker, KnockedCameraShowsAsItsOwnOffset) {
         EXPECT_LT((knocked_off - truth).norm(), 0.4);
         EXPECT_LT(other_off.norm(), 0.4);
         // ... about f * angle for tilt and pan (4.6 px per 0.3 deg at f = 875).
-        if (axis < 2) EXPECT_GT(knocked_off.norm(), 0.85 * 875.0 * deg * kDeg);
-        else EXPECT_GT(knocked_off.norm(), 1.0);
+        if (axis < 2) {
+          EXPECT_GT(knocked_off.norm(), 0.85 * 875.0 * deg * kDeg);
+        }
+        // A roll moves the marker by its distance from the camera's centre
+        // (here 155 px in the left image, 27 px in the right): named when it shows.
+        else if (truth.norm() > 2.0) {
+          EXPECT_GT(knocked_off.norm(), 3.0 * other_off.norm());
+        }
       }
     }
   }
