@@ -514,6 +514,8 @@ TEST(Cycle, SceneChecksOffTheirEpipolarLinesDegradeTheModel) {
   }
   EXPECT_EQ(checks, 4);  // the epipolar monitor takes the upper middle of an even window: 4 of 8
   EXPECT_EQ(b.fault(), FaultCode::model_degraded);
+}
+
 // The gripper marker found off its prediction in one camera: that camera
 // turned in its mount (about f * angle: 4.6 px per 0.3 deg at f = 875).
 // health.marker: window 10, at least 6 frames, degrade 3 px, recover 2 px.
