@@ -35,6 +35,9 @@ class Conn {
   ~Conn() { ::close(fd_); }
   bool ok() const { return ok_; }
   void send(const std::string& s) { ASSERT_EQ(::send(fd_, s.data(), s.size(), MSG_NOSIGNAL), static_cast<ssize_t>(s.size())); }
+  // For a client still sending when the server may already have answered and
+  // closed: false once the connection is gone.
+  bool try_send(const std::string& s) { return ::send(fd_, s.data(), s.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(s.size()); }
   // Everything until the peer closes or `timeout_s` passes.
   std::string read_all(double timeout_s) {
     std::string out;
@@ -140,7 +143,10 @@ TEST_F(HttpServerTest, OversizedHeadIs431) {
   // A head that never ends is cut at the limit too, not buffered on.
   Conn d(port_);
   d.send("GET /hello HTTP/1.1\r\n");
-  for (int i = 0; i < 100; ++i) d.send("X-More: " + std::string(100, 'b') + "\r\n");
+  // The server cuts the head at the limit and may close before the last
+  // lines are sent (a loaded machine once saw the send fail): stop then.
+  for (int i = 0; i < 100; ++i)
+    if (!d.try_send("X-More: " + std::string(100, 'b') + "\r\n")) break;
   EXPECT_EQ(status_line(d.read_all(2.0)), "HTTP/1.1 431 Request Header Fields Too Large");
   EXPECT_EQ(server_->counters().header_too_large.load(), 2u);
 }
