@@ -135,7 +135,11 @@ health:
     recover_px: 1.2          # below: cleared (hysteresis)
     ewma_alpha: 0.05
   scene:                     # corners of the whole scene matched without the epipolar constraint (a tilt or roll)
-    enabled: true
+    # Off: in 10 min of the default world it flagged once on the monkey board's
+    # repeated fingers (3.0 px, 4 checks) and, with so few verdicts there, never
+    # recovered. The gripper marker sees tilts in every scene; turn this on for
+    # rolls on a textured deck (docs/accuracy/knock.md).
+    enabled: false
     period_s: 0.15           # one check on a worker every period_s while tracking pipes (6-10 ms of CPU each)
     window_checks: 8         # checks with a verdict in the median (a textureless scene gives none)
     min_checks: 4
