@@ -1,14 +1,14 @@
-// config/vision.yaml: every section loader the service runs at start (the
-// service's own sections, the PLC handshake, Modbus TCP and RTU with the
-// access lists, the camera source, CAN). Any input either loads or is a
-// ConfigError naming the file and the key; nothing else may escape.
+// config/vision.yaml as the service reads it at start: parse_service_config,
+// which runs every section's loader (plc_contract with the handshake,
+// modbus_tcp and modbus_rtu with the access lists, can, camera, detect,
+// model, robot, filter, health, calibration, logging, web). The loaders run
+// in order and the first refusal ends the file, so each top-level section
+// of the input is then parsed again on its own: a mutation of web: is
+// reached even when an earlier section is refused. Any input either loads
+// or is a ConfigError naming the file and the key; nothing else may escape.
 #include "fuzz_common.hpp"
 #include "tdh/config/config_error.hpp"
 #include "tdh/config/yaml_reader.hpp"
-#include "tdh/drivers/camera/source_config.hpp"
-#include "tdh/drivers/can/can_config.hpp"
-#include "tdh/drivers/modbus/server.hpp"
-#include "tdh/plc/handshake.hpp"
 #include "tdh/service/service_config.hpp"
 
 #include <string>
@@ -17,10 +17,9 @@ using namespace tdh;
 
 namespace {
 
-template <typename F>
-void section(const config::YamlReader& root, const char* key, F&& load) {
+void parse(const config::YamlReader& root) {
   try {
-    if (auto s = root.optional_child(key)) load(*s);
+    (void)service::parse_service_config(root);
   } catch (const config::ConfigError&) {
   }
 }
@@ -35,16 +34,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   } catch (const config::ConfigError&) {
     return 0;
   }
-  try {
-    (void)service::parse_service_config(*root);
-  } catch (const config::ConfigError&) {
+  parse(*root);
+  for (const auto& kv : root->node()) {
+    // A key that is not a name was refused above (reject_unknown_keys).
+    if (!kv.first.IsScalar()) continue;
+    YAML::Node one;
+    one[kv.first.Scalar()] = kv.second;
+    parse(config::YamlReader(one, "vision.yaml"));
   }
-  section(*root, "plc_contract", [](const config::YamlReader& s) {
-    if (auto h = s.optional_child("handshake")) (void)plc::load_handshake_config(*h);
-  });
-  section(*root, "modbus_tcp", [](const config::YamlReader& s) { (void)drivers::modbus::load_tcp_server_config(s); });
-  section(*root, "modbus_rtu", [](const config::YamlReader& s) { (void)drivers::modbus::load_rtu_server_config(s); });
-  section(*root, "camera", [](const config::YamlReader& s) { (void)drivers::camera::parse_camera_config(s); });
-  section(*root, "can", [](const config::YamlReader& s) { (void)drivers::can::load_can_bus_config(s); });
   return 0;
 }

@@ -11,7 +11,7 @@
 # exit 1; copy it into fuzz/corpus/TARGET/ as a regression input and fix the
 # code. Per target it prints executions, executions per second, the coverage
 # at the end (libFuzzer's cov: edges and ft: features) and the total over
-# every run so far (build/fuzz/totals.txt). The runs are niced (10), one
+# every run so far (build/fuzz/totals.txt). The runs are niced (19), one
 # process each, so a shared machine's builds keep their share.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -50,7 +50,7 @@ for t in "${targets[@]}"; do
   log=build/fuzz/$t.log
   set +e
   # Scratch files of the loaders that read a path go to /dev/shm.
-  TMPDIR=/dev/shm/tdh-fuzz nice -n 10 "build/fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
+  TMPDIR=/dev/shm/tdh-fuzz nice -n 19 "build/fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
     -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 -artifact_prefix="build/fuzz/findings/$t-" \
     "$work" "fuzz/corpus/$t" >"$log" 2>&1
   rc=$?

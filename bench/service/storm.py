@@ -579,10 +579,20 @@ def main():
             if box_ms is not None:
                 k["box_ms"].append(box_ms)
             fol = following_at(t) if kind != "kill" else False
+            s = [ts for ts, _ in stops if t <= ts <= t + limit + 2.0]
+            # A heartbeat pause can only be seen once the heartbeat has been
+            # still for its timeout; until then the result stays valid by
+            # contract, and a robot that finishes its grab meanwhile (lift,
+            # rack: it holds the pipe and follows no result) has nothing to
+            # stop. So with no stop in the window, the PLC's stop is expected
+            # only when it still followed when the box reacted; otherwise the
+            # box's reaction is the judge.
+            if fol and not s and box_ms is not None and not following_at(t + box_ms / 1e3):
+                fol = False
+                k["follow_ended"] = k.get("follow_ended", 0) + 1
             stop_ms = None
             if fol:
                 k["following"] += 1
-                s = [ts for ts, _ in stops if t <= ts <= t + limit + 2.0]
                 if s:
                     stop_ms = (s[0] - t) * 1e3
                     k["plc_stop_ms"].append(stop_ms)
@@ -631,6 +641,11 @@ def main():
         nostop = "-" if kind in expect_stop else str(k["stops_during"])
         print(f"{kind:<10} {k['n']:>3} {k['following']:>6} {k['stops']:>5} {ps:>20} {bs:>27} {lim:>8} "
               f"{k['late']:>4} {k['missed']:>6} {nostop:>21}")
+    for kind in expect_stop:
+        n = by_kind.get(kind, {}).get("follow_ended", 0)
+        if n:
+            print(f"{kind}: {n} found the robot following but its follow ended (grab done on a result still valid) "
+                  f"before the box reacted; judged by the box's reaction")
     for kind in expect_stop:
         v = by_kind.get(kind, {}).get("valid_cleared_ms")
         if v:

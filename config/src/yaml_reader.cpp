@@ -35,7 +35,10 @@ bool YamlReader::has(const std::string& key) const {
   // A scalar or a list where a mapping belongs is an error, not an empty
   // mapping: `logging: debug` must not start on the defaults.
   if (!node_.IsMap()) fail("", "expected a mapping of keys");
-  return node_[key].IsDefined() && !node_[key].IsNull();
+  // One lookup: yaml-cpp finds a key by comparing it with every key of the
+  // mapping in turn.
+  const YAML::Node n = node_[key];
+  return n.IsDefined() && !n.IsNull();
 }
 
 YAML::Node YamlReader::at(const std::string& key) const {
@@ -112,23 +115,30 @@ bool YamlReader::get<bool>(const std::string& key, Range) const {
   }
 }
 
-template <>
-double YamlReader::get<double>(const std::string& key, Range range) const {
-  YAML::Node n = at(key);
+namespace {
+// A number where `r`'s key names it in messages (a key of the map, or an
+// element of a list, "key[2]").
+double to_double(const YamlReader& r, const YAML::Node& n, const std::string& key, Range range) {
   double v = 0.0;
   try {
     if (!n.IsScalar()) throw YAML::Exception(n.Mark(), "not a scalar");
     v = n.as<double>();
   } catch (const YAML::Exception&) {
-    fail(key, "expected a number, got '" + (n.IsScalar() ? n.Scalar() : std::string("a non-scalar")) + "'");
+    r.fail(key, "expected a number, got '" + (n.IsScalar() ? n.Scalar() : std::string("a non-scalar")) + "'");
   }
-  if (!std::isfinite(v)) fail(key, "expected a finite number");
+  if (!std::isfinite(v)) r.fail(key, "expected a finite number");
   if (v < range.min || v > range.max) {
     std::ostringstream os;
     os << "value " << v << " out of range [" << range.min << ", " << range.max << "]";
-    fail(key, os.str());
+    r.fail(key, os.str());
   }
   return v;
+}
+}  // namespace
+
+template <>
+double YamlReader::get<double>(const std::string& key, Range range) const {
+  return to_double(*this, at(key), key, range);
 }
 
 template <>
@@ -166,12 +176,13 @@ std::vector<double> YamlReader::get_doubles(const std::string& key, std::size_t 
   if (!n.IsSequence() || n.size() != expected_size) {
     fail(key, "expected a list of " + std::to_string(expected_size) + " numbers");
   }
+  // Each element is read where it is: wrapping it in a node of its own
+  // would merge the whole document's node memory into that node, element
+  // by element (yaml-cpp), which made a register map of a few hundred
+  // entries take milliseconds to load.
   std::vector<double> out;
-  YamlReader seq(n, file_, key_path(key));
   for (std::size_t i = 0; i < n.size(); ++i) {
-    YAML::Node wrapper;
-    wrapper["v"] = n[i];
-    out.push_back(YamlReader(wrapper, file_, key_path(key) + "[" + std::to_string(i) + "]").get<double>("v"));
+    out.push_back(to_double(*this, n[i], key + "[" + std::to_string(i) + "]", {}));
   }
   return out;
 }

@@ -83,5 +83,23 @@ TEST(YamlReader, SyntaxErrorNamesTheLine) {
   }
 }
 
+TEST(YamlReader, AListOfNumbersNamesTheElementThatIsWrong) {
+  auto r = YamlReader::load_string("rig:\n  origin_m: [0.5, -1, 2e-3]\n  axis: [1, x, 0]\n  up: [0, .inf, 1]\n  few: [1, 2]\n",
+                                   "world.yaml");
+  EXPECT_EQ(r.child("rig").get_doubles("origin_m", 3), (std::vector<double>{0.5, -1.0, 2e-3}));
+  const std::pair<const char*, const char*> cases[] = {
+      {"axis", "world.yaml: rig.axis[1]: expected a number, got 'x'"},
+      {"up", "world.yaml: rig.up[1]: expected a finite number"},
+      {"few", "world.yaml: rig.few: expected a list of 3 numbers"}};
+  for (const auto& [key, message] : cases) {
+    try {
+      r.child("rig").get_doubles(key, 3);
+      FAIL() << key;
+    } catch (const ConfigError& e) {
+      EXPECT_STREQ(e.what(), message);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace tdh::config

@@ -1,5 +1,7 @@
-# TDH Vision service configuration: one section per component.
-# Camera, model and filter sections are added by their components.
+# TDH Vision service configuration: one section per component, read in one
+# place (app/service/include/tdh/service/service_config.hpp). An unknown key
+# at any level, or a section given as a value or a list, stops the service at
+# start with the file and the key (exit 2).
 
 # The PLC contract: which register map is served and the handshake timings.
 plc_contract:
@@ -40,11 +42,45 @@ modbus_rtu:
 # Every key below is optional; the values shown are the defaults.
 
 # The stereo frame source (drivers/camera/include/tdh/drivers/camera/source_config.hpp):
-# shm (the simulator's shared-memory ring), replay (a recording) or video (V4L2/GStreamer/files).
+# shm (the simulator's shared-memory ring), replay (a recording), video (V4L2/GStreamer/files)
+# or gige (two GigE Vision cameras through Aravis: docs/operations.md section 2.2).
 camera:
   source: shm
-  reopen_interval_s: 0.5     # a lost source is reopened this often until it works
+  reopen_interval_s: 0.5     # a lost source is reopened this often until it works (the one reopen timer)
   shm: {name: /tdh_cameras, lost_after_s: 1.0}
+
+# The detectors. detect.pipe: what a pipe is on this rig and where it can be;
+# detect.leds: the in-situ calibration's LED tool.
+detect:
+  pipe:
+    diameter_m: 0.073          # the tubing handled (2 7/8 in)
+    width_tolerance: 0.15      # band width window around the model's prediction
+    diameter_tolerance: 0.12   # |3-D diameter / diameter_m - 1| accepted
+    max_width_ratio_gap: 0.05
+    lateral_m: 0.9             # where a pipe can be seen, torso frame {1}: |x1|,
+    forward_m: [1.2, 2.3]      #   forward z1
+    height_m: [-1.6, 1.4]      #   and height z0
+    workspace_x0_m: [-0.55, 0.55]  # where a pipe is presented, base frame {0}: the grab point's box
+    workspace_y0_m: [1.4, 2.1]
+    max_tilt_deg: 20.0535      # axis from the vertical (0.35 rad)
+    min_3d_points: 60
+    min_confidence: 0.7        # below: no grab point
+    ambiguity_m: 0.05          # two pipes further apart than this: ambiguous, refused
+    row_step: 2                # band scan: every row_step-th row
+    min_contrast_dn: 12        # background minus band level: the floor, about six times the noise
+    threshold_share: 0.7       # local threshold between the deck (0) and the band (1) levels
+    max_gap_px: 4              # brighter pixels (a highlight, a rain streak) inside one band
+    min_internal_step_dn: 10   # a dark run is split at a step this large (pipe in front of clutter)
+  leds:
+    threshold_dn: 200          # a pixel above this belongs to an LED
+    min_area_px: 3
+    max_area_px: 600
+    max_aspect: 2.5
+    min_fill: 0.35
+    max_candidates: 64
+    max_dy_px: 6.0             # epipolar band |y_l - y_r| of a left/right pair
+    min_disparity_px: 40.0
+    max_disparity_px: 400.0
 
 # The active stereo model. Absent: the box is not calibrated, publishes no
 # results, and can be calibrated in situ (CALIB_START ... CALIB_ACCEPT).
@@ -88,15 +124,41 @@ filter:
 # Online health.
 health:
   camera_timeout_s: 0.08     # no frame pair for this long: camera_*_ok and results_valid drop (< 100 ms)
-  camera_reopen_s: 0.5       # between attempts to build the source when it cannot be created
   encoder_max_age_s: 0.25    # newest encoder sample older than this: no results (fault encoder_stale)
   watchdog_period_s: 0.0     # systemd watchdog ping period; 0: half of the unit's WatchdogSec
+  processing_budget_s: 0.1   # a frame processed slower than this: PROCESSING_OVERRUN, its result not valid
+  on_degraded: warn          # model_degraded: warn (results stay valid) or stop (results_valid cleared)
   epipolar:                  # |y_l - y_r| of matched detections (thesis 4.2.2)
     window_frames: 150
     min_frames: 30
     degrade_px: 2.0          # windowed median above: model_degraded
     recover_px: 1.2          # below: cleared (hysteresis)
     ewma_alpha: 0.05
+  scene:                     # corners of the whole scene matched without the epipolar constraint (a tilt or roll)
+    # Off: in 10 min of the default world it flagged once on the monkey board's
+    # repeated fingers (3.0 px, 4 checks) and, with so few verdicts there, never
+    # recovered. The gripper marker sees tilts in every scene; turn this on for
+    # rolls on a textured deck (docs/accuracy/knock.md).
+    enabled: false
+    period_s: 0.15           # one check on a worker every period_s while tracking pipes (6-10 ms of CPU each)
+    window_checks: 8         # checks with a verdict in the median (a textureless scene gives none)
+    min_checks: 4
+    degrade_px: 2.0          # median |distance to the epipolar line| above: model_degraded
+    recover_px: 1.2
+  diameter:                  # the pipe's 3-D diameter / detect.pipe.diameter_m: a panned camera changes the depth
+    window_frames: 20        # found pipes in the median (0.7 s at 30 Hz)
+    min_frames: 10
+    degrade: 0.04            # median off by more than 4 %: model_degraded (fault MODEL_DEGRADED)
+    recover: 0.025
+  marker:                    # the gripper's LED found against forward kinematics (thesis 2.2.1, 6.2.1)
+    enabled: true
+    offset_m: [0.0, 0.12, 0.10]   # from the gripper point: along the arm, sideways to its left, up
+    search_radius_px: 40     # around each predicted pixel (holds a camera turned by 2.5 deg)
+    min_contrast_dn: 40      # the LED's peak over its surroundings (the window's median)
+    window_frames: 10        # frames with the marker found in both images
+    min_frames: 6
+    degrade_px: 3.0          # one camera's median offset above: model_degraded, naming the camera
+    recover_px: 2.0
 
 # In-situ calibration over the registers (thesis 3.6.2).
 calibration:
@@ -115,3 +177,32 @@ calibration:
 logging:
   level: info                # trace, debug, info, warn, error
   repeat_interval_s: 10.0    # a repeated condition is logged at most this often
+
+# The operator's web page (live images with overlays, top view, registers,
+# calibration, health trends, event log), its JSON API and /metrics for
+# Prometheus. Read-only: commands stay with the PLC. Off the PLC's port.
+web:
+  enabled: true
+  bind: 0.0.0.0
+  port: 8080
+  token: ""                  # when set, the images need ?token=... or "Authorization: Bearer ..."
+  max_clients: 8             # connections at once; more are refused with 503
+  max_header_bytes: 8192     # request line + headers; larger: 431
+  header_timeout_s: 5.0      # a request head must arrive within this; else 408
+  write_timeout_s: 2.0       # a browser that stops reading is dropped after this
+  keep_alive_s: 5.0
+  frame_rate_hz: 10          # frames handed to the page at most this often (only while one watches)
+  jpeg_quality: 80
+  pipe_diameter_m: 0.073     # draws the band edges on both sides of the fitted axis
+  trend_period_s: 5.0        # one health trend point per period, an hour kept
+  # Frame pairs worth a look later, as PNG pairs with the result, the joints
+  # and the model (tdh-vision locate reproduces them), in a ring on disk:
+  # failed or low-confidence detections, calibration frames with LEDs
+  # rejected, the frames around every fault. Listed on the page.
+  image_log:
+    enabled: true
+    dir: /var/lib/tdh-vision/images
+    quota_mb: 500            # the oldest entries are deleted beyond this
+    low_confidence: 0.8      # a found pipe below this confidence is kept
+    min_interval_s: 2.0      # per reason: a condition that lasts is kept this often at most
+    fault_frames_after: 2    # frames kept after a fault begins (and the one before it, and the one at it)
