@@ -67,12 +67,17 @@ if ((tsan)); then
   # (TcpServer, TcpAccess, HttpServer, RegisterImage, BlockMirror), the image
   # log's writer, the CAN link and bridge (vm_socketcan: the
   # instrumented test binary in the VM, where a report fails it with TSan's
-  # exit status 66), the model store's install worker, and the service loop
-  # end to end (the integration tests start the instrumented tdh-vision and
-  # tdh-simplc). Every instrumented process writes its reports to
-  # build/tsan/reports/, so a report in a child process whose exit status a
-  # test does not look at still fails the run.
-  tsan_tests='TcpServerTest|TcpAccessTest|HttpServer|RegisterImage|BlockMirror|CanLink|vm_socketcan|ModelStore|ImageLog|service_|kill_during|fault_stop|closed_loop|modbus_tcp|modbus_rtu|fieldbus_loop|linktest'
+  # exit status 66), the model store's install worker, every test of
+  # tests/service (the cycle, the calibration solver, the notifier, the
+  # state log, the config), and the service loop end to end: its
+  # integration tests start the instrumented tdh-vision and tdh-simplc, the
+  # web ones read the web feed while the loop runs. Every instrumented
+  # process writes its reports to build/tsan/reports/, so a report in a
+  # child process whose exit status a test does not look at still fails
+  # the run.
+  tsan_tests='TcpServerTest|TcpAccessTest|HttpServer|RegisterImage|BlockMirror|CanLink|vm_socketcan|ModelStore|ImageLog'
+  tsan_tests+='|StereoCalibrationSolver|Cycle\.|Notifier|ServiceConfig|StateLog'
+  tsan_tests+='|service_|web_|kill_during|fault_stop|closed_loop|knock_test|regs_check|modbus_tcp|modbus_rtu|fieldbus_loop|linktest'
   reports=$PWD/build/tsan/reports
   rm -rf "$reports"
   mkdir -p "$reports"
