@@ -51,7 +51,7 @@ if ((!tsan)); then
   tsan_configure
   cmake --build build/tsan -j "$jobs" --target tdh_plc_interface_tests tdh_drivers_modbus_tests
   for t in build/tsan/tests/plc_interface/tdh_plc_interface_tests build/tsan/tests/drivers/modbus/tdh_drivers_modbus_tests; do
-    TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4" "$t" --gtest_brief=1
+    TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4 suppressions=$PWD/scripts/tsan.supp" "$t" --gtest_brief=1
   done
 fi
 if ((asan)); then
@@ -81,7 +81,8 @@ if ((tsan)); then
   reports=$PWD/build/tsan/reports
   rm -rf "$reports"
   mkdir -p "$reports"
-  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4 log_path=$reports/tsan"
+  # scripts/tsan.supp: third-party reports only, each with its reason.
+  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4 suppressions=$PWD/scripts/tsan.supp log_path=$reports/tsan"
   tsan_status=0
   ctest --test-dir build/tsan -R "$tsan_tests" --output-on-failure -j "$jobs" --timeout 900 || tsan_status=1
   # The fault storm for three minutes on the instrumented programs: garbage
