@@ -150,6 +150,11 @@ health:
     min_frames: 10
     degrade: 0.04            # median off by more than 4 %: model_degraded (fault MODEL_DEGRADED)
     recover: 0.025
+  taper:                     # the pipe's measured diameter along it, per metre: a camera rolled in its mount
+    window_frames: 20        # found pipes in the median (a roll of a deg tapers it by about a / baseline)
+    min_frames: 10
+    degrade_per_m: 0.010     # median above 1 % per metre: model_degraded (a 0.4 deg roll at 0.53 m)
+    recover_per_m: 0.006
   marker:                    # the gripper's LED found against forward kinematics (thesis 2.2.1, 6.2.1)
     enabled: true
     offset_m: [0.0, 0.12, 0.10]   # from the gripper point: along the arm, sideways to its left, up

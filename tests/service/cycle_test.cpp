@@ -479,6 +479,66 @@ TEST(Cycle, ThePipesDiameterDriftingDegradesTheModel) {
   EXPECT_NEAR(b.cycle.diameter().median, 0.955, 1e-9);
 }
 
+// A camera rolled in its mount tilts the fitted depth along the pipe, so its
+// measured diameter tapers (about roll / baseline: 2.4 % per metre for 1 deg
+// at 0.53 m on the renders). health.taper: window 20, degrade 1 % per metre:
+// the even window's median passes it with 10 tapered pipes (0.33 s at 30 Hz).
+TEST(Cycle, AnUntaperedPipeIsHealthyAndATaperedOneDegradesTheModel) {
+  Bench b(true, "health: {on_degraded: stop}\n");
+  for (int i = 0; i < 60; ++i) {
+    FrameInput f = b.pipe();
+    f.pipe->taper_per_m = i % 2 ? 0.004 : -0.004;  // noise, no bias
+    b.step(1.0 / 30.0, f);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  EXPECT_EQ(b.cycle.taper().samples, 20u);
+  // A pipe seen too short for a taper (NaN) is no vote.
+  for (int i = 0; i < 30; ++i) b.step(1.0 / 30.0, b.pipe());
+  EXPECT_EQ(b.cycle.taper().samples, 20u);
+  int frames = 0;
+  std::string journal;
+  while (!b.bit(n::bit_model_degraded) && frames < 100) {
+    FrameInput f = b.pipe();
+    f.pipe->taper_per_m = -0.024;
+    b.step(1.0 / 30.0, f);
+    for (const LogEvent& e : b.out.log)
+      if (e.text.find("model degraded") != std::string::npos) journal = e.text;
+    ++frames;
+  }
+  EXPECT_EQ(frames, 10);
+  EXPECT_EQ(b.fault(), FaultCode::model_degraded);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_NE(journal.find("changes by -1.40 % per metre along it (median of 20 pipes): a camera rolled"),
+            std::string::npos)
+      << journal;
+  for (int i = 0; i < 20; ++i) {
+    FrameInput f = b.pipe();
+    f.pipe->taper_per_m = 0.001;
+    b.step(1.0 / 30.0, f);
+  }
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+  EXPECT_EQ(b.fault(), FaultCode::none);
+}
+
+TEST(Cycle, TheTaperSectionRejectsUnknownKeysAndAnInvertedHysteresis) {
+  auto error = [](const std::string& yaml) {
+    try {
+      test_config(yaml);
+    } catch (const config::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(error("health: {taper: {degrade: 0.01}}\n").find("health.taper.degrade"), std::string::npos);
+  EXPECT_NE(error("health: {taper: {degrade_per_m: 0.01, recover_per_m: 0.02}}\n").find("health.taper.recover_per_m"),
+            std::string::npos);
+  EXPECT_NE(error("health: {taper: {window_frames: 5, min_frames: 10}}\n").find("health.taper.min_frames"),
+            std::string::npos);
+  const ServiceConfig c = test_config("health: {taper: {degrade_per_m: 0.02, recover_per_m: 0.01}}\n");
+  EXPECT_EQ(c.health.taper.degrade, 0.02);
+  EXPECT_EQ(c.health.taper.window, 20u);
+}
+
 // The scene check's verdicts (a tilted camera moves the scene's corners off
 // their epipolar lines): 4 verdicts above 2 px in a window of 8 flag the
 // model; checks without a verdict (a textureless scene) are no votes.

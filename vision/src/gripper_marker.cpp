@@ -9,6 +9,7 @@
 #include <array>
 #include <tuple>
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 namespace tdh::vision {
@@ -21,6 +22,7 @@ const char* to_string(MarkerStatus s) {
     case MarkerStatus::behind_pipe: return "behind the pipe";
     case MarkerStatus::not_visible: return "not visible near its prediction";
     case MarkerStatus::ambiguous: return "ambiguous (several bright blobs near its prediction)";
+    case MarkerStatus::unlike: return "not the same LED in both images";
   }
   return "unknown";
 }
@@ -68,6 +70,26 @@ bool hides(const Vec3& c, const Vec3& m, const Vec3& a, const Vec3& d, double ra
   const double t = (dw + s * ud) / dd;
   const double dist = (c + s * u - (a + t * d)).norm();
   return dist < radius_m && s < 1.0 - 1e-6;
+}
+
+// The median of a ring 2 to 4 px outside a blob's bounding box (clipped to the image).
+int ring_median(const cv::Mat& img, int bx0, int by0, int bx1, int by1) {
+  std::array<int, 256> hist{};
+  int n = 0;
+  for (int y = std::max(0, by0 - 4); y <= std::min(img.rows - 1, by1 + 4); ++y) {
+    const std::uint8_t* row = img.ptr<std::uint8_t>(y);
+    for (int x = std::max(0, bx0 - 4); x <= std::min(img.cols - 1, bx1 + 4); ++x) {
+      if (x >= bx0 - 1 && x <= bx1 + 1 && y >= by0 - 1 && y <= by1 + 1) continue;
+      ++hist[row[x]];
+      ++n;
+    }
+  }
+  int v = 0;
+  for (int acc = 0; v < 255; ++v) {
+    acc += hist[static_cast<std::size_t>(v)];
+    if (2 * acc > n) break;
+  }
+  return v;
 }
 
 bool inside(const ImageSize& im, const Vec2& p, int margin) {
@@ -160,7 +182,7 @@ void find_marker(const cv::Mat& img, const MarkerFinderConfig& cfg, MarkerSide& 
   // Connected components (8-connected) above the half-contrast level.
   std::vector<std::uint8_t> seen(static_cast<std::size_t>(w) * h, 0);
   std::vector<int> stack;
-  int found = 0;
+  int found = 0, found_contrast = 0;
   for (int y = y0; y <= y1; ++y) {
     for (int x = x0; x <= x1; ++x) {
       const std::size_t i0 = static_cast<std::size_t>(y - y0) * w + (x - x0);
@@ -200,7 +222,17 @@ void find_marker(const cv::Mat& img, const MarkerFinderConfig& cfg, MarkerSide& 
       if (touches || area < cfg.min_area_px || area > cfg.max_area_px || aspect > cfg.max_aspect ||
           cpeak - median < cfg.min_contrast_dn)
         continue;
-      if (++found == 1) s.found_px = Vec2(sx / sw, sy / sw);
+      // ... over its own surroundings too, not only over the window's: a
+      // window mostly dark (racked stands) puts the half-contrast level near
+      // the sky's grey, and the sky's noise then breaks into small "blobs"
+      // that are no brighter than the sky around them.
+      if (cpeak - ring_median(img, bx0, by0, bx1, by1) < cfg.min_contrast_dn) continue;
+      if (++found == 1) {
+        s.found_px = Vec2(sx / sw, sy / sw);
+        found_contrast = cpeak - median;
+        s.peak_dn = cpeak;
+        s.area_px = area;
+      }
     }
   }
   if (found == 0) {
@@ -211,6 +243,7 @@ void find_marker(const cv::Mat& img, const MarkerFinderConfig& cfg, MarkerSide& 
     s.status = MarkerStatus::ambiguous;
     return;
   }
+  s.contrast_dn = found_contrast;
   s.offset_px = s.found_px - s.predicted_px;
   s.status = MarkerStatus::ok;
 }
@@ -229,6 +262,17 @@ MarkerCheck check_marker(const cv::Mat& left, const cv::Mat& right, const Stereo
     }
   }
   if (!c.why.empty()) return c;
+  const auto ratio = [](double a, double b) { return std::max(a, b) / std::max(1.0, std::min(a, b)); };
+  const double peak_ratio = ratio(c.left.peak_dn, c.right.peak_dn);
+  const double area_ratio = ratio(c.left.area_px, c.right.area_px);
+  if (peak_ratio > cfg.max_pair_peak_ratio || area_ratio > cfg.max_pair_area_ratio) {
+    c.status = MarkerStatus::unlike;
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%s: peak %d / %d DN, area %d / %d px (left / right)", to_string(c.status),
+                  c.left.peak_dn, c.right.peak_dn, c.left.area_px, c.right.area_px);
+    c.why = buf;
+    return c;
+  }
   const Eigen::Matrix3d F = fundamental_matrix(model);
   const Vec2 l = undistort_observed(model, CameraSide::left, c.left.found_px);
   const Vec2 r = undistort_observed(model, CameraSide::right, c.right.found_px);

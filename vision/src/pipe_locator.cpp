@@ -123,11 +123,45 @@ PipeResult refuse(PipeStatus s, std::string reason) {
   return r;
 }
 
+// The taper of a pipe (see PipeResult::taper_per_m) from each image's width
+// ratios and their places on the axis: the Theil-Sen slope (the median of the
+// slopes of every pair of samples 5 cm or more apart) of the ratios, each
+// image's over its own median, so that a bias between the two images' widths
+// is no taper. Robust to a tool joint or a glint on part of the band.
+double taper(const std::vector<double> (&ratios)[2], const std::vector<double> (&along)[2]) {
+  std::vector<std::pair<double, double>> pts;  // (place, normalised ratio)
+  double lo = INFINITY, hi = -INFINITY;
+  for (int side = 0; side < 2; ++side) {
+    std::vector<double> r = ratios[side];
+    if (r.size() < 5) return NAN;
+    std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
+    const double med = r[r.size() / 2];
+    if (!(med > 0.0)) return NAN;
+    for (std::size_t i = 0; i < ratios[side].size(); ++i) {
+      pts.emplace_back(along[side][i], ratios[side][i] / med);
+      lo = std::min(lo, along[side][i]);
+      hi = std::max(hi, along[side][i]);
+    }
+  }
+  if (hi - lo < 0.3) return NAN;
+  std::vector<double> slopes;
+  slopes.reserve(pts.size() * pts.size() / 2);
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    for (std::size_t j = i + 1; j < pts.size(); ++j) {
+      const double ds = pts[j].first - pts[i].first;
+      if (std::abs(ds) >= 0.05) slopes.push_back((pts[j].second - pts[i].second) / ds);
+    }
+  if (slopes.size() < 20) return NAN;
+  std::nth_element(slopes.begin(), slopes.begin() + static_cast<long>(slopes.size() / 2), slopes.end());
+  return slopes[slopes.size() / 2];
+}
+
 }  // namespace
 
 struct PipeLocator::Candidate {
   LineFit axis1;
   double diameter_m = 0.0;
+  double taper_per_m = NAN;
   Vec3 grab_point_m = Vec3::Zero();
   Vec3 axis_point0 = Vec3::Zero();
   Vec3 axis_dir0 = Vec3::UnitZ();
@@ -545,16 +579,22 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   // ratio. A left line paired with the wrong right line triangulates at a
   // wrong depth, which at least one of the two images then contradicts.
   std::vector<double> ratios[2];
+  std::vector<double> along[2];  // each sample's place on the axis (m, upwards), for the taper
   const std::size_t stride = std::max<std::size_t>(1, inl.size() / 80);  // about 80 width samples are plenty for a median
   for (std::size_t i = 0; i < inl.size(); i += stride) {
     const int src = inl_left[i];
     const int side = src >= 0 ? 0 : 1;
-    const Vec3 foot = out.axis1.point + axis * axis.dot(inl[i] - out.axis1.point);
+    const double s = axis.dot(inl[i] - out.axis1.point);
+    const Vec3 foot = out.axis1.point + axis * s;
     const double expected = expected_row_width(foot, axis, side == 0 ? ll.b : lr.b, side);
     const double measured = side == 0 ? scan_l.points[static_cast<std::size_t>(src)].width_px
                                       : scan_r.points[static_cast<std::size_t>(-1 - src)].width_px;
-    if (expected > 0.0) ratios[side].push_back(measured / expected);
+    if (expected > 0.0) {
+      ratios[side].push_back(measured / expected);
+      along[side].push_back(s);
+    }
   }
+  if (!coarse) out.taper_per_m = taper(ratios, along);
   double ratio_sum = 0.0;
   double side_ratio[2] = {0.0, 0.0};
   bool size_ok = true;
@@ -844,6 +884,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   result.points = c.inliers;
   result.rms_residual_m = c.axis1.rms_residual_m;
   result.diameter_m = c.diameter_m;
+  result.taper_per_m = c.taper_per_m;
   if (c.plane != PlaneIntersectionStatus::ok) {
     result.status = PipeStatus::parallel_to_plane;
     result.reason = to_string(PipeStatus::parallel_to_plane);

@@ -128,9 +128,21 @@ void parse_filter(const config::YamlReader& r, FilterConfig& f) {
   }
 }
 
+// A drift monitor's section: its window, and the degrade and recover levels
+// under their own names (recover <= degrade, for the hysteresis).
+void parse_drift(const config::YamlReader& e, vision::DriftMonitorConfig& m, const char* degrade_key,
+                 const char* recover_key, double degrade_min, double level_max) {
+  m.window = e.get_or<unsigned long>("window_frames", m.window, {1, 100000});
+  m.min_samples = e.get_or<unsigned long>("min_frames", m.min_samples, {1, 100000});
+  m.degrade = e.get_or(degrade_key, m.degrade, {degrade_min, level_max});
+  m.recover = e.get_or(recover_key, m.recover, {0.0, level_max});
+  if (m.min_samples > m.window) e.fail("min_frames", "must not exceed window_frames");
+  if (m.recover > m.degrade) e.fail(recover_key, std::string("must not exceed ") + degrade_key + " (hysteresis)");
+}
+
 void parse_health(const config::YamlReader& r, HealthConfig& h) {
   r.reject_unknown_keys({"camera_timeout_s", "encoder_max_age_s", "watchdog_period_s", "on_degraded",
-                         "processing_budget_s", "epipolar", "diameter", "scene", "marker"});
+                         "processing_budget_s", "epipolar", "diameter", "taper", "scene", "marker"});
   if (r.has("on_degraded"))
     h.on_degraded = r.get_enum("on_degraded", {"warn", "stop"}) == "stop" ? DegradedPolicy::stop : DegradedPolicy::warn;
   h.processing_budget_s = r.get_or("processing_budget_s", h.processing_budget_s, {0.0001, 10.0});
@@ -165,13 +177,11 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
   }
   if (auto e = r.optional_section("diameter")) {
     e->reject_unknown_keys({"window_frames", "min_frames", "degrade", "recover"});
-    auto& m = h.diameter;
-    m.window = e->get_or<unsigned long>("window_frames", m.window, {1, 100000});
-    m.min_samples = e->get_or<unsigned long>("min_frames", m.min_samples, {1, 100000});
-    m.degrade = e->get_or("degrade", m.degrade, {0.001, 0.5});
-    m.recover = e->get_or("recover", m.recover, {0.0, 0.5});
-    if (m.min_samples > m.window) e->fail("min_frames", "must not exceed window_frames");
-    if (m.recover > m.degrade) e->fail("recover", "must not exceed degrade (hysteresis)");
+    parse_drift(*e, h.diameter, "degrade", "recover", 0.001, 0.5);
+  }
+  if (auto e = r.optional_section("taper")) {
+    e->reject_unknown_keys({"window_frames", "min_frames", "degrade_per_m", "recover_per_m"});
+    parse_drift(*e, h.taper, "degrade_per_m", "recover_per_m", 0.0005, 0.5);
   }
   if (auto e = r.optional_section("marker")) {
     e->reject_unknown_keys({"enabled", "offset_m", "search_radius_px", "min_contrast_dn", "window_frames", "min_frames",
@@ -186,13 +196,7 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
     }
     k.finder.search_radius_px = e->get_or("search_radius_px", k.finder.search_radius_px, {2.0, 200.0});
     k.finder.min_contrast_dn = e->get_or<int>("min_contrast_dn", k.finder.min_contrast_dn, {5, 250});
-    auto& m = k.drift;
-    m.window = e->get_or<unsigned long>("window_frames", m.window, {1, 100000});
-    m.min_samples = e->get_or<unsigned long>("min_frames", m.min_samples, {1, 100000});
-    m.degrade = e->get_or("degrade_px", m.degrade, {0.1, 1000.0});
-    m.recover = e->get_or("recover_px", m.recover, {0.0, 1000.0});
-    if (m.min_samples > m.window) e->fail("min_frames", "must not exceed window_frames");
-    if (m.recover > m.degrade) e->fail("recover_px", "must not exceed degrade_px (hysteresis)");
+    parse_drift(*e, k.drift, "degrade_px", "recover_px", 0.1, 1000.0);
   }
 }
 

@@ -93,7 +93,10 @@ def run_knock(port, knock=None, scenario=None, duration_s=12.0, policy="warn", w
     true_model(work, scenario)
     shm = f"/tdh_knock_{port}_{os.getpid()}"
     cfg = write_config(work, port, camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}},
-                       health={"on_degraded": policy}, logging={"level": os.environ.get("KNOCK_LOG", "info"), "repeat_interval_s": 0.2})
+                       health={"on_degraded": policy}, logging={"level": os.environ.get("KNOCK_LOG", "info"), "repeat_interval_s": 0.2},
+                       # KNOCK_IMAGE_LOG=1 keeps the frames around each fault in WORK/images (to see a false flag).
+                       web={"image_log": {"enabled": os.environ.get("KNOCK_IMAGE_LOG") == "1",
+                                          "dir": os.path.join(work, "images")}})
     vision_log = os.path.join(work, "vision.log")
     plc_log = os.path.join(work, "tripout.log")
     truth = os.path.join(work, "truth.csv")
@@ -130,11 +133,13 @@ def run_knock(port, knock=None, scenario=None, duration_s=12.0, policy="warn", w
     }
 
 
-def table(port, out=None, sizes=(0.3, 0.5, 1.0, 2.0)):
+def table(port, out=None, sizes=(0.3, 0.5, 1.0, 2.0), axes=("tilt", "pan", "roll")):
     lines = ["| camera | axis | knock (deg) | set-point error before (mm) | after (mm) | flagged after (s) |",
              "|---|---|---|---|---|---|"]
     for side in ("left", "right"):
         for axis, name in enumerate(("tilt", "pan", "roll")):
+            if name not in axes:
+                continue
             for size in sizes:
                 a = [0.0, 0.0, 0.0]
                 a[axis] = size
@@ -155,6 +160,7 @@ def main():
     ap.add_argument("--port", type=int, default=15480)
     ap.add_argument("--table", action="store_true")
     ap.add_argument("--out")
+    ap.add_argument("--axes", default="tilt,pan,roll", help="with --table: which turns, e.g. roll")
     ap.add_argument("--knock")
     ap.add_argument("--scenario")
     ap.add_argument("--duration", type=float, default=12.0)
@@ -163,7 +169,7 @@ def main():
     if not TDH_SIMPLC or not TDH_CALIB:
         fail("TDH_SIMPLC and TDH_CALIB must name the built tdh-simplc and tdh-calib")
     if a.table:
-        table(a.port, a.out)
+        table(a.port, a.out, axes=tuple(a.axes.split(",")))
     else:
         print(run_knock(a.port, a.knock, a.scenario, a.duration, a.policy))
 

@@ -1,1 +1,1 @@
-tdh_gtest_dir(sim_render DEPS tdh_sim_render tdh_vision tdh_sim_world)
+tdh_gtest_dir(sim_render DEPS tdh_sim_render tdh_vision tdh_sim_world tdh_calib_io)

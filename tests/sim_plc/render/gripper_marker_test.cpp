@@ -4,6 +4,8 @@
 // f * angle, roll as far as the marker is from the principal point).
 #include "render_fixtures.hpp"
 
+#include "tdh/config/model_file.hpp"
+
 #include "tdh/vision/detect_leds.hpp"
 #include "tdh/vision/frames.hpp"
 #include "tdh/vision/gripper_marker.hpp"
@@ -11,8 +13,11 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include <cmath>
 #include <cstdio>
+#include <string>
 
 namespace tdh::sim {
 namespace {
@@ -178,6 +183,56 @@ TEST(GripperMarker, RefusesWithAReasonWhenOutsideTheImageHiddenOrAmbiguous) {
     const vision::MarkerCheck c = vision::check_marker(img.left, img.right, m, w.robot.geometry, kTrack, w.marker.offset, {});
     EXPECT_EQ(c.status, vision::MarkerStatus::ambiguous) << c.why;
   }
+}
+
+// A frame of the default world's trip-out kept by the image log: in the
+// right image the marker is all but hidden behind a racked stand (a sliver
+// one pixel wide shows at its edge), and the search window is mostly the
+// stands' dark, so its half-contrast level fell at the sky's grey; a patch of
+// the sky's noise 31 px below the prediction was taken for the LED, for 2.6 s,
+// and flagged the right camera as knocked. A blob must stand out from its own
+// surroundings, and be like the LED of the other image.
+TEST(GripperMarker, NeitherTheSkyBetweenStandsNorAGlintUnlikeTheOtherLedIsTheMarker) {
+  const std::string dir = std::string(TDH_SOURCE_DIR) + "/tests/sim_plc/render/data/marker_glint/";
+  const vision::StereoModel m = config::load_model(dir + "model.yaml");
+  const cv::Mat left = cv::imread(dir + "left.png", cv::IMREAD_GRAYSCALE);
+  cv::Mat right = cv::imread(dir + "right.png", cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(left.empty());
+  ASSERT_FALSE(right.empty());
+  const World w = default_world();
+  const Joints q{0.160678, 0.6474009076699642, -1.57083};  // result.json's joints
+  const vision::MarkerCheck c = vision::check_marker(left, right, m, w.robot.geometry, q, w.marker.offset, {});
+  EXPECT_LT(c.left.offset_px.norm(), 1.0);  // the LED itself, where predicted
+  EXPECT_EQ(c.left.peak_dn, 255);
+  EXPECT_EQ(c.status, vision::MarkerStatus::not_visible) << c.why;
+  EXPECT_NE(c.why.find("right image"), std::string::npos) << c.why;
+
+  // A glint on the dark stand inside the right window, as bright over the
+  // stand as an LED but dimmer than the left image's LED: not the marker.
+  const int gx = static_cast<int>(c.right.predicted_px.x()) - 12, gy = static_cast<int>(c.right.predicted_px.y()) + 20;
+  ASSERT_LT(right.at<std::uint8_t>(gy, gx), 40);  // on the stand
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) right.at<std::uint8_t>(gy + dy, gx + dx) = 150;
+  const vision::MarkerCheck g = vision::check_marker(left, right, m, w.robot.geometry, q, w.marker.offset, {});
+  EXPECT_EQ(g.right.peak_dn, 150);
+  EXPECT_EQ(g.status, vision::MarkerStatus::unlike) << g.why;
+  EXPECT_NE(g.why.find("peak 255 / 150 DN"), std::string::npos) << g.why;
+
+  // The same LED in both images passes: the rendered marker's peak and area
+  // differ little between the cameras, wherever the gripper is.
+  vision::MarkerFinderConfig strict;
+  const StereoRenderer r(w, {}, 9);
+  int n = 0;
+  for (double t1 : {-0.3, 0.2})
+    for (double d2 : {0.55, 1.0})
+      for (double t3 : {-1.9, -1.3}) {
+        const Joints qq{t1, d2, t3};
+        const StereoPair img = r.render(tracking_state(w, qq), static_cast<std::uint64_t>(n++));
+        const vision::MarkerCheck ok = vision::check_marker(img.left, img.right, true_model(w), w.robot.geometry, qq,
+                                                            w.marker.offset, strict);
+        EXPECT_TRUE(ok.ok()) << ok.why;
+        EXPECT_LT(std::max(ok.left.peak_dn, ok.right.peak_dn) / double(std::min(ok.left.peak_dn, ok.right.peak_dn)), 1.25);
+      }
 }
 
 TEST(GripperMarker, NotDrawnWhileTheCalibrationToolIsLit) {

@@ -88,6 +88,7 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
       filter_(cfg.filter.grab),
       epipolar_(cfg.health.epipolar),
       diameter_(cfg.health.diameter, 1.0),
+      taper_(cfg.health.taper, 0.0),
       scene_(cfg.health.scene.monitor),
       marker_left_(cfg.health.marker.drift, 0.0),
       marker_right_(cfg.health.marker.drift, 0.0),
@@ -117,6 +118,7 @@ void Cycle::activate(const vision::StereoModel& m, CycleOutput& out) {
   filter_.reset();
   epipolar_.reset();
   diameter_.reset();
+  taper_.reset();
   scene_.reset();
   marker_left_.reset();
   marker_right_.reset();
@@ -364,6 +366,21 @@ void Cycle::feed_diameter(double ratio, CycleOutput& out) {
     out.log.push_back(line(spdlog::level::info, "pipe diameter consistent again: off by " + pct));
 }
 
+// The pipe's taper: a camera rolled about its optical axis tilts the fitted
+// depth along the pipe, so the diameter measured at its two ends differs
+// (vision::PipeResult::taper_per_m). A roll barely moves the gripper marker
+// near the image centre, where the gripper tracks the pipe; this sees it.
+void Cycle::feed_taper(double per_m, CycleOutput& out) {
+  const auto ch = taper_.add(per_m);
+  const std::string pct = fmt::format("{:+.2f} % per metre", taper_.status().median * 100.0);
+  if (ch == vision::DriftChange::became_drifted)
+    out.log.push_back(line(spdlog::level::warn, "model degraded: the pipe's measured diameter changes by " + pct +
+                                                    " along it (median of " + std::to_string(taper_.status().samples) +
+                                                    " pipes): a camera rolled in its mount? recalibrate"));
+  else if (ch == vision::DriftChange::recovered)
+    out.log.push_back(line(spdlog::level::info, "pipe diameter even along the pipe again: " + pct));
+}
+
 // Each camera's offset of the gripper marker (found - predicted): a camera
 // turned in its mount moves its own image of the marker, by about f * angle
 // for a tilt or a pan (thesis 4.2.2), and forward kinematics says where the
@@ -450,6 +467,7 @@ void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
     const PipeObservation& pipe = *f.pipe;
     if (std::isfinite(pipe.epipolar_residual_px)) feed_epipolar(pipe.epipolar_residual_px, out);
     if (pipe.found && pipe.diameter_m > 0.0) feed_diameter(pipe.diameter_m / cfg_.detect.pipe.pipe_diameter_m, out);
+    if (pipe.found && std::isfinite(pipe.taper_per_m)) feed_taper(pipe.taper_per_m, out);
     if (!pipe.found) {
       out.log.push_back(repeat("pipe", "not found: " + pipe.why, spdlog::level::debug));
     } else if (model_ && q.ok()) {

@@ -32,6 +32,7 @@ class VisionPipeLocator : public PipeLocator {
     o.fit_rms_m = r.rms_residual_m;
     o.quality = r.confidence;
     o.diameter_m = r.diameter_m;
+    o.taper_per_m = r.taper_per_m;
     return o;
   }
 

@@ -53,6 +53,14 @@ struct MarkerFinderConfig {
   int max_area_px = 150;           // larger: a reflection or the sky, not the LED
   double max_aspect = 2.5;         // bounding box long side / short side
   int edge_margin_px = 3;          // a prediction nearer the border than this is outside the image
+  // The same LED in both images looks alike: its peak level and its area may
+  // differ between the cameras by these factors at most (the peak, not the
+  // contrast: the LED's own light is the same in both, its backdrop is not). A camera knocked in
+  // its mount moves the LED's image but does not change it; a blob that
+  // differs more is something else, taken while the LED is hidden in that
+  // image (a racked stand in front of it, a glint on a pipe).
+  double max_pair_peak_ratio = 1.6;
+  double max_pair_area_ratio = 3.0;
 };
 
 // The pipe of the same frame, to refuse a marker predicted behind it.
@@ -69,6 +77,7 @@ enum class MarkerStatus : std::uint8_t {
   behind_pipe,     // the pipe stands between a camera and the marker
   not_visible,     // nothing bright and compact near the prediction
   ambiguous,       // more than one bright compact blob near the prediction
+  unlike,          // a blob in each image, but not alike enough to be the same LED
 };
 const char* to_string(MarkerStatus s);
 
@@ -77,7 +86,9 @@ struct MarkerSide {
   Vec2 predicted_px = Vec2::Zero();  // observed (distorted) pixels
   Vec2 found_px = Vec2::Zero();
   Vec2 offset_px = Vec2::Zero();     // found - predicted
-  int contrast_dn = 0;               // peak over the surroundings
+  int contrast_dn = 0;               // peak over the surroundings (of the blob found, when one is)
+  int peak_dn = 0;                   // of the blob found
+  int area_px = 0;                   // of the blob found, above its half-contrast level
 };
 
 struct MarkerCheck {

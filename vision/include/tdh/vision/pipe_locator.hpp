@@ -94,6 +94,15 @@ struct PipeResult {
   long points = 0;                  // 3-D points on the fitted axis
   double rms_residual_m = 0.0;
   double diameter_m = 0.0;          // from the band widths and the fitted depth
+  // How the measured diameter changes along the axis, as a fraction of it
+  // per metre upwards (robust slope of the band widths over the widths a pipe
+  // of the nominal diameter has at the fitted depth). A pipe is a cylinder:
+  // 0 while the model holds. A camera rolled about its optical axis by a
+  // turns the disparity by a * (row offset), so the fitted depth tilts along
+  // the pipe and the taper is about a / baseline (3.3 % per metre per degree
+  // at 0.53 m): the cue for a roll, which barely moves a point near the image
+  // centre (thesis 4.2.2). NaN when the pipe is seen over less than 0.3 m.
+  double taper_per_m = NAN;
   int band_points_left = 0;
   int band_points_right = 0;
   // Image quality, set whatever the status once both images were scanned:

@@ -204,6 +204,7 @@ class Cycle {
   vision::CalibrationState calibration_state() const { return session_->state(); }
   const vision::EpipolarStatus& epipolar() const { return epipolar_.status(); }
   const vision::DriftStatus& diameter() const { return diameter_.status(); }
+  const vision::DriftStatus& taper() const { return taper_.status(); }
   const vision::EpipolarStatus& scene() const { return scene_.status(); }
   // The gripper marker's offset (found - predicted, px) per camera.
   const vision::DriftStatus& marker(vision::CameraSide side) const {
@@ -223,10 +224,12 @@ class Cycle {
   double led_epipolar_px(const LedObservation& leds) const;
   void feed_epipolar(double residual_px, CycleOutput& out);
   void feed_diameter(double ratio, CycleOutput& out);
+  void feed_taper(double per_m, CycleOutput& out);
   void feed_scene(const vision::StereoConsistency& s, CycleOutput& out);
   void feed_marker(const vision::MarkerCheck& m, CycleOutput& out);
   bool degraded() const {
-    return epipolar_.status().degraded || diameter_.status().drifted || scene_.status().degraded ||
+    return epipolar_.status().degraded || diameter_.status().drifted || taper_.status().drifted ||
+           scene_.status().degraded ||
            marker_left_.status().drifted || marker_right_.status().drifted;
   }
   void publish(double now_s, bool new_frame, bool camera_configured, CycleOutput& out);
@@ -238,6 +241,7 @@ class Cycle {
   vision::GrabPointFilter filter_;
   vision::EpipolarMonitor epipolar_;
   vision::DriftMonitor diameter_;  // measured / configured pipe diameter
+  vision::DriftMonitor taper_;     // the measured diameter's change along the pipe, per metre
   vision::EpipolarMonitor scene_;  // the scene check's median |epipolar distance|
   vision::DriftMonitor marker_left_, marker_right_;  // |found - predicted| of the gripper marker, px
   std::unique_ptr<vision::CalibrationSession> session_;

@@ -59,6 +59,7 @@ struct PipeObservation {
   double fit_rms_m = 0.0;
   double quality = 0.0;               // 0..1
   double diameter_m = 0.0;            // the pipe's diameter from its band widths and the fitted depth
+  double taper_per_m = NAN;           // its change along the axis per metre (vision::PipeResult::taper_per_m)
   double epipolar_residual_px = NAN;  // for the health monitor; NaN when the locator gives none
   std::string why;                    // when not found
 };

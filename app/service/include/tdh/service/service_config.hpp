@@ -111,6 +111,10 @@ struct HealthConfig {
   // degraded model. Relative units (0.04 = 4 %).
   SceneCheckConfig scene;
   vision::DriftMonitorConfig diameter{.window = 20, .min_samples = 10, .degrade = 0.04, .recover = 0.025};
+  // The pipe's taper (its measured diameter's change along it, per metre),
+  // per found pipe: 0 for a cylinder seen through a model that holds; a camera
+  // rolled in its mount by a gives about a / baseline (vision/pipe_locator.hpp).
+  vision::DriftMonitorConfig taper{.window = 20, .min_samples = 10, .degrade = 0.010, .recover = 0.006};
   // The gripper marker (vision/gripper_marker.hpp): the LED on the gripper
   // found near where forward kinematics and the model put it, on the pipe
   // frames where it is predicted in view (thesis 2.2.1, 6.2.1). A camera
