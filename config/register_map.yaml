@@ -35,7 +35,7 @@ register_map:
         - {bit: 6, name: calibrating, description: In-situ calibration is collecting samples or solving.}
         - {bit: 7, name: calibration_done, description: A new calibration is solved and tested and awaits CALIB_ACCEPT or CALIB_REJECT.}
         - {bit: 8, name: calibration_failed, description: The last calibration failed (too few samples or accuracy test failed); the active model is unchanged.}
-        - {bit: 9, name: model_degraded, description: The active model works but accuracy is reduced (e.g. refinement fell back to DLT).}
+        - {bit: 9, name: model_degraded, description: 'The active model no longer fits the cameras: one was knocked or moved since calibration (degraded_cues says which cue). With health.on_degraded stop, results_valid is clear while it is set.'}
         - {bit: 10, name: plc_link_ok, description: The PLC heartbeat changed within plc_heartbeat_timeout_s.}
         - {bit: 11, name: fault, description: A fault is active; fault_code says which.}
     - name: fault_code
@@ -334,6 +334,53 @@ register_map:
       range: [-10, 10]
       update: per result
       description: Float mirror of grab_z.
+    - name: degraded_cues
+      address: 45
+      type: bits
+      update: per result, and within 20 ms of any change
+      description: Which of the knock cues holds model_degraded set (the journal gives the figures). All clear while the model fits.
+      bits:
+        - {bit: 0, name: marker_left, description: The gripper marker is off its predicted place in the left image (health.marker); the left camera moved.}
+        - {bit: 1, name: marker_right, description: The gripper marker is off its predicted place in the right image; the right camera moved.}
+        - {bit: 2, name: pipe_diameter, description: The pipe's measured diameter is off the configured one (health.diameter); a camera panned.}
+        - {bit: 3, name: pipe_taper, description: The pipe's measured diameter changes along it (health.taper); a camera rolled.}
+        - {bit: 4, name: scene, description: The scene's own features are off their epipolar lines (health.scene); a camera tilted or rolled.}
+        - {bit: 5, name: led_epipolar, description: The calibration LEDs' epipolar residual is too large (health.epipolar).}
+    - name: marker_offset_left
+      address: 46
+      type: u16
+      scale: 0.1
+      unit: px
+      range: [0, 6553.4]
+      out_of_range: saturate
+      update: per frame with the gripper marker found in both images
+      description: Median distance of the gripper marker from where forward kinematics and the model put it, left image (health.marker window). Invalid before the first measurement and after a new model.
+    - name: marker_offset_right
+      address: 47
+      type: u16
+      scale: 0.1
+      unit: px
+      range: [0, 6553.4]
+      out_of_range: saturate
+      update: per frame with the gripper marker found in both images
+      description: As marker_offset_left, right image.
+    - name: pipe_diameter_error
+      address: 48
+      type: i16
+      scale: 0.0001
+      range: [-3.2767, 3.2767]
+      out_of_range: saturate
+      update: per found pipe
+      description: Median of the pipe's measured diameter over detect.pipe.diameter_m, minus 1 (0.01 = 1 % too large; health.diameter window). Invalid before the first pipe and after a new model.
+    - name: pipe_taper
+      address: 49
+      type: i16
+      scale: 0.0001
+      unit: 1/m
+      range: [-3.2767, 3.2767]
+      out_of_range: saturate
+      update: per found pipe
+      description: Median change of the pipe's measured diameter along it, as a fraction per metre upwards (health.taper window); about roll / baseline for a camera rolled since calibration. Invalid before the first pipe and after a new model.
     - name: modbus_writes_refused
       address: 60
       type: u16

@@ -492,6 +492,8 @@ TEST(Cycle, AnUntaperedPipeIsHealthyAndATaperedOneDegradesTheModel) {
   }
   EXPECT_FALSE(b.bit(n::bit_model_degraded));
   EXPECT_EQ(b.cycle.taper().samples, 20u);
+  EXPECT_EQ(b.image.input()->get(n::degraded_cues).code, 0u);
+  EXPECT_NEAR(b.value(n::pipe_taper), 0.0, 1e-9);  // the even window's middle pair: -0.004 and 0.004
   // A pipe seen too short for a taper (NaN) is no vote.
   for (int i = 0; i < 30; ++i) b.step(1.0 / 30.0, b.pipe());
   EXPECT_EQ(b.cycle.taper().samples, 20u);
@@ -511,6 +513,10 @@ TEST(Cycle, AnUntaperedPipeIsHealthyAndATaperedOneDegradesTheModel) {
   EXPECT_NE(journal.find("changes by -1.40 % per metre along it (median of 20 pipes): a camera rolled"),
             std::string::npos)
       << journal;
+  // The PLC sees which cue and its figure (input registers 45, 49).
+  EXPECT_TRUE(b.image.input()->bit(n::degraded_cues, n::bit_cue_pipe_taper));
+  EXPECT_FALSE(b.image.input()->bit(n::degraded_cues, n::bit_cue_marker_right));
+  EXPECT_NEAR(b.value(n::pipe_taper), -0.014, 1e-4);
   for (int i = 0; i < 20; ++i) {
     FrameInput f = b.pipe();
     f.pipe->taper_per_m = 0.001;
@@ -645,6 +651,10 @@ TEST(Cycle, TheGripperMarkerOffInOneCameraDegradesTheModelAndNamesTheCamera) {
               1e-9);
   EXPECT_NE(journal.find("px off in the right camera (median of 10; this frame +0.4, +6.1 px"), std::string::npos)
       << journal;
+  EXPECT_TRUE(b.image.input()->bit(n::degraded_cues, n::bit_cue_marker_right));
+  EXPECT_FALSE(b.image.input()->bit(n::degraded_cues, n::bit_cue_marker_left));
+  EXPECT_NEAR(b.value(n::marker_offset_right), 0.5 * (std::hypot(0.6, 0.6) + std::hypot(0.4, 6.1)), 0.05);
+  EXPECT_NEAR(b.value(n::marker_offset_left), 0.5 * (std::hypot(0.6, 0.6) + std::hypot(0.2, 0.1)), 0.05);
   // Put back (or recalibrated): healthy again below recover_px.
   for (int i = 0; i < 10; ++i) {
     FrameInput f = b.pipe();

@@ -17,14 +17,16 @@ and one run:
 import argparse
 import csv
 import datetime
+import json
 import math
 import os
 import re
 import subprocess
 import sys
 import tempfile
+import threading
 
-from service_common import ROOT, fail, start_service, stop, wait_port, write_config
+from service_common import MAP, ROOT, TDH_REGS, fail, start_service, stop, wait_port, write_config
 from closed_loop import TDH_SIMPLC, forward, simplc
 
 TDH_CALIB = os.environ.get("TDH_CALIB", "")
@@ -86,7 +88,33 @@ def scenario_sag(scenario):
     return float(robot.get("sag_max_drop_m", 0.01)), float(d2[0]), float(d2[1])
 
 
-def run_knock(port, knock=None, scenario=None, duration_s=12.0, policy="warn", work=None):
+HEALTH = ("marker_offset_left", "marker_offset_right", "pipe_diameter_error", "pipe_taper")
+
+
+class HealthWatch(threading.Thread):
+    """Polls the knock cues' figures (input registers 45-49) twice a second
+    over Modbus, as a PLC would, and keeps each one's largest magnitude: how
+    close an unknocked run came to a false flag."""
+
+    def __init__(self, port):
+        super().__init__(daemon=True)
+        self.port, self.stop_event, self.worst, self.polls = port, threading.Event(), {n: 0.0 for n in HEALTH}, 0
+
+    def run(self):
+        while not self.stop_event.wait(0.5):
+            out = subprocess.run([TDH_REGS, "read", *HEALTH, "--map", MAP, "--tcp", f"127.0.0.1:{self.port}", "--json"],
+                                 capture_output=True, text=True, timeout=10)
+            if out.returncode != 0:
+                continue  # the box not serving yet, or gone: no figure
+            values = json.loads(out.stdout)
+            self.polls += 1
+            for e in values if isinstance(values, list) else values.get("entries", []):
+                v = e.get("value")
+                if e.get("name") in self.worst and isinstance(v, (int, float)):
+                    self.worst[e["name"]] = max(self.worst[e["name"]], abs(v))
+
+
+def run_knock(port, knock=None, scenario=None, duration_s=12.0, policy="warn", work=None, watch=False):
     """knock: "right:0,1,0" (camera:TILT,PAN,ROLL deg) or None. Returns a dict."""
     scenario = scenario or os.path.join(ROOT, "config", "scenarios", "default.yaml")
     work = work or tempfile.mkdtemp(prefix=f"tdh-knock-{port}-")
@@ -104,11 +132,17 @@ def run_knock(port, knock=None, scenario=None, duration_s=12.0, policy="warn", w
     try:
         if not wait_port(port, 15.0):
             fail(f"tdh-vision run does not serve on {port}")
+        watcher = HealthWatch(port) if watch else None
+        if watcher:
+            watcher.start()
         args = ["--scenario", scenario, "--program", "tripout", "--truth-log", truth, "--duration", str(duration_s)]
         if knock:
             side, angles = knock.split(":")
             args += ["--knock-camera-at", f"{KNOCK_AT_S}:{side}:{angles}"]
         rc = simplc(args, port, shm, plc_log, timeout=duration_s + 30)
+        if watcher:
+            watcher.stop_event.set()
+            watcher.join()
     finally:
         stop(proc)
     rows = list(csv.DictReader(open(truth)))
@@ -130,6 +164,8 @@ def run_knock(port, knock=None, scenario=None, duration_s=12.0, policy="warn", w
         "err_before_mm": mean(before) * 1e3,
         "err_after_mm": mean(after) * 1e3,
         "followed_after": len(after),
+        "racked": sum(r["events"].count("pipe_racked") for r in rows),
+        "health_worst": dict(watcher.worst, polls=watcher.polls) if watch else None,
     }
 
 
@@ -165,13 +201,14 @@ def main():
     ap.add_argument("--scenario")
     ap.add_argument("--duration", type=float, default=12.0)
     ap.add_argument("--policy", default="warn")
+    ap.add_argument("--watch", action="store_true", help="poll the knock cues' registers and report their largest values")
     a = ap.parse_args()
     if not TDH_SIMPLC or not TDH_CALIB:
         fail("TDH_SIMPLC and TDH_CALIB must name the built tdh-simplc and tdh-calib")
     if a.table:
         table(a.port, a.out, axes=tuple(a.axes.split(",")))
     else:
-        print(run_knock(a.port, a.knock, a.scenario, a.duration, a.policy))
+        print(run_knock(a.port, a.knock, a.scenario, a.duration, a.policy, watch=a.watch))
 
 
 if __name__ == "__main__":

@@ -555,6 +555,18 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   std::optional<vision::ModelFigures> fig =
       outcome ? outcome->headline() : (model_ ? std::optional(model_->figures) : std::nullopt);
   if (fig && fig->holdout_samples > 0) c.figures = fig;
+  HealthValues& h = out.health;
+  const auto median_of = [](const vision::DriftStatus& st) { return st.samples > 0 ? st.median : NAN; };
+  h.marker_left = marker_left_.status().drifted;
+  h.marker_right = marker_right_.status().drifted;
+  h.pipe_diameter = diameter_.status().drifted;
+  h.pipe_taper = taper_.status().drifted;
+  h.scene = scene_.status().degraded;
+  h.led_epipolar = epipolar_.status().degraded;
+  h.marker_left_px = median_of(marker_left_.status());
+  h.marker_right_px = median_of(marker_right_.status());
+  h.diameter_error = median_of(diameter_.status()) - 1.0;
+  h.taper_per_m = median_of(taper_.status());
   out.handshake = handshake_;
 }
 
@@ -607,6 +619,17 @@ void write_registers(const CycleOutput& out, plc::InputUpdate& u) {
     u.set(names::accuracy_max, c.figures->max_ed_m);
     u.set(names::accuracy_rms, rms_ed_m(*c.figures));
   }
+  const HealthValues& h = out.health;
+  u.set_bit(names::degraded_cues, names::bit_cue_marker_left, h.marker_left);
+  u.set_bit(names::degraded_cues, names::bit_cue_marker_right, h.marker_right);
+  u.set_bit(names::degraded_cues, names::bit_cue_pipe_diameter, h.pipe_diameter);
+  u.set_bit(names::degraded_cues, names::bit_cue_pipe_taper, h.pipe_taper);
+  u.set_bit(names::degraded_cues, names::bit_cue_scene, h.scene);
+  u.set_bit(names::degraded_cues, names::bit_cue_led_epipolar, h.led_epipolar);
+  u.set(names::marker_offset_left, h.marker_left_px);  // NaN: the invalid code
+  u.set(names::marker_offset_right, h.marker_right_px);
+  u.set(names::pipe_diameter_error, h.diameter_error);
+  u.set(names::pipe_taper, h.taper_per_m);
 }
 
 }  // namespace tdh::service

@@ -56,6 +56,19 @@ inline constexpr std::string_view map_version = "map_version";
 // by the server when the map has them; not in input_names).
 inline constexpr std::string_view modbus_writes_refused = "modbus_writes_refused";
 inline constexpr std::string_view modbus_connections_refused = "modbus_connections_refused";
+// Optional figures of the model's health (the knock cues behind
+// model_degraded; written when the map has them, not in input_names).
+inline constexpr std::string_view degraded_cues = "degraded_cues";  // bits, below
+inline constexpr std::string_view bit_cue_marker_left = "marker_left";
+inline constexpr std::string_view bit_cue_marker_right = "marker_right";
+inline constexpr std::string_view bit_cue_pipe_diameter = "pipe_diameter";
+inline constexpr std::string_view bit_cue_pipe_taper = "pipe_taper";
+inline constexpr std::string_view bit_cue_scene = "scene";
+inline constexpr std::string_view bit_cue_led_epipolar = "led_epipolar";
+inline constexpr std::string_view marker_offset_left = "marker_offset_left";    // px
+inline constexpr std::string_view marker_offset_right = "marker_offset_right";  // px
+inline constexpr std::string_view pipe_diameter_error = "pipe_diameter_error";  // fraction
+inline constexpr std::string_view pipe_taper = "pipe_taper";                    // fraction per m
 
 // ---- holding block (PLC -> vision) ----
 inline constexpr std::string_view plc_heartbeat = "plc_heartbeat";

@@ -138,6 +138,16 @@ struct CalibrationValues {
   std::optional<vision::ModelFigures> figures;  // the session's outcome, else the active model's
 };
 
+// The knock cues behind model_degraded: which flag, and each one's window
+// median (NaN before it has one).
+struct HealthValues {
+  bool marker_left = false, marker_right = false, pipe_diameter = false, pipe_taper = false, scene = false,
+       led_epipolar = false;
+  double marker_left_px = NAN, marker_right_px = NAN;  // |found - predicted|
+  double diameter_error = NAN;                         // measured / configured - 1
+  double taper_per_m = NAN;
+};
+
 enum class LogKind : std::uint8_t { line, change, repeat };
 struct LogEvent {
   LogKind kind = LogKind::line;
@@ -165,6 +175,7 @@ struct CycleOutput {
   plc::FaultCode fault = plc::FaultCode::none;
   std::optional<FrameValues> frame;  // a frame was processed: its values
   CalibrationValues calibration;
+  HealthValues health;
   // Actions for the runner:
   std::optional<InstallAction> install;         // write this model to the store (ACCEPT)
   std::optional<vision::SolveJob> solve;        // run this solve on a worker (DONE)
