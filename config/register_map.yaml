@@ -56,6 +56,7 @@ register_map:
         - {value: 9, name: CALIBRATION_FAILED, description: The last calibration failed.}
         - {value: 10, name: INTERNAL_ERROR, description: Unexpected internal error; see the log.}
         - {value: 11, name: MODEL_DEGRADED, description: 'The stereo model no longer fits the cameras (one was knocked or moved since calibration); the journal names the cue; recalibrate.'}
+        - {value: 12, name: CAMERA_PAIR_CHANGED, description: "The cameras' serial numbers are not those the model was calibrated with (a camera replaced): no results until recalibrated or CONFIRM_CAMERAS."}
     - name: result_counter
       address: 2
       type: u16
@@ -208,6 +209,7 @@ register_map:
         - {value: 4, name: CALIB_REJECT, description: "Discard the new model, keep the active one. param: 0."}
         - {value: 5, name: CALIB_ABORT, description: "Stop calibrating, keep the active model. param: 0."}
         - {value: 6, name: RESET_FAULTS, description: "Clear latched faults. param: 0."}
+        - {value: 8, name: CONFIRM_CAMERAS, description: "The cameras now fitted stand for the calibrated pair (mounted as they were): keep the model and record their serial numbers in it. Also records the pair in a model file that has none. Refused (NOT_ALLOWED_NOW) with the calibrated pair, with cameras that report no serial numbers, or without a model. Completed once the model file is written. param: 0."}
     - name: cmd_state
       address: 28
       type: enum
@@ -395,6 +397,20 @@ register_map:
       range: [0, 65535]
       update: within 0.1 s of a refusal
       description: Modbus TCP connections closed at once, because max_clients or max_clients_per_address was reached or the address may neither read nor write. Counts since start, wraps.
+    - name: camera_images_unpaired
+      address: 63
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: per frame
+      description: GigE Vision images dropped because no image of the other camera was taken within camera.gige.max_skew_ms of them. Counts since start, wraps. A steady rise means the cameras are not triggered together (wiring, trigger_line) or one drops images. 0 for other camera sources.
+    - name: camera_images_incomplete
+      address: 64
+      type: u16
+      wraps: true
+      range: [0, 65535]
+      update: per frame
+      description: GigE Vision images dropped because packets were missing (either camera). Counts since start, wraps. A steady rise means the camera network drops packets (packet_size, packet_delay_ns, net.core.rmem_max, cabling). 0 for other camera sources.
 
   # PLC -> vision. Write with FC16 (FC06 for single 16-bit entries).
   holding:

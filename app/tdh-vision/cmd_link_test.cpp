@@ -195,6 +195,10 @@ int run_link_test(const LinkTestOptions& o) {
           cal.phase = plc::CalibPhase::aborted;
           hs.completed(req->seq);
           break;
+        case plc::Command::confirm_cameras:
+          // No cameras here, so no camera pair to confirm.
+          hs.refuse(req->seq, plc::CommandError::not_allowed_now);
+          break;
         case plc::Command::reset_faults:
         case plc::Command::none:
           hs.completed(req->seq);

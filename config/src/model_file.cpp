@@ -152,6 +152,18 @@ std::string read_file_or_fail(const std::string& path) {
 
 }  // namespace
 
+namespace {
+// A YAML double-quoted scalar (serial numbers may look like numbers).
+std::string quoted(const std::string& v) {
+  std::string q = "\"";
+  for (char c : v) {
+    if (c == '"' || c == '\\') q += '\\';
+    q += c;
+  }
+  return q + "\"";
+}
+}  // namespace
+
 std::string format_model(const vision::StereoModel& m) { return format_model(m, ModelNotes{}); }
 
 std::string format_model(const vision::StereoModel& m, const ModelNotes& notes) {
@@ -170,6 +182,11 @@ std::string format_model(const vision::StereoModel& m, const ModelNotes& notes) 
      << "  mae_ed_m: " << num(f.mae_ed_m) << "\n"
      << "  std_ed_m: " << num(f.std_ed_m) << "\n"
      << "  max_ed_m: " << num(f.max_ed_m) << "\n";
+  if (notes.cameras.known()) {
+    // The camera pair this model belongs to (GigE Vision serial numbers).
+    os << "cameras: {left_serial: " << quoted(notes.cameras.left) << ", right_serial: "
+       << quoted(notes.cameras.right) << "}\n";
+  }
   switch (m.method) {
     case vision::ModelMethod::dlt:
       os << "dlt:\n";
@@ -239,6 +256,14 @@ namespace {
 
 ModelNotes read_notes(const YamlReader& root) {
   ModelNotes notes;
+  if (auto cams = root.optional_child("cameras")) {
+    cams->reject_unknown_keys({"left_serial", "right_serial"});
+    notes.cameras.left = cams->get<std::string>("left_serial");
+    notes.cameras.right = cams->get<std::string>("right_serial");
+    if (notes.cameras.left.empty() || notes.cameras.right.empty()) {
+      cams->fail(notes.cameras.left.empty() ? "left_serial" : "right_serial", "expected the camera's serial number");
+    }
+  }
   if (auto ap = root.optional_child("arm_polynomial")) {
     ap->reject_unknown_keys({"order", "d2_mid_m", "d2_half_m", "lateral_mid_m", "lateral_half_m", "coefficients_m",
                              "lean_per_m", "poses", "points", "fit_rms_m", "reference_mae_m", "reference_max_m"});
@@ -307,7 +332,7 @@ vision::StereoModel parse_model(const std::string& text, const std::string& name
   // Only the section of the model's own method may be present: a `dlt:`
   // block in an sdlt file is a mistake, not something to ignore silently.
   root.reject_unknown_keys(
-      {"format", "method", "image", "figures", method, "distortion_correction", "arm_polynomial", "choice"});
+      {"format", "method", "image", "figures", method, "distortion_correction", "arm_polynomial", "choice", "cameras"});
   read_notes(root);  // validated here too, so a model file is refused whole or read whole
 
   const YamlReader img = root.child("image");

@@ -16,8 +16,23 @@ std::string_view to_string(Command c) {
     case Command::calib_reject: return "CALIB_REJECT";
     case Command::calib_abort: return "CALIB_ABORT";
     case Command::reset_faults: return "RESET_FAULTS";
+    case Command::confirm_cameras: return "CONFIRM_CAMERAS";
   }
   return "?";
+}
+
+bool known_command(std::uint16_t code) {
+  switch (static_cast<Command>(code)) {
+    case Command::none:
+    case Command::calib_start:
+    case Command::calib_done:
+    case Command::calib_accept:
+    case Command::calib_reject:
+    case Command::calib_abort:
+    case Command::reset_faults:
+    case Command::confirm_cameras: return true;
+  }
+  return false;
 }
 
 std::string_view to_string(CommandState s) {
@@ -99,7 +114,7 @@ std::optional<CommandRequest> Handshake::on_holding(const BlockSnapshot& holding
   req.param = param.valid() ? static_cast<std::int32_t>(param.value) : 0;
   current_ = req;
   have_command_ = true;
-  if (!cmd.valid() || cmd.code >= kCommandCount) {
+  if (!cmd.valid() || !known_command(static_cast<std::uint16_t>(cmd.code))) {
     current_.command = Command::none;
     refuse(s, CommandError::unknown_command);
     return std::nullopt;

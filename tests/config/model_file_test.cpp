@@ -203,6 +203,27 @@ TEST(ModelFile, ArmSagOfARefinedModelRoundTripsAndIsValidated) {
             std::string::npos);
 }
 
+TEST(ModelFile, TheCameraPairsSerialsRoundTripAndAreValidated) {
+  const StereoModel m = sample_model(ModelMethod::dlt);
+  EXPECT_EQ(format_model(m).find("cameras:"), std::string::npos);  // none known: none written
+  tdh::config::ModelNotes notes;
+  notes.cameras = {"0021430001", "TDH\"SIM-R"};  // a leading zero and a quote survive
+  const std::string text = format_model(m, notes);
+  const tdh::config::ModelNotes b = tdh::config::parse_model_notes(text, "model.yaml");
+  EXPECT_EQ(b.cameras.left, "0021430001");
+  EXPECT_EQ(b.cameras.right, "TDH\"SIM-R");
+  EXPECT_TRUE(b.cameras == notes.cameras);
+  EXPECT_NO_THROW(parse_model(text, "model.yaml"));
+  EXPECT_FALSE(tdh::config::parse_model_notes(format_model(m), "model.yaml").cameras.known());
+  notes.cameras = {"L1", "R1"};
+  std::string t = format_model(m, notes);
+  t.replace(t.find("right_serial: \"R1\""), 18, "right_serial: \"\"");
+  EXPECT_NE(error_of(t).find("cameras.right_serial"), std::string::npos) << error_of(t);
+  t = format_model(m, notes);
+  t.replace(t.find("left_serial"), 11, "left_serail");
+  EXPECT_NE(error_of(t).find("cameras.left_serail: unknown key"), std::string::npos) << error_of(t);
+}
+
 TEST(ModelFile, RejectsMatricesOfTheWrongShapeOrRank) {
   const std::string good = format_model(sample_model(ModelMethod::dlt));
   std::string t = good;

@@ -37,11 +37,11 @@ std::string load_error(const std::string& text) {
 TEST(RegisterMap, ProductMapLoadsWithInputBlockContiguousFromZero) {
   auto map = load_register_map(kMapFile);
   EXPECT_EQ(map->version(), 2);
-  EXPECT_EQ(map->input_size(), 62);  // one FC04 of 62 registers reads everything
+  EXPECT_EQ(map->input_size(), 65);  // one FC04 of 65 registers reads everything
   EXPECT_LE(map->input_size(), 125);
-  // 50-59 are reserved (set aside for later entries, read 0); every other register has its entry.
+  // 50-59 and 62 are reserved (set aside for later entries, read 0); every other register has its entry.
   for (std::uint16_t a = 0; a < map->input_size(); ++a) {
-    const bool reserved = a >= 50 && a <= 59;
+    const bool reserved = (a >= 50 && a <= 59) || a == 62;
     EXPECT_EQ(map->at(Block::input, a) == nullptr, reserved) << a;
   }
   const Entry* gx = map->find(names::grab_x);

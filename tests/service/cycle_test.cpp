@@ -42,12 +42,13 @@ ServiceConfig test_config(const std::string& extra = "") {
 
 // The PLC, the encoders and the camera around one cycle, on a clock the test owns.
 struct Bench {
-  explicit Bench(bool with_model = true, const std::string& extra = "", bool model_file_error = false)
+  explicit Bench(bool with_model = true, const std::string& extra = "", bool model_file_error = false,
+                 config::CameraSerials model_cameras = {})
       : cfg(test_config(extra)),
         map(plc::load_register_map(cfg.contract.register_map_path)),
         image(map),
         cycle(cfg, cfg.contract.handshake, 16, with_model ? std::optional(true_model()) : std::nullopt,
-              model_file_error) {}
+              model_file_error, std::move(model_cameras)) {}
 
   ServiceConfig cfg;
   std::shared_ptr<const plc::RegisterMap> map;
@@ -693,6 +694,179 @@ TEST(Cycle, InputErrorsAreValues) {
   in.holding = b.image.holding();
   in.now_s = b.t - 1.0;
   EXPECT_EQ(b.cycle.update(in, out), CycleResult::time_backwards);
+}
+
+// ---- the camera pair a model belongs to (GigE Vision serial numbers)
+
+FrameInput from(FrameInput f, const config::CameraSerials& cams) {
+  f.cameras = cams;
+  return f;
+}
+
+TEST(Cycle, TheCalibratedCameraPairPublishes) {
+  const config::CameraSerials pair{"TDHSIM-L", "TDHSIM-R"};
+  Bench b(true, "", false, pair);
+  for (double s = 0.0; s < 0.5; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), pair));
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.cycle.camera_pair_changed());
+}
+
+TEST(Cycle, AnotherCameraPairPublishesNoResultsUntilTheOperatorConfirmsIt) {
+  const config::CameraSerials calibrated{"TDHSIM-L", "TDHSIM-R"};
+  const config::CameraSerials fitted{"TDHSIM-L", "21430077"};  // the right camera replaced
+  Bench b(true, "", false, calibrated);
+  for (double s = 0.0; s < 0.5; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), fitted));
+  EXPECT_TRUE(b.cycle.camera_pair_changed());
+  EXPECT_EQ(b.fault(), FaultCode::camera_pair_changed);
+  EXPECT_TRUE(b.bit(n::bit_fault));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+  EXPECT_FALSE(b.bit(n::bit_target_in_reach));
+  // Both cameras deliver: they are not reported lost.
+  EXPECT_TRUE(b.bit(n::bit_camera_left_ok));
+  EXPECT_TRUE(b.bit(n::bit_camera_right_ok));
+  // The journal says why, once.
+  bool said = false;
+  for (double s = 0.0; s < 0.2; s += 1.0 / 30.0) {
+    b.step(1.0 / 30.0, from(b.pipe(), fitted));
+    for (const LogEvent& e : b.out.log)
+      if (e.key == "camera pair" && e.text.find("not the calibrated TDHSIM-L / TDHSIM-R") != std::string::npos &&
+          e.text.find("CONFIRM_CAMERAS") != std::string::npos)
+        said = true;
+  }
+  EXPECT_TRUE(said);
+
+  // The operator confirms the swap: the model is rewritten for the new pair.
+  b.command(plc::Command::confirm_cameras);
+  b.step(1.0 / 30.0, from(b.pipe(), fitted));
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::executing);
+  ASSERT_TRUE(b.out.install.has_value());
+  EXPECT_TRUE(b.out.install->cameras == fitted);
+  EXPECT_TRUE(b.out.install->keep_notes);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));  // not before the file says so
+  CycleInput installed;
+  installed.install_error = "";
+  b.step(1.0 / 30.0, from(b.pipe(), fitted), installed);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_TRUE(b.cycle.model_cameras() == fitted);
+  for (double s = 0.0; s < 0.5; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), fitted));
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+  // The old pair back is now the other pair.
+  for (double s = 0.0; s < 0.2; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), calibrated));
+  EXPECT_EQ(b.fault(), FaultCode::camera_pair_changed);
+}
+
+TEST(Cycle, ConfirmCamerasIsRefusedWithTheCalibratedPairOrUnknownCameras) {
+  const config::CameraSerials pair{"TDHSIM-L", "TDHSIM-R"};
+  Bench b(true, "", false, pair);
+  b.track(0.3);  // frames without serials (shared memory): nothing to confirm
+  b.command(plc::Command::confirm_cameras);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::refused);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::not_allowed_now);
+  for (double s = 0.0; s < 0.3; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), pair));
+  b.command(plc::Command::confirm_cameras);
+  b.step(0.01, from(b.pipe(), pair));
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::refused);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::not_allowed_now);
+  EXPECT_FALSE(b.out.install.has_value());
+}
+
+TEST(Cycle, AModelWithoutACameraPairIsNotChecked) {
+  Bench b;  // a model file from before serials were recorded
+  for (double s = 0.0; s < 0.5; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), {"A", "B"}));
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, ASourceWithoutSerialNumbersIsNotCheckedAgainstTheModelsPair) {
+  // Shared memory, replays, OpenCV devices: no serials, nothing to compare.
+  Bench b(true, "", false, {"TDHSIM-L", "TDHSIM-R"});
+  for (double s = 0.0; s < 0.5; s += 1.0 / 30.0) b.step(1.0 / 30.0, b.pipe());
+  EXPECT_FALSE(b.cycle.camera_pair_changed());
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, ConfirmCamerasRecordsThePairInAModelThatHasNone) {
+  const config::CameraSerials pair{"21430001", "21430002"};
+  Bench b;  // a model file without cameras: not checked, results valid
+  for (double s = 0.0; s < 0.3; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), pair));
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+  b.command(plc::Command::confirm_cameras);
+  b.step(1.0 / 30.0, from(b.pipe(), pair));
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::executing);
+  ASSERT_TRUE(b.out.install.has_value());
+  EXPECT_TRUE(b.out.install->cameras == pair);
+  EXPECT_TRUE(b.out.install->keep_notes);
+  CycleInput installed;
+  installed.install_error = "";
+  b.step(1.0 / 30.0, from(b.pipe(), pair), installed);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_TRUE(b.cycle.model_cameras() == pair);
+  // From now on another camera is a changed pair.
+  for (double s = 0.0; s < 0.2; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), {"21430001", "99"}));
+  EXPECT_EQ(b.fault(), FaultCode::camera_pair_changed);
+}
+
+TEST(Cycle, AFailedConfirmKeepsThePairChanged) {
+  Bench b(true, "", false, {"A", "B"});
+  for (double s = 0.0; s < 0.3; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), {"A", "C"}));
+  b.command(plc::Command::confirm_cameras);
+  b.step(1.0 / 30.0, from(b.pipe(), {"A", "C"}));
+  ASSERT_TRUE(b.out.install.has_value());
+  CycleInput failed;
+  failed.install_error = "model.yaml: No space left on device";
+  b.step(1.0 / 30.0, from(b.pipe(), {"A", "C"}), failed);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::failed);
+  for (double s = 0.0; s < 0.2; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), {"A", "C"}));
+  EXPECT_TRUE(b.cycle.model_cameras() == (config::CameraSerials{"A", "B"}));
+  EXPECT_FALSE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, AnAcceptedCalibrationRecordsTheSweepsCameraPair) {
+  const config::CameraSerials old_pair{"OLD-L", "OLD-R"};
+  const config::CameraSerials fitted{"NEW-L", "NEW-R"};
+  Bench b(true, "", false, old_pair);
+  for (double s = 0.0; s < 0.3; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), fitted));
+  EXPECT_EQ(b.fault(), FaultCode::camera_pair_changed);
+  b.command(plc::Command::calib_start, 80);
+  b.step(0.01);
+  for (int i = 0; i < 30; ++i) b.step(1.0 / 30.0, from(led_frame(b.t + 1.0 / 30.0 - 0.05, i), fitted));
+  b.step(0.1);
+  b.command(plc::Command::calib_done);
+  b.step(0.01);
+  ASSERT_TRUE(b.out.solve.has_value());
+  vision::CalibrationOutcome o;
+  o.model = true_model();
+  o.refined = o.model->figures;
+  CycleInput done;
+  done.solve = std::make_pair(b.out.solve->id, o);
+  b.step(0.01, std::nullopt, done);
+  b.command(plc::Command::calib_accept);
+  b.step(0.01);
+  ASSERT_TRUE(b.out.install.has_value());
+  EXPECT_TRUE(b.out.install->cameras == fitted);
+  EXPECT_FALSE(b.out.install->keep_notes);
+  CycleInput installed;
+  installed.install_error = "";
+  b.step(0.01, std::nullopt, installed);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::completed);
+  EXPECT_TRUE(b.cycle.model_cameras() == fitted);
+  for (double s = 0.0; s < 0.5; s += 1.0 / 30.0) b.step(1.0 / 30.0, from(b.pipe(), fitted));
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, TheDriversDroppedImageCountsArePublishedAndWrap) {
+  Bench b;
+  FrameInput f = b.pipe();
+  f.images_unpaired = 70000;  // 70000 mod 65536
+  f.images_incomplete = 12;
+  b.step(1.0 / 30.0, f);
+  EXPECT_EQ(b.value(n::camera_images_unpaired), 4464);
+  EXPECT_EQ(b.value(n::camera_images_incomplete), 12);
 }
 
 }  // namespace

@@ -50,6 +50,34 @@ TEST_F(ModelStoreTest, InstallKeepsThePreviousModelAsBackup) {
   EXPECT_DOUBLE_EQ(config::load_model(s.backup_path()).left.fx, 800.0);
 }
 
+TEST_F(ModelStoreTest, TheCameraPairIsRecordedAndAConfirmKeepsTheOtherNotes) {
+  const ModelStore s = store();
+  ASSERT_EQ(s.install(model(800.0), {"CAM-L", "CAM-R"}), "");
+  LoadedModel l = s.load();
+  EXPECT_EQ(l.cameras.left, "CAM-L");
+  EXPECT_EQ(l.cameras.right, "CAM-R");
+  // A file with notes from tdh-calib (the proposed candidate and why).
+  config::ModelNotes notes;
+  notes.choice = "refined";
+  notes.choice_reason = "held-out evidence";
+  notes.cameras = {"CAM-L", "CAM-R"};
+  config::save_model(s.path(), model(850.0), notes);
+  // CONFIRM_CAMERAS: the same model for the new pair, the notes kept.
+  ASSERT_EQ(s.install(model(850.0), {"CAM-L", "NEW-R"}, true), "");
+  l = s.load();
+  EXPECT_EQ(l.cameras.right, "NEW-R");
+  EXPECT_DOUBLE_EQ(l.model->left.fx, 850.0);
+  const config::ModelNotes kept = config::load_model_notes(s.path());
+  EXPECT_EQ(kept.choice, "refined");
+  EXPECT_EQ(kept.choice_reason, "held-out evidence");
+  // The backup is the file before, with the old pair.
+  EXPECT_EQ(config::load_model_notes(s.backup_path()).cameras.right, "CAM-R");
+  // A new calibration records only its own pair.
+  ASSERT_EQ(s.install(model(900.0), {"A", "B"}), "");
+  EXPECT_EQ(config::load_model_notes(s.path()).choice, "");
+  EXPECT_EQ(s.load().cameras.left, "A");
+}
+
 TEST_F(ModelStoreTest, FallsBackToTheBackupWhenTheActiveFileIsDamaged) {
   const ModelStore s = store();
   ASSERT_EQ(s.install(model(800.0)), "");

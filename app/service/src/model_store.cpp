@@ -64,6 +64,7 @@ LoadedModel ModelStore::load() const {
   if (std::filesystem::exists(path_, ec)) {
     try {
       r.model = load_serving_model(path_);
+      r.cameras = config::load_model_notes(path_).cameras;
       r.source = ModelSource::active;
       return r;
     } catch (const std::exception& e) {
@@ -73,6 +74,7 @@ LoadedModel ModelStore::load() const {
   if (!r.error.empty() && std::filesystem::exists(backup_path_, ec)) {
     try {
       r.model = load_serving_model(backup_path_);
+      r.cameras = config::load_model_notes(backup_path_).cameras;
       r.source = ModelSource::backup;
     } catch (const std::exception& e) {
       r.error += "; backup: " + std::string(e.what());
@@ -81,8 +83,19 @@ LoadedModel ModelStore::load() const {
   return r;
 }
 
-std::string ModelStore::install(const vision::StereoModel& model) const {
+std::string ModelStore::install(const vision::StereoModel& model, const config::CameraSerials& cameras,
+                                bool keep_notes) const {
   try {
+    config::ModelNotes notes;
+    std::error_code nec;
+    if (keep_notes && std::filesystem::exists(path_, nec)) {
+      try {
+        notes = config::load_model_notes(path_);
+      } catch (const std::exception&) {
+        notes = {};  // an unreadable file has no notes worth keeping
+      }
+    }
+    notes.cameras = cameras;
     const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
     if (!dir.empty()) std::filesystem::create_directories(dir);
     (void)remove_stale_temporaries();
@@ -97,7 +110,7 @@ std::string ModelStore::install(const vision::StereoModel& model) const {
       }
       if (readable) config::copy_file_atomic(path_, backup_path_);
     }
-    config::save_model(path_, model);
+    config::save_model(path_, model, notes);
     (void)config::load_model(path_);  // what was written reads back
     return {};
   } catch (const std::exception& e) {

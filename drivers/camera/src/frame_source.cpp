@@ -16,6 +16,10 @@ const char* to_string(ReadStatus s) {
   return "unknown";
 }
 
+SourceStatus FrameSource::set_exposure(double, double) {
+  return SourceStatus::failure(describe() + ": has no exposure control");
+}
+
 ReopeningSource::ReopeningSource(std::unique_ptr<FrameSource> inner, std::chrono::milliseconds reopen_interval)
     : inner_(std::move(inner)), interval_(reopen_interval) {}
 
@@ -76,5 +80,9 @@ void ReopeningSource::stop() {
 }
 
 std::string ReopeningSource::last_error() const { return error_; }
+
+SourceStatus ReopeningSource::set_exposure(double exposure_us, double gain) {
+  return inner_->set_exposure(exposure_us, gain);
+}
 
 }  // namespace tdh::drivers::camera

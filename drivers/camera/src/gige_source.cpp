@@ -179,6 +179,14 @@ struct GigeSource::Camera {
   std::int64_t drop_logged_ns = 0;   // the journal's last line about a dropped image
   std::uint64_t drops_unlogged = 0;
   GigeCameraStats st;
+  // The settings read back from the camera, the instant they were, and the
+  // ones before (an image taken before that instant had those).
+  double exposure_us = 0.0, gain = 0.0, prev_exposure_us = 0.0, prev_gain = 0.0;
+  std::int64_t exposure_since_ns = 0;
+  std::uint64_t exposure_gen = 0;  // the owner's exposure_gen_ these are of
+  // Held around each GenICam access after the open (trigger, exposure): one
+  // device's feature nodes are not accessed from two threads at once.
+  std::mutex io_mu;
 
   std::atomic<bool> control_lost{false};
   std::condition_variable cv;  // wakes the supervisor
@@ -208,6 +216,8 @@ void on_control_lost(ArvGvDevice*, gpointer user) {
 }  // namespace
 
 GigeSource::GigeSource(GigeSourceConfig cfg) : cfg_(std::move(cfg)) {
+  exposure_us_ = cfg_.exposure_us;
+  gain_ = cfg_.gain;
   for (int i = 0; i < 2; ++i) {
     cams_[i] = std::make_unique<Camera>();
     cams_[i]->owner = this;
@@ -256,8 +266,28 @@ SourceStatus GigeSource::open_camera(Camera& c) {
     cam.reset(arv_camera_new_with_device(dev, &err));
     g_object_unref(dev);  // the camera holds its own reference
   } else {
-    // By serial: Aravis' discovery on the box's interfaces finds its address.
-    cam.reset(arv_camera_new(c.id.serial.c_str(), &err));
+    // By serial: Aravis' discovery on the box's interfaces lists the
+    // cameras. Aravis opens a name only as "vendor-model-serial",
+    // "vendor-serial", the user-defined name or the MAC, never the bare
+    // serial number printed on the camera, so the serial is looked up in
+    // the list and the camera opened by the id the list gives it.
+    arv_update_device_list();
+    std::string device_id, others;
+    for (unsigned i = 0, n = arv_get_n_devices(); i < n; ++i) {
+      const char* sn = arv_get_device_serial_nbr(i);
+      const char* id = arv_get_device_id(i);
+      const char* address = arv_get_device_address(i);
+      if (sn != nullptr && id != nullptr && c.id.serial == sn) {
+        device_id = id;
+        break;
+      }
+      if (sn != nullptr) others += std::string(others.empty() ? "" : ", ") + sn + " at " + (address ? address : "?");
+    }
+    if (device_id.empty()) {
+      return fail("no camera with serial number " + c.id.serial + " answers the discovery on the box's interfaces (" +
+                  (others.empty() ? std::string("none answers") : "found: " + others) + ")");
+    }
+    cam.reset(arv_camera_new(device_id.c_str(), &err));
   }
   creation.unlock();
   if (!cam) return fail("cannot open (" + take(err) + ")");
@@ -351,22 +381,36 @@ SourceStatus GigeSource::open_camera(Camera& c) {
                 "+" + std::to_string(cfg_.offset_x) + "+" + std::to_string(cfg_.offset_y));
   }
 
+  // The settings wanted now: the configured ones, or the auto-exposure's
+  // last, so a camera back from a power cycle matches the other one.
+  double exposure_us = 0.0, gain = 0.0;
+  std::uint64_t exposure_gen = 0;
+  {
+    std::lock_guard lock(exposure_mu_);
+    exposure_us = exposure_us_;
+    gain = gain_;
+    exposure_gen = exposure_gen_;
+  }
   double lo = 0.0, hi = 0.0;
   arv_camera_get_exposure_time_bounds(k, &lo, &hi, &err);
   if (err != nullptr) return fail("has no exposure time control (" + take(err) + ")");
-  if (cfg_.exposure_us < lo || cfg_.exposure_us > hi) {
-    return fail("exposure_us " + fmt_num(cfg_.exposure_us) + " is outside the camera's range " + fmt_num(lo) + ".." +
+  if (exposure_us < lo || exposure_us > hi) {
+    return fail("exposure_us " + fmt_num(exposure_us) + " is outside the camera's range " + fmt_num(lo) + ".." +
                 fmt_num(hi));
   }
-  arv_camera_set_exposure_time(k, cfg_.exposure_us, &err);
-  if (err != nullptr) return fail("refuses exposure_us " + fmt_num(cfg_.exposure_us) + " (" + take(err) + ")");
+  arv_camera_set_exposure_time(k, exposure_us, &err);
+  if (err != nullptr) return fail("refuses exposure_us " + fmt_num(exposure_us) + " (" + take(err) + ")");
   arv_camera_get_gain_bounds(k, &lo, &hi, &err);
   if (err != nullptr) return fail("has no gain control (" + take(err) + ")");
-  if (cfg_.gain < lo || cfg_.gain > hi) {
-    return fail("gain " + fmt_num(cfg_.gain) + " is outside the camera's range " + fmt_num(lo) + ".." + fmt_num(hi));
+  if (gain < lo || gain > hi) {
+    return fail("gain " + fmt_num(gain) + " is outside the camera's range " + fmt_num(lo) + ".." + fmt_num(hi));
   }
-  arv_camera_set_gain(k, cfg_.gain, &err);
-  if (err != nullptr) return fail("refuses gain " + fmt_num(cfg_.gain) + " (" + take(err) + ")");
+  arv_camera_set_gain(k, gain, &err);
+  if (err != nullptr) return fail("refuses gain " + fmt_num(gain) + " (" + take(err) + ")");
+  const double exposure_read = arv_camera_get_exposure_time(k, &err);
+  g_clear_error(&err);
+  const double gain_read = arv_camera_get_gain(k, &err);
+  g_clear_error(&err);
 
   arv_camera_set_acquisition_mode(k, ARV_ACQUISITION_MODE_CONTINUOUS, &err);
   if (err != nullptr) return fail("refuses AcquisitionMode Continuous (" + take(err) + ")");
@@ -429,6 +473,10 @@ SourceStatus GigeSource::open_camera(Camera& c) {
   c.st.serial = serial;
   c.st.firmware = firmware;
   c.st.error.clear();
+  c.exposure_us = c.prev_exposure_us = exposure_read;
+  c.gain = c.prev_gain = gain_read;
+  c.exposure_since_ns = now;
+  c.exposure_gen = exposure_gen;
   return SourceStatus::success();
 }
 
@@ -521,6 +569,7 @@ void GigeSource::supervise_camera(Camera& c) {
         attempt = true;
       }
     }
+    if (why.empty() && !attempt) apply_exposure(c);
     if (!why.empty()) {
       close_camera(c, why, true);
       std::lock_guard lock(c.mu);
@@ -556,7 +605,10 @@ void GigeSource::trigger_camera(Camera& c) {
     }
     if (cam != nullptr) {
       GError* err = nullptr;
-      arv_camera_software_trigger(cam, &err);
+      {
+        std::lock_guard io(c.io_mu);
+        arv_camera_software_trigger(cam, &err);
+      }
       g_object_unref(cam);
       std::lock_guard lock(c.mu);
       if (err != nullptr) {
@@ -628,6 +680,10 @@ void GigeSource::drain(Camera& c, std::int64_t now_ns, std::deque<Image>& pendin
       if (c.offsets.size() > 64) c.offsets.pop_front();
       img.capture_ns = static_cast<std::int64_t>(img.stamp_ns) + *std::min_element(c.offsets.begin(), c.offsets.end());
     }
+    // Taken before the last write of the settings had its answer: the ones before.
+    const bool before = img.capture_ns < c.exposure_since_ns;
+    img.exposure_us = before ? c.prev_exposure_us : c.exposure_us;
+    img.gain = before ? c.prev_gain : c.gain;
     ++c.st.images;
     c.last_image_ns = now_ns;
     pending.push_back(std::move(img));
@@ -708,6 +764,8 @@ ReadStatus GigeSource::read(StereoFrame& out, std::chrono::milliseconds timeout)
         if (img != nullptr) {
           r.timestamp_ns = img->stamp_ns;
           r.frame_id = img->frame_id;
+          r.exposure_us = img->exposure_us;
+          r.gain = img->gain;
         }
         return r;
       };
@@ -782,6 +840,73 @@ void GigeSource::stop() {
 }
 
 std::string GigeSource::last_error() const { return error_; }
+
+SourceStatus GigeSource::set_exposure(double exposure_us, double gain) {
+  if (!(exposure_us >= cfg_.exposure_min_us && exposure_us <= cfg_.exposure_max_us)) {
+    return SourceStatus::failure("exposure_us " + fmt_num(exposure_us) + " is outside camera.gige's " +
+                                 fmt_num(cfg_.exposure_min_us) + ".." + fmt_num(cfg_.exposure_max_us));
+  }
+  if (!(gain >= cfg_.gain_min && gain <= cfg_.gain_max)) {
+    return SourceStatus::failure("gain " + fmt_num(gain) + " is outside camera.gige's " + fmt_num(cfg_.gain_min) +
+                                 ".." + fmt_num(cfg_.gain_max));
+  }
+  {
+    std::lock_guard lock(exposure_mu_);
+    exposure_us_ = exposure_us;
+    gain_ = gain;
+    ++exposure_gen_;
+  }
+  for (auto& c : cams_) c->cv.notify_all();
+  return SourceStatus::success();
+}
+
+void GigeSource::apply_exposure(Camera& c) {
+  double exposure_us = 0.0, gain = 0.0;
+  std::uint64_t gen = 0;
+  {
+    std::lock_guard lock(exposure_mu_);
+    exposure_us = exposure_us_;
+    gain = gain_;
+    gen = exposure_gen_;
+  }
+  ArvCamera* cam = nullptr;
+  double old_exposure = 0.0, old_gain = 0.0;
+  {
+    std::lock_guard lock(c.mu);
+    if (!c.up || c.cam == nullptr || c.exposure_gen == gen) return;
+    cam = static_cast<ArvCamera*>(g_object_ref(c.cam));
+    old_exposure = c.exposure_us;
+    old_gain = c.gain;
+  }
+  GError* err = nullptr;
+  std::string why;
+  double exposure_read = old_exposure, gain_read = old_gain;
+  {
+    std::lock_guard io(c.io_mu);
+    if (exposure_us != old_exposure) arv_camera_set_exposure_time(cam, exposure_us, &err);
+    if (err != nullptr) why = "refuses exposure_us " + fmt_num(exposure_us) + " (" + take(err) + ")";
+    if (why.empty() && gain != old_gain) arv_camera_set_gain(cam, gain, &err);
+    if (why.empty() && err != nullptr) why = "refuses gain " + fmt_num(gain) + " (" + take(err) + ")";
+    exposure_read = arv_camera_get_exposure_time(cam, &err);
+    g_clear_error(&err);
+    gain_read = arv_camera_get_gain(cam, &err);
+    g_clear_error(&err);
+  }
+  g_object_unref(cam);
+  const std::int64_t now = monotonic_ns();
+  std::lock_guard lock(c.mu);
+  if (!why.empty()) {
+    // Kept at what it reads back; tried again with the next change only.
+    spdlog::warn("{}: {}", c.name(), why);
+    c.st.error = why;
+  }
+  c.prev_exposure_us = c.exposure_us;
+  c.prev_gain = c.gain;
+  c.exposure_us = exposure_read;
+  c.gain = gain_read;
+  c.exposure_since_ns = now;
+  c.exposure_gen = gen;
+}
 
 GigeStats GigeSource::stats() const {
   GigeStats s;

@@ -49,7 +49,8 @@ GigeCameraId camera_id(const config::YamlReader& r, const std::string& key) {
 GigeSourceConfig parse_gige_config(const config::YamlReader& s) {
   s.reject_unknown_keys({"left", "right", "width", "height", "offset_x", "offset_y", "packet_size", "packet_delay_ns",
                          "exposure_us", "exposure_limits_us", "gain", "gain_limits", "trigger", "trigger_line",
-                         "trigger_rate_hz", "max_skew_ms", "lost_after_s", "clock", "stream_buffers"});
+                         "trigger_rate_hz", "max_skew_ms", "lost_after_s", "clock", "stream_buffers",
+                         "auto_exposure"});
   GigeSourceConfig g;
   g.left = camera_id(s, "left");
   g.right = camera_id(s, "right");
@@ -91,6 +92,29 @@ GigeSourceConfig parse_gige_config(const config::YamlReader& s) {
                                                                            : GigeSourceConfig::Clock::camera;
   }
   g.stream_buffers = s.get_or<int>("stream_buffers", g.stream_buffers, {2, 64});
+  if (auto a = s.optional_child("auto_exposure")) {
+    a->reject_unknown_keys({"enabled", "target_level_dn", "tolerance_dn", "max_saturated", "exposure_range_us",
+                            "max_gain_db", "max_step", "interval_s"});
+    AutoExposureConfig& ae = g.auto_exposure;
+    ae.enabled = a->get_or<bool>("enabled", ae.enabled);
+    ae.target_level_dn = a->get_or<double>("target_level_dn", ae.target_level_dn, {20.0, 230.0});
+    ae.tolerance_dn = a->get_or<double>("tolerance_dn", ae.tolerance_dn, {1.0, 60.0});
+    if (ae.target_level_dn - ae.tolerance_dn < 5.0 || ae.target_level_dn + ae.tolerance_dn > 250.0) {
+      a->fail("tolerance_dn", "target_level_dn +- tolerance_dn must stay within 5..250 DN");
+    }
+    ae.max_saturated = a->get_or<double>("max_saturated", ae.max_saturated, {0.0, 0.5});
+    // Within the camera's limits, which set_exposure() enforces anyway.
+    const auto [lo, hi] = limits(*a, "exposure_range_us", {std::max(ae.min_exposure_us, g.exposure_min_us),
+                                                           std::min(ae.max_exposure_us, g.exposure_max_us)},
+                                 {g.exposure_min_us, g.exposure_max_us});
+    ae.min_exposure_us = lo;
+    ae.max_exposure_us = hi;
+    if (!(lo < hi)) a->fail("exposure_range_us", "expected a range of exposure times, min below max");
+    if (g.gain_min > 0.0) a->fail("max_gain_db", "gige.gain_limits must include 0 dB for the auto-exposure");
+    ae.max_gain_db = a->get_or<double>("max_gain_db", ae.max_gain_db, {0.0, g.gain_max});
+    ae.max_step = a->get_or<double>("max_step", ae.max_step, {1.05, 10.0});
+    ae.interval_s = a->get_or<double>("interval_s", ae.interval_s, {0.01, 60.0});
+  }
   return g;
 }
 

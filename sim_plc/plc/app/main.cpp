@@ -8,6 +8,7 @@
 //              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
 //              [--camera-shm NAME [--fps N]]
 //              [--camera gige [--gige-left ADDR] [--gige-right ADDR] [--gige-serials L,R]]
+//              [--confirm-cameras]
 //
 // --camera-shm renders the world at each camera tick into the shared-memory
 // ring NAME (sim_plc/feed CameraFeed), which the vision box reads as its
@@ -17,7 +18,9 @@
 // (127.0.0.1 and 127.0.0.2; the second address must be on an interface, as
 // in a test's network namespace), serials TDHSIM-L / TDHSIM-R: each image is
 // rendered from the world at the instant the camera takes it, on its
-// software trigger or free-running, as the box set it.
+// software trigger or free-running, as the box set it. --confirm-cameras is
+// the operator's "camera replaced" button: while the box reports
+// CAMERA_PAIR_CHANGED the PLC sends CONFIRM_CAMERAS once, beside any program.
 //
 // Exit codes: 0 ok (program finished, or --duration elapsed without a failure);
 // 1 the vision box is unreachable at start or the link stayed lost for
@@ -26,6 +29,7 @@
 // max_attempts times, calibration failed or rejected).
 #include "tdh/config/config_error.hpp"
 #include "tdh/plc/can_map.hpp"
+#include "tdh/plc/handshake.hpp"
 #include "tdh/plc/register_map.hpp"
 #include "tdh/sim/pipes.hpp"
 #include "tdh/sim/plc/contract_io.hpp"
@@ -95,6 +99,7 @@ struct Options {
   std::vector<std::string> knock_camera_at;  // "S:left|right:TILT,PAN,ROLL" (deg), each once
   double freeze_heartbeat_at_s = -1.0;  // the PLC heartbeat stops changing, as a PLC task that hangs
   std::string faults;  // faults commanded while running (FaultScript)
+  bool confirm_cameras = false;  // send CONFIRM_CAMERAS once the box reports CAMERA_PAIR_CHANGED
 };
 
 // Faults commanded while the soft PLC runs, for the fault-storm soak
@@ -419,6 +424,10 @@ int run(const Options& o) {
   if (!o.faults.empty()) faults.emplace(o.faults, seed);
   int held_heartbeat = -1;  // the value the fault script holds, -1 while it holds none
   [[maybe_unused]] bool camera_dropped = false;  // by the fault script, to be started again
+  // --confirm-cameras: 0 waiting for CAMERA_PAIR_CHANGED, 1 sent, 2 answered.
+  int confirm_state = 0;
+  constexpr std::uint16_t kConfirmSeq = 40000;  // apart from the programs' own sequence numbers
+  constexpr std::uint16_t kCameraPairChanged = static_cast<std::uint16_t>(tdh::plc::FaultCode::camera_pair_changed);
 
   while (!g_stop) {
     clock.begin_work();
@@ -426,6 +435,27 @@ int run(const Options& o) {
     const double t = monotonic_now_s();
     const VisionInput in = link->exchange(t, out);
     out = plc.scan(t, in, clock.deadline_s());
+    if (o.confirm_cameras && confirm_state == 0 && in.link_ok && in.plc_link_ok && in.fault_code == kCameraPairChanged) {
+      spdlog::warn("the vision box reports CAMERA_PAIR_CHANGED: command CONFIRM_CAMERAS seq {}", kConfirmSeq);
+      confirm_state = 1;
+    }
+    if (confirm_state == 1) {
+      // Held until the box answers; the program's own command waits meanwhile.
+      out.command = VisionCommand::confirm_cameras;
+      out.command_seq = kConfirmSeq;
+      if (in.link_ok && in.cmd_ack_seq == kConfirmSeq && in.cmd_ack_command == VisionCommand::confirm_cameras &&
+          (in.cmd_state == CommandState::completed || in.cmd_state == CommandState::failed ||
+           in.cmd_state == CommandState::refused)) {
+        confirm_state = 2;
+        if (in.cmd_state == CommandState::completed) {
+          spdlog::info("CONFIRM_CAMERAS completed: the box keeps its model for the cameras fitted");
+        } else {
+          spdlog::error("CONFIRM_CAMERAS {} (fault_code {})", to_string(in.cmd_state), in.fault_code);
+          exit_code = kExitProgramFailed;
+          break;
+        }
+      }
+    }
     if (o.freeze_heartbeat_at_s >= 0.0 && t - t0 >= o.freeze_heartbeat_at_s) {
       if (!frozen_heartbeat) {
         frozen_heartbeat = out.plc_heartbeat;
@@ -621,6 +651,9 @@ int main(int argc, char** argv) {
   app.add_option("--faults", o.faults,
                  "Fault injection while running: lines appended to FILE (camera_drop S, heartbeat_pause S, "
                  "heartbeat_jitter S H), for bench/service/storm.sh");
+  app.add_flag("--confirm-cameras", o.confirm_cameras,
+               "Send CONFIRM_CAMERAS once when the vision box reports CAMERA_PAIR_CHANGED (the operator's word "
+               "that the replaced cameras sit as the old ones did)");
   app.add_option("--log-level", o.log_level, "spdlog level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();

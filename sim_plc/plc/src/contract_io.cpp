@@ -53,6 +53,7 @@ VisionCommand to_vision_command(std::uint32_t code) {
     case tdh::plc::Command::calib_accept: return VisionCommand::calib_accept;
     case tdh::plc::Command::calib_reject: return VisionCommand::calib_reject;
     case tdh::plc::Command::calib_abort: return VisionCommand::calib_abort;
+    case tdh::plc::Command::confirm_cameras: return VisionCommand::confirm_cameras;
     default: return VisionCommand::none;
   }
 }
@@ -85,6 +86,7 @@ tdh::plc::Command to_contract(VisionCommand c) {
     case VisionCommand::calib_accept: return tdh::plc::Command::calib_accept;
     case VisionCommand::calib_reject: return tdh::plc::Command::calib_reject;
     case VisionCommand::calib_abort: return tdh::plc::Command::calib_abort;
+    case VisionCommand::confirm_cameras: return tdh::plc::Command::confirm_cameras;
   }
   return tdh::plc::Command::none;
 }

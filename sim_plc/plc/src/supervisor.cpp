@@ -10,6 +10,7 @@ const char* to_string(VisionCommand c) {
     case VisionCommand::calib_accept: return "CALIB_ACCEPT";
     case VisionCommand::calib_reject: return "CALIB_REJECT";
     case VisionCommand::calib_abort: return "CALIB_ABORT";
+    case VisionCommand::confirm_cameras: return "CONFIRM_CAMERAS";
   }
   return "?";
 }

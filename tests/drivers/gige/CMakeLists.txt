@@ -6,7 +6,7 @@ if(TARGET tdh_sim_feed)
   add_executable(tdh_drivers_gige_tests gige_source_test.cpp gige_main.cpp
     ${TDH_SOURCE_DIR}/tests/support/private_network.cpp)
   target_include_directories(tdh_drivers_gige_tests PRIVATE ${TDH_SOURCE_DIR}/tests/support)
-  target_link_libraries(tdh_drivers_gige_tests PRIVATE tdh_drivers_camera tdh_sim_feed tdh_config
+  target_link_libraries(tdh_drivers_gige_tests PRIVATE tdh_drivers_camera tdh_sim_feed tdh_sim_world tdh_vision tdh_config
     PkgConfig::ARAVIS GTest::gtest tdh_warnings)
   target_compile_definitions(tdh_drivers_gige_tests PRIVATE TDH_SOURCE_DIR="${TDH_SOURCE_DIR}")
   gtest_discover_tests(tdh_drivers_gige_tests WORKING_DIRECTORY ${TDH_SOURCE_DIR}

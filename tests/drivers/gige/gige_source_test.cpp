@@ -6,6 +6,9 @@
 #include "tdh/drivers/camera/gige_source.hpp"
 #include "tdh/drivers/camera/source_config.hpp"
 #include "tdh/sim/feed/gige_camera.hpp"
+#include "tdh/sim/world.hpp"
+#include "tdh/vision/image_view.hpp"
+#include "tdh/vision/pipe_locator.hpp"
 
 #include <arv.h>
 #include <gtest/gtest.h>
@@ -398,6 +401,165 @@ camera:
             std::string::npos);
   const auto missing = tdh::config::YamlReader::load_string("camera:\n  source: gige\n", "v.yaml");
   EXPECT_THROW(parse_camera_config(missing.child("camera")), tdh::config::ConfigError);
+}
+
+
+TEST(GigeSource, OpensBothBySerialNumberThroughDiscovery) {
+  // No address: Aravis' discovery on this namespace's interfaces (only its
+  // loopback, holding 127.0.0.1 and 127.0.0.2) finds each camera by serial.
+  // The left camera on the second address: found by its serial, not by where it is.
+  auto left = fake("127.0.0.2", "CAM-L");
+  auto right = fake("127.0.0.1", "CAM-R");
+  GigeSourceConfig cfg = config();
+  cfg.left = {"", "CAM-L"};
+  cfg.right = {"", "CAM-R"};
+  GigeSource src(cfg);
+  const SourceStatus st = src.open();
+  ASSERT_TRUE(st.ok) << st.error;
+  EXPECT_EQ(left->register_value(ARV_FAKE_CAMERA_REGISTER_WIDTH), 640u);
+  EXPECT_EQ(right->register_value(ARV_FAKE_CAMERA_REGISTER_WIDTH), 640u);
+  ASSERT_TRUE(src.start().ok);
+  EXPECT_EQ(read_until(src, 5, 5s,
+                       [](const StereoFrame& f) {
+                         return f.left_ok && f.right_ok && f.cameras && f.cameras->left.serial == "CAM-L" &&
+                                f.cameras->right.serial == "CAM-R";
+                       }),
+            5);
+  src.stop();
+  // A serial no camera has: named, and nothing opened.
+  cfg.right = {"", "CAM-NONE"};
+  GigeSource missing(cfg);
+  const SourceStatus m = missing.open();
+  ASSERT_FALSE(m.ok);
+  EXPECT_NE(m.error.find("right camera (serial CAM-NONE): no camera with serial number CAM-NONE answers the "
+                         "discovery on the box's interfaces (found: "),
+            std::string::npos)
+      << m.error;
+  EXPECT_NE(m.error.find("CAM-R at 127.0.0.1"), std::string::npos) << m.error;
+}
+
+// The auto-exposure closed through the cameras: the simulator's pair renders
+// the default world with a pipe hanging in the workspace, its pixels scaled
+// by the ExposureTime and Gain the box set (sim_plc/feed GigeStereoFeed);
+// the controller (AutoExposure) reads the images' levels and sets both
+// cameras through the driver. From too dark and from too bright the levels
+// reach the target and the pipe is found where it hangs.
+struct ExposureRun {
+  int changes = 0;
+  double seconds = -1.0;  // to on-target; -1: never
+  double level_dn = 0.0;
+  ExposureSetting final_setting;
+  bool found_at_start = false, found_at_end = false;
+  double grab_error_m = 1e9;
+};
+
+ExposureRun run_auto_exposure(double start_exposure_us) {
+  namespace sim = tdh::sim;
+  const sim::World world = sim::default_world();
+  sim::RenderOptions render;
+  tdh::sim::feed::GigeStereoFeedConfig fc;
+  fc.left_serial = "CAM-L";
+  fc.right_serial = "CAM-R";
+  sim::feed::GigeStereoFeed feed(world, render, 7, fc);
+  sim::WorldState state;
+  sim::PipeState pipe;
+  const tdh::vision::Vec3 grab(0.1, 1.75, 0.0);
+  pipe.segment.axis_dir = tdh::vision::Vec3::UnitZ();
+  pipe.segment.length_m = 8.0;
+  pipe.segment.bottom_m = grab - 3.0 * pipe.segment.axis_dir;
+  pipe.grab_point_m = grab;
+  state.pipes.push_back(pipe);
+  std::string err;
+  EXPECT_TRUE(feed.start([&](double t) {
+    sim::WorldState s = state;
+    s.t_s = t;
+    return std::optional<sim::WorldState>(s);
+  }, &err)) << err;
+
+  GigeSourceConfig cfg = config();
+  cfg.left.serial = "CAM-L";
+  cfg.right.serial = "CAM-R";
+  cfg.width = world.rig.image.width;
+  cfg.height = world.rig.image.height;
+  cfg.offset_x = cfg.offset_y = 0;
+  cfg.gain = 0.0;
+  cfg.exposure_us = start_exposure_us;
+  cfg.exposure_min_us = 20.0;
+  cfg.exposure_max_us = 100000.0;
+  cfg.trigger_rate_hz = 30.0;
+  AutoExposureConfig ac;  // the shipped defaults, on
+  ac.enabled = true;
+  ac.min_exposure_us = 100.0;
+  ac.max_exposure_us = 40000.0;
+  GigeSource src(cfg);
+  const SourceStatus st = src.open();
+  EXPECT_TRUE(st.ok) << st.error;
+  EXPECT_TRUE(src.start().ok);
+
+  tdh::vision::StereoModel model;
+  model.method = tdh::vision::ModelMethod::refined;
+  model.image = world.rig.image;
+  model.left = world.rig.left;
+  model.right = world.rig.right;
+  const tdh::vision::PipeLocator locator(model);
+  auto locate = [&](const StereoFrame& f, ExposureRun& r) {
+    const tdh::vision::PipeResult p = locator.locate(f.left, f.right, 0.0, 0.0);
+    if (p.found()) r.grab_error_m = (p.grab_point_m - grab).norm();
+    return p.found();
+  };
+
+  ExposureRun run;
+  AutoExposure ae(ac, {start_exposure_us, 0.0});
+  StereoFrame f;
+  const auto t0 = std::chrono::steady_clock::now();
+  bool first = true;
+  while (std::chrono::steady_clock::now() - t0 < 8s) {
+    if (src.read(f, 200ms) != ReadStatus::ok || !f.left_ok || !f.right_ok || !f.cameras) continue;
+    if (first) {
+      run.found_at_start = locate(f, run);
+      first = false;
+    }
+    ExposureMeasure m;
+    m.capture_time_s = static_cast<double>(f.capture_ns) * 1e-9;
+    m.left = {f.cameras->left.exposure_us, f.cameras->left.gain};
+    m.right = {f.cameras->right.exposure_us, f.cameras->right.gain};
+    const cv::Mat* img[2] = {&f.left, &f.right};
+    for (int i = 0; i < 2; ++i) {
+      const tdh::vision::ExposureStats s = tdh::vision::exposure_stats(*img[i]);
+      m.level_dn[i] = s.median;
+      m.saturated[i] = s.saturated;
+    }
+    if (const auto next = ae.update(m)) {
+      ++run.changes;
+      const SourceStatus set = src.set_exposure(next->exposure_us, next->gain_db);
+      EXPECT_TRUE(set.ok) << set.error;
+    } else if (ae.holding() == "on target") {
+      run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      run.level_dn = ae.last_level_dn();
+      run.final_setting = ae.setting();
+      run.found_at_end = locate(f, run);
+      break;
+    }
+  }
+  src.stop();
+  return run;
+}
+
+TEST(GigeAutoExposure, FromTooDarkAndTooBrightTheLevelsConvergeAndThePipeIsFound) {
+  for (const double start_us : {600.0, 60000.0}) {
+    const ExposureRun r = run_auto_exposure(start_us);
+    SCOPED_TRACE("start at " + std::to_string(start_us) + " us");
+    std::printf("auto-exposure from %.0f us: %d changes, on target after %.2f s at %.0f us / %.1f dB, level %.0f DN, "
+                "pipe found at start %s, at the end %s (grab error %.1f mm)\n",
+                start_us, r.changes, r.seconds, r.final_setting.exposure_us, r.final_setting.gain_db, r.level_dn,
+                r.found_at_start ? "yes" : "no", r.found_at_end ? "yes" : "no", r.grab_error_m * 1e3);
+    ASSERT_GE(r.seconds, 0.0) << "never on target";
+    EXPECT_GT(r.changes, 0);
+    EXPECT_NEAR(r.level_dn, AutoExposureConfig{}.target_level_dn, AutoExposureConfig{}.tolerance_dn);
+    EXPECT_FALSE(r.found_at_start);
+    EXPECT_TRUE(r.found_at_end);
+    EXPECT_LT(r.grab_error_m, 0.01);
+  }
 }
 
 }  // namespace

@@ -37,6 +37,15 @@ if(closed_loop_truth_test IN_LIST tests)
   set_tests_properties(closed_loop_gige_test PROPERTIES LABELS "integration;gige" TIMEOUT 150 ENVIRONMENT "${env}")
   list(APPEND tests closed_loop_gige_test)
 endif()
+# A camera replaced on site: fault 12 until CONFIRM_CAMERAS, over GigE Vision
+# in the test's own network namespace; shared memory unaffected (about 25 s).
+if(closed_loop_truth_test IN_LIST tests)
+  add_test(NAME camera_pair_test
+           COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/camera_pair_test.py 15447
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(camera_pair_test PROPERTIES LABELS "integration;gige" TIMEOUT 120 ENVIRONMENT "${env}")
+  list(APPEND tests camera_pair_test)
+endif()
 # A dead camera feed, one dead camera (left, right) and a hung PLC heartbeat stop the robot (about 6 s each).
 if(closed_loop_truth_test IN_LIST tests)
   set(port_camera 15450)
@@ -91,7 +100,7 @@ if(closed_loop_truth_test IN_LIST tests AND TARGET tdh_web)
 endif()
 foreach(name IN ITEMS web_api_test web_image_log_test web_page_test closed_loop_truth_test closed_loop_fast_sway_test
                       closed_loop_calibration_test fault_stop_camera_test fault_stop_heartbeat_test kill_during_install_test
-                      regs_check_camera_test regs_check_heartbeat_test closed_loop_gige_test)
+                      regs_check_camera_test regs_check_heartbeat_test closed_loop_gige_test camera_pair_test)
   if(name IN_LIST tests)
     set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
   endif()

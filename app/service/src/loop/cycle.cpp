@@ -76,7 +76,7 @@ const char* to_string(CycleResult r) {
 }
 
 Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int counter_bits,
-             std::optional<vision::StereoModel> model, bool model_file_error)
+             std::optional<vision::StereoModel> model, bool model_file_error, config::CameraSerials model_cameras)
     : cfg_(cfg),
       handshake_(handshake),
       encoders_(cfg.filter.encoders),
@@ -92,7 +92,8 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
       scene_(cfg.health.scene.monitor),
       marker_left_(cfg.health.marker.drift, 0.0),
       marker_right_(cfg.health.marker.drift, 0.0),
-      model_file_error_(model_file_error) {
+      model_file_error_(model_file_error),
+      model_cameras_(std::move(model_cameras)) {
   session_ = make_session(cfg_.calibration.session);
   if (model) {
     CycleOutput ignored;
@@ -192,8 +193,28 @@ void Cycle::on_install_done(const std::string& error, CycleOutput& out) {
   install_seq_.reset();
   if (!error.empty()) {
     out.log.push_back(line(spdlog::level::err, "model install: " + error));
+    install_cameras_.reset();
+    install_confirms_ = false;
     model_file_error_ = true;
     handshake_.failed(seq, CommandError::execution_failed);
+    return;
+  }
+  const config::CameraSerials cameras = install_cameras_.value_or(config::CameraSerials{});
+  install_cameras_.reset();
+  if (install_confirms_) {
+    // CONFIRM_CAMERAS: the same model, now recorded for the cameras fitted.
+    install_confirms_ = false;
+    model_file_error_ = false;
+    const config::CameraSerials model_cameras_before = model_cameras_;
+    model_cameras_ = cameras;
+    pair_changed_ = false;
+    handshake_.completed(seq);
+    out.log.push_back(line(spdlog::level::warn,
+                           "camera pair " + cameras.left + " / " + cameras.right + " confirmed by the operator" +
+                               (model_cameras_before.known()
+                                    ? " in place of " + model_cameras_before.left + " / " + model_cameras_before.right
+                                    : "") +
+                               ": the model is kept for them and records them"));
     return;
   }
   const vision::StereoModel* m = session_->pending_model();
@@ -202,6 +223,8 @@ void Cycle::on_install_done(const std::string& error, CycleOutput& out) {
     return;
   }
   model_file_error_ = false;
+  model_cameras_ = cameras;
+  pair_changed_ = false;
   activate(*m, out);
   session_->accept();
   handshake_.completed(seq);
@@ -278,7 +301,29 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
       // worker, so the loop keeps publishing with the old model meanwhile.
       handshake_.executing(req.seq);
       install_seq_ = req.seq;
-      out.install = InstallAction{*m, req.seq};
+      // The model belongs to the cameras that took the sweep's images.
+      install_cameras_ = seen_;
+      install_confirms_ = false;
+      out.install = InstallAction{*m, req.seq, seen_, false};
+      return;
+    }
+    case Command::confirm_cameras: {
+      // Only when other cameras than the model's deliver, both known; or to
+      // record the pair in a model file that has none (written before serial
+      // numbers were recorded, or by tdh-calib).
+      if (install_seq_) {
+        handshake_.refuse(req.seq, CommandError::busy);
+        return;
+      }
+      if (!model_ || !seen_.known() || (model_cameras_.known() && !pair_changed_)) {
+        handshake_.refuse(req.seq, CommandError::not_allowed_now);
+        return;
+      }
+      handshake_.executing(req.seq);
+      install_seq_ = req.seq;
+      install_cameras_ = seen_;
+      install_confirms_ = true;
+      out.install = InstallAction{*model_, req.seq, seen_, true};
       return;
     }
     case Command::calib_reject:
@@ -443,11 +488,17 @@ void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
   last_left_ok_ = f.left_ok;
   last_right_ok_ = f.right_ok;
   if (f.image.width > 0) image_size_ = f.image;
+  // A model is of the two cameras it was calibrated with (thesis 1.4): with
+  // another pair its poses and lenses are someone else's.
+  if (f.cameras.known()) seen_ = f.cameras;
+  pair_changed_ = model_ && model_cameras_.known() && seen_.known() && !(seen_ == model_cameras_);
   overrun_ = f.processing_s > cfg_.health.processing_budget_s;
   if (overrun_)
     out.log.push_back(repeat("overrun", "frame processing took " + ms(f.processing_s) + ", over the budget of " +
                                             ms(cfg_.health.processing_budget_s)));
   FrameValues v;
+  v.images_unpaired = f.images_unpaired;
+  v.images_incomplete = f.images_incomplete;
   v.capture_time_s = f.capture_time_s;
   v.processing_s = f.processing_s;
   const vision::EncoderAt q = encoders_.at(f.capture_time_s);
@@ -511,7 +562,20 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   const bool degraded = this->degraded();
   const bool degraded_stops = degraded && cfg_.health.on_degraded == DegradedPolicy::stop;
   // Everything a result needs besides its own age (the handshake's rule).
-  const bool gates = left_ok && right_ok && link && enc_fresh && model_.has_value() && !calibrating && !overrun_ &&
+  if (seen_.known()) {
+    // The journal names both pairs (left / right) and which camera differs.
+    std::string text = seen_.left + " / " + seen_.right;
+    if (pair_changed_) {
+      const bool l = seen_.left != model_cameras_.left, r = seen_.right != model_cameras_.right;
+      text += ", not the calibrated " + model_cameras_.left + " / " + model_cameras_.right + " (" +
+              (l && r ? "both cameras" : l ? "left camera" : "right camera") +
+              " replaced): no results until recalibrated or CONFIRM_CAMERAS";
+    } else if (model_ && !model_cameras_.known()) {
+      text += " (the model file records no camera pair: not checked; CONFIRM_CAMERAS records this one)";
+    }
+    out.log.push_back(change("camera pair", text, pair_changed_ ? spdlog::level::warn : spdlog::level::info));
+  }
+  const bool gates = !pair_changed_ && left_ok && right_ok && link && enc_fresh && model_.has_value() && !calibrating && !overrun_ &&
                      !degraded_stops && !internal_error_;
   if (new_frame) handshake_.on_result(gates && last_.have_result && last_.ik.ok(), last_.capture_time_s, t);
 
@@ -519,6 +583,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   if (!left_ok && !right_ok) fault = FaultCode::cameras_lost;
   else if (!left_ok) fault = FaultCode::camera_left_lost;
   else if (!right_ok) fault = FaultCode::camera_right_lost;
+  else if (pair_changed_) fault = FaultCode::camera_pair_changed;
   else if (internal_error_) fault = FaultCode::internal_error;
   else if (model_file_error_) fault = FaultCode::model_file_error;
   else if (!link) fault = FaultCode::plc_link_lost;
@@ -607,6 +672,10 @@ void write_registers(const CycleOutput& out, plc::InputUpdate& u) {
     write_setpoints(u, v.have_result ? &v.ik : nullptr);
     u.set(names::capture_time, v.capture_time_s);
     u.set(names::processing_latency, v.processing_s);
+    // Optional in the map (absent: nothing written); u16 counters that wrap.
+    if (v.images_unpaired) u.set(names::camera_images_unpaired, static_cast<double>(*v.images_unpaired % 65536));
+    if (v.images_incomplete)
+      u.set(names::camera_images_incomplete, static_cast<double>(*v.images_incomplete % 65536));
   }
   u.set_bit(names::status, names::bit_target_in_reach, s.target_in_reach);
   const CalibrationValues& c = out.calibration;

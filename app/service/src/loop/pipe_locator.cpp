@@ -21,6 +21,7 @@ class VisionPipeLocator : public PipeLocator {
       return o;
     }
     const vision::PipeResult r = locator_->locate(left, right, theta1_rad, plane_height_m);
+    o.contrast_dn = r.contrast_dn;
     if (!r.found()) {
       o.why = std::string(vision::to_string(r.status)) + (r.reason.empty() ? "" : ": " + r.reason);
       return o;

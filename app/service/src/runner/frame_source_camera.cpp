@@ -36,10 +36,28 @@ class CameraSource : public FrameSource {
     out.id = frame_.frame_id;
     out.left_ok = frame_.left_ok;
     out.right_ok = frame_.right_ok;
+    if (frame_.cameras) {
+      out.cameras = {frame_.cameras->left.serial, frame_.cameras->right.serial};
+      out.images_unpaired = frame_.cameras->images_unpaired;
+      out.images_incomplete = frame_.cameras->images_incomplete;
+      out.exposure_us[0] = frame_.cameras->left.exposure_us;
+      out.exposure_us[1] = frame_.cameras->right.exposure_us;
+      out.gain_db[0] = frame_.cameras->left.gain;
+      out.gain_db[1] = frame_.cameras->right.gain;
+    } else {
+      out.cameras = {};
+      out.images_unpaired.reset();
+      out.images_incomplete.reset();
+      out.exposure_us[0] = out.exposure_us[1] = out.gain_db[0] = out.gain_db[1] = 0.0;
+    }
     return FrameStatus::ok;
   }
   void close() override { src_->stop(); }
   std::string describe() const override { return src_->describe(); }
+  std::string set_exposure(double exposure_us, double gain_db) override {
+    const drivers::camera::SourceStatus s = src_->set_exposure(exposure_us, gain_db);
+    return s.ok ? std::string() : s.error;
+  }
 
  private:
   std::unique_ptr<drivers::camera::ReopeningSource> src_;

@@ -8,6 +8,7 @@
 
 #include "tdh/config/atomic_file.hpp"
 #include "tdh/config/yaml_reader.hpp"
+#include "tdh/drivers/camera/source_config.hpp"
 #include "tdh/drivers/clock.hpp"
 #include "tdh/plc/names.hpp"
 #include "tdh/plc/register_image.hpp"
@@ -17,8 +18,10 @@
 #include "tdh/service/sd_notify.hpp"
 #include "tdh/service/state_log.hpp"
 #include "tdh/service/transports.hpp"
+#include "tdh/vision/image_view.hpp"
 #include "web_feed.hpp"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -82,6 +85,11 @@ class Runner {
     image_ = std::make_unique<plc::RegisterImage>(map_);
     transports_ = make_transports(cfg_.fieldbus, *image_, map_, cfg_.contract.register_map_path);
     if (cfg_.camera_source) camera_ = make_frame_source(*cfg_.camera_source);
+    if (camera_ && cfg_.camera_source->kind == drivers::camera::CameraConfig::Kind::gige &&
+        cfg_.camera_source->gige.auto_exposure.enabled) {
+      const auto& g = cfg_.camera_source->gige;
+      exposure_.emplace(g.auto_exposure, drivers::camera::ExposureSetting{g.exposure_us, g.gain});
+    }
     pipes_ = make_pipe_locator(cfg_.detect.pipe);
     leds_ = make_led_locator(cfg_.detect.leds, cfg_.detect.led_match);
     int counter_bits = 16;
@@ -100,7 +108,10 @@ class Runner {
     } else {
       spdlog::warn("model: none at {}: not calibrated; results need an in-situ calibration", store_.path());
     }
-    cycle_ = std::make_unique<Cycle>(cfg_, cfg_.contract.handshake, counter_bits, l.model, !l.error.empty());
+    if (l.model && l.cameras.known())
+      spdlog::info("model: calibrated with the camera pair {} / {}", l.cameras.left, l.cameras.right);
+    cycle_ = std::make_unique<Cycle>(cfg_, cfg_.contract.handshake, counter_bits, l.model, !l.error.empty(),
+                                     l.cameras);
     if (cfg_.web) web_ = std::make_unique<WebFeed>(*cfg_.web, *image_, map_);
   }
 
@@ -205,6 +216,7 @@ class Runner {
       }
     }
     std::optional<FrameFindings> findings;
+    float f_contrast = -1.0f;  // the pipe's contrast against the deck in this pair (-1: not measured)
     if (scene_.valid() && scene_.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
       try {
         auto [generation, result] = scene_.get();
@@ -221,6 +233,9 @@ class Runner {
       f.image = {frame->left.cols, frame->left.rows};
       f.left_ok = frame->left_ok;
       f.right_ok = frame->right_ok;
+      f.cameras = frame->cameras;
+      f.images_unpaired = frame->images_unpaired;
+      f.images_incomplete = frame->images_incomplete;
       const FrameTask task = cycle_->task_for(frame->capture_time_s, *in.holding);
       if (task.kind == DetectKind::pipe) start_scene_check(*frame);
       try {
@@ -240,6 +255,7 @@ class Runner {
         in.internal_error = std::string("detector: ") + e.what();
       }
       f.processing_s = now_s() - ready_s;
+      if (f.pipe) f_contrast = f.pipe->contrast_dn;
       if (web_) findings = findings_of(task, f);
       in.frame = std::move(f);
     }
@@ -254,6 +270,7 @@ class Runner {
     const double published_s = now_s();
     if (frame) stats_.add(published_s - ready_s, published_s - frame->capture_time_s);
     act(out);
+    if (frame && exposure_) auto_expose(*frame, f_contrast);
     // After the snapshot: never in its latency.
     if (web_)
       web_->after_pass(out, *cycle_, frame, findings ? &*findings : nullptr, frame ? published_s - ready_s : 0.0,
@@ -283,8 +300,45 @@ class Runner {
       // Two atomic file writes with fsyncs (model_store.hpp): on a worker,
       // so the loop keeps publishing with the old model meanwhile.
       install_model_ = std::move(out.install->model);
-      install_ = std::async(std::launch::async, [this] { return store_.install(*install_model_); });
+      install_ = std::async(std::launch::async, [this, cameras = out.install->cameras, keep = out.install->keep_notes] {
+        return store_.install(*install_model_, cameras, keep);
+      });
     }
+  }
+
+  // The auto-exposure (camera.gige.auto_exposure) on this pair's grey
+  // levels; not while the calibration collects (one exposure for its LEDs).
+  void auto_expose(const StereoFrame& frame, float pipe_contrast_dn) {
+    if (cycle_->calibration_state() == vision::CalibrationState::collecting) return;
+    // A pair with a camera lost carries a black stand-in for its image.
+    if (!frame.left_ok || !frame.right_ok) return;
+    drivers::camera::ExposureMeasure m;
+    m.capture_time_s = frame.capture_time_s;
+    m.left = {frame.exposure_us[0], frame.gain_db[0]};
+    m.right = {frame.exposure_us[1], frame.gain_db[1]};
+    const cv::Mat* img[2] = {&frame.left, &frame.right};
+    for (int i = 0; i < 2; ++i) {
+      const vision::ExposureStats s = vision::exposure_stats(*img[i]);
+      // No signal at all (a camera starting, a capped lens): nothing to
+      // steer by, and no exposure would tell how far to go.
+      if (s.p98 <= 1) return;
+      m.level_dn[i] = s.median;
+      m.saturated[i] = s.saturated;
+    }
+    const drivers::camera::ExposureSetting before = exposure_->setting();
+    const auto next = exposure_->update(m);
+    if (!next) return;
+    const std::string err = camera_->set_exposure(next->exposure_us, next->gain_db);
+    if (!err.empty()) {
+      log_.repeat("auto-exposure", "auto-exposure: " + err, spdlog::level::warn);
+      return;
+    }
+    spdlog::info("auto-exposure: deck level {:.0f} / {:.0f} DN (target {:.0f}), saturated {:.1f} %, pipe contrast {}: "
+                 "exposure {:.0f} -> {:.0f} us, gain {:.1f} -> {:.1f} dB",
+                 m.level_dn[0], m.level_dn[1], exposure_->config().target_level_dn,
+                 100.0 * std::max(m.saturated[0], m.saturated[1]),
+                 pipe_contrast_dn >= 0.0f ? fmt::format("{:.0f} DN", pipe_contrast_dn) : std::string("not measured"),
+                 before.exposure_us, next->exposure_us, before.gain_db, next->gain_db);
   }
 
   // The scene's epipolar check (health.scene) on a copy of the pair, on a
@@ -352,6 +406,7 @@ class Runner {
   std::vector<std::unique_ptr<Transport>> transports_;
   Notifier notifier_;
   std::unique_ptr<FrameSource> camera_;
+  std::optional<drivers::camera::AutoExposure> exposure_;
   std::unique_ptr<PipeLocator> pipes_;
   std::unique_ptr<LedLocator> leds_;
   std::unique_ptr<Cycle> cycle_;

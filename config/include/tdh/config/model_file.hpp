@@ -6,6 +6,7 @@
 //   format: 1
 //   method: dlt | sdlt | refined | affine
 //   image: {width: 640, height: 480}
+//   cameras: {left_serial, right_serial}                       (optional: the calibrated camera pair)
 //   figures: {samples, rms_reproj_px, inliers, holdout_samples, mae_ed_m, std_ed_m, max_ed_m}
 //   dlt:     {H_left: 3x4, H_right: 3x4}                       (method dlt)
 //   sdlt:    {H: 5x4}                                          (method sdlt)
@@ -46,12 +47,24 @@ vision::StereoModel load_model(const std::string& path);
 void save_model(const std::string& path, const vision::StereoModel& model);
 
 // What a calibration records beside the cameras: the surveyed arm error the
-// sweep's positions were corrected with (and the set-points are), and which
-// candidate was proposed and why.
+// sweep's positions were corrected with (and the set-points are), which
+// candidate was proposed and why, and which two cameras it was made with.
+// The cameras a model was calibrated with, by serial number (GigE Vision
+// sources report them; empty: not known). A model describes these two
+// cameras' poses and lenses and no others (thesis 1.4: a camera replaced on
+// site needs a new calibration, or the operator's word that it sits as the
+// old one did).
+struct CameraSerials {
+  std::string left, right;
+  bool known() const { return !left.empty() && !right.empty(); }
+  bool operator==(const CameraSerials&) const = default;
+};
+
 struct ModelNotes {
   std::optional<vision::ArmPolynomial> arm_poly;
   std::string choice;
   std::string choice_reason;
+  CameraSerials cameras;
 };
 std::string format_model(const vision::StereoModel& model, const ModelNotes& notes);
 void save_model(const std::string& path, const vision::StereoModel& model, const ModelNotes& notes);

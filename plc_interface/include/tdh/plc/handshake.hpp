@@ -36,8 +36,13 @@ enum class Command : std::uint16_t {
   calib_reject = 4,   // discard the new model, keep the active one
   calib_abort = 5,    // stop collecting or solving, keep the active model
   reset_faults = 6,   // clear latched faults
+  // The cameras now fitted replace the calibrated pair: the operator says
+  // they are mounted as the old ones were (same pose and lenses), and the
+  // model is kept for them (its camera serials rewritten).
+  confirm_cameras = 8,
 };
-inline constexpr std::uint16_t kCommandCount = 7;
+// A command word this build knows (the codes need not be contiguous).
+bool known_command(std::uint16_t code);
 std::string_view to_string(Command c);
 
 enum class CommandState : std::uint16_t { idle = 0, executing = 1, completed = 2, failed = 3, refused = 4 };
@@ -67,6 +72,10 @@ enum class FaultCode : std::uint16_t {
   calibration_failed = 9,
   internal_error = 10,
   model_degraded = 11,
+  // The cameras delivering images are not the pair the model was calibrated
+  // with (their serial numbers differ): no results until recalibrated or
+  // CONFIRM_CAMERAS.
+  camera_pair_changed = 12,
 };
 
 enum class CalibPhase : std::uint16_t {

@@ -69,6 +69,10 @@ inline constexpr std::string_view marker_offset_left = "marker_offset_left";    
 inline constexpr std::string_view marker_offset_right = "marker_offset_right";  // px
 inline constexpr std::string_view pipe_diameter_error = "pipe_diameter_error";  // fraction
 inline constexpr std::string_view pipe_taper = "pipe_taper";                    // fraction per m
+// Optional diagnostics of a GigE Vision camera pair (published when the map
+// has them; not in input_names).
+inline constexpr std::string_view camera_images_unpaired = "camera_images_unpaired";
+inline constexpr std::string_view camera_images_incomplete = "camera_images_incomplete";
 
 // ---- holding block (PLC -> vision) ----
 inline constexpr std::string_view plc_heartbeat = "plc_heartbeat";

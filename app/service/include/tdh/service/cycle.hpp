@@ -80,6 +80,10 @@ struct FrameInput {
   // Per camera, from the driver (the ring's valid flags): a camera that
   // sent no image in this pair.
   bool left_ok = true, right_ok = true;
+  // The cameras' serial numbers (empty: the source has none) and the
+  // driver's dropped-image counts (GigE Vision).
+  config::CameraSerials cameras;
+  std::optional<std::uint64_t> images_unpaired, images_incomplete;
   std::optional<PipeObservation> pipe;  // the task was the pipe
   std::optional<LedObservation> leds;   // the task was the LEDs
   std::optional<vision::MarkerCheck> marker;  // the task asked for the gripper marker
@@ -129,6 +133,7 @@ struct FrameValues {
   double fit_rms_m = 0.0;
   double capture_time_s = 0.0;
   double processing_s = 0.0;
+  std::optional<std::uint64_t> images_unpaired, images_incomplete;  // the driver's counts
 };
 
 struct CalibrationValues {
@@ -159,6 +164,11 @@ struct LogEvent {
 struct InstallAction {
   vision::StereoModel model;
   std::uint16_t seq = 0;
+  // The camera pair the model belongs to, recorded in the file.
+  config::CameraSerials cameras;
+  // CONFIRM_CAMERAS: the active model rewritten with new serials, the file's
+  // other notes (arm polynomial, choice) kept.
+  bool keep_notes = false;
 };
 
 // The raw samples of a session in the tdh-calib schema (fit and held out),
@@ -199,9 +209,10 @@ class Cycle {
  public:
   // `counter_bits`: the width of the contract's encoder_counter (16 or 32).
   // `model`: the model loaded at start (none: not calibrated);
-  // `model_file_error`: the model file existed but could not be read.
+  // `model_file_error`: the model file existed but could not be read;
+  // `model_cameras`: the camera pair the model file records (empty: none).
   Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int counter_bits,
-        std::optional<vision::StereoModel> model, bool model_file_error);
+        std::optional<vision::StereoModel> model, bool model_file_error, config::CameraSerials model_cameras = {});
 
   void add_encoders(const std::vector<EncoderReading>& readings);
   FrameTask task_for(double capture_time_s, const plc::BlockSnapshot& holding) const;
@@ -212,6 +223,9 @@ class Cycle {
   std::optional<std::uint16_t> install_in_flight() const { return install_seq_; }
 
   const std::optional<vision::StereoModel>& model() const { return model_; }
+  // The pair the active model belongs to, and whether other cameras deliver.
+  const config::CameraSerials& model_cameras() const { return model_cameras_; }
+  bool camera_pair_changed() const { return pair_changed_; }
   vision::CalibrationState calibration_state() const { return session_->state(); }
   const vision::EpipolarStatus& epipolar() const { return epipolar_.status(); }
   const vision::DriftStatus& diameter() const { return diameter_.status(); }
@@ -260,6 +274,12 @@ class Cycle {
   Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();
   vision::ImageSize image_size_;
   bool model_file_error_ = false;
+  config::CameraSerials model_cameras_;  // the pair the active model was calibrated with
+  config::CameraSerials seen_;           // the pair of the last frame (empty: unknown)
+  bool pair_changed_ = false;            // seen_ is not model_cameras_: no results
+  std::optional<config::CameraSerials> install_cameras_;  // the pair the install in flight records
+  bool install_confirms_ = false;        // the install in flight is CONFIRM_CAMERAS
+  std::optional<std::uint64_t> images_unpaired_, images_incomplete_;
   std::optional<std::string> internal_error_;
   std::optional<std::uint16_t> install_seq_;
   std::uint16_t done_seq_ = 0;

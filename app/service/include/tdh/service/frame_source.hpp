@@ -4,6 +4,7 @@
 // (src/runner/frame_source_camera.cpp) and on vision's detection code
 // (src/loop/pipe_locator.cpp, led_locator.cpp). Their results are the
 // plain data the cycle (cycle.hpp) takes in.
+#include "tdh/config/model_file.hpp"
 #include "tdh/vision/detect_leds.hpp"
 #include "tdh/vision/frames.hpp"
 #include "tdh/vision/pipe_locator.hpp"
@@ -13,6 +14,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace tdh::drivers::camera {
@@ -29,6 +31,14 @@ struct StereoFrame {
   // Whether each camera delivered its image of this pair (the driver's
   // per-camera valid flag); a failed camera's image is black.
   bool left_ok = true, right_ok = true;
+  // The two cameras by serial number (GigE Vision; empty for sources that
+  // have none), checked against those the model was calibrated with.
+  config::CameraSerials cameras;
+  // The driver's counts of dropped images since start (GigE Vision).
+  std::optional<std::uint64_t> images_unpaired, images_incomplete;
+  // The exposure time (us) and gain (dB) each camera took its image with
+  // (GigE Vision, read back from the cameras; 0 when unknown).
+  double exposure_us[2] = {0.0, 0.0}, gain_db[2] = {0.0, 0.0};
 };
 
 enum class FrameStatus : std::uint8_t { ok = 0, timeout };
@@ -44,6 +54,13 @@ class FrameSource {
   virtual FrameStatus next(StereoFrame& out, double timeout_s) = 0;
   virtual void close() = 0;
   virtual std::string describe() const = 0;
+  // Both cameras' exposure time and gain (the auto-exposure); returns the
+  // error, empty when done.
+  virtual std::string set_exposure(double exposure_us, double gain_db) {
+    (void)exposure_us;
+    (void)gain_db;
+    return describe() + ": has no exposure control";
+  }
 };
 
 // The source the `camera` section of vision.yaml describes.
@@ -61,6 +78,7 @@ struct PipeObservation {
   double diameter_m = 0.0;            // the pipe's diameter from its band widths and the fitted depth
   double taper_per_m = NAN;           // its change along the axis per metre (vision::PipeResult::taper_per_m)
   double epipolar_residual_px = NAN;  // for the health monitor; NaN when the locator gives none
+  float contrast_dn = -1.0f;          // the pipe (or clearest band) against the deck beside it; -1: not measured
   std::string why;                    // when not found
 };
 

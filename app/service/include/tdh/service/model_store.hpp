@@ -7,6 +7,7 @@
 // complete, and the backup holding the model before one of them. A kill
 // between creating a temporary file and renaming it leaves that temporary
 // behind; the next load() or install() removes it.
+#include "tdh/config/model_file.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
 #include <optional>
@@ -20,6 +21,7 @@ const char* to_string(ModelSource s);
 struct LoadedModel {
   ModelSource source = ModelSource::none;
   std::optional<vision::StereoModel> model;
+  config::CameraSerials cameras;  // the camera pair the file records (empty: none)
   std::string error;  // why the active file (and the backup) could not be used; empty if none existed
 };
 
@@ -34,7 +36,10 @@ class ModelStore {
   LoadedModel load() const;
   // Backs up the current model (if any) and writes the new one. Returns an
   // error message, empty on success; the active file is intact on failure.
-  std::string install(const vision::StereoModel& model) const;
+  // `cameras`: the camera pair to record with it; `keep_notes`: keep the
+  // active file's other notes (CONFIRM_CAMERAS rewrites the same model).
+  std::string install(const vision::StereoModel& model, const config::CameraSerials& cameras = {},
+                      bool keep_notes = false) const;
 
   // Deletes the temporary files of interrupted writes of `path` and
   // `backup_path` (the names config::write_file_atomic gives them); returns

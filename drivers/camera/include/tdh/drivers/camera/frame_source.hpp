@@ -32,6 +32,9 @@ struct CameraRecord {
   std::string firmware;
   std::uint64_t timestamp_ns = 0;  // the camera's timestamp of the image (its clock)
   std::uint64_t frame_id = 0;      // the camera's block id
+  // The exposure and gain the camera was set to when it took the image
+  // (read back from it; 0 when unknown).
+  double exposure_us = 0.0, gain = 0.0;
 };
 struct CameraPairRecord {
   CameraRecord left, right;
@@ -82,6 +85,11 @@ class FrameSource {
   virtual void stop() = 0;
   // The reason of the last lost/failed read or open, for logs and status codes.
   virtual std::string last_error() const = 0;
+  // Sets the exposure time (us) and gain of every camera of the source
+  // together, for the box's auto-exposure; a source without the control
+  // says so. It takes effect with the images taken after it
+  // (CameraRecord::exposure_us tells which).
+  virtual SourceStatus set_exposure(double exposure_us, double gain);
 };
 
 // Wraps a source; after a loss (or a failed open) it stops and reopens the
@@ -96,6 +104,7 @@ class ReopeningSource : public FrameSource {
   ReadStatus read(StereoFrame& out, std::chrono::milliseconds timeout) override;
   void stop() override;
   std::string last_error() const override;
+  SourceStatus set_exposure(double exposure_us, double gain) override;
 
   long reopen_count() const { return reopens_; }
   bool up() const { return up_; }

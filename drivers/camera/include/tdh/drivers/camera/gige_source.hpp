@@ -28,6 +28,7 @@
 // carry the other camera's image and a black one, flagged (left_ok /
 // right_ok), so the box reports which camera is lost. With both down, read()
 // times out.
+#include "tdh/drivers/camera/auto_exposure.hpp"
 #include "tdh/drivers/camera/frame_source.hpp"
 
 #include <array>
@@ -74,6 +75,8 @@ struct GigeSourceConfig {
   std::chrono::milliseconds reconnect_interval{1000};
   Clock clock = Clock::monotonic;
   int stream_buffers = 8;
+  // The box's auto-exposure of the pair (run by the service on its frames).
+  AutoExposureConfig auto_exposure;
 };
 
 enum class Side : std::uint8_t { left = 0, right = 1 };
@@ -117,6 +120,11 @@ class GigeSource : public FrameSource {
   ReadStatus read(StereoFrame& out, std::chrono::milliseconds timeout) override;
   void stop() override;
   std::string last_error() const override;
+  // Both cameras, within exposure_min_us..exposure_max_us and
+  // gain_min..gain_max (else refused, naming the value): stored at once and
+  // written to each camera by its supervisor thread, and to a camera that
+  // reopens. The images taken after the write carry the new values.
+  SourceStatus set_exposure(double exposure_us, double gain) override;
 
   GigeStats stats() const;
 
@@ -127,6 +135,7 @@ class GigeSource : public FrameSource {
     std::uint64_t stamp_ns = 0;    // camera timestamp
     std::int64_t capture_ns = 0;   // on CLOCK_MONOTONIC
     std::uint64_t frame_id = 0;
+    double exposure_us = 0.0, gain = 0.0;  // the camera's settings when it took it
   };
 
   SourceStatus open_camera(Camera& c);
@@ -136,6 +145,8 @@ class GigeSource : public FrameSource {
   void supervise_camera(Camera& c);
   void trigger_camera(Camera& c);
   void notify();
+  // Writes the wanted exposure and gain to an open camera (supervisor thread).
+  void apply_exposure(Camera& c);
 
   GigeSourceConfig cfg_;
   std::array<std::unique_ptr<Camera>, 2> cams_;
@@ -152,6 +163,9 @@ class GigeSource : public FrameSource {
   std::int64_t started_ns_ = 0;
   std::int64_t skew_logged_ns_ = 0;  // the journal's last line about unpaired images
   std::string error_;
+  mutable std::mutex exposure_mu_;  // the wanted settings below
+  double exposure_us_ = 0.0, gain_ = 0.0;
+  std::uint64_t exposure_gen_ = 0;  // incremented by each set_exposure()
 };
 
 }  // namespace tdh::drivers::camera

@@ -14,7 +14,9 @@
 //              packet_size: 1500, packet_delay_ns: 0,
 //              exposure_us: 10000, exposure_limits_us: [20, 30000], gain: 0, gain_limits: [0, 10],
 //              trigger: software | line | free_run, trigger_line: Line1, trigger_rate_hz: 30,
-//              max_skew_ms: 2, lost_after_s: 1.0, clock: monotonic | camera, stream_buffers: 8}
+//              max_skew_ms: 2, lost_after_s: 1.0, clock: monotonic | camera, stream_buffers: 8,
+//              auto_exposure: {enabled: false, target_level_dn: 110, tolerance_dn: 15, max_saturated: 0.02,
+//                              exposure_range_us: [100, 20000], max_gain_db: 0, max_step: 2, interval_s: 0.2}}
 #include "tdh/config/yaml_reader.hpp"
 #include "tdh/drivers/camera/frame_source.hpp"
 #include "tdh/drivers/camera/gige_source.hpp"

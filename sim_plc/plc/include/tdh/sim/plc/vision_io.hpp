@@ -11,7 +11,15 @@
 namespace tdh::sim::plc {
 
 // Commands of the contract's command word (config/register_map.yaml enum Command).
-enum class VisionCommand : std::uint8_t { none, calib_start, calib_done, calib_accept, calib_reject, calib_abort };
+enum class VisionCommand : std::uint8_t {
+  none,
+  calib_start,
+  calib_done,
+  calib_accept,
+  calib_reject,
+  calib_abort,
+  confirm_cameras,
+};
 const char* to_string(VisionCommand c);
 
 // Acknowledgement state of the last command (enum CommandState).
