@@ -184,19 +184,20 @@ TEST(GigeSource, AWrongSerialIsNeverUsed) {
 TEST(GigeSource, ImagesFurtherApartThanTheMaxSkewAreDroppedAndCounted) {
   auto left = fake("127.0.0.1", "CAM-L");
   Pattern late;
-  // The right camera's clock is 100 ms late: at 5 Hz every right image is
-  // 100 ms from the left images before and after it, far beyond the 10 ms
-  // skew even when a loaded machine delays one camera's trigger by tens of ms.
-  late.stamp_offset_ns = 100'000'000;
+  // The right camera's clock is 200 ms late: at 2.5 Hz every right image is
+  // 200 ms from the left images before and after it, far beyond the 10 ms
+  // skew even when a loaded machine stalls one fake camera's thread by a
+  // hundred ms or more (seen at 5 Hz and a 100 ms offset: one false pair).
+  late.stamp_offset_ns = 200'000'000;
   auto right = fake("127.0.0.2", "CAM-R", late);
   GigeSourceConfig cfg = config();
-  cfg.trigger_rate_hz = 5.0;
-  cfg.lost_after = 1500ms;  // 7 trigger periods
+  cfg.trigger_rate_hz = 2.5;
+  cfg.lost_after = 1500ms;  // 3.75 trigger periods
   GigeSource src(cfg);
   ASSERT_TRUE(src.open().ok);
   ASSERT_TRUE(src.start().ok);
   StereoFrame f;
-  const auto end = std::chrono::steady_clock::now() + 2500ms;
+  const auto end = std::chrono::steady_clock::now() + 4000ms;  // 10 triggers
   int frames = 0;
   while (std::chrono::steady_clock::now() < end) frames += src.read(f, 100ms) == ReadStatus::ok;
   EXPECT_EQ(frames, 0);
