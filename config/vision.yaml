@@ -191,7 +191,7 @@ web:
   bind: 0.0.0.0
   port: 8080
   token: ""                  # when set, the images need ?token=... or "Authorization: Bearer ..."
-  max_clients: 8             # connections at once; more are refused with 503
+  max_clients: 32            # connections at once (a browser holds up to 6); more are refused with 503
   max_header_bytes: 8192     # request line + headers; larger: 431
   header_timeout_s: 5.0      # a request head must arrive within this; else 408
   write_timeout_s: 2.0       # a browser that stops reading is dropped after this

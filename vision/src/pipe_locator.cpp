@@ -173,7 +173,29 @@ struct PipeLocator::Candidate {
   bool consistent = false;  // the pair is one pipe of the expected diameter in view (maybe outside the workspace)
   bool other_size = false;  // one straight vertical pipe of another diameter, crossing the plane in the workspace
   int left_line = -1, right_line = -1;
+  std::array<PipeResult::Edges, 2> edges;  // of a candidate that passed (PipeResult::band_edges)
 };
+
+namespace {
+
+// The band's two edges on the rows of a centre line's points: centre -+ half
+// the measured width, in row order, every few rows.
+PipeResult::Edges band_edges_of(const BandScan& scan, const std::vector<int>& inliers) {
+  std::vector<const BandPoint*> pts;
+  pts.reserve(inliers.size());
+  for (int i : inliers) pts.push_back(&scan.points[static_cast<std::size_t>(i)]);
+  std::sort(pts.begin(), pts.end(), [](const BandPoint* a, const BandPoint* b) { return a->centre_px.y() < b->centre_px.y(); });
+  PipeResult::Edges e;
+  const std::size_t step = std::max<std::size_t>(1, (pts.size() + PipeResult::kEdgeSamples - 1) / PipeResult::kEdgeSamples);
+  for (std::size_t k = 0; k < pts.size(); k += step) {
+    const BandPoint& p = *pts[k];
+    e.first.emplace_back(p.centre_px.x() - 0.5 * p.width_px, p.centre_px.y());
+    e.second.emplace_back(p.centre_px.x() + 0.5 * p.width_px, p.centre_px.y());
+  }
+  return e;
+}
+
+}  // namespace
 
 PipeLocator::PipeLocator(const StereoModel& model, PipeLocatorConfig cfg)
     : model_(model),
@@ -735,6 +757,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
     r.band_points_right = result.band_points_right;
     r.exposure = result.exposure;
     r.contrast_dn = result.contrast_dn;
+    r.stands_m = result.stands_m;
     return r;
   };
   auto no_band = [&](int s) {
@@ -773,6 +796,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
     }
     if (!ok && c.other_size && c.inliers > other.inliers) other = c;
     if (ok) {
+      c.edges = {band_edges_of(sl, ll.inliers), band_edges_of(sr, lr.inliers)};
       found.push_back(c);
     } else if (rejected.find(c.why) == std::string::npos) {
       rejected += std::string(rejected.empty() ? "" : ", ") + c.why;
@@ -784,6 +808,20 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
                     static_cast<int>(j), false);
     }
   }
+  // The stands of the configured diameter that cross the plane outside the
+  // workspace, one per place (phantom pairings of two stands can add a
+  // place that holds none; the page draws them as seen, not as known).
+  std::vector<Vec3> stands;
+  for (const Candidate& o : objects) {
+    if (o.plane != PlaneIntersectionStatus::ok) continue;
+    const Vec3& g = o.axis_point0;
+    const bool inside = g.x() >= cfg_.workspace_x0_m[0] && g.x() <= cfg_.workspace_x0_m[1] &&
+                        g.y() >= cfg_.workspace_y0_m[0] && g.y() <= cfg_.workspace_y0_m[1];
+    if (inside) continue;
+    const bool near_one = std::any_of(stands.begin(), stands.end(), [&](const Vec3& s) { return (s - g).norm() < 0.05; });
+    if (!near_one) stands.push_back(g);
+  }
+  result.stands_m = stands;
   // Vertical bands pair with anything along the near-horizontal epipolar
   // lines: a band that makes a pipe of the right diameter with two different
   // bands of the other image is explained twice, and its pairing in the
@@ -879,6 +917,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
     if (cl >= 0.0f && cr >= 0.0f) result.contrast_dn = std::min(cl, cr);
     else if (cl >= 0.0f || cr >= 0.0f) result.contrast_dn = std::max(cl, cr);
   }
+  result.band_edges = c.edges;
   result.axis_direction = c.axis_dir0;
   result.axis_point_m = c.axis_point0;
   result.points = c.inliers;

@@ -34,7 +34,8 @@ namespace {
 // wrong LED detection, a frame paired with the wrong encoder time), not the
 // model's error; it is left out of the figures and counted in `dropped`.
 vision::ModelFigures test_model(const vision::StereoModel& model, std::span<const vision::CalibrationSample> fit,
-                                std::span<const vision::CalibrationSample> holdout, long* dropped) {
+                                std::span<const vision::CalibrationSample> holdout, long* dropped,
+                                std::vector<vision::HeldOutError>* points) {
   vision::ModelFigures f = model.figures;
   if (f.samples == 0) {
     f.samples = static_cast<long>(fit.size());
@@ -60,8 +61,12 @@ vision::ModelFigures test_model(const vision::StereoModel& model, std::span<cons
   std::vector<vision::PositionError> kept_e;
   std::vector<vision::ReprojectionResidual> kept_r;
   *dropped = 0;
+  points->clear();
   for (std::size_t i = 0; i < errors.size(); ++i) {
-    if (errors[i].ok() && errors[i].ed_m > limit) {
+    const bool left_out = errors[i].ok() && errors[i].ed_m > limit;
+    if (errors[i].ok())
+      points->push_back({vision::reference_position(holdout[i], model.arm_sag), errors[i].error_m, errors[i].ed_m, left_out});
+    if (left_out) {
       ++*dropped;
       continue;
     }
@@ -90,10 +95,11 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
   std::optional<vision::StereoModel> dlt_model, sdlt_model, refined_model;
   std::string why;
   long dropped = 0, refined_dropped = 0;
+  std::vector<vision::HeldOutError> dlt_points, sdlt_points, refined_points;
   const vision::CalibrationResult dlt = vision::solve_dlt(acc_, image_);
   if (dlt.ok()) {
     dlt_model = dlt.model;
-    out.dlt = test_model(*dlt_model, fit_s, hold_s, &dropped);
+    out.dlt = test_model(*dlt_model, fit_s, hold_s, &dropped, &dlt_points);
     dlt_model->figures = *out.dlt;
   } else {
     why += "DLT: " + dlt.reason + "; ";
@@ -101,7 +107,7 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
   const vision::CalibrationResult sdlt = vision::solve_sdlt(acc_, image_);
   if (sdlt.ok()) {
     sdlt_model = sdlt.model;
-    out.sdlt = test_model(*sdlt_model, fit_s, hold_s, &dropped);
+    out.sdlt = test_model(*sdlt_model, fit_s, hold_s, &dropped, &sdlt_points);
     sdlt_model->figures = *out.sdlt;
   } else {
     why += "SDLT: " + sdlt.reason + "; ";
@@ -110,7 +116,7 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
       dlt_model ? vision::refine_stereo(*dlt_model, fit_s, refine_) : vision::refine_stereo(fit_s, image_, refine_);
   if (ref.ok()) {
     refined_model = ref.model;
-    out.refined = test_model(*refined_model, fit_s, hold_s, &dropped);
+    out.refined = test_model(*refined_model, fit_s, hold_s, &dropped, &refined_points);
     refined_dropped = dropped;
     refined_model->figures = *out.refined;
   } else {
@@ -119,13 +125,18 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
 
   if (refined_model) {
     out.model = refined_model;
+    out.holdout_errors = std::move(refined_points);
   } else {
     double best = std::numeric_limits<double>::infinity();
     if (dlt_model && out.dlt->mae_ed_m < best) {
       best = out.dlt->mae_ed_m;
       out.model = dlt_model;
+      out.holdout_errors = dlt_points;
     }
-    if (sdlt_model && out.sdlt->mae_ed_m < best) out.model = sdlt_model;
+    if (sdlt_model && out.sdlt->mae_ed_m < best) {
+      out.model = sdlt_model;
+      out.holdout_errors = std::move(sdlt_points);
+    }
   }
   if (!out.model) {
     out.failure = vision::CalibrationFailure::solver_failed;

@@ -34,7 +34,7 @@ HttpServerConfig load_http_server_config(const config::YamlReader& s, const std:
   c.enabled = s.get_or<bool>("enabled", c.enabled);
   c.bind = s.get_or<std::string>("bind", c.bind);
   c.port = s.get_or<int>("port", c.port, {.min = 0, .max = 65535});
-  c.max_clients = s.get_or<int>("max_clients", c.max_clients, {.min = 1, .max = 64});
+  c.max_clients = s.get_or<int>("max_clients", c.max_clients, {.min = 1, .max = 256});
   c.max_header_bytes = static_cast<std::size_t>(
       s.get_or<int>("max_header_bytes", static_cast<int>(c.max_header_bytes), {.min = 1024, .max = 65536}));
   c.header_timeout_s = s.get_or<double>("header_timeout_s", c.header_timeout_s, {.min = 0.1, .max = 60});

@@ -121,6 +121,41 @@ def validate_against_truth(model, scenario, out):
     return result
 
 
+def check_error_map(web_port, acc, out):
+    """The operator page's error map of the calibration just accepted: every
+    held-out point of the accuracy test at its place, the kept ones' mean
+    equal to the accuracy registers' mean; in a real browser, one circle per
+    point (when chromium is installed)."""
+    import urllib.request
+    with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/api/calibration", timeout=10) as r:
+        cal = json.load(r)
+    m = cal.get("error_map")
+    check(m is not None and m.get("points"), "/api/calibration: the error map of the calibration")
+    kept = [p for p in m["points"] if not p[7]]
+    mean_mm = sum(p[3] for p in kept) / 10.0 / max(1, len(kept))
+    check(len(kept) == round(acc["accuracy_points"]["value"]) and
+          abs(mean_mm - acc["accuracy_mae"]["value"] * 1e3) < 0.02,
+          f"error map: {len(kept)} kept held-out points, mean {mean_mm:.3f} mm (registers: "
+          f"{acc['accuracy_points']['value']:.0f} points, {acc['accuracy_mae']['value'] * 1e3:.3f} mm)")
+    xs, ys = [p[0] / 1e3 for p in m["points"]], [p[1] / 1e3 for p in m["points"]]
+    check(-0.8 < min(xs) < max(xs) < 0.8 and 1.0 < min(ys) < max(ys) < 2.6,
+          f"error map: the points lie in the calibration sector (x0 {min(xs):.2f}..{max(xs):.2f} m, "
+          f"y0 {min(ys):.2f}..{max(ys):.2f} m)")
+    if not shutil.which("chromium"):
+        return
+    from headless_browser import Browser
+    b = Browser(f"http://127.0.0.1:{web_port}/", log_path=os.path.join(out, "chromium.log"))
+    try:
+        n = b.wait_for(f"document.querySelectorAll('#calib-map circle').length === {len(m['points'])} && "
+                       "document.querySelectorAll('#calib-map circle').length", 30)
+        check(n == len(m["points"]), f"the page draws the error map: {n} circles, one per held-out point")
+        shot = os.path.join(out, "web_calibration.png")
+        b.screenshot(shot)
+        print("screenshot:", shot)
+    finally:
+        b.close()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenario", default=os.path.join(ROOT, "config", "scenarios", "default.yaml"))
@@ -211,6 +246,8 @@ def main():
             check(os.path.exists(os.path.join(out, "model.yaml")), "model installed at model.yaml")
             check(status_bits(a.port)["calibrated"], "calibrated after ACCEPT")
         acc = read(a.port, "accuracy_points", "accuracy_mae", "accuracy_max", "accuracy_rms")
+        if not a.model:
+            check_error_map(a.port + 1000, acc, out)
         if not a.model and a.max_oracle_ratio:
             validation = validate_against_truth(os.path.join(out, "model.yaml"), a.scenario, out)
 

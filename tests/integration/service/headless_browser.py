@@ -134,7 +134,14 @@ class Browser:
     def wait_for(self, expression, timeout):
         deadline = time.time() + timeout
         while time.time() < deadline:
-            v = self.eval(expression)
+            try:
+                v = self.eval(expression)
+            except OSError as e:
+                # The page may not be loaded yet (document.body is null
+                # before the first navigation commits): try again.
+                if "page script failed" not in str(e):
+                    raise
+                v = None
             if v:
                 return v
             time.sleep(0.2)

@@ -7,6 +7,8 @@ import re
 import socket
 import time
 
+import yaml
+
 from service_common import check, fail
 from web_common import Loop, get, get_json, wait_until
 
@@ -92,6 +94,52 @@ def main():
         check(len(lv["sides"]["left"]["axis"]) >= 2 and len(lv["sides"]["right"]["axis"]) >= 2 and
               len(lv["sides"]["left"]["edges"]) == 2 and "grab" in lv["sides"]["right"],
               "/api/live: fitted axis, band edges and grab point in both images")
+        # The band edges are the detector's own: on the rows it measured, each
+        # within a few pixels of the silhouette the fitted axis predicts.
+        for side in ("left", "right"):
+            o = lv["sides"][side]
+            sil = [sorted(line, key=lambda p: p[1]) for line in o["silhouette"]]
+            offs = []
+            for edge in o["edges"]:
+                for x, y in edge:
+                    best = 1e9
+                    for line in sil:
+                        for (xa, ya), (xb, yb) in zip(line, line[1:]):
+                            if ya <= y <= yb and yb > ya:
+                                best = min(best, abs(x - (xa + (xb - xa) * (y - ya) / (yb - ya))))
+                    offs.append(best)
+            offs.sort()
+            check(len(offs) >= 40 and offs[len(offs) // 2] < 1.5 and offs[int(len(offs) * 0.9)] < 3.0,
+                  f"/api/live: the {side} image's band edges as the detector measured them ({len(offs)} points, "
+                  f"{offs[len(offs) // 2]:.2f} px median from the axis' silhouette)")
+
+        # The epipolar residual of the point pair the box finds in both images
+        # (the gripper marker), with its epipolar line in the right image.
+        def with_marker():
+            get(WEB, f"/api/image?side=left&token={TOKEN}")
+            v = get_json(WEB, f"/api/live?token={TOKEN}")
+            return v if v.get("epipolar") else None
+        lm = wait_until(with_marker, 30, 0.1)
+        check(lm is not None, "/api/live: the gripper marker's epipolar pair within 30 s")
+        e = lm["epipolar"][0]
+        check(e["what"] == "gripper marker" and len(e["line_right"]) >= 10 and e["residual_px"] < 1.5 and
+              abs(lm["epipolar_px"] - e["residual_px"]) < 0.01,
+              f"the marker's epipolar line in the right image and its residual {e['residual_px']:.2f} px (true model)")
+        # The line's distance from the right point is the residual (ideal and
+        # observed pixels differ by the distortion only, < 2 px here).
+        (xr, yr), line = e["right"], e["line_right"]
+        d = min(abs(yr - (ya + (yb - ya) * (xr - xa) / (xb - xa))) for (xa, ya), (xb, yb) in zip(line, line[1:])
+                if xa <= xr <= xb)
+        check(d < e["residual_px"] + 0.5, f"the right marker lies {d:.2f} px from the line drawn")
+
+        # The stands racked beside the workspace where the detector sees them:
+        # the default world's 73 mm stand at (-0.62, 2.10).
+        def stand():
+            return [p for p in get_json(WEB, "/api/status")["stands"]
+                    if abs(p["x_m"] + 0.62) < 0.03 and abs(p["y_m"] - 2.10) < 0.03] or None
+        st = wait_until(stand, 20, 0.5)
+        check(st is not None, f"/api/status: the racked stand at (-0.62, 2.10) seen ({st})")
+
         gx, gy = lv["sides"]["left"]["grab"]
         check(0 <= gx < lv["width"] and 0 <= gy < lv["height"],
               f"grab point inside the left image ({gx:.0f}, {gy:.0f} of {lv['width']}x{lv['height']})")
@@ -113,6 +161,7 @@ def main():
         cal = get_json(WEB, "/api/calibration")
         check(cal["phase"] == "IDLE" and cal["method"] == "refined", f"/api/calibration: phase {cal['phase']}, "
                                                                     f"active model {cal['method']}")
+        check(cal["error_map"] is None, "/api/calibration: no error map before a calibration in this run")
         log = get_json(WEB, "/api/log")["lines"]
         check(any("tdh-vision run: ready" in l for l in log), f"/api/log: the event log ({len(log)} lines)")
 
@@ -139,8 +188,10 @@ def main():
         check(status == 405 and headers.get("allow") == "GET, HEAD", "POST: 405, the page is read-only")
         status, _, _ = get(WEB, "/api/status", headers={"X-Junk": "a" * 20000})
         check(status == 431, "oversized headers: 431")
+        with open(loop.config) as f:
+            limit = yaml.safe_load(f)["web"]["max_clients"]
         flood = []
-        for _ in range(12):
+        for _ in range(limit + 8):
             s = socket.create_connection(("127.0.0.1", WEB))
             flood.append(s)
         time.sleep(0.3)
@@ -152,7 +203,8 @@ def main():
                     refused += 1
             except socket.timeout:
                 pass
-        check(refused >= 4, f"12 silent connections at once: {refused} refused 503 at once (8 served at most)")
+        check(refused >= 4, f"{limit + 8} silent connections at once: {refused} refused 503 at once "
+                            f"({limit} served at most)")
         for s in flood:
             s.close()
         time.sleep(0.3)

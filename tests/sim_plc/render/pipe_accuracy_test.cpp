@@ -208,5 +208,69 @@ TEST_F(PipeAccuracy, ThePlaneHeightMovesTheGrabPointAlongTheTiltedAxis) {
   EXPECT_NEAR(at0.diameter_m, 0.073, 0.01);
 }
 
+// The operator's view draws the band edges the detector measured and the
+// stands it saw beside the workspace: each edge sample lies on the pipe's
+// true silhouette, and the 73 mm stand racked at x0 = -0.62 m is named
+// where it stands (its neighbour at -0.71 m is not paired at this pose).
+TEST_F(PipeAccuracy, TheResultCarriesTheMeasuredBandEdgesAndTheStandsBesideTheWorkspace) {
+  StereoRenderer r(world, {}, 15);
+  WorldState s;
+  s.pipes.push_back(pipe_ahead(0.0, 0.10, 1.75, 0.0, 0.0));
+  s.racked = default_world_clutter();
+  const StereoPair img = r.render(s, 0);
+  const vision::PipeResult res = locator.locate(img.left, img.right, 0.0, 0.0);
+  ASSERT_TRUE(res.found()) << res.reason;
+  const Vec3 g1 = vision::base_to_torso(0.0, s.pipes[0].grab_point_m);
+  const double radius = 0.5 * 0.073;
+  for (int side = 0; side < 2; ++side) {
+    const vision::PinholeCamera& cam = side == 0 ? world.rig.left : world.rig.right;
+    const auto& e = res.band_edges[static_cast<std::size_t>(side)];
+    ASSERT_GE(e.first.size(), 20u) << "side " << side;
+    ASSERT_LE(e.first.size(), vision::PipeResult::kEdgeSamples);
+    ASSERT_EQ(e.first.size(), e.second.size());
+    // The true silhouette at each sample's row: the vertical axis (x1 = 0.1,
+    // z1 = 1.75 in {1}: y1 is down) projected, and its width at that depth.
+    double worst_mid = 0.0, worst_width = 0.0;
+    std::vector<double> widths_off;
+    for (std::size_t k = 0; k < e.first.size(); ++k) {
+      EXPECT_NEAR(e.first[k].y(), e.second[k].y(), 1e-9);
+      EXPECT_LT(e.first[k].x(), e.second[k].x());
+      // The axis point whose projection falls on this row (bisection on y1).
+      double lo = -3.0, hi = 3.0;
+      for (int it = 0; it < 60; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        const auto p = vision::project(cam, Vec3(g1.x(), mid, g1.z()));
+        if (p->y() < e.first[k].y()) lo = mid; else hi = mid;
+      }
+      const Vec3 a(g1.x(), 0.5 * (lo + hi), g1.z());
+      const auto c = vision::project(cam, a);
+      const auto pl = vision::project(cam, a - Vec3(radius, 0.0, 0.0));
+      const auto pr = vision::project(cam, a + Vec3(radius, 0.0, 0.0));
+      const double dm = std::abs(0.5 * (e.first[k].x() + e.second[k].x()) - c->x());
+      const double dw = std::abs((e.second[k].x() - e.first[k].x()) - (pr->x() - pl->x()));
+      widths_off.push_back(dw);
+      worst_mid = std::max(worst_mid, dm);
+      worst_width = std::max(worst_width, dw);
+    }
+    std::sort(widths_off.begin(), widths_off.end());
+    const double median_width = widths_off[widths_off.size() / 2];
+    std::printf("side %d: %zu edge samples, worst centre %.2f px, width off by %.2f px median, %.2f px worst\n", side,
+                e.first.size(), worst_mid, median_width, worst_width);
+    // Measured: centres within 0.2-0.7 px, widths within 0.6 px median; the
+    // top rows of the left image (the pipe far above the plane, 30 px wide)
+    // measure it up to 2 px wider than this straight-on estimate.
+    EXPECT_LT(worst_mid, 1.0) << "side " << side;
+    EXPECT_LT(median_width, 1.0) << "side " << side;
+    EXPECT_LT(worst_width, 3.0) << "side " << side;
+  }
+  for (const Vec3& st : res.stands_m) std::printf("stand seen at (%.3f, %.3f)\n", st.x(), st.y());
+  const Vec2 want(-0.62, 2.10);
+  EXPECT_TRUE(std::any_of(res.stands_m.begin(), res.stands_m.end(),
+                          [&](const Vec3& st) { return (st.head<2>() - want).norm() < 0.02; }));
+  for (const Vec3& st : res.stands_m) {
+    EXPECT_FALSE(st.x() > -0.55 && st.x() < 0.55 && st.y() > 1.4 && st.y() < 2.1) << "a stand inside the workspace";
+  }
+}
+
 }  // namespace
 }  // namespace tdh::sim

@@ -20,8 +20,11 @@ class VisionPipeLocator : public PipeLocator {
       o.why = "no model";
       return o;
     }
-    const vision::PipeResult r = locator_->locate(left, right, theta1_rad, plane_height_m);
+    vision::PipeResult r = locator_->locate(left, right, theta1_rad, plane_height_m);
     o.contrast_dn = r.contrast_dn;
+    o.edges_left = {std::move(r.band_edges[0].first), std::move(r.band_edges[0].second)};
+    o.edges_right = {std::move(r.band_edges[1].first), std::move(r.band_edges[1].second)};
+    o.stands_m = std::move(r.stands_m);
     if (!r.found()) {
       o.why = std::string(vision::to_string(r.status)) + (r.reason.empty() ? "" : ": " + r.reason);
       return o;

@@ -4,6 +4,7 @@
 #include "tdh/plc/names.hpp"
 #include "tdh/service/calibration_solver.hpp"
 #include "tdh/vision/calibration_session.hpp"
+#include "tdh/vision/triangulation.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -61,6 +62,18 @@ FrameFindings findings_of(const FrameTask& task, const FrameInput& f) {
     i.axis_dir = f.pipe->axis_dir;
     i.quality = f.pipe->quality;
     i.epipolar_px = f.pipe->epipolar_residual_px;
+    i.edges_left = f.pipe->edges_left;
+    i.edges_right = f.pipe->edges_right;
+    i.stands_m = f.pipe->stands_m;
+  }
+  // In pipe mode the gripper marker is the one point the box finds in both
+  // images by itself: its distance to its epipolar line is the frame's
+  // epipolar residual (thesis 4.2.2) for the page and its trend.
+  if (f.marker && f.marker->ok()) {
+    i.marker_ok = true;
+    i.marker_left_px = f.marker->left.found_px;
+    i.marker_right_px = f.marker->right.found_px;
+    if (!std::isfinite(i.epipolar_px)) i.epipolar_px = f.marker->epipolar_px;
   }
   return i;
 }
@@ -107,7 +120,26 @@ void WebFeed::after_pass(const CycleOutput& out, const Cycle& cycle, const Stere
                          const FrameFindings* findings, double ready_to_snapshot_s, double capture_to_snapshot_s) {
   if (first_pass_ || out.activated) {
     model_shared_ = cycle.model() ? std::make_shared<const vision::StereoModel>(*cycle.model()) : nullptr;
+    if (model_shared_) fundamental_ = vision::fundamental_matrix(*model_shared_);
     first_pass_ = false;
+  }
+  // A calibration frame's epipolar residual: the mean distance of its LED
+  // pairs to their epipolar lines under the active model (as the loop's
+  // epipolar monitor measures it), for the page's trend.
+  FrameFindings led_findings;
+  if (frame && findings && findings->calibration && findings->leds_ok && model_shared_ &&
+      !findings->leds_left_px.empty() && !std::isfinite(findings->epipolar_px)) {
+    led_findings = *findings;
+    double sum = 0.0;
+    for (std::size_t k = 0; k < led_findings.leds_left_px.size(); ++k) {
+      const vision::Vec2 l = vision::undistort_observed(*model_shared_, vision::CameraSide::left, led_findings.leds_left_px[k]);
+      const vision::Vec2 r =
+          vision::undistort_observed(*model_shared_, vision::CameraSide::right, led_findings.leds_right_px[k]);
+      const Eigen::Vector3d ln = fundamental_ * l.homogeneous();
+      sum += std::abs(ln.dot(r.homogeneous())) / ln.head<2>().norm();
+    }
+    led_findings.epipolar_px = sum / static_cast<double>(led_findings.leds_left_px.size());
+    findings = &led_findings;
   }
   if (frame && findings) {
     ++counters_.frames;
@@ -128,6 +160,7 @@ void WebFeed::after_pass(const CycleOutput& out, const Cycle& cycle, const Stere
       }
     }
     if (out.status.results_valid && out.frame) ++counters_.results;
+    if (findings->located) remember_stands(findings->stands_m, out.now_s);
     counters_.ready_to_snapshot.add(ready_to_snapshot_s);
     counters_.capture_to_snapshot.add(capture_to_snapshot_s);
   }
@@ -153,9 +186,21 @@ void WebFeed::after_pass(const CycleOutput& out, const Cycle& cycle, const Stere
     if (const auto& outcome = session.outcome()) {
       s->last_calibration_message = outcome->message;
       if (const auto f = outcome->headline()) s->last_calibration = figures_of(*f);
+      // A new outcome (the session left solving): its error map, copied once.
+      if (session.state() != last_calib_state_ || !error_map_) {
+        auto m = std::make_shared<web::CalibrationErrorMap>();
+        m->id = (error_map_ ? error_map_->id : 0) + 1;
+        m->method = outcome->model ? vision::to_string(outcome->model->method) : "";
+        m->accepted_model = outcome->ok();
+        m->points = outcome->holdout_errors;
+        error_map_ = std::move(m);
+      }
     }
+    last_calib_state_ = session.state();
+    s->error_map = error_map_;
+    s->stands = stands_shared_;
     if (cycle.model()) s->active_model = figures_of(cycle.model()->figures);
-    s->epipolar_median_px = cycle.epipolar().median_px;
+    s->epipolar_median_px = cycle.epipolar().frames > 0 ? cycle.epipolar().median_px : NAN;  // none yet: unknown, not 0
     s->model_degraded = cycle.epipolar().degraded;
     last_snap_ = s;
     web_->publish(std::move(s));
@@ -164,6 +209,38 @@ void WebFeed::after_pass(const CycleOutput& out, const Cycle& cycle, const Stere
     hand_frame(*frame, *findings, drivers::monotonic_s());
     if (image_log_) log_images(*frame, *findings, drivers::monotonic_s());
   }
+}
+
+// The stands racked beside the workspace as the detector sees them: the box
+// has no other knowledge of where pipes were set down (the PLC contract
+// carries no rack state), and the cameras turn with the torso, so the
+// fingers come into view as the robot racks. A place counts once seen in
+// three frames; one not seen for 10 minutes is forgotten (a stand taken away,
+// or a phantom pairing of two stands).
+void WebFeed::remember_stands(const std::vector<vision::Vec3>& seen, double t) {
+  constexpr double kMergeM = 0.05, kForgetS = 600.0, kPublishS = 1.0;
+  constexpr long kMinSightings = 3;
+  constexpr std::size_t kMaxPlaces = 64;
+  for (const vision::Vec3& p : seen) {
+    const vision::Vec2 xy = p.head<2>();
+    auto it = std::find_if(stands_seen_.begin(), stands_seen_.end(),
+                           [&](const web::StandSeen& s) { return (s.xy_m - xy).norm() < kMergeM; });
+    if (it == stands_seen_.end()) {
+      if (stands_seen_.size() < kMaxPlaces) stands_seen_.push_back({xy, 1, t});
+      continue;
+    }
+    const double n = static_cast<double>(std::min<long>(it->sightings, 50));  // follows a stand that moves a little
+    it->xy_m = (it->xy_m * n + xy) / (n + 1.0);
+    ++it->sightings;
+    it->last_s = t;
+  }
+  if (t - stands_published_s_ < kPublishS) return;
+  stands_published_s_ = t;
+  std::erase_if(stands_seen_, [&](const web::StandSeen& s) { return t - s.last_s > kForgetS; });
+  auto out = std::make_shared<std::vector<web::StandSeen>>();
+  for (const auto& s : stands_seen_)
+    if (s.sightings >= kMinSightings) out->push_back(s);
+  stands_shared_ = std::move(out);
 }
 
 // The page's copy of a frame pair with what the loop found in it, at most
@@ -190,6 +267,12 @@ void WebFeed::hand_frame(const StereoFrame& f, const FrameFindings& i, double t)
   wf->axis_dir = i.axis_dir;
   wf->quality = i.quality;
   wf->epipolar_px = i.epipolar_px;
+  wf->edges_left = i.edges_left;
+  wf->edges_right = i.edges_right;
+  wf->stands_m = i.stands_m;
+  wf->marker_ok = i.marker_ok;
+  wf->marker_left_px = i.marker_left_px;
+  wf->marker_right_px = i.marker_right_px;
   web_frame_ = wf;
   auto s = std::make_shared<web::WebSnapshot>(*last_snap_);
   s->frame = web_frame_;

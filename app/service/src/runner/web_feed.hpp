@@ -30,6 +30,10 @@ struct FrameFindings {
   std::vector<vision::Vec2> leds_left_px, leds_right_px;
   int leds_expected = 0;
   double plane_height_m = 0.0;
+  std::array<std::vector<vision::Vec2>, 2> edges_left, edges_right;
+  std::vector<vision::Vec3> stands_m;
+  bool marker_ok = false;
+  vision::Vec2 marker_left_px = vision::Vec2::Zero(), marker_right_px = vision::Vec2::Zero();
 };
 FrameFindings findings_of(const FrameTask& task, const FrameInput& f);
 
@@ -60,6 +64,13 @@ class WebFeed {
   std::unique_ptr<web::WebService> web_;
   web::LoopCounters counters_;
   std::shared_ptr<const vision::StereoModel> model_shared_;
+  Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();  // of model_shared_, for the LEDs' epipolar residual
+  std::shared_ptr<const web::CalibrationErrorMap> error_map_;
+  vision::CalibrationState last_calib_state_ = vision::CalibrationState::idle;
+  void remember_stands(const std::vector<vision::Vec3>& seen, double t);
+  std::vector<web::StandSeen> stands_seen_;
+  std::shared_ptr<const std::vector<web::StandSeen>> stands_shared_;
+  double stands_published_s_ = -1e9;
   bool first_pass_ = true;
   std::shared_ptr<const web::WebFrame> web_frame_;
   std::shared_ptr<const web::WebSnapshot> last_snap_;

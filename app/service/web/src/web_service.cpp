@@ -119,10 +119,31 @@ json polyline(const std::vector<vision::Vec2>& pts) {
   return a;
 }
 
-// The fitted axis, the band edges it predicts (the pipe's silhouette at
-// +-radius across the line of sight) and the grab point, projected into
-// both images through the active model (observed pixels, distortion
-// included, so the lines bend as the band does).
+// A point pair's epipolar geometry for the page (thesis 4.2.2): the left
+// point's epipolar line drawn in the right image (observed pixels: the ideal
+// line bent by the right camera's distortion) and the right point's distance
+// to it in ideal pixels, the epipolar residual.
+json epipolar_pair(const vision::StereoModel& model, const Eigen::Matrix3d& F, const vision::Vec2& left_px,
+                   const vision::Vec2& right_px) {
+  const vision::Vec2 l = vision::undistort_observed(model, vision::CameraSide::left, left_px);
+  const vision::Vec2 r = vision::undistort_observed(model, vision::CameraSide::right, right_px);
+  const Eigen::Vector3d ln = F * l.homogeneous();
+  const double residual = std::abs(ln.dot(r.homogeneous())) / ln.head<2>().norm();
+  std::vector<vision::Vec2> line;
+  if (std::abs(ln.y()) > 1e-12) {
+    for (double x = -20.0; x <= model.image.width + 20.0; x += 20.0)
+      line.push_back(vision::distort_ideal(model, vision::CameraSide::right, {x, -(ln.x() * x + ln.z()) / ln.y()}));
+  }
+  return {{"left", polyline({left_px})[0]}, {"right", polyline({right_px})[0]}, {"line_right", polyline(line)},
+          {"residual_px", std::round(residual * 100) / 100}};
+}
+
+// What the detector measured, drawn as it measured it: the band edges of
+// both images. Over it, through the active model (observed pixels,
+// distortion included, so the lines bend as the band does): the fitted axis,
+// the silhouette it predicts (+-radius across the line of sight), the grab
+// point, and the epipolar lines of the point pairs the box finds in both
+// images (the gripper marker; during calibration the LEDs).
 json make_overlay(const WebFrame& f, const vision::StereoModel* model, double radius_m) {
   json o{{"frame", f.id},
          {"width", f.left.cols},
@@ -133,6 +154,29 @@ json make_overlay(const WebFrame& f, const vision::StereoModel* model, double ra
          {"quality", number(f.quality)},
          {"epipolar_px", number(f.epipolar_px)}};
   json sides{{"left", json::object()}, {"right", json::object()}};
+  for (auto [key, edges] : {std::pair{"left", &f.edges_left}, std::pair{"right", &f.edges_right}}) {
+    if (!(*edges)[0].empty()) sides[key]["edges"] = {polyline((*edges)[0]), polyline((*edges)[1])};
+  }
+  json stands = json::array();
+  for (const auto& p : f.stands_m) stands.push_back({std::round(p.x() * 1000) / 1000, std::round(p.y() * 1000) / 1000});
+  o["stands_m"] = stands;
+  json epi = json::array();
+  if (model) {
+    const Eigen::Matrix3d F = vision::fundamental_matrix(*model);
+    if (f.calibrating) {
+      for (std::size_t k = 0; k < f.leds_left_px.size() && k < f.leds_right_px.size(); ++k)
+        epi.push_back(epipolar_pair(*model, F, f.leds_left_px[k], f.leds_right_px[k]));
+    } else if (f.marker_ok) {
+      epi.push_back(epipolar_pair(*model, F, f.marker_left_px, f.marker_right_px));
+      epi.back()["what"] = "gripper marker";
+    }
+  }
+  o["epipolar"] = epi;
+  if (!std::isfinite(f.epipolar_px) && !epi.empty()) {
+    double sum = 0.0;
+    for (const auto& e : epi) sum += e["residual_px"].get<double>();
+    o["epipolar_px"] = sum / static_cast<double>(epi.size());
+  }
   if (f.calibrating) {
     json l = json::array(), r = json::array();
     for (const auto& p : f.leds_left_px) l.push_back({p.x(), p.y()});
@@ -165,8 +209,8 @@ json make_overlay(const WebFrame& f, const vision::StereoModel* model, double ra
     }
     sides["left"]["axis"] = polyline(axis_l);
     sides["right"]["axis"] = polyline(axis_r);
-    sides["left"]["edges"] = {polyline(e1_l), polyline(e2_l)};
-    sides["right"]["edges"] = {polyline(e1_r), polyline(e2_r)};
+    sides["left"]["silhouette"] = {polyline(e1_l), polyline(e2_l)};
+    sides["right"]["silhouette"] = {polyline(e1_r), polyline(e2_r)};
     if (auto g = vision::project_model(*model, g1)) {
       sides["left"]["grab"] = {g->first.x(), g->first.y()};
       sides["right"]["grab"] = {g->second.x(), g->second.y()};
@@ -276,7 +320,7 @@ struct WebService::Impl {
     };
     json_route("/api/status", [this](const HttpRequest&) { return status_json(); });
     json_route("/api/registers", [this](const HttpRequest&) { return registers_json(); });
-    json_route("/api/calibration", [this](const HttpRequest&) { return calibration_json(); });
+    json_route("/api/calibration", [this](const HttpRequest& r) { return calibration_json(r); });
     json_route("/api/log", [this](const HttpRequest&) { return log_json(); });
     json_route("/api/trends", [this](const HttpRequest&) { return trends_json(); });
     server.get("/api/live", [this](const HttpRequest& r, HttpResponse& o) {
@@ -436,6 +480,14 @@ struct WebService::Impl {
       j["results"] = c.results;
       j["epipolar_median_px"] = number(s->epipolar_median_px);
       j["model_degraded"] = s->model_degraded;
+      json st = json::array();
+      if (s->stands)
+        for (const auto& p : *s->stands)
+          st.push_back({{"x_m", std::round(p.xy_m.x() * 1000) / 1000},
+                        {"y_m", std::round(p.xy_m.y() * 1000) / 1000},
+                        {"sightings", p.sightings},
+                        {"age_s", std::round((s->time_s - p.last_s) * 10) / 10}});
+      j["stands"] = st;
       j["latency"] = {{"ready_to_snapshot_p50_s", number(quantile(c.ready_to_snapshot.counts, 0.5))},
                       {"ready_to_snapshot_p99_s", number(quantile(c.ready_to_snapshot.counts, 0.99))},
                       {"capture_to_snapshot_p50_s", number(quantile(c.capture_to_snapshot.counts, 0.5))},
@@ -467,7 +519,7 @@ struct WebService::Impl {
     return j;
   }
 
-  json calibration_json() {
+  json calibration_json(const drivers::http::HttpRequest& r) {
     const auto in = image.input();
     const auto s = latest();
     json j;
@@ -487,7 +539,43 @@ struct WebService::Impl {
       j["method"] = s->model ? std::string(vision::to_string(s->model->method)) : std::string();
       j["frames_rejected"] = s->counters.calibration_frames_rejected;
       j["frames_seen"] = s->counters.calibration_frames;
+      if (s->active_model.valid) {
+        // The active model's figures in the units of the model file's accuracy test.
+        j["active_model"]["std_m"] = s->model ? number(s->model->figures.std_ed_m) : json(nullptr);
+        j["active_model"]["rms_reproj_px"] = s->model ? number(s->model->figures.rms_reproj_px) : json(nullptr);
+        j["active_model"]["samples"] = s->model ? s->model->figures.samples : 0;
+      }
+      j["error_map"] = error_map_json(s->error_map.get(), r.param("map"));
     }
+    return j;
+  }
+
+  // The last calibration's accuracy test, point by point: each held-out
+  // LED at its position in {0} with its 3-D error (mm, and whether the test
+  // left it out). The points (tens of kB) only when the client does not
+  // have this map yet: ?map=ID of the one it has.
+  static json error_map_json(const CalibrationErrorMap* m, const std::string& have) {
+    if (!m) return nullptr;
+    json j{{"id", m->id}, {"method", m->method}, {"accepted_model", m->accepted_model}, {"n", m->points.size()}};
+    double mx = 0.0, lx = 1e9, hx = -1e9, ly = 1e9, hy = -1e9;
+    for (const auto& p : m->points) {
+      if (!p.left_out) mx = std::max(mx, p.ed_m);
+      lx = std::min(lx, p.p0.x()); hx = std::max(hx, p.p0.x());
+      ly = std::min(ly, p.p0.y()); hy = std::max(hy, p.p0.y());
+    }
+    j["max_kept_m"] = mx;
+    if (!m->points.empty()) j["extent_m"] = {{"x", {lx, hx}}, {"y", {ly, hy}}};
+    if (have == std::to_string(m->id)) return j;
+    // [x, y, z in mm, error in 0.1 mm, error x/y/z in 0.1 mm, left out 0/1]: compact, as the page draws them.
+    json pts = json::array();
+    for (const auto& p : m->points) {
+      auto mm = [](double v) { return static_cast<long>(std::lround(v * 1000.0)); };
+      auto dmm = [](double v) { return static_cast<long>(std::lround(v * 10000.0)); };
+      pts.push_back({mm(p.p0.x()), mm(p.p0.y()), mm(p.p0.z()), dmm(p.ed_m), dmm(p.error_m.x()), dmm(p.error_m.y()),
+                     dmm(p.error_m.z()), p.left_out ? 1 : 0});
+    }
+    j["columns"] = {"x_mm", "y_mm", "z_mm", "error_0.1mm", "ex_0.1mm", "ey_0.1mm", "ez_0.1mm", "left_out"};
+    j["points"] = pts;
     return j;
   }
 

@@ -45,7 +45,8 @@ function showStatus(s) {
     ["results / frames", (s.results ?? "—") + " / " + (s.frames ?? "—")],
     ["processing latency", fmt(s.processing_latency_s * 1e3, 2, " ms")],
     ["frame ready to snapshot p99", s.latency ? fmt(s.latency.ready_to_snapshot_p99_s * 1e3, 2, " ms") : "—"],
-    ["epipolar median", fmt(s.epipolar_median_px, 2, " px") + (s.model_degraded ? " — model degraded, recalibrate" : "")],
+    ["epipolar monitor median (LEDs)", fmt(s.epipolar_median_px, 2, " px") + (s.model_degraded ? " — model degraded, recalibrate" : "")],
+    ["racked stands seen", (s.stands || []).length],
   ];
   $("result").innerHTML = rows.map(r => "<tr><td>" + r[0] + "</td><td>" + r[1] + "</td></tr>").join("");
   drawTop(s);
@@ -67,6 +68,49 @@ function showRegisters(r) {
   document.querySelector("#registers tbody").innerHTML = rows.join("");
 }
 
+// Error colour: green at 0, yellow at half the scale, red at the scale and above.
+function errColour(v, scale) {
+  const t = Math.max(0, Math.min(1, v / scale));
+  const r = t < 0.5 ? Math.round(510 * t) : 255, g = t < 0.5 ? 210 : Math.round(210 * (2 - 2 * t));
+  return "rgb(" + r + "," + g + ",60)";
+}
+
+// The last calibration's error map: each held-out LED drawn at its place in
+// the base frame {0}, seen from above, coloured by its 3-D error.
+let errorMap = null;
+function drawErrorMap(m) {
+  const svg = $("calib-map");
+  if (!m || !m.points || !m.points.length) {
+    svg.innerHTML = '<text x="10" y="24" class="note">' + (m ? "the last calibration has no held-out point" : "no calibration since the box started") + "</text>";
+    svg.dataset.points = 0; $("calib-map-note").textContent = ""; return;
+  }
+  const W = 460, H = 300, pad = 34, ex = m.extent_m;
+  const sx = (ex.x[1] - ex.x[0]) || 0.1, sy = (ex.y[1] - ex.y[0]) || 0.1;
+  const k = Math.min((W - 2 * pad) / sx, (H - 2 * pad) / sy);
+  const X = v => pad + (v - ex.x[0]) * k + (W - 2 * pad - sx * k) / 2, Y = v => H - pad - (v - ex.y[0]) * k - (H - 2 * pad - sy * k) / 2;
+  const scale = Math.max(1e-4, m.max_kept_m);  // m
+  const pts = m.points.slice().sort((a, b) => a[3] - b[3]);  // the largest errors drawn last, on top
+  let out = "";
+  for (let g = Math.ceil(ex.x[0] * 10) / 10; g <= ex.x[1] + 1e-9; g += 0.1) out += '<line class="grid" x1="' + X(g) + '" x2="' + X(g) + '" y1="' + (pad - 8) + '" y2="' + (H - pad + 8) + '"/><text class="tick" x="' + X(g) + '" y="' + (H - 8) + '">' + g.toFixed(1) + "</text>";
+  for (let g = Math.ceil(ex.y[0] * 10) / 10; g <= ex.y[1] + 1e-9; g += 0.1) out += '<line class="grid" y1="' + Y(g) + '" y2="' + Y(g) + '" x1="' + (pad - 8) + '" x2="' + (W - pad + 8) + '"/><text class="tick" x="2" y="' + (Y(g) + 4) + '">' + g.toFixed(1) + "</text>";
+  for (const p of pts) {
+    const e = p[3] / 1e4, cls = p[7] ? "held left-out" : "held";
+    out += '<circle class="' + cls + '" cx="' + X(p[0] / 1e3).toFixed(1) + '" cy="' + Y(p[1] / 1e3).toFixed(1) + '" r="' + (p[7] ? 4 : 3) +
+      '" fill="' + (p[7] ? "none" : errColour(e, scale)) + '" data-error-mm="' + (e * 1e3).toFixed(2) + '"><title>(' + (p[0] / 1e3).toFixed(3) + ", " +
+      (p[1] / 1e3).toFixed(3) + ", " + (p[2] / 1e3).toFixed(3) + ") m: " + (e * 1e3).toFixed(2) + " mm" + (p[7] ? ", left out of the test" : "") + "</title></circle>";
+  }
+  // Colour bar
+  for (let i = 0; i < 10; i++) out += '<rect x="' + (W - 150 + i * 12) + '" y="6" width="12" height="8" fill="' + errColour((i + 0.5) / 10 * scale, scale) + '"/>';
+  out += '<text class="tick" x="' + (W - 176) + '" y="14">0</text><text class="tick" x="' + (W - 28) + '" y="14">' + (scale * 1e3).toFixed(1) + " mm</text>";
+  out += '<text class="tick" x="' + (W / 2 - 10) + '" y="' + (H - 20) + '">x0 (m)</text><text class="tick" x="2" y="' + (pad - 14) + '">y0 (m)</text>';
+  svg.innerHTML = out;
+  svg.dataset.points = pts.length;
+  svg.dataset.id = m.id;
+  const left = pts.filter(p => p[7]).length;
+  $("calib-map-note").textContent = pts.length + " held-out LED positions of the " + m.method + " model" + (m.accepted_model ? "" : " (not installed)") +
+    ", seen from above; colour: 3-D error" + (left ? "; " + left + " open circles left out of the test as failed measurements" : "");
+}
+
 function showCalibration(c) {
   $("calib-bar").style.width = Math.max(0, Math.min(100, c.progress_percent || 0)) + "%";
   const mm = (f, k) => f ? fmt(f[k] * 1e3, 1, " mm") : "—";
@@ -75,10 +119,14 @@ function showCalibration(c) {
     ["progress", fmt(c.progress_percent, 0, " %") + ", " + c.samples + " samples"],
     ["frames rejected / seen", (c.frames_rejected ?? 0) + " / " + (c.frames_seen ?? 0)],
     ["last calibration mean / max / rms", c.last ? mm(c.last, "mae_m") + " / " + mm(c.last, "max_m") + " / " + mm(c.last, "rms_m") + " (" + c.last.holdout_points + " held-out points)" : "—"],
-    ["active model (" + (c.method || "none") + ")", c.active_model ? mm(c.active_model, "mae_m") + " / " + mm(c.active_model, "max_m") : "—"],
+    ["active model (" + (c.method || "none") + ") mean / max / std", c.active_model ? mm(c.active_model, "mae_m") + " / " + mm(c.active_model, "max_m") + " / " + mm(c.active_model, "std_m") + " (" + c.active_model.holdout_points + " held-out points)" : "—"],
+    ["active model reprojection rms, solve samples", c.active_model ? fmt(c.active_model.rms_reproj_px, 2, " px") + ", " + c.active_model.samples : "—"],
   ];
   if (c.message) rows.push(["message", c.message]);
   $("calibration").innerHTML = rows.map(r => "<tr><td>" + r[0] + "</td><td>" + r[1] + "</td></tr>").join("");
+  const m = c.error_map;
+  if (!m) { if (errorMap !== false) { errorMap = false; drawErrorMap(null); } }
+  else if (m.points) { errorMap = m; drawErrorMap(m); }
 }
 
 function spark(id, t, v, scale = 1) {
@@ -126,6 +174,11 @@ function drawTop(s) {
     x.fillStyle = col; x.beginPath(); x.arc(X(a.gripper[0]), Y(a.gripper[1]), 4, 0, 2 * Math.PI); x.fill(); };
   arm(s.arm_setpoint, "#2fbf71", 2);
   arm(s.arm, "#c9d1d9", 5);
+  // The stands racked beside the workspace, where the detector has seen them
+  // cross the gripper plane (drawn to scale, 73 mm).
+  x.strokeStyle = "#d9a066"; x.fillStyle = "rgba(217,160,102,0.35)"; x.lineWidth = 1.5;
+  for (const st of s.stands || []) { x.beginPath(); x.arc(X(st.x_m), Y(st.y_m), Math.max(4, 0.0365 * k), 0, 2 * Math.PI); x.fill(); x.stroke(); }
+  $("top").dataset.stands = (s.stands || []).length;
   const g = s.grab_m || [];
   if (g[0] !== null && g[0] !== undefined) { x.fillStyle = "#ff3fa4"; x.beginPath(); x.arc(X(g[0]), Y(g[1]), 6, 0, 2 * Math.PI); x.fill(); }
 }
@@ -137,9 +190,20 @@ function drawCam(canvas, bmp, ov, side) {
   if (canvas.width !== bmp.width) { canvas.width = bmp.width; canvas.height = bmp.height; }
   x.drawImage(bmp, 0, 0);
   const o = ov.sides[side] || {}, sx = canvas.width / (ov.width || canvas.width), sy = canvas.height / (ov.height || canvas.height);
+  x.lineWidth = 1; x.setLineDash([3, 5]); x.strokeStyle = "rgba(255,255,255,0.55)"; (o.silhouette || []).forEach(e => poly(x, e, sx, sy)); x.setLineDash([]);
   x.lineWidth = 2;
   x.strokeStyle = "#ffd23f"; (o.edges || []).forEach(e => poly(x, e, sx, sy));
   x.strokeStyle = "#27d3ff"; poly(x, o.axis, sx, sy);
+  // Epipolar pairs: the point in the left image; in the right, the left
+  // point's epipolar line and the point found, with its distance to the line.
+  x.font = "12px sans-serif";
+  for (const e of ov.epipolar || []) {
+    const p = side === "left" ? e.left : e.right;
+    x.strokeStyle = "#ff8c1a"; x.fillStyle = "#ff8c1a"; x.lineWidth = 2;
+    if (side === "right") { x.setLineDash([6, 4]); x.lineWidth = 1.5; poly(x, e.line_right, sx, sy); x.setLineDash([]); x.lineWidth = 2; }
+    x.beginPath(); x.moveTo(p[0] * sx, p[1] * sy - 7); x.lineTo(p[0] * sx + 7, p[1] * sy); x.lineTo(p[0] * sx, p[1] * sy + 7); x.lineTo(p[0] * sx - 7, p[1] * sy); x.closePath(); x.stroke();
+    if (side === "right" && !ov.calibrating) x.fillText(e.residual_px.toFixed(2) + " px", p[0] * sx + 10, p[1] * sy + 16);
+  }
   if (o.grab) { x.strokeStyle = "#ff3fa4"; x.lineWidth = 3; x.beginPath(); x.arc(o.grab[0] * sx, o.grab[1] * sy, 9, 0, 2 * Math.PI); x.stroke();
     x.beginPath(); x.moveTo(o.grab[0] * sx - 16, o.grab[1] * sy); x.lineTo(o.grab[0] * sx + 16, o.grab[1] * sy); x.stroke(); }
   if (o.leds) { x.strokeStyle = "#7cff4f"; x.fillStyle = "#7cff4f"; x.font = "12px sans-serif";
@@ -160,7 +224,8 @@ async function liveLoop() {
         }));
         drawCam($("cam-left"), l, ov, "left");
         drawCam($("cam-right"), r, ov, "right");
-        await new Promise(res => requestAnimationFrame(() => res()));
+        // Painted: the second animation frame after drawing starts once the first, with the images, is on screen.
+        await new Promise(res => requestAnimationFrame(() => requestAnimationFrame(() => res())));
         // Capture to pixels: the frame's age when the box answered, plus the
         // time from that answer to the frame being drawn.
         const ms = ov.age_s * 1e3 + (performance.now() - tAsk);
@@ -173,7 +238,8 @@ async function liveLoop() {
         $("cap-left").textContent = $("cap-right").textContent = "frame " + ov.frame;
         $("det-state").textContent = ov.calibrating ? "calibration: " + ((ov.sides.left.leds || []).length) + " of " + ov.leds_expected + " LEDs" : (ov.pipe_found ? "pipe found" : "no pipe" + (ov.why ? " (" + ov.why + ")" : ""));
         $("det-quality").textContent = fmt(ov.quality, 2);
-        $("det-epipolar").textContent = fmt(ov.epipolar_px, 2, " px");
+        const what = (ov.epipolar || []).length ? (ov.calibrating ? " (" + ov.epipolar.length + " LEDs)" : " (gripper marker)") : "";
+        $("det-epipolar").textContent = fmt(ov.epipolar_px, 2, " px") + what;
       }
     } catch (e) {
       $("det-state").textContent = String(e.message || e);
@@ -184,7 +250,7 @@ async function liveLoop() {
 
 async function poll(fn, path, period) {
   for (;;) {
-    try { fn(await getJson(path)); } catch (e) { $("state").className = "pill unknown"; $("state").textContent = "no connection"; }
+    try { fn(await getJson(typeof path === "function" ? path() : path)); } catch (e) { $("state").className = "pill unknown"; $("state").textContent = "no connection"; }
     await new Promise(r => setTimeout(r, period));
   }
 }
@@ -204,7 +270,7 @@ function showImageLog(l) {
 
 poll(s => { showStatus(s); document.body.dataset.statusAt = Date.now(); }, "/api/status", 500);
 poll(r => { showRegisters(r); document.body.dataset.registersAt = Date.now(); }, "/api/registers", 500);
-poll(showCalibration, "/api/calibration", 1000);
+poll(showCalibration, () => "/api/calibration" + (errorMap ? "?map=" + errorMap.id : ""), 1000);
 poll(showTrends, "/api/trends", 5000);
 poll(l => { const p = $("log"); p.textContent = l.lines.slice().reverse().join("\n"); }, "/api/log", 2000);
 poll(showImageLog, "/api/imagelog", 3000);

@@ -55,6 +55,16 @@ enum class CalibrationFailure : std::uint8_t {
 };
 const char* to_string(CalibrationFailure f);
 
+// One held-out sample of the accuracy test (thesis 6.2.1): where the LED
+// was by the model's knowledge ({0}), the error of its triangulation, and
+// whether the test left it out as a failed measurement.
+struct HeldOutError {
+  Vec3 p0 = Vec3::Zero();
+  Vec3 error_m = Vec3::Zero();  // estimate - known position
+  double ed_m = 0.0;
+  bool left_out = false;
+};
+
 struct CalibrationOutcome {
   CalibrationFailure failure = CalibrationFailure::none;
   std::string message;              // for the log
@@ -62,6 +72,9 @@ struct CalibrationOutcome {
   std::optional<ModelFigures> dlt;  // figures of each method that was solved
   std::optional<ModelFigures> sdlt;
   std::optional<ModelFigures> refined;
+  // The accuracy test of `model`, sample by sample (the error map of the
+  // operator's view); the samples that could not be triangulated are not in it.
+  std::vector<HeldOutError> holdout_errors;
   bool ok() const { return failure == CalibrationFailure::none && model.has_value(); }
   // The figures of the model to install (or the best available on failure).
   std::optional<ModelFigures> headline() const;

@@ -111,6 +111,21 @@ struct PipeResult {
   // else of the clearest band) and each camera's exposure state.
   float contrast_dn = 0.0f;
   std::array<ExposureState, 2> exposure{ExposureState::ok, ExposureState::ok};
+  // The pipe's two edges in each image (0: left, 1: right) as the band scan
+  // measured them: observed pixels, sub-pixel, on the rows of the fitted
+  // centre line's band points, every few rows (at most kEdgeSamples per
+  // edge). Set whenever an axis was fitted (found, low_confidence,
+  // parallel_to_plane); for the operator's view, not used by the fit.
+  static constexpr std::size_t kEdgeSamples = 48;
+  struct Edges {
+    std::vector<Vec2> first, second;  // first: the edge at smaller x
+  };
+  std::array<Edges, 2> band_edges;
+  // Other pipes of the configured diameter the pair shows, each where it
+  // crosses the gripper plane ({0}) outside the workspace: the stands
+  // racked in the fingers beside it (the uniqueness check's objects, at
+  // most 5 cm apart merged). Set whenever both images had bands.
+  std::vector<Vec3> stands_m;
   bool found() const { return status == PipeStatus::found; }
 };
 

@@ -12,10 +12,12 @@
 
 #include <opencv2/core.hpp>
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace tdh::drivers::camera {
 struct CameraConfig;
@@ -80,6 +82,12 @@ struct PipeObservation {
   double epipolar_residual_px = NAN;  // for the health monitor; NaN when the locator gives none
   float contrast_dn = -1.0f;          // the pipe (or clearest band) against the deck beside it; -1: not measured
   std::string why;                    // when not found
+  // For the operator's view only (the loop does not read them): the band
+  // edges the detector measured in each image, when it fitted an axis
+  // (also when it then refused it), and the stands it saw beside the
+  // workspace (vision::PipeResult::band_edges, stands_m).
+  std::array<std::vector<vision::Vec2>, 2> edges_left, edges_right;  // the first (smaller x) and second edge
+  std::vector<vision::Vec3> stands_m;
 };
 
 class PipeLocator {

@@ -4,6 +4,7 @@
 // read only these and the register image, so nothing they do (a slow
 // browser, a JPEG to encode) reaches the loop.
 #include "tdh/vision/stereo_model.hpp"
+#include "tdh/vision/calibration_session.hpp"
 #include "tdh/vision/frames.hpp"
 
 #include <opencv2/core.hpp>
@@ -32,6 +33,14 @@ struct WebFrame {
   vision::Vec3 axis_dir = vision::Vec3::UnitZ();
   double quality = 0.0;
   double epipolar_px = NAN;
+  // The band edges the detector measured (first and second edge per image)
+  // and the stands it saw beside the workspace ({0}, on the gripper plane).
+  std::array<std::vector<vision::Vec2>, 2> edges_left, edges_right;
+  std::vector<vision::Vec3> stands_m;
+  // The gripper marker found in both images (health.marker): the pair whose
+  // epipolar residual the page draws in pipe mode.
+  bool marker_ok = false;
+  vision::Vec2 marker_left_px = vision::Vec2::Zero(), marker_right_px = vision::Vec2::Zero();
   // Calibration mode: matched LED pairs, top to bottom
   std::vector<vision::Vec2> leds_left_px, leds_right_px;
   int leds_expected = 0;
@@ -78,6 +87,23 @@ struct CalibrationFigures {
   double mae_m = NAN, max_m = NAN, rms_m = NAN;
 };
 
+// The last calibration's accuracy test sample by sample (the page's error
+// map), shared by every snapshot until the next outcome.
+struct CalibrationErrorMap {
+  std::uint64_t id = 0;     // changes with every outcome
+  std::string method;       // of the model tested
+  bool accepted_model = false;  // false: the outcome failed (its model was not installed)
+  std::vector<vision::HeldOutError> points;
+};
+
+// A stand the detector saw beside the workspace, remembered over frames
+// (the top view's racked stands): where it crosses the gripper plane in {0}.
+struct StandSeen {
+  vision::Vec2 xy_m = vision::Vec2::Zero();  // running mean of the sightings
+  long sightings = 0;
+  double last_s = 0.0;  // steady clock of the last sighting
+};
+
 struct WebSnapshot {
   std::uint64_t seq = 0;
   double time_s = 0.0;        // steady clock of the publish
@@ -92,6 +118,8 @@ struct WebSnapshot {
   long calibration_samples = 0;
   CalibrationFigures last_calibration;  // the session's outcome, when there is one
   CalibrationFigures active_model;      // the active model's own held-out figures
+  std::shared_ptr<const CalibrationErrorMap> error_map;  // of the last outcome since start, or null
+  std::shared_ptr<const std::vector<StandSeen>> stands;  // seen often enough lately (the runner decides)
   std::string last_calibration_message;
   double epipolar_median_px = NAN;
   bool model_degraded = false;

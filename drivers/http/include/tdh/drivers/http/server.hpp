@@ -31,7 +31,12 @@ struct HttpServerConfig {
   bool enabled = true;
   std::string bind = "0.0.0.0";
   int port = 8080;                   // never the PLC's Modbus port (502)
-  int max_clients = 8;               // connections served at once; beyond: 503
+  // Connections served at once (each holds a thread while open); beyond: 503.
+  // A browser keeps up to 6 connections to the box open (Chromium's and
+  // Firefox's limit per host; the operator page polls 6 JSON routes and the
+  // two images at once), so 32 serves five pages with room for Prometheus
+  // and a tdh-regs or curl.
+  int max_clients = 32;
   std::size_t max_header_bytes = 8192;  // request line + headers; beyond: 431
   double header_timeout_s = 5.0;     // the whole request head must arrive in this; else 408
   double write_timeout_s = 2.0;      // a response not read for this long: connection dropped
