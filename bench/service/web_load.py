@@ -1,13 +1,27 @@
-"""What the operator page costs the loop: the real processes (tdh-vision run
-with the true model, tdh-simplc tripout at 30 Hz) measured twice, with no
-browser and with N headless chromium pages open on the box's web page:
+"""What the operator page costs the loop, in one run: the real processes
+(tdh-vision run with the true model, tdh-simplc tripout at 30 Hz) with N
+headless chromium pages that alternate between showing the box's web page
+("busy") and about:blank ("quiet", the same chromium processes, no request
+to the box), so that the load of the shared machine, which drifts over
+minutes, falls on both phases alike.
 
-  - the service's CPU, % of one core, from /proc/PID/stat over the window;
-  - the loop's frame-ready to snapshot p99 and capture to snapshot p99, from
-    the service's /metrics histograms (differences over the window);
-  - capture to pixels in the browsers, p50 and p99: each page's own figure
-    (the frame's age when the box answered plus the time until it is drawn).
+Each phase is timed by the service's own 10 s stats lines: the window in
+which the pages change is dropped (the service copies frames for
+watch_timeout_s after the last image request), the next --windows are
+measured. Per phase:
+  - the service's CPU, % of one core, from /proc/PID/stat (utime + stime)
+    between the first and the last stats line of the phase;
+  - the loop's frame-ready to snapshot p99 and capture to snapshot p99, the
+    service's exact percentiles of each 10 s window (its stats line);
+  - in busy phases, capture to pixels in every page: the frame's age when the
+    box answered /api/live plus the page's time from that answer until the
+    images are decoded and drawn and the next animation frame has painted
+    them (window.tdh.latencies, read over the DevTools protocol);
+  - the web connections open (tdh_web_connections, sampled every second from
+    /metrics in both phases alike) and the connections refused as busy.
 
+It prints a table per phase, then the ratios busy / quiet: of the medians
+of the window p99s, and the median of the ratios of neighbouring phases.
 Prints figures; asserts nothing. Run it inside a private network namespace:
   unshare -rn sh -c 'ip link set lo up && TDH_SOURCE_DIR=$PWD TDH_VISION=$PWD/build/release/app/tdh-vision/tdh-vision \\
     TDH_REGS=$PWD/build/release/app/tdh-regs/tdh-regs TDH_SIMPLC=$PWD/build/release/sim_plc/plc/tdh-simplc \\
@@ -15,7 +29,9 @@ Prints figures; asserts nothing. Run it inside a private network namespace:
 import argparse
 import os
 import re
+import statistics
 import sys
+import threading
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -23,34 +39,9 @@ sys.path.insert(0, os.path.join(HERE, "..", "..", "tests", "integration", "servi
 from web_common import Loop, get  # noqa: E402
 from headless_browser import Browser  # noqa: E402
 
-BUCKET = re.compile(r'^(tdh_\w+_seconds)_bucket\{le="([^"]+)"\} (\d+)$')
-
-
-def histograms():
-    _, _, body = get(Loop.web_port_of_current, "/metrics")
-    h = {}
-    for line in body.decode().splitlines():
-        m = BUCKET.match(line)
-        if m:
-            h.setdefault(m.group(1), []).append((float("inf") if m.group(2) == "+Inf" else float(m.group(2)),
-                                                 int(m.group(3))))
-    return h
-
-
-def quantile(cum_a, cum_b, q):
-    """q-quantile of the observations between two scrapes of a cumulative histogram (linear in the bucket)."""
-    d = [(le, b - a) for (le, a), (_, b) in zip(cum_a, cum_b)]
-    total = d[-1][1]
-    if total == 0:
-        return float("nan")
-    rank, prev_le, prev_c = q * total, 0.0, 0
-    for le, c in d:
-        if c >= rank:
-            if le == float("inf"):
-                return prev_le
-            return prev_le + (le - prev_le) * (rank - prev_c) / max(1, c - prev_c)
-        prev_le, prev_c = le, c
-    return prev_le
+STATS = re.compile(r"stats: ([0-9.]+) Hz, frame-ready to snapshot p50 (\d+) us p99 (\d+) us, capture to snapshot "
+                   r"p50 ([0-9.]+) ms p99 ([0-9.]+) ms")
+GAUGE = re.compile(r'^(tdh_web_connections|tdh_web_refused_total\{reason="busy"\}) ([0-9.e+]+)$', re.M)
 
 
 def ticks(pid):
@@ -59,75 +50,147 @@ def ticks(pid):
     return int(fields[11]) + int(fields[12])  # utime + stime
 
 
-STATS = re.compile(r"stats: ([0-9.]+) Hz, frame-ready to snapshot p50 (\d+) us p99 (\d+) us")
+class StatsLines:
+    """The service's stats lines as they are written, with the service's CPU
+    ticks and the wall time read when each was seen (polled every 50 ms)."""
+
+    def __init__(self, path, pid):
+        self.path, self.pid = path, pid
+        self.pos = os.path.getsize(path)
+        self.buf = ""
+
+    def next(self, timeout=30.0):
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            with open(self.path, errors="replace") as f:
+                f.seek(self.pos)
+                chunk = f.read()
+                self.pos = f.tell()
+            self.buf += chunk
+            while "\n" in self.buf:
+                line, self.buf = self.buf.split("\n", 1)
+                m = STATS.search(line)
+                if m:
+                    return {"t": time.time(), "ticks": ticks(self.pid), "hz": float(m.group(1)),
+                            "ready_p50_us": int(m.group(2)), "ready_p99_us": int(m.group(3)),
+                            "capture_p50_ms": float(m.group(4)), "capture_p99_ms": float(m.group(5))}
+            time.sleep(0.05)
+        raise OSError(f"no stats line in {timeout} s in {self.path}")
 
 
-def measure(loop, seconds):
-    log_start = os.path.getsize(loop.service_log)
-    h0, t0, c0 = histograms(), time.time(), ticks(loop.service.pid)
-    time.sleep(seconds)
-    h1, t1, c1 = histograms(), time.time(), ticks(loop.service.pid)
-    with open(loop.service_log, errors="replace") as f:
-        f.seek(log_start)
-        lines = [STATS.search(line) for line in f]
-    stats = [m for m in lines if m]
-    # The loop's own exact percentiles, one line per 10 s: the median of the window's p99s.
-    p99s = sorted(int(m.group(3)) for m in stats)
-    hz = os.sysconf("SC_CLK_TCK")
-    r = "tdh_frame_ready_to_snapshot_seconds"
-    c = "tdh_capture_to_snapshot_seconds"
-    return {
-        "cpu_pct": 100.0 * (c1 - c0) / hz / (t1 - t0),
-        "frames": h1[r][-1][1] - h0[r][-1][1],
-        "ready_p99_ms": p99s[len(p99s) // 2] / 1e3 if p99s else float("nan"),
-        "ready_p99_lines": p99s,
-        "ready_p99_hist_ms": 1e3 * quantile(h0[r], h1[r], 0.99),
-        "capture_p99_ms": 1e3 * quantile(h0[c], h1[c], 0.99),
-        "seconds": t1 - t0,
-    }
+class Connections(threading.Thread):
+    """tdh_web_connections and the busy refusals, once a second, in both phases alike."""
+
+    def __init__(self, port):
+        super().__init__(daemon=True)
+        self.port, self.samples, self.busy, self.stop = port, [], 0.0, False
+
+    def run(self):
+        while not self.stop:
+            try:
+                _, _, body = get(self.port, "/metrics")
+                g = dict(GAUGE.findall(body.decode()))
+                self.samples.append(float(g.get("tdh_web_connections", "nan")))
+                self.busy = float(g.get('tdh_web_refused_total{reason="busy"}', "nan"))
+            except OSError:
+                pass
+            time.sleep(1.0)
+
+    def take(self):
+        s, self.samples = self.samples, []
+        return s
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--browsers", type=int, default=4)
-    ap.add_argument("--seconds", type=float, default=60)
-    ap.add_argument("--warmup", type=float, default=15)
+    ap.add_argument("--cycles", type=int, default=6, help="quiet + busy phase pairs")
+    ap.add_argument("--windows", type=int, default=2, help="10 s stats windows measured per phase")
+    ap.add_argument("--warmup-windows", type=int, default=2)
+    ap.add_argument("--nice", type=int, default=10, help="nice of the chromium processes (they share the box's cores "
+                                                         "here; on a rig they run on the monitor's computer)")
     ap.add_argument("--port", type=int, default=15480)
     a = ap.parse_args()
-    loop = Loop(a.port, a.port + 1, pipes=1000)
-    Loop.web_port_of_current = a.port + 1
+    loop = Loop(a.port, a.port + 1, pipes=100000)
+    url = f"http://127.0.0.1:{a.port + 1}/"
     browsers = []
+    conn = Connections(a.port + 1)
     try:
-        time.sleep(a.warmup)
-        quiet = measure(loop, a.seconds)
         for i in range(a.browsers):
-            browsers.append(Browser(f"http://127.0.0.1:{a.port + 1}/", width=1400, height=1400,
+            browsers.append(Browser("about:blank", width=1400, height=1400, nice=a.nice,
                                     log_path=os.path.join(loop.work, f"chromium{i}.log")))
-        live = [b for b in browsers if b.wait_for("Number(document.body.dataset.frames || 0) >= 3", 90)]
-        print(f"{len(live)} of {a.browsers} pages showing live frames")
-        for b in live:
-            b.eval("window.tdh.latencies.length = 0")
-        busy = measure(loop, a.seconds)
-        lat = []
-        for b in live:
-            lat += b.eval("window.tdh.latencies") or []
-        lat.sort()
-        print(f"window {a.seconds:.0f} s each; service at {quiet['frames'] / quiet['seconds']:.1f} Hz quiet, "
-              f"{busy['frames'] / busy['seconds']:.1f} Hz with {a.browsers} browsers")
-        print("| | service CPU % of a core | frame-ready to snapshot p99 ms (median of the 10 s lines; the lines) "
-              "| same, from /metrics buckets | capture to snapshot p99 ms |")
-        print("|---|---|---|---|---|")
-        for name, m in (("no browser", quiet), (f"{a.browsers} browsers", busy)):
-            print(f"| {name} | {m['cpu_pct']:.1f} | {m['ready_p99_ms']:.3f} ({', '.join(str(v) for v in m['ready_p99_lines'])} us) | "
-                  f"{m['ready_p99_hist_ms']:.3f} | {m['capture_p99_ms']:.1f} |")
-        print(f"CPU added by the pages: {busy['cpu_pct'] - quiet['cpu_pct']:+.1f} % of a core; frame-ready to snapshot "
-              f"p99 moved {100 * (busy['ready_p99_ms'] / quiet['ready_p99_ms'] - 1):+.0f} %")
+        lines = StatsLines(loop.service_log, loop.service.pid)
+        for _ in range(a.warmup_windows):
+            lines.next()
+        conn.start()
+        phases = []
+        for cycle in range(a.cycles):
+            for busy in (False, True):
+                for b in browsers:
+                    b.call("Page.navigate", url=url if busy else "about:blank")
+                lines.next()  # the window in which the pages changed
+                if busy:
+                    live = sum(1 for b in browsers if b.wait_for("Number(document.body.dataset.frames || 0) >= 1", 5))
+                    for b in browsers:
+                        b.eval("window.tdh && (window.tdh.latencies.length = 0)")
+                busy0 = conn.busy
+                conn.take()
+                first = lines.next()
+                ws = [lines.next() for _ in range(a.windows)]
+                last = ws[-1]
+                lat = []
+                if busy:
+                    for b in browsers:
+                        lat += b.eval("window.tdh ? window.tdh.latencies : []") or []
+                cs = conn.take()
+                phases.append({
+                    "busy": busy, "cycle": cycle, "live": live if busy else 0,
+                    "cpu_pct": 100.0 * (last["ticks"] - first["ticks"]) / os.sysconf("SC_CLK_TCK") / (last["t"] - first["t"]),
+                    "hz": statistics.mean(w["hz"] for w in ws),
+                    "ready_p99_us": [w["ready_p99_us"] for w in ws],
+                    "ready_p50_us": [w["ready_p50_us"] for w in ws],
+                    "capture_p99_ms": [w["capture_p99_ms"] for w in ws],
+                    "latencies_ms": lat,
+                    "connections_max": max(cs) if cs else float("nan"),
+                    "refused_busy": conn.busy - busy0,
+                })
+                p = phases[-1]
+                print(f"cycle {cycle} {'busy ' if busy else 'quiet'}: CPU {p['cpu_pct']:.2f} % at {p['hz']:.1f} Hz, "
+                      f"frame-ready to snapshot p99 {p['ready_p99_us']} us, capture to snapshot p99 "
+                      f"{p['capture_p99_ms']} ms, connections max {p['connections_max']:.0f}, refused busy "
+                      f"{p['refused_busy']:.0f}" + (f", {p['live']} pages live, {len(lat)} frames drawn" if busy else ""),
+                      flush=True)
+        quiet = [p for p in phases if not p["busy"]]
+        busy = [p for p in phases if p["busy"]]
+
+        def med(ps, key):
+            return statistics.median(v for p in ps for v in (p[key] if isinstance(p[key], list) else [p[key]]))
+        print()
+        print(f"{a.cycles} cycles of quiet / busy phases, {a.windows} x 10 s windows measured per phase, "
+              f"{a.browsers} pages in the busy phases (chromium at nice {a.nice} on the same machine)")
+        print("| | service CPU, % of a core (median of phases) | frame-ready to snapshot p99, us (median of windows) "
+              "| p50, us | capture to snapshot p99, ms | web connections open, max |")
+        print("|---|---|---|---|---|---|")
+        for name, ps in (("no page", quiet), (f"{a.browsers} pages", busy)):
+            print(f"| {name} | {med(ps, 'cpu_pct'):.2f} | {med(ps, 'ready_p99_us'):.0f} | {med(ps, 'ready_p50_us'):.0f} | "
+                  f"{med(ps, 'capture_p99_ms'):.1f} | {max(p['connections_max'] for p in ps):.0f} |")
+        # Neighbouring phases: each busy phase against the quiet one before it.
+        d_cpu = [b["cpu_pct"] - q["cpu_pct"] for q, b in zip(quiet, busy)]
+        r_p99 = [statistics.median(b["ready_p99_us"]) / statistics.median(q["ready_p99_us"]) for q, b in zip(quiet, busy)]
+        print(f"CPU added by the pages: {med(busy, 'cpu_pct') - med(quiet, 'cpu_pct'):+.2f} % of a core (medians); "
+              f"per cycle {', '.join(f'{d:+.2f}' for d in d_cpu)}, median {statistics.median(d_cpu):+.2f}")
+        print(f"frame-ready to snapshot p99, busy / quiet: {med(busy, 'ready_p99_us') / med(quiet, 'ready_p99_us'):.3f} "
+              f"(medians of the windows); per cycle {', '.join(f'{r:.2f}' for r in r_p99)}, median "
+              f"{statistics.median(r_p99):.3f}")
+        print(f"connections refused as busy in the busy phases: {sum(p['refused_busy'] for p in busy):.0f}")
+        lat = sorted(v for p in busy for v in p["latencies_ms"])
         if lat:
-            q = lambda p: lat[min(len(lat) - 1, int(p * len(lat)))]  # noqa: E731
-            print(f"capture to pixels in the browsers: p50 {q(0.5):.0f} ms, p99 {q(0.99):.0f} ms over {len(lat)} "
-                  f"frames drawn")
+            q = lambda f: lat[min(len(lat) - 1, int(f * len(lat)))]  # noqa: E731
+            print(f"capture to pixels in the pages: p50 {q(0.5):.0f} ms, p99 {q(0.99):.0f} ms over {len(lat)} frames drawn "
+                  f"({len(lat) / (len(busy) * a.windows * 10.0 * a.browsers):.1f} frames a second per page)")
         print(f"logs in {loop.work}")
     finally:
+        conn.stop = True
         for b in browsers:
             b.close()
         loop.close()

@@ -7,11 +7,13 @@
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <condition_variable>
@@ -247,7 +249,11 @@ class ConnStream : public httplib::Stream {
     char buf[4096];
     for (;;) {
       const std::size_t end = head_end();
-      if (end != std::string::npos) return end > cfg_.max_header_bytes ? Head::too_large : Head::ok;
+      if (end != std::string::npos) {
+        if (end > cfg_.max_header_bytes) return Head::too_large;
+        drop_accept_encoding(end);
+        return Head::ok;
+      }
       if (pending_.size() > cfg_.max_header_bytes) return Head::too_large;
       if (stopping_.load()) return Head::stopping;
       const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
@@ -266,6 +272,28 @@ class ConnStream : public httplib::Stream {
   bool slow() const { return slow_; }
 
  private:
+  // Debian's cpp-httplib is built with brotli and zlib and compresses every
+  // text and JSON response a browser accepts compressed, brotli at its
+  // highest quality: that was half the box's CPU with four pages open, for
+  // a few kB on a local network. The request's Accept-Encoding is removed
+  // from its head before httplib parses it, so every response goes plain.
+  void drop_accept_encoding(std::size_t head_len) {
+    static constexpr std::string_view kName = "accept-encoding:";
+    std::size_t line = pending_.find('\n');  // the request line stays
+    while (line != std::string::npos && line + 1 < head_len) {
+      const std::size_t start = line + 1;
+      const std::size_t next = pending_.find('\n', start);
+      const bool match = pending_.size() - start >= kName.size() &&
+                         std::equal(kName.begin(), kName.end(), pending_.begin() + static_cast<std::ptrdiff_t>(start),
+                                    [](char a, char b) { return a == std::tolower(static_cast<unsigned char>(b)); });
+      if (match && next != std::string::npos) {
+        pending_.erase(start, next + 1 - start);
+        head_len -= next + 1 - start;
+        continue;  // `line` still ends the previous line
+      }
+      line = next;
+    }
+  }
   std::size_t head_end() const {
     const std::size_t a = pending_.find("\r\n\r\n");
     const std::size_t b = pending_.find("\n\n");
@@ -324,6 +352,11 @@ struct HttpServer::Impl : public httplib::Server {
       return true;
     }
     c.active.fetch_add(1, std::memory_order_relaxed);
+    // httplib writes a response's head and body in separate sends: with
+    // Nagle's algorithm the body waits for the client's delayed ACK of the
+    // head, 40 ms on Linux, on every keep-alive request.
+    const int one = 1;
+    ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
     ConnStream strm(sock, owner_.cfg_, stopping_);
     for (int n = 0;; ++n) {
       const auto head = strm.read_head(n == 0);

@@ -82,6 +82,19 @@ class Conn {
 
 std::string status_line(const std::string& r) { return r.substr(0, r.find("\r\n")); }
 
+// A counter the server's thread updates once the response is on its way
+// (the logger runs after the write): its value within a second.
+template <class F>
+auto settled(F read, decltype(read()) want) {
+  const auto until = Clock::now() + std::chrono::seconds(1);
+  auto v = read();
+  while (v != want && Clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    v = read();
+  }
+  return v;
+}
+
 class HttpServerTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -114,8 +127,31 @@ TEST_F(HttpServerTest, ServesARouteWithItsQueryAndKeepsTheConnection) {
   c.send("GET /hello?who=again HTTP/1.1\r\nHost: x\r\n\r\n");  // same connection
   const std::string r2 = c.read_response(2.0);
   EXPECT_NE(r2.find("hi again"), std::string::npos) << r2;
-  EXPECT_EQ(server_->counters().requests.load(), 2u);
+  EXPECT_EQ(settled([&] { return server_->counters().requests.load(); }, 2u), 2u);
   EXPECT_EQ(server_->counters().connections.load(), 1u);
+}
+
+// A browser asks for brotli or gzip; the box answers plain (compressing a
+// few kB of JSON for a local network cost half its CPU with four pages
+// open), and the header does not confuse the next request on the connection.
+TEST_F(HttpServerTest, ABrowsersCompressedEncodingsAreAnsweredPlain) {
+  server_->stop();
+  server_ = std::make_unique<HttpServer>(server_->config());
+  const std::string json(4000, 'a');
+  server_->get("/json", [&](const HttpRequest&, HttpResponse& o) {
+    o.content_type = "application/json";
+    o.body = "\"" + json + "\"";
+  });
+  server_->start();
+  Conn c(server_->port());
+  ASSERT_TRUE(c.ok());
+  for (const char* enc : {"Accept-Encoding: gzip, deflate, br\r\n", "accept-encoding: br\r\n", "ACCEPT-ENCODING:gzip\r\n"}) {
+    c.send(std::string("GET /json HTTP/1.1\r\nHost: x\r\n") + enc + "Accept: */*\r\n\r\n");
+    const std::string r = c.read_response(2.0);
+    EXPECT_EQ(status_line(r), "HTTP/1.1 200 OK") << enc;
+    EXPECT_EQ(r.find("Content-Encoding"), std::string::npos) << enc << r.substr(0, 300);
+    EXPECT_NE(r.find("\r\n\r\n\"" + json + "\""), std::string::npos) << enc;
+  }
 }
 
 TEST_F(HttpServerTest, UnknownPathIs404AndCounted) {
@@ -194,7 +230,7 @@ TEST_F(HttpServerTest, ClientThatDoesNotReadIsDroppedAndOthersAreServed) {
   const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
   EXPECT_EQ(server_->counters().slow_client.load(), 1u);
   EXPECT_LT(dt, 3.0);
-  EXPECT_EQ(server_->counters().active.load(), 0);
+  EXPECT_EQ(settled([&] { return server_->counters().active.load(); }, 0), 0);
 }
 
 TEST_F(HttpServerTest, StopEndsSilentConnectionsPromptly) {

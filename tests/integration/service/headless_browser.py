@@ -85,10 +85,10 @@ class WebSocket:
 class Browser:
     """One headless chromium showing `url`; close() ends it."""
 
-    def __init__(self, url, width=1400, height=1500, log_path=None):
+    def __init__(self, url, width=1400, height=1500, log_path=None, nice=0):
         self.profile = tempfile.mkdtemp(prefix="tdh-chromium-")
         self.log = open(log_path or os.devnull, "w")
-        self.proc = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={self.profile}",
+        self.proc = subprocess.Popen([*(["nice", "-n", str(nice)] if nice else []), CHROMIUM, *FLAGS, f"--user-data-dir={self.profile}",
                                       "--remote-debugging-address=127.0.0.1", "--remote-debugging-port=0",
                                       f"--window-size={width},{height}", url],
                                      stdout=self.log, stderr=subprocess.STDOUT)

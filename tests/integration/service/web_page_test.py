@@ -11,7 +11,7 @@ import time
 import zlib
 
 from service_common import check, fail
-from web_common import Loop
+from web_common import Loop, get_json
 from headless_browser import Browser
 
 PORT, WEB = 15478, 15479
@@ -99,14 +99,39 @@ def main():
               f"the fault in words: {dom['fault']!r}")
 
         # The screenshot: the camera image drawn, overlay pixels on the pipe.
-        geo = browser.eval("""(() => { const c = document.getElementById('cam-left').getBoundingClientRect();
-                                       const o = window.tdh.lastOverlay;
-                                       return {x: c.left, y: c.top, w: c.width, h: c.height, iw: o.width, ih: o.height,
-                                               grab: o.sides.left.grab, dpr: window.devicePixelRatio}; })()""")
+        # Taken of a frame the page holds (its "hold this frame" box) that has
+        # the gripper marker's epipolar pair (the marker hides behind the pipe
+        # or the arm in some poses).
         shot = os.path.join(out_dir or loop.work, "web_page.png")
-        browser.screenshot(shot)
+        drawn = ("window.tdh.lastOverlay && window.tdh.lastOverlay.pipe_found && "
+                 "(window.tdh.lastOverlay.epipolar || []).length > 0 && "
+                 "Number(document.getElementById('top').dataset.stands || 0) > 0")
+        geo = None
+        for _ in range(20):
+            if not browser.wait_for(drawn, 30):
+                break
+            browser.eval("document.getElementById('hold').checked = true")
+            time.sleep(0.4)  # a frame already on its way is drawn
+            if not browser.eval(drawn):
+                browser.eval("document.getElementById('hold').checked = false")
+                continue
+            g = browser.eval("""(() => { const box = id => { const r = document.getElementById(id).getBoundingClientRect();
+                                                          return {x: r.left, y: r.top, w: r.width, h: r.height}; };
+                                         const o = window.tdh.lastOverlay;
+                                         return {left: box('cam-left'), right: box('cam-right'), top: box('top'),
+                                                 topw: document.getElementById('top').width, iw: o.width, ih: o.height,
+                                                 grab: o.sides.left.grab, edges: o.sides.left.edges, epi: o.epipolar[0],
+                                                 frames: window.tdh.frames, dpr: window.devicePixelRatio}; })()""")
+            browser.screenshot(shot)
+            if browser.eval("window.tdh.frames") == g["frames"]:
+                geo = g
+                break
+            browser.eval("document.getElementById('hold').checked = false")
+        check(geo is not None, "a frame with the pipe, the gripper marker's epipolar pair and a racked stand drawn")
+        status = get_json(WEB, "/api/status")
         print("screenshot:", shot)
         w, h, bpp, rows = read_png(shot)
+        geo.update(geo["left"])
         s = geo["dpr"]
         x0, y0 = int(geo["x"] * s), int(geo["y"] * s)
         cw, ch = int(geo["w"] * s), int(geo["h"] * s)
@@ -132,6 +157,42 @@ def main():
         far = coloured(x0, x0 + 50, y0, y0 + 50) + coloured(x0 + cw - 50, x0 + cw, y0 + ch - 50, y0 + ch)
         check(near >= 60, f"overlay pixels at the pipe's grab point ({near} coloured pixels around ({gx}, {gy}))")
         check(far <= near // 10, f"and not in the image's corners ({far})")
+
+        def colour_near(box, px, py, want, tol=40, reach=2):
+            """Whether a pixel of colour `want` lies within `reach` screen pixels of image pixel (px, py) of `box`."""
+            sx, sy = int(box["x"] * s + px / geo["iw"] * box["w"] * s), int(box["y"] * s + py / geo["ih"] * box["h"] * s)
+            for y in range(sy - reach, sy + reach + 1):
+                for x in range(sx - reach, sx + reach + 1):
+                    if 0 <= y < h and 0 <= x < w and all(abs(a - b) <= tol for a, b in zip(rows[y][x * bpp:x * bpp + 3], want)):
+                        return True
+            return False
+        # The band edges the detector measured, in the edge colour (#ffd23f) where it measured them.
+        pts = [p for e in geo["edges"] for p in e]
+        on = sum(colour_near(geo["left"], x, y, (255, 210, 63)) for x, y in pts)
+        check(len(pts) >= 40 and on >= 0.9 * len(pts),
+              f"the detector's band edges drawn in the edge colour: {on} of {len(pts)} measured points")
+        # The epipolar line (#ff8c1a) through the right image, and the marker's diamonds in both.
+        line = [p for p in geo["epi"]["line_right"] if 5 < p[0] < geo["iw"] - 5 and 5 < p[1] < geo["ih"] - 5]
+        on = sum(colour_near(geo["right"], x, y, (255, 140, 26), reach=3) for x, y in line)
+        check(len(line) >= 10 and on >= 0.6 * len(line),
+              f"the marker's epipolar line drawn across the right image: {on} of {len(line)} points (dashed)")
+        mx, my = geo["epi"]["left"]
+        check(any(colour_near(geo["left"], mx + dx, my + dy, (255, 140, 26)) for dx, dy in ((7, 0), (-7, 0), (0, 7), (0, -7))),
+              f"the marker's point in the left image at ({mx:.0f}, {my:.0f})")
+        text = browser.eval("document.getElementById('det-epipolar').textContent")
+        check(text.endswith("px (gripper marker)"), f"the epipolar residual beside the images: {text!r}")
+        # The top view: a racked stand drawn (#d9a066) where the detector saw it.
+        top, k = geo["top"], geo["top"]["w"] / 3.2
+        st = status["stands"][0]
+        tx, ty = top["x"] + top["w"] / 2 + st["x_m"] * k, top["y"] + top["h"] - (30 + st["y_m"] * geo["topw"] / 3.2) * top["h"] / geo["topw"]
+        found = any(all(abs(a - b) <= 40 for a, b in zip(rows[int(ty * s) + dy][(int(tx * s) + dx) * bpp:(int(tx * s) + dx) * bpp + 3], (217, 160, 102)))
+                    for dy in range(-6, 7) for dx in range(-6, 7))
+        check(found, f"the top view draws the racked stand at ({st['x_m']:.2f}, {st['y_m']:.2f}) m")
+        # The calibration card: its error map, empty with a reason before any calibration of this run.
+        note = browser.eval("document.querySelector('#calib-map text') ? document.querySelector('#calib-map text').textContent : ''")
+        check(note == "no calibration since the box started" and
+              browser.eval("document.querySelectorAll('#calib-map circle').length") == 0,
+              f"the error map says why it is empty: {note!r}")
     finally:
         if browser:
             browser.close()

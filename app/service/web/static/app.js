@@ -202,7 +202,12 @@ function drawCam(canvas, bmp, ov, side) {
     x.strokeStyle = "#ff8c1a"; x.fillStyle = "#ff8c1a"; x.lineWidth = 2;
     if (side === "right") { x.setLineDash([6, 4]); x.lineWidth = 1.5; poly(x, e.line_right, sx, sy); x.setLineDash([]); x.lineWidth = 2; }
     x.beginPath(); x.moveTo(p[0] * sx, p[1] * sy - 7); x.lineTo(p[0] * sx + 7, p[1] * sy); x.lineTo(p[0] * sx, p[1] * sy + 7); x.lineTo(p[0] * sx - 7, p[1] * sy); x.closePath(); x.stroke();
-    if (side === "right" && !ov.calibrating) x.fillText(e.residual_px.toFixed(2) + " px", p[0] * sx + 10, p[1] * sy + 16);
+    if (side === "right" && !ov.calibrating) {  // the residual beside the point, on a dark plate, clear of the pipe's band
+      const label = "epipolar " + e.residual_px.toFixed(2) + " px", tw = x.measureText(label).width;
+      const lx = Math.min(canvas.width - tw - 6, Math.max(4, p[0] * sx - tw / 2)), ly = Math.max(18, p[1] * sy - 16);
+      x.fillStyle = "rgba(0,0,0,0.65)"; x.fillRect(lx - 3, ly - 12, tw + 6, 16);
+      x.fillStyle = "#ff8c1a"; x.fillText(label, lx, ly);
+    }
   }
   if (o.grab) { x.strokeStyle = "#ff3fa4"; x.lineWidth = 3; x.beginPath(); x.arc(o.grab[0] * sx, o.grab[1] * sy, 9, 0, 2 * Math.PI); x.stroke();
     x.beginPath(); x.moveTo(o.grab[0] * sx - 16, o.grab[1] * sy); x.lineTo(o.grab[0] * sx + 16, o.grab[1] * sy); x.stroke(); }
@@ -214,6 +219,7 @@ async function liveLoop() {
   for (;;) {
     const t0 = performance.now();
     try {
+      if ($("hold").checked) throw null;  // the operator holds the frame to look at it
       const ov = await getJson("/api/live?" + tq.slice(1));
       if (ov.frame !== null && ov.frame !== window.tdh.lastFrame) {
         const tAsk = performance.now();
@@ -242,7 +248,7 @@ async function liveLoop() {
         $("det-epipolar").textContent = fmt(ov.epipolar_px, 2, " px") + what;
       }
     } catch (e) {
-      $("det-state").textContent = String(e.message || e);
+      if (e !== null) $("det-state").textContent = String(e.message || e);
     }
     await new Promise(res => setTimeout(res, Math.max(0, 100 - (performance.now() - t0))));  // at most 10 Hz
   }
