@@ -9,6 +9,7 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -29,7 +30,8 @@ namespace tdh::drivers::http {
 
 HttpServerConfig load_http_server_config(const config::YamlReader& s, const std::vector<std::string>& extra_keys) {
   std::vector<std::string> known{"enabled",          "bind",           "port",           "max_clients",
-                                 "max_header_bytes", "header_timeout_s", "write_timeout_s", "keep_alive_s"};
+                                 "max_header_bytes", "header_timeout_s", "write_timeout_s", "keep_alive_s",
+                                 "thread_nice"};
   known.insert(known.end(), extra_keys.begin(), extra_keys.end());
   s.reject_unknown_keys(known);
   HttpServerConfig c;
@@ -42,6 +44,7 @@ HttpServerConfig load_http_server_config(const config::YamlReader& s, const std:
   c.header_timeout_s = s.get_or<double>("header_timeout_s", c.header_timeout_s, {.min = 0.1, .max = 60});
   c.write_timeout_s = s.get_or<double>("write_timeout_s", c.write_timeout_s, {.min = 0.1, .max = 60});
   c.keep_alive_s = s.get_or<double>("keep_alive_s", c.keep_alive_s, {.min = 0.0, .max = 600});
+  c.thread_nice = s.get_or<int>("thread_nice", c.thread_nice, {.min = 0, .max = 19});
   return c;
 }
 
@@ -77,13 +80,28 @@ thread_local bool tl_refuse = false;
 // is closed after the response (its body, if any, is not read).
 thread_local bool tl_close = false;
 
+// The calling thread's nice value set `nice` above the process' (its main
+// thread's; Linux keeps one per thread; at most 19): on a box whose cores the loop shares with the web
+// threads, the scheduler then gives the loop the CPU first when both want
+// it. Raising is always allowed; a failure leaves the thread as it was.
+void lower_priority(int nice) {
+  if (nice <= 0) return;
+  errno = 0;
+  const int process = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::getpid()));  // the main thread's
+  if (errno == 0) ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), std::min(19, process + nice));
+}
+
 // At most n connections at once, one worker each; the n+1-th is refused by
 // running its task on the accepting thread with tl_refuse set (the
 // connection handler then writes the 503 without blocking and closes).
 class BoundedPool : public httplib::TaskQueue {
  public:
-  explicit BoundedPool(int n) {
-    for (int i = 0; i < n; ++i) workers_.emplace_back([this] { work(); });
+  BoundedPool(int n, int nice) {
+    for (int i = 0; i < n; ++i)
+      workers_.emplace_back([this, nice] {
+        lower_priority(nice);
+        work();
+      });
     size_ = static_cast<std::size_t>(n);
   }
   void enqueue(std::function<void()> fn) override {
@@ -400,8 +418,8 @@ struct HttpServer::Impl : public httplib::Server {
 
 HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::make_unique<Impl>(*this)) {
   Impl& s = *impl_;
-  const int n = cfg_.max_clients;
-  s.new_task_queue = [n] { return new BoundedPool(n); };
+  const int n = cfg_.max_clients, nice = cfg_.thread_nice;
+  s.new_task_queue = [n, nice] { return new BoundedPool(n, nice); };
   s.set_read_timeout(std::chrono::duration<double>(cfg_.header_timeout_s));
   s.set_write_timeout(std::chrono::duration<double>(cfg_.write_timeout_s));
   s.set_payload_max_length(64 * 1024);
@@ -471,7 +489,10 @@ void HttpServer::start() {
                                std::strerror(errno));
     s.port_ = cfg_.port;
   }
-  s.thread_ = std::thread([&s] { s.listen_after_bind(); });
+  s.thread_ = std::thread([&s, nice = cfg_.thread_nice] {
+    lower_priority(nice);
+    s.listen_after_bind();
+  });
   // httplib's stop() only ends a listener that is already running.
   const auto until = Clock::now() + std::chrono::seconds(2);
   while (!s.is_running() && Clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(1));

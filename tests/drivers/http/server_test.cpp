@@ -8,6 +8,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -152,6 +153,25 @@ TEST_F(HttpServerTest, ABrowsersCompressedEncodingsAreAnsweredPlain) {
     EXPECT_EQ(r.find("Content-Encoding"), std::string::npos) << enc << r.substr(0, 300);
     EXPECT_NE(r.find("\r\n\r\n\"" + json + "\""), std::string::npos) << enc;
   }
+}
+
+// The handlers run below the process' priority (web.thread_nice), so the
+// loop's thread gets the CPU first on a busy box.
+TEST_F(HttpServerTest, HandlersRunAtTheConfiguredNiceValue) {
+  server_->stop();
+  HttpServerConfig c = server_->config();
+  c.thread_nice = 7;
+  server_ = std::make_unique<HttpServer>(c);
+  server_->get("/nice", [](const HttpRequest&, HttpResponse& o) {
+    o.body = std::to_string(::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid())));
+  });
+  server_->start();
+  Conn conn(server_->port());
+  conn.send("GET /nice HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  const std::string r = conn.read_all(2.0);
+  // Relative to the process (its main thread), which a test runner may have niced itself.
+  const int want = std::min(19, ::getpriority(PRIO_PROCESS, static_cast<id_t>(::getpid())) + 7);
+  EXPECT_NE(r.find("\r\n\r\n" + std::to_string(want)), std::string::npos) << r;
 }
 
 TEST_F(HttpServerTest, UnknownPathIs404AndCounted) {
