@@ -44,8 +44,8 @@ STATS = re.compile(r"stats: ([0-9.]+) Hz, frame-ready to snapshot p50 (\d+) us p
 GAUGE = re.compile(r'^(tdh_web_connections|tdh_web_refused_total\{reason="busy"\}) ([0-9.e+]+)$', re.M)
 
 
-def ticks(pid):
-    with open(f"/proc/{pid}/stat") as f:
+def ticks(pid, tid=None):
+    with open(f"/proc/{pid}/task/{tid}/stat" if tid else f"/proc/{pid}/stat") as f:
         fields = f.read().rsplit(")", 1)[1].split()
     return int(fields[11]) + int(fields[12])  # utime + stime
 
@@ -71,7 +71,8 @@ class StatsLines:
                 line, self.buf = self.buf.split("\n", 1)
                 m = STATS.search(line)
                 if m:
-                    return {"t": time.time(), "ticks": ticks(self.pid), "hz": float(m.group(1)),
+                    return {"t": time.time(), "ticks": ticks(self.pid), "loop_ticks": ticks(self.pid, self.pid),
+                            "hz": float(m.group(1)),
                             "ready_p50_us": int(m.group(2)), "ready_p99_us": int(m.group(3)),
                             "capture_p50_ms": float(m.group(4)), "capture_p99_ms": float(m.group(5))}
             time.sleep(0.05)
@@ -109,6 +110,8 @@ def main():
     ap.add_argument("--warmup-windows", type=int, default=2)
     ap.add_argument("--nice", type=int, default=10, help="nice of the chromium processes (they share the box's cores "
                                                          "here; on a rig they run on the monitor's computer)")
+    ap.add_argument("--pixels-seconds", type=float, default=30,
+                    help="then capture to pixels of one page alone at the default priority, for this long (0: not)")
     ap.add_argument("--port", type=int, default=15480)
     a = ap.parse_args()
     loop = Loop(a.port, a.port + 1, pipes=100000)
@@ -146,6 +149,8 @@ def main():
                 phases.append({
                     "busy": busy, "cycle": cycle, "live": live if busy else 0,
                     "cpu_pct": 100.0 * (last["ticks"] - first["ticks"]) / os.sysconf("SC_CLK_TCK") / (last["t"] - first["t"]),
+                    "loop_cpu_pct": 100.0 * (last["loop_ticks"] - first["loop_ticks"]) / os.sysconf("SC_CLK_TCK") /
+                    (last["t"] - first["t"]),
                     "hz": statistics.mean(w["hz"] for w in ws),
                     "ready_p99_us": [w["ready_p99_us"] for w in ws],
                     "ready_p50_us": [w["ready_p50_us"] for w in ws],
@@ -155,7 +160,8 @@ def main():
                     "refused_busy": conn.busy - busy0,
                 })
                 p = phases[-1]
-                print(f"cycle {cycle} {'busy ' if busy else 'quiet'}: CPU {p['cpu_pct']:.2f} % at {p['hz']:.1f} Hz, "
+                print(f"cycle {cycle} {'busy ' if busy else 'quiet'}: CPU {p['cpu_pct']:.2f} % (loop thread "
+                      f"{p['loop_cpu_pct']:.2f} %) at {p['hz']:.1f} Hz, "
                       f"frame-ready to snapshot p99 {p['ready_p99_us']} us, capture to snapshot p99 "
                       f"{p['capture_p99_ms']} ms, connections max {p['connections_max']:.0f}, refused busy "
                       f"{p['refused_busy']:.0f}" + (f", {p['live']} pages live, {len(lat)} frames drawn" if busy else ""),
@@ -168,17 +174,20 @@ def main():
         print()
         print(f"{a.cycles} cycles of quiet / busy phases, {a.windows} x 10 s windows measured per phase, "
               f"{a.browsers} pages in the busy phases (chromium at nice {a.nice} on the same machine)")
-        print("| | service CPU, % of a core (median of phases) | frame-ready to snapshot p99, us (median of windows) "
-              "| p50, us | capture to snapshot p99, ms | web connections open, max |")
-        print("|---|---|---|---|---|---|")
+        print("| | service CPU, % of a core (median of phases) | its loop thread | frame-ready to snapshot p99, us "
+              "(median of windows) | p50, us | capture to snapshot p99, ms | web connections open, max |")
+        print("|---|---|---|---|---|---|---|")
         for name, ps in (("no page", quiet), (f"{a.browsers} pages", busy)):
-            print(f"| {name} | {med(ps, 'cpu_pct'):.2f} | {med(ps, 'ready_p99_us'):.0f} | {med(ps, 'ready_p50_us'):.0f} | "
+            print(f"| {name} | {med(ps, 'cpu_pct'):.2f} | {med(ps, 'loop_cpu_pct'):.2f} | {med(ps, 'ready_p99_us'):.0f} | "
+                  f"{med(ps, 'ready_p50_us'):.0f} | "
                   f"{med(ps, 'capture_p99_ms'):.1f} | {max(p['connections_max'] for p in ps):.0f} |")
+        d_loop = [b["loop_cpu_pct"] - q["loop_cpu_pct"] for q, b in zip(quiet, busy)]
         # Neighbouring phases: each busy phase against the quiet one before it.
         d_cpu = [b["cpu_pct"] - q["cpu_pct"] for q, b in zip(quiet, busy)]
         r_p99 = [statistics.median(b["ready_p99_us"]) / statistics.median(q["ready_p99_us"]) for q, b in zip(quiet, busy)]
         print(f"CPU added by the pages: {med(busy, 'cpu_pct') - med(quiet, 'cpu_pct'):+.2f} % of a core (medians); "
-              f"per cycle {', '.join(f'{d:+.2f}' for d in d_cpu)}, median {statistics.median(d_cpu):+.2f}")
+              f"per cycle {', '.join(f'{d:+.2f}' for d in d_cpu)}, median {statistics.median(d_cpu):+.2f}; the loop "
+              f"thread's per cycle {', '.join(f'{d:+.2f}' for d in d_loop)}, median {statistics.median(d_loop):+.2f}")
         print(f"frame-ready to snapshot p99, busy / quiet: {med(busy, 'ready_p99_us') / med(quiet, 'ready_p99_us'):.3f} "
               f"(medians of the windows); per cycle {', '.join(f'{r:.2f}' for r in r_p99)}, median "
               f"{statistics.median(r_p99):.3f}")
@@ -188,6 +197,22 @@ def main():
             q = lambda f: lat[min(len(lat) - 1, int(f * len(lat)))]  # noqa: E731
             print(f"capture to pixels in the pages: p50 {q(0.5):.0f} ms, p99 {q(0.99):.0f} ms over {len(lat)} frames drawn "
                   f"({len(lat) / (len(busy) * a.windows * 10.0 * a.browsers):.1f} frames a second per page)")
+        if a.pixels_seconds > 0:
+            # Capture to pixels as one operator sees it: one page alone, its
+            # chromium at the default priority (the busy phases' pages, niced
+            # and four at once on the box's own two cores, draw late).
+            for b in browsers:
+                b.call("Page.navigate", url="about:blank")
+            one = Browser(url, width=1400, height=1400, log_path=os.path.join(loop.work, "chromium-alone.log"))
+            browsers.append(one)
+            one.wait_for("Number(document.body.dataset.frames || 0) >= 3", 60)
+            one.eval("window.tdh.latencies.length = 0")
+            time.sleep(a.pixels_seconds)
+            lat = sorted(one.eval("window.tdh.latencies") or [])
+            if lat:
+                q = lambda f: lat[min(len(lat) - 1, int(f * len(lat)))]  # noqa: E731
+                print(f"capture to pixels, one page alone at nice 0: p50 {q(0.5):.0f} ms, p99 {q(0.99):.0f} ms over "
+                      f"{len(lat)} frames drawn ({len(lat) / a.pixels_seconds:.1f} frames a second)")
         print(f"logs in {loop.work}")
     finally:
         conn.stop = True

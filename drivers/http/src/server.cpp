@@ -489,10 +489,11 @@ void HttpServer::start() {
                                std::strerror(errno));
     s.port_ = cfg_.port;
   }
-  s.thread_ = std::thread([&s, nice = cfg_.thread_nice] {
-    lower_priority(nice);
-    s.listen_after_bind();
-  });
+  // The accepting thread keeps the process' priority: it only accepts and
+  // writes the 503s, and a niced one let the listen backlog fill on a busy
+  // box, so that clients beyond max_clients waited in SYN retries instead of
+  // being refused at once.
+  s.thread_ = std::thread([&s] { s.listen_after_bind(); });
   // httplib's stop() only ends a listener that is already running.
   const auto until = Clock::now() + std::chrono::seconds(2);
   while (!s.is_running() && Clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(1));

@@ -216,8 +216,10 @@ function drawCam(canvas, bmp, ov, side) {
 }
 
 async function liveLoop() {
+  let misses = 0;
   for (;;) {
     const t0 = performance.now();
+    let wake = t0 + 100;
     try {
       if ($("hold").checked) throw null;  // the operator holds the frame to look at it
       const ov = await getJson("/api/live?" + tq.slice(1));
@@ -239,6 +241,10 @@ async function liveLoop() {
         const sorted = [...latencies].sort((a, b) => a - b), q = p => sorted[Math.min(sorted.length - 1, Math.floor(p * sorted.length))];
         $("latency").textContent = "p50 " + q(0.5).toFixed(0) + " ms, p99 " + q(0.99).toFixed(0) + " ms";
         $("latency").dataset.p50 = q(0.5); $("latency").dataset.p99 = q(0.99);
+        // The box hands the page a frame at most every 100 ms, the first one
+        // captured after that: ask again just after the next one is due
+        // (this one's capture + 110 ms), not a whole period after asking.
+        wake = Math.max(performance.now() + 10, tAsk - ov.age_s * 1e3 + 110); misses = 0;
         window.tdh.lastFrame = ov.frame; window.tdh.lastOverlay = ov; window.tdh.frames++;
         document.body.dataset.frames = window.tdh.frames;
         $("cap-left").textContent = $("cap-right").textContent = "frame " + ov.frame;
@@ -246,11 +252,13 @@ async function liveLoop() {
         $("det-quality").textContent = fmt(ov.quality, 2);
         const what = (ov.epipolar || []).length ? (ov.calibrating ? " (" + ov.epipolar.length + " LEDs)" : " (gripper marker)") : "";
         $("det-epipolar").textContent = fmt(ov.epipolar_px, 2, " px") + what;
+      } else if (ov.frame !== null && ++misses <= 4) {
+        wake = performance.now() + 25;  // the next frame is late (the camera's rate): look again soon, a few times
       }
     } catch (e) {
       if (e !== null) $("det-state").textContent = String(e.message || e);
     }
-    await new Promise(res => setTimeout(res, Math.max(0, 100 - (performance.now() - t0))));  // at most 10 Hz
+    await new Promise(res => setTimeout(res, Math.max(0, wake - performance.now())));
   }
 }
 

@@ -41,9 +41,9 @@ struct HttpServerConfig {
   double header_timeout_s = 5.0;     // the whole request head must arrive in this; else 408
   double write_timeout_s = 2.0;      // a response not read for this long: connection dropped
   double keep_alive_s = 5.0;         // idle time between requests of one connection
-  // The server's threads (the accepting one and the workers that parse,
-  // build JSON and encode JPEGs) run this much nicer than the process (at
-  // most 19): the loop's thread gets the CPU first when both want it.
+  // The server's workers (they parse, build JSON and encode JPEGs) run this
+  // much nicer than the process (at most 19): the loop's thread gets the CPU
+  // first when both want it.
   int thread_nice = 10;
 };
 // Reads a `web:`-style map's server keys; `extra_keys` are the caller's own
