@@ -14,6 +14,11 @@ bool took(const ExposureSetting& seen, const ExposureSetting& asked) {
          std::abs(seen.gain_db - asked.gain_db) <= 0.51;
 }
 
+// A faint pipe is brought 10 % above the contrast floor, and a step darker
+// keeps it there: between the two, no change (no hunting on the pipe's
+// frame-to-frame noise).
+constexpr double kPipeHeadroom = 1.1;
+
 }  // namespace
 
 AutoExposure::AutoExposure(AutoExposureConfig cfg, ExposureSetting start) : cfg_(cfg), cur_(start) {}
@@ -42,10 +47,17 @@ std::optional<ExposureSetting> AutoExposure::update(const ExposureMeasure& m) {
     holding_ = "rate";
     return std::nullopt;
   }
+  const double contrast = m.pipe_contrast_dn;
+  const bool pipe_faint = cfg_.min_pipe_contrast_dn > 0.0 && contrast >= 0.0 && contrast < cfg_.min_pipe_contrast_dn;
   double ratio = 1.0;
   if (saturated > cfg_.max_saturated) {
     // Clipped highlights say nothing about how far over it is: one full step.
     ratio = 1.0 / cfg_.max_step;
+  } else if (pipe_faint && level < cfg_.max_level_dn && saturated <= 0.5 * cfg_.max_saturated) {
+    // The pipe barely stands out: brighter by what brings its contrast to
+    // the floor, as far as the deck's ceiling allows.
+    ratio = std::min({kPipeHeadroom * cfg_.min_pipe_contrast_dn / std::max(contrast, 1.0), cfg_.max_step,
+                      cfg_.max_level_dn / std::max(level, 1.0)});
   } else if (std::abs(level - cfg_.target_level_dn) <= cfg_.tolerance_dn) {
     holding_ = "on target";
     return std::nullopt;
@@ -56,6 +68,14 @@ std::optional<ExposureSetting> AutoExposure::update(const ExposureMeasure& m) {
     return std::nullopt;
   } else {
     ratio = std::clamp(cfg_.target_level_dn / std::max(level, 1.0), 1.0 / cfg_.max_step, cfg_.max_step);
+    if (ratio < 1.0 && cfg_.min_pipe_contrast_dn > 0.0 && contrast >= 0.0) {
+      // Darker, but not so far that the pipe fades under the floor.
+      ratio = std::max(ratio, kPipeHeadroom * cfg_.min_pipe_contrast_dn / std::max(contrast, 1.0));
+      if (ratio >= 0.99) {
+        holding_ = "pipe contrast";
+        return std::nullopt;
+      }
+    }
   }
   const double brightness = cur_.exposure_us * std::pow(10.0, cur_.gain_db / 20.0) * ratio;
   ExposureSetting next;

@@ -94,7 +94,7 @@ GigeSourceConfig parse_gige_config(const config::YamlReader& s) {
   g.stream_buffers = s.get_or<int>("stream_buffers", g.stream_buffers, {2, 64});
   if (auto a = s.optional_child("auto_exposure")) {
     a->reject_unknown_keys({"enabled", "target_level_dn", "tolerance_dn", "max_saturated", "exposure_range_us",
-                            "max_gain_db", "max_step", "interval_s"});
+                            "max_gain_db", "max_step", "interval_s", "min_pipe_contrast_dn", "max_level_dn"});
     AutoExposureConfig& ae = g.auto_exposure;
     ae.enabled = a->get_or<bool>("enabled", ae.enabled);
     ae.target_level_dn = a->get_or<double>("target_level_dn", ae.target_level_dn, {20.0, 230.0});
@@ -114,6 +114,11 @@ GigeSourceConfig parse_gige_config(const config::YamlReader& s) {
     ae.max_gain_db = a->get_or<double>("max_gain_db", ae.max_gain_db, {0.0, g.gain_max});
     ae.max_step = a->get_or<double>("max_step", ae.max_step, {1.05, 10.0});
     ae.interval_s = a->get_or<double>("interval_s", ae.interval_s, {0.01, 60.0});
+    ae.min_pipe_contrast_dn = a->get_or<double>("min_pipe_contrast_dn", ae.min_pipe_contrast_dn, {0.0, 100.0});
+    ae.max_level_dn = a->get_or<double>("max_level_dn", ae.max_level_dn, {20.0, 250.0});
+    if (ae.max_level_dn < ae.target_level_dn + ae.tolerance_dn) {
+      a->fail("max_level_dn", "expected at least target_level_dn + tolerance_dn (the deck's ceiling for a faint pipe)");
+    }
   }
   return g;
 }

@@ -18,6 +18,7 @@ using namespace tdh::drivers::camera;
 struct Sensor {
   double k = 0.011;  // DN per us at 0 dB: 110 DN at 10 ms
   double highlight = 2.0;
+  double pipe = 0.0;  // the pipe's level as a share of the deck's (0: no pipe found)
   ExposureMeasure take(const ExposureSetting& s, double t) const {
     ExposureMeasure m;
     m.capture_time_s = t;
@@ -25,6 +26,7 @@ struct Sensor {
     const double b = k * s.exposure_us * std::pow(10.0, s.gain_db / 20.0);
     m.level_dn[0] = m.level_dn[1] = std::min(255.0, b);
     m.saturated[0] = m.saturated[1] = b * highlight >= 250.0 ? 0.25 : 0.0;
+    if (pipe > 0.0) m.pipe_contrast_dn = (1.0 - pipe) * m.level_dn[0];
     return m;
   }
 };
@@ -150,6 +152,53 @@ TEST(AutoExposure, AFloodlightNearClippingStopsItBrighteningADarkDeck) {
   EXPECT_EQ(ae.holding(), "clipped");
 }
 
+// Runs the loop at 30 Hz for `seconds`; returns the changes made.
+int run_for(AutoExposure& ae, const Sensor& s, double seconds) {
+  int changes = 0;
+  for (double t = 0.0; t < seconds; t += 1.0 / 30.0) {
+    if (ae.update(s.take(ae.setting(), t))) ++changes;
+  }
+  return changes;
+}
+
+TEST(AutoExposure, ALightPipeOnADeckAtItsTargetIsBroughtUpToTheContrastFloor) {
+  Sensor s;
+  s.highlight = 1.0;
+  s.pipe = 0.85;  // a new or painted pipe at 85 % of the deck: 16.5 DN at the deck's target
+  AutoExposure ae(enabled(), {10000.0, 0.0});  // deck 110 DN: on target by the deck alone
+  EXPECT_GT(run_for(ae, s, 5.0), 0);
+  const double deck = level(s, ae.setting());
+  EXPECT_GE((1.0 - s.pipe) * deck, 20.0 - 0.5) << deck;  // the pipe now stands out by the floor
+  EXPECT_LE(deck, 200.0);
+  // And it stays: the deck's target (110 +- 15) would take the pipe back under the floor.
+  EXPECT_EQ(run_for(ae, s, 3.0), 0);
+  EXPECT_EQ(ae.holding(), "pipe contrast");
+
+  // Without a pipe in view the deck's target rules again.
+  s.pipe = 0.0;
+  EXPECT_GT(run_for(ae, s, 5.0), 0);
+  EXPECT_NEAR(level(s, ae.setting()), 110.0, 15.0);
+}
+
+TEST(AutoExposure, AFaintPipeNeverTakesTheDeckAboveItsCeiling) {
+  Sensor s;
+  s.highlight = 1.0;
+  s.pipe = 0.95;  // 5.5 DN at the target: the floor would need the deck at 400 DN
+  AutoExposure ae(enabled(), {10000.0, 0.0});
+  run_for(ae, s, 10.0);
+  const double deck = level(s, ae.setting());
+  EXPECT_LE(deck, 200.0 + 0.5);
+  EXPECT_GE(deck, 180.0);
+  EXPECT_EQ(run_for(ae, s, 3.0), 0);
+
+  // Off with min_pipe_contrast_dn 0: the deck's target alone.
+  AutoExposureConfig c = enabled();
+  c.min_pipe_contrast_dn = 0.0;
+  AutoExposure off(c, {10000.0, 0.0});
+  EXPECT_EQ(run_for(off, s, 3.0), 0);
+  EXPECT_EQ(off.holding(), "on target");
+}
+
 std::string error_of(const std::string& auto_exposure) {
   try {
     const auto r = tdh::config::YamlReader::load_string(
@@ -196,6 +245,9 @@ camera:
             std::string::npos);
   EXPECT_NE(error_of("{max_gain_db: 12}").find("camera.gige.auto_exposure.max_gain_db"), std::string::npos);
   EXPECT_NE(error_of("{max_step: 1}").find("camera.gige.auto_exposure.max_step"), std::string::npos);
+  EXPECT_NE(error_of("{max_level_dn: 100}").find("camera.gige.auto_exposure.max_level_dn"), std::string::npos);
+  EXPECT_NE(error_of("{min_pipe_contrast_dn: -1}").find("camera.gige.auto_exposure.min_pipe_contrast_dn"),
+            std::string::npos);
   EXPECT_NE(error_of("{interval_s: 0}").find("camera.gige.auto_exposure.interval_s"), std::string::npos);
   EXPECT_NE(error_of("{enabled: maybe}").find("camera.gige.auto_exposure.enabled"), std::string::npos);
   EXPECT_NE(error_of("{target_level: 100}").find("target_level"), std::string::npos);

@@ -325,6 +325,7 @@ class Runner {
       m.level_dn[i] = s.median;
       m.saturated[i] = s.saturated;
     }
+    m.pipe_contrast_dn = pipe_contrast_dn;
     const drivers::camera::ExposureSetting before = exposure_->setting();
     const auto next = exposure_->update(m);
     if (!next) return;

@@ -15,6 +15,15 @@
 // with the settings read back from the camera), and changes are at least
 // interval_s apart, so the loop never acts on an image that does not show
 // its last step yet.
+//
+// The deck's level alone can leave a pipe too faint to find: a light pipe
+// (new, painted, wet) on a dark deck, or a dark deck under a bright sky
+// that holds the median up. So the pipe's own level counts too: when the
+// detector found the pipe in this pair and its band stands out from the
+// deck beside it by less than min_pipe_contrast_dn, the pair is made
+// brighter (the contrast grows with it, the sensor being linear), up to
+// max_level_dn for the deck; and a step darker towards the deck's target is
+// cut short where it would take the pipe's contrast under that floor.
 #include <optional>
 #include <string>
 
@@ -30,6 +39,10 @@ struct AutoExposureConfig {
   double max_gain_db = 0.0;        // 0: exposure time only
   double max_step = 2.0;           // one change multiplies the brightness by at most this (or divides)
   double interval_s = 0.2;         // at least this between two changes
+  // The pipe's band against the deck beside it (the detector's contrast):
+  // below this, brighter, though the deck goes over its target (0: off).
+  double min_pipe_contrast_dn = 20.0;
+  double max_level_dn = 200.0;     // ... but the deck's level never above this
   // A camera that does not take the asked settings (rounded, clamped) for
   // this long: the loop carries on from what the images show it took.
   double settle_timeout_s = 1.0;
@@ -48,6 +61,7 @@ struct ExposureMeasure {
   ExposureSetting left, right;
   double level_dn[2] = {0.0, 0.0};   // median grey level of each image
   double saturated[2] = {0.0, 0.0};  // share of samples at >= 250 DN
+  double pipe_contrast_dn = -1.0;    // the found pipe's band against the deck; < 0: no pipe found
 };
 
 class AutoExposure {
@@ -57,7 +71,8 @@ class AutoExposure {
   std::optional<ExposureSetting> update(const ExposureMeasure& m);
   const ExposureSetting& setting() const { return cur_; }
   // Why the last update() made no change (for the journal and tests):
-  // "disabled", "settling", "rate", "on target", "at limit", "clipped".
+  // "disabled", "settling", "rate", "on target", "at limit", "clipped",
+  // "pipe contrast" (darker would take the pipe under min_pipe_contrast_dn).
   const std::string& holding() const { return holding_; }
   // The pair's level and saturation the last judged frame showed.
   double last_level_dn() const { return last_level_; }
