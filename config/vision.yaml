@@ -127,7 +127,7 @@ health:
   encoder_max_age_s: 0.25    # newest encoder sample older than this: no results (fault encoder_stale)
   watchdog_period_s: 0.0     # systemd watchdog ping period; 0: half of the unit's WatchdogSec
   processing_budget_s: 0.1   # a frame processed slower than this: PROCESSING_OVERRUN, its result not valid
-  on_degraded: warn          # model_degraded: warn (results stay valid) or stop (results_valid cleared)
+  on_degraded: stop          # model_degraded: stop (results_valid cleared) or warn (results stay valid, the PLC decides)
   epipolar:                  # |y_l - y_r| of matched detections (thesis 4.2.2)
     window_frames: 150
     min_frames: 30

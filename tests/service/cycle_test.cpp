@@ -439,7 +439,7 @@ TEST(Cycle, CalibrationFailsWithTooFewFramesAndCanBeAborted) {
 
 TEST(Cycle, ADegradedModelStopsResultsOnlyWithPolicyStop) {
   for (const bool stop : {false, true}) {
-    Bench b(true, stop ? "health: {on_degraded: stop}\n" : "");
+    Bench b(true, stop ? "health: {on_degraded: stop}\n" : "health: {on_degraded: warn}\n");
     for (int i = 0; i < 60; ++i) {
       FrameInput f = b.pipe();
       f.pipe->epipolar_residual_px = 4.0;  // above degrade_px 2.0 for more than min_frames

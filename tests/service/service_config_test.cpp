@@ -112,7 +112,7 @@ TEST(ServiceConfig, EverySectionOfTheShippedFileIsRead) {
   EXPECT_EQ(c.detect.pipe.workspace_y0_m, pipe_defaults.workspace_y0_m);
   EXPECT_EQ(c.detect.leds.threshold_dn, vision::LedDetectorConfig{}.threshold_dn);
   EXPECT_EQ(c.detect.led_match.expected_leds, 4);
-  EXPECT_EQ(c.health.on_degraded, DegradedPolicy::warn);
+  EXPECT_EQ(c.health.on_degraded, DegradedPolicy::stop);
   EXPECT_DOUBLE_EQ(c.health.processing_budget_s, 0.1);
 }
 
@@ -122,7 +122,7 @@ detect:
   pipe: {diameter_m: 0.089, workspace_x0_m: [-0.3, 0.3], max_tilt_deg: 10, min_contrast_dn: 20}
   leds: {threshold_dn: 180, max_dy_px: 4}
 calibration: {led_heights_m: [0.1, 0.2, 0.3]}
-health: {on_degraded: stop, processing_budget_s: 0.05}
+health: {on_degraded: warn, processing_budget_s: 0.05}
 )");
   EXPECT_DOUBLE_EQ(c.detect.pipe.pipe_diameter_m, 0.089);
   EXPECT_DOUBLE_EQ(c.detect.pipe.workspace_x0_m[0], -0.3);
@@ -131,7 +131,7 @@ health: {on_degraded: stop, processing_budget_s: 0.05}
   EXPECT_EQ(c.detect.leds.threshold_dn, 180);
   EXPECT_DOUBLE_EQ(c.detect.led_match.max_dy_px, 4.0);
   EXPECT_EQ(c.detect.led_match.expected_leds, 3);
-  EXPECT_EQ(c.health.on_degraded, DegradedPolicy::stop);
+  EXPECT_EQ(c.health.on_degraded, DegradedPolicy::warn);  // the default is stop
   EXPECT_NE(error_of("detect: {pipe: {workspace_x0_m: [0.3, -0.3]}}\n").find("detect.pipe.workspace_x0_m"),
             std::string::npos);
   EXPECT_NE(error_of("health: {on_degraded: ignore}\n").find("health.on_degraded"), std::string::npos);

@@ -130,7 +130,7 @@ struct HealthConfig {
   // What model_degraded does to the results: warn keeps publishing them
   // (the PLC decides), stop clears results_valid until the model is healthy
   // again or a new one is installed.
-  DegradedPolicy on_degraded = DegradedPolicy::warn;
+  DegradedPolicy on_degraded = DegradedPolicy::stop;
   // A frame whose processing (frame ready to snapshot) takes longer than
   // this is an overrun: its result is not published as valid and the fault
   // PROCESSING_OVERRUN is set until a frame is processed within the budget.
