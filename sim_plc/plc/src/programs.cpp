@@ -101,11 +101,34 @@ ProgramOutput TripoutProgram::step(const ScanContext& ctx) {
         }
         return o;
       }
-      const double err_m = (vision::forward(robot_.geometry, ctx.encoders.joints) - vision::forward(robot_.geometry, sp))
-                               .head<2>()
-                               .norm();
+      const auto err = (vision::forward(robot_.geometry, ctx.encoders.joints) - vision::forward(robot_.geometry, sp))
+                           .head<2>()
+                           .eval();
+      const double err_m = err.norm();
       settled_scans_ = err_m <= spec_.approach_tolerance_m ? settled_scans_ + 1 : 0;
-      if (settled_scans_ >= spec_.settle_scans) {
+      if (settled_scans_ == 1) {
+        settle_t0_s_ = t;
+        settle_err0_[0] = err.x();
+        settle_err0_[1] = err.y();
+      }
+      bool moving_with_it = true;
+      if (settled_scans_ >= spec_.settle_scans && spec_.approach_max_relative_speed_m_s > 0.0) {
+        // The offset's change over at least 0.1 s: the set-point moves in
+        // steps of one camera frame, so a shorter window sees its steps.
+        constexpr double kSpeedWindowS = 0.1;
+        const double dt = t - settle_t0_s_;
+        if (dt < kSpeedWindowS) {
+          moving_with_it = false;
+        } else {
+          const double speed = std::hypot(err.x() - settle_err0_[0], err.y() - settle_err0_[1]) / dt;
+          moving_with_it = speed <= spec_.approach_max_relative_speed_m_s;
+          // Start the window again from here.
+          settle_t0_s_ = t;
+          settle_err0_[0] = err.x();
+          settle_err0_[1] = err.y();
+        }
+      }
+      if (settled_scans_ >= spec_.settle_scans && moving_with_it) {
         ++n_.grabs_attempted;
         ++attempts_this_pipe_;
         go(TripoutState::close, t,

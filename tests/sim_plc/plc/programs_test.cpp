@@ -130,6 +130,36 @@ TEST(Tripout, AGrabSucceedsOnlyWhenTheTrueGripperIsAtTheTruePipe) {
   EXPECT_EQ(h.plc->counters().grabs_succeeded, 0);
 }
 
+// A pipe swaying fast (6 cm at 0.6 Hz, the fast-sway scenario): the arm,
+// limited in acceleration, is within the tolerance of the set-point for a
+// moment while it still runs the other way after the pipe reversed, and the
+// pipe is gone by the time the jaws have shut. Closing only when the
+// gripper also moves with the set-point catches the pipe at every attempt.
+int grabs_missed(double max_relative_speed_m_s, int* racked) {
+  Harness h;
+  h.spec.tripout.approach_max_relative_speed_m_s = max_relative_speed_m_s;
+  PipesScenario pipes = default_pipes();
+  pipes.pipe.sway_amplitude_m = 0.06;
+  pipes.pipe.sway_frequency_hz = 0.6;
+  pipes.pipe.lift_speed_m_s = 0.0;
+  pipes.pipe.max_tilt_rad = 0.0;
+  h.spec.tripout.max_attempts = 100;
+  h.start(std::make_unique<TripoutProgram>(h.world.robot, h.spec.tripout, 12), pipes);
+  h.run_until([&] { return h.plc->program().status() != ProgramStatus::running; }, 60000);
+  *racked = h.plc->counters().pipes_racked;
+  return h.plc->counters().grabs_attempted - h.plc->counters().grabs_succeeded;
+}
+
+TEST(Tripout, OnAFastSwayingPipeTheJawsCloseOnlyWhenTheGripperMovesWithIt) {
+  int racked = 0;
+  const int missed = grabs_missed(0.06, &racked);
+  EXPECT_EQ(racked, 12);
+  EXPECT_LE(missed, 1);
+  int racked_unchecked = 0;
+  const int missed_unchecked = grabs_missed(0.0, &racked_unchecked);
+  EXPECT_GT(missed_unchecked, missed) << "position alone closed on nothing no more often";
+}
+
 // Stale data mid-approach: the result counter stops changing. After
 // stale_scans scans the robot makes a controlled stop, then does not move at
 // all until a new result arrives, then resumes and completes the grab.

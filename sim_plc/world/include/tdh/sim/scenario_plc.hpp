@@ -28,7 +28,13 @@ struct TripoutSpec {
   Joints ready;                      // waiting pose, gripper open, clear of the pipe
   double align_tolerance_rad = 0.05; // track -> approach once the torso faces the pipe within this
   double approach_tolerance_m = 0.008;  // reported gripper within this of the set-point...
-  int settle_scans = 5;              // ...for this many consecutive scans -> close the gripper
+  int settle_scans = 5;              // ...for this many consecutive scans -> close the gripper,
+  // ...and moving with it: the reported gripper's speed against the
+  // set-point, over the last 0.1 s (three camera frames) of the settled
+  // scans, at most this (0: not checked). A swaying pipe reverses while the
+  // arm, limited in acceleration, still runs the other way: within the
+  // tolerance for a moment, gone by the time the jaws have shut.
+  double approach_max_relative_speed_m_s = 0.06;
   double grab_tolerance_m = 0.02;    // TRUE gripper within this of the TRUE pipe crossing -> caught
   double gripper_close_s = 0.25;
   double gripper_open_s = 0.25;

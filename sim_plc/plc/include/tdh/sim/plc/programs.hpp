@@ -106,6 +106,10 @@ class TripoutProgram : public Program {
   TripoutState state_ = TripoutState::wait_pipe;
   double entered_s_ = 0.0;
   int settled_scans_ = 0;
+  // Where the settled streak's speed window began: time and the reported
+  // gripper's offset from the set-point (x, y in the gripper plane).
+  double settle_t0_s_ = 0.0;
+  double settle_err0_[2] = {0.0, 0.0};
   int attempts_this_pipe_ = 0;
   std::size_t next_slot_ = 0;
   Joints rack_target_;
