@@ -42,6 +42,11 @@ target_compile_options(tdh_warnings INTERFACE -Wall -Wextra -Werror)
 
 if(TDH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # gcc 12's flow analysis under these sanitizers warns of uninitialised
+  # members inside libstdc++'s own <regex> (std::function moved in its NFA),
+  # pulled in by cpp-httplib: not our code, and the release build keeps the
+  # warning for ours.
+  add_compile_options(-Wno-maybe-uninitialized)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(TDH_FUZZ)

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Builds the project and runs every test: unit tests, integration tests with
 # real processes on loopback and the SocketCAN tests in a VM.
-#   scripts/test.sh          everything, release build (what CI runs), and the
-#                            unit tests of the register image and the Modbus
-#                            servers in a ThreadSanitizer build (about 2 min)
-#   scripts/test.sh --asan   then the unit tests again in an AddressSanitizer +
-#                            UndefinedBehaviorSanitizer build (doubles the build
-#                            time on a 2-core machine, so it is not CI's default)
+#   scripts/test.sh          everything, release build (what CI runs); the
+#                            unit tests and the service's end-to-end tests
+#                            again in an AddressSanitizer +
+#                            UndefinedBehaviorSanitizer build; the unit tests
+#                            of the register image and the Modbus servers in a
+#                            ThreadSanitizer build (about 2 min)
 #   scripts/test.sh --tsan   then the tests of the threaded parts again in a
 #                            ThreadSanitizer build: the Modbus servers, the
 #                            register image and its mirror, the CAN link and
@@ -20,13 +20,11 @@
 #   unshare -rn sh -c 'ip link set lo up && scripts/test.sh --tsan'
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-asan=0
 tsan=0
 for arg in "$@"; do
   case "$arg" in
-    --asan) asan=1 ;;
     --tsan) tsan=1 ;;
-    *) echo "usage: scripts/test.sh [--asan] [--tsan]" >&2; exit 2 ;;
+    *) echo "usage: scripts/test.sh [--tsan]" >&2; exit 2 ;;
   esac
 done
 # Compiler cache hits across clones of the repository (paths made relative).
@@ -54,12 +52,32 @@ if ((!tsan)); then
     TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4 suppressions=$PWD/scripts/tsan.supp" "$t" --gtest_brief=1
   done
 fi
-if ((asan)); then
-  cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTDH_SANITIZE=ON -DTDH_BUILD_BENCH=OFF >/dev/null
-  cmake --build build/asan -j "$jobs"
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    ctest --test-dir build/asan -L unit --output-on-failure -j "$jobs" --timeout 600
+# AddressSanitizer + UndefinedBehaviorSanitizer, in every run (CI too): the
+# unit tests and every end-to-end test of the service (label "service":
+# the closed loops, the fault stops, the knock, the web page and API, the
+# camera pair over GigE Vision) on instrumented programs, tdh-simplc and
+# its renderer included. -O1: the closed loops are real-time at 30 Hz.
+# Every instrumented process writes its reports to build/asan/reports/, so
+# a report in a child process whose exit status a test does not look at
+# (a service stopped with SIGTERM, its leak check at exit) still fails the
+# run. scripts/lsan.supp: third-party leaks only, each with its reason.
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1" \
+  -DTDH_SANITIZE=ON -DTDH_BUILD_BENCH=OFF >/dev/null
+cmake --build build/asan -j "$jobs"
+asan_reports=$PWD/build/asan/reports
+rm -rf "$asan_reports"
+mkdir -p "$asan_reports"
+asan_status=0
+ASAN_OPTIONS="detect_leaks=1 log_path=$asan_reports/asan" \
+  LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp" \
+  UBSAN_OPTIONS="print_stacktrace=1 halt_on_error=1 log_path=$asan_reports/ubsan" \
+  ctest --test-dir build/asan -L 'unit|service' --output-on-failure -j "$jobs" --timeout 600 || asan_status=1
+if compgen -G "$asan_reports/*" >/dev/null; then
+  echo "test.sh: AddressSanitizer / UndefinedBehaviorSanitizer reports:" >&2
+  cat "$asan_reports"/* >&2
+  asan_status=1
 fi
+((asan_status == 0)) || exit 1
 if ((tsan)); then
   tsan_configure
   cmake --build build/tsan -j "$jobs"

@@ -14,6 +14,16 @@
 #include <thread>
 #include <unistd.h>
 
+#if defined(__SANITIZE_ADDRESS__)
+// Under AddressSanitizer (scripts/test.sh): cv::VideoCapture tries OpenCV's
+// gphoto2 backend, whose USB port driver leaks libusb's device list
+// (scripts/lsan.supp). That driver is built without frame pointers, so
+// LeakSanitizer's fast unwinder stops inside it and the suppression cannot
+// see the function it names; the slow unwinder gives the whole stack. This
+// binary's allocations are few enough for it.
+extern "C" const char* __lsan_default_options() { return "fast_unwind_on_malloc=0"; }
+#endif
+
 namespace tdh::drivers::camera {
 namespace {
 

@@ -105,3 +105,7 @@ foreach(name IN ITEMS web_api_test web_image_log_test web_page_test closed_loop_
     set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
   endif()
 endforeach()
+# Every test of the service end to end also carries the label "service":
+# scripts/test.sh runs them (with the unit tests) again on the
+# AddressSanitizer + UndefinedBehaviorSanitizer build.
+set_property(TEST ${tests} APPEND PROPERTY LABELS service)
