@@ -90,8 +90,10 @@ ProgramOutput TripoutProgram::step(const ScanContext& ctx) {
         return o;
       }
       if (!ctx.gate.usable) {
-        // The supervisor stops the robot; do not count stale scans as settled.
+        // The supervisor stops the robot; do not count stale scans as settled,
+        // and the approach's timeout counts from the end of the stop.
         settled_scans_ = 0;
+        entered_s_ = t;
         return o;
       }
       const Joints& sp = ctx.vision.setpoint;
@@ -99,6 +101,14 @@ ProgramOutput TripoutProgram::step(const ScanContext& ctx) {
         if (std::abs(sp.theta1_rad - ctx.encoders.joints.theta1_rad) <= spec_.align_tolerance_rad) {
           go(TripoutState::approach, t, "torso aligned");
         }
+        return o;
+      }
+      if (spec_.approach_timeout_s > 0.0 && t - entered_s_ > spec_.approach_timeout_s) {
+        const std::string why = "no close within " + std::to_string(spec_.approach_timeout_s).substr(0, 4) +
+                                " s of approach: the gripper never settled on the set-point moving with it";
+        go(TripoutState::failed, t, why);
+        fail(why);
+        o.motion = MotionKind::hold;
         return o;
       }
       const auto err = (vision::forward(robot_.geometry, ctx.encoders.joints) - vision::forward(robot_.geometry, sp))

@@ -57,7 +57,7 @@ PlcSpec load_plc_spec(const std::string& scenario_file, const World& world) {
     }
     if (auto t = p->optional_child("tripout")) {
       t->reject_unknown_keys({"ready", "align_tolerance_deg", "approach_tolerance_m", "settle_scans",
-                              "approach_max_relative_speed_m_s",
+                              "approach_max_relative_speed_m_s", "approach_timeout_s",
                               "grab_tolerance_m", "gripper_close_s", "gripper_open_s", "lift_s", "max_attempts",
                               "rack_slots", "present_delay_s"});
       auto& k = s.tripout;
@@ -67,6 +67,7 @@ PlcSpec load_plc_spec(const std::string& scenario_file, const World& world) {
       k.settle_scans = t->get_or<int>("settle_scans", k.settle_scans, {1, 1000});
       k.approach_max_relative_speed_m_s =
           t->get_or<double>("approach_max_relative_speed_m_s", k.approach_max_relative_speed_m_s, {0.0, 10.0});
+      k.approach_timeout_s = t->get_or<double>("approach_timeout_s", k.approach_timeout_s, {0.0, 3600.0});
       k.grab_tolerance_m = t->get_or<double>("grab_tolerance_m", k.grab_tolerance_m, {0.001, 0.5});
       k.gripper_close_s = t->get_or<double>("gripper_close_s", k.gripper_close_s, {0.0, 10.0});
       k.gripper_open_s = t->get_or<double>("gripper_open_s", k.gripper_open_s, {0.0, 10.0});

@@ -160,6 +160,25 @@ TEST(Tripout, OnAFastSwayingPipeTheJawsCloseOnlyWhenTheGripperMovesWithIt) {
   EXPECT_GT(missed_unchecked, missed) << "position alone closed on nothing no more often";
 }
 
+// A set-point the arm can never settle on (it jumps 3 cm every 0.1 s): the
+// program fails after approach_timeout_s instead of approaching for ever.
+TEST(Tripout, AnApproachThatNeverSettlesFailsAfterItsTimeout) {
+  Harness h;
+  h.spec.tripout.approach_timeout_s = 5.0;
+  h.start(std::make_unique<TripoutProgram>(h.world.robot, h.spec.tripout, 1), still_pipe(0.0, 1.7));
+  int scans = 0;
+  ASSERT_TRUE(h.run_until(
+      [&] {
+        ++scans;
+        h.vision.offset = {(scans / 10) % 2 ? 0.03 : -0.03, 0.0};
+        return h.plc->program().status() != ProgramStatus::running;
+      },
+      3000));
+  EXPECT_EQ(h.plc->program().status(), ProgramStatus::failed);
+  EXPECT_EQ(h.plc->counters().grabs_attempted, 0);
+  EXPECT_GT(scans, 500);  // the 5 s of approach, after the torso's turn
+}
+
 // Stale data mid-approach: the result counter stops changing. After
 // stale_scans scans the robot makes a controlled stop, then does not move at
 // all until a new result arrives, then resumes and completes the grab.

@@ -35,6 +35,9 @@ struct TripoutSpec {
   // arm, limited in acceleration, still runs the other way: within the
   // tolerance for a moment, gone by the time the jaws have shut.
   double approach_max_relative_speed_m_s = 0.06;
+  // In approach this long without closing (a pipe swinging faster than the
+  // arm can follow is only ever crossed): the program fails (0: never).
+  double approach_timeout_s = 30.0;
   double grab_tolerance_m = 0.02;    // TRUE gripper within this of the TRUE pipe crossing -> caught
   double gripper_close_s = 0.25;
   double gripper_open_s = 0.25;
