@@ -184,10 +184,17 @@ def main():
         d_loop = [b["loop_cpu_pct"] - q["loop_cpu_pct"] for q, b in zip(quiet, busy)]
         # Neighbouring phases: each busy phase against the quiet one before it.
         d_cpu = [b["cpu_pct"] - q["cpu_pct"] for q, b in zip(quiet, busy)]
+        # The same per frame, scaled to 30 Hz: on a starved machine the
+        # simulator draws fewer frames in some phases than in others, and the
+        # box's CPU follows its frame rate, not only the pages.
+        per30 = lambda p: p["cpu_pct"] / p["hz"] * 30.0 if p["hz"] > 0 else float("nan")  # noqa: E731
+        d_cpu30 = [per30(b) - per30(q) for q, b in zip(quiet, busy)]
         r_p99 = [statistics.median(b["ready_p99_us"]) / statistics.median(q["ready_p99_us"]) for q, b in zip(quiet, busy)]
         print(f"CPU added by the pages: {med(busy, 'cpu_pct') - med(quiet, 'cpu_pct'):+.2f} % of a core (medians); "
               f"per cycle {', '.join(f'{d:+.2f}' for d in d_cpu)}, median {statistics.median(d_cpu):+.2f}; the loop "
               f"thread's per cycle {', '.join(f'{d:+.2f}' for d in d_loop)}, median {statistics.median(d_loop):+.2f}")
+        print(f"CPU added by the pages at 30 Hz (each phase's CPU per frame x 30): per cycle "
+              f"{', '.join(f'{d:+.2f}' for d in d_cpu30)}, median {statistics.median(d_cpu30):+.2f} % of a core")
         print(f"frame-ready to snapshot p99, busy / quiet: {med(busy, 'ready_p99_us') / med(quiet, 'ready_p99_us'):.3f} "
               f"(medians of the windows); per cycle {', '.join(f'{r:.2f}' for r in r_p99)}, median "
               f"{statistics.median(r_p99):.3f}")
