@@ -79,70 +79,6 @@ void set_holdout_figures(vision::StereoModel& model, const std::vector<vision::C
   model.figures.max_ed_m = f.max_ed_m;
 }
 
-std::vector<vision::ReferencePoint> read_reference_points(const std::string& file,
-                                                          const std::vector<double>& led_heights_m) {
-  std::vector<vision::ReferencePoint> out;
-  config::SamplesCsvReader reader(file);
-  while (auto row = reader.next()) {
-    const std::string where = "line " + std::to_string(reader.line());
-    if (!std::isfinite(row->d2_m) || !std::isfinite(row->theta3_rad)) {
-      throw config::ConfigError(file, where, "a reference point needs the joints: d2 and theta3 columns with values");
-    }
-    double best = std::numeric_limits<double>::infinity(), h = 0.0;
-    for (double x : led_heights_m) {
-      if (std::abs(row->p0.z() - x) < best) {
-        best = std::abs(row->p0.z() - x);
-        h = x;
-      }
-    }
-    if (!(best < 0.05)) {
-      std::ostringstream os;
-      os << "surveyed z0 = " << row->p0.z() << " m is not within 5 cm of any LED height of the tool";
-      throw config::ConfigError(file, where, os.str());
-    }
-    vision::ReferencePoint p;
-    p.surveyed_p0 = row->p0;
-    p.joints = {row->theta1_rad, row->d2_m, row->theta3_rad};
-    p.led_height_m = h;
-    p.left_px = row->left_px;
-    p.right_px = row->right_px;
-    p.line = reader.line();
-    out.push_back(p);
-  }
-  if (out.empty()) throw config::ConfigError(file, "", "no data rows after the header");
-  return out;
-}
-
-ReferenceAccuracy reference_accuracy(const vision::StereoModel& model, const std::vector<vision::ReferencePoint>& pts) {
-  std::vector<vision::CalibrationSample> s;
-  for (const auto& p : pts) {
-    vision::CalibrationSample c;
-    c.p0 = p.surveyed_p0;
-    c.theta1_rad = p.joints.theta1_rad;
-    c.left_px = p.left_px;
-    c.right_px = p.right_px;
-    s.push_back(c);
-  }
-  ReferenceAccuracy a;
-  const auto e = vision::triangulate_samples(model, s);
-  double sum = 0.0, sum2 = 0.0;
-  for (std::size_t i = 0; i < e.size(); ++i) {
-    if (!e[i].ok()) continue;
-    ++a.n;
-    sum += e[i].ed_m;
-    sum2 += e[i].ed_m * e[i].ed_m;
-    if (e[i].ed_m > a.max_m) {
-      a.max_m = e[i].ed_m;
-      a.worst_line = pts[i].line;
-    }
-  }
-  if (a.n > 0) {
-    a.mae_m = sum / static_cast<double>(a.n);
-    a.rms_m = std::sqrt(sum2 / static_cast<double>(a.n));
-  }
-  return a;
-}
-
 vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
   using vision::ModelMethod;
   if (req.choose || req.reference_file) {
@@ -179,6 +115,7 @@ vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
       }
       poly = fit.poly;
       samples = vision::apply_arm_correction(samples, *poly);
+      if (notes) notes->model.arm_uncertainty_m = fit.lopo_rms_m;
     }
     vision::StereoModel model;
     SolveNotes local;
@@ -193,6 +130,14 @@ vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
       model = choice.model;
       out.model.choice = std::string(vision::to_string(choice.chosen)) + (poly ? "+reference" : "");
       out.model.choice_reason = choice.why;
+      if (model.arm_sag) {
+        // As the service records it: the term's jackknife standard error at the sweep's full retraction.
+        double d2_min = model.arm_sag->reference_d2_m;
+        for (const auto& s : samples) d2_min = std::min(d2_min, s.d2_m);
+        out.model.arm_uncertainty_m =
+            choice.candidates[static_cast<std::size_t>(vision::CandidateKind::refined_arm)].arm_jackknife_per_m *
+            (model.arm_sag->reference_d2_m - d2_min);
+      }
       out.choice = std::move(choice);
     } else if (req.method == ModelMethod::refined) {
       vision::RefineOptions ro = req.refine;

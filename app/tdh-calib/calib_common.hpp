@@ -54,21 +54,9 @@ struct SolveNotes {
   std::optional<vision::ModelChoice> choice;
 };
 
-// The surveyed reference points of a CSV (samples schema plus d2 and
-// theta3; x0,y0,z0 surveyed). Each point's LED is the tool's LED nearest to
-// its surveyed height; a row farther than 5 cm from every LED height, or
-// without d2 or theta3, is refused naming the line.
-std::vector<vision::ReferencePoint> read_reference_points(const std::string& file,
-                                                          const std::vector<double>& led_heights_m);
-
-// Accuracy of a model at reference points: mean and largest Euclidean error
-// of the triangulated pixels against the survey, and the worst point.
-struct ReferenceAccuracy {
-  long n = 0;
-  double mae_m = 0.0, rms_m = 0.0, max_m = 0.0;
-  long worst_line = 0;
-};
-ReferenceAccuracy reference_accuracy(const vision::StereoModel& model, const std::vector<vision::ReferencePoint>& pts);
+using config::read_reference_points;
+using vision::reference_accuracy;
+using vision::ReferenceAccuracy;
 
 // Solves the model, checks that every calibration point lies in front of both
 // cameras under it, fills the figures (residuals, and the holdout accuracy

@@ -196,7 +196,8 @@ int run_link_test(const LinkTestOptions& o) {
           hs.completed(req->seq);
           break;
         case plc::Command::confirm_cameras:
-          // No cameras here, so no camera pair to confirm.
+        case plc::Command::calib_reference:
+          // No cameras here, so no camera pair to confirm and no reference pose to record.
           hs.refuse(req->seq, plc::CommandError::not_allowed_now);
           break;
         case plc::Command::reset_faults:

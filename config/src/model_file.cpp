@@ -237,6 +237,7 @@ std::string format_model(const vision::StereoModel& m, const ModelNotes& notes) 
     os << "choice:\n  candidate: " << notes.choice << "\n  reason: \"";
     for (char c : notes.choice_reason) os << (c == '"' || c == '\\' ? '\'' : c);
     os << "\"\n";
+    if (std::isfinite(notes.arm_uncertainty_m)) os << "  arm_uncertainty_m: " << num(notes.arm_uncertainty_m) << "\n";
   }
   if (m.method != vision::ModelMethod::refined && (m.correction_left || m.correction_right)) {
     os << "distortion_correction:\n";
@@ -304,9 +305,10 @@ ModelNotes read_notes(const YamlReader& root) {
     notes.arm_poly = a;
   }
   if (auto ch = root.optional_child("choice")) {
-    ch->reject_unknown_keys({"candidate", "reason"});
+    ch->reject_unknown_keys({"candidate", "reason", "arm_uncertainty_m"});
     notes.choice = ch->get<std::string>("candidate");
     notes.choice_reason = ch->get_or<std::string>("reason", "");
+    if (ch->has("arm_uncertainty_m")) notes.arm_uncertainty_m = ch->get<double>("arm_uncertainty_m", {0.0, 1.0});
   }
   return notes;
 }

@@ -1,6 +1,8 @@
 #include "tdh/config/samples_csv.hpp"
 
 #include <charconv>
+#include <limits>
+#include <sstream>
 #include <cmath>
 #include <cstdio>
 #include <string_view>
@@ -176,6 +178,40 @@ void append_sample_row(std::string& out, const SampleRow& row, const std::vector
     if (!std::isnan(e)) append_double(out, e);  // unknown: an empty field, like d2
   }
   out += '\n';
+}
+
+std::vector<vision::ReferencePoint> read_reference_points(const std::string& file,
+                                                          const std::vector<double>& led_heights_m) {
+  std::vector<vision::ReferencePoint> out;
+  SamplesCsvReader reader(file);
+  while (auto row = reader.next()) {
+    const std::string where = "line " + std::to_string(reader.line());
+    if (!std::isfinite(row->d2_m) || !std::isfinite(row->theta3_rad)) {
+      throw ConfigError(file, where, "a reference point needs the joints: d2 and theta3 columns with values");
+    }
+    double best = std::numeric_limits<double>::infinity(), h = 0.0;
+    for (double x : led_heights_m) {
+      if (std::abs(row->p0.z() - x) < best) {
+        best = std::abs(row->p0.z() - x);
+        h = x;
+      }
+    }
+    if (!(best < 0.05)) {
+      std::ostringstream os;
+      os << "surveyed z0 = " << row->p0.z() << " m is not within 5 cm of any LED height of the tool";
+      throw ConfigError(file, where, os.str());
+    }
+    vision::ReferencePoint p;
+    p.surveyed_p0 = row->p0;
+    p.joints = {row->theta1_rad, row->d2_m, row->theta3_rad};
+    p.led_height_m = h;
+    p.left_px = row->left_px;
+    p.right_px = row->right_px;
+    p.line = reader.line();
+    out.push_back(p);
+  }
+  if (out.empty()) throw ConfigError(file, "", "no data rows after the header");
+  return out;
 }
 
 }  // namespace tdh::config

@@ -16,6 +16,7 @@ std::string_view to_string(Command c) {
     case Command::calib_reject: return "CALIB_REJECT";
     case Command::calib_abort: return "CALIB_ABORT";
     case Command::reset_faults: return "RESET_FAULTS";
+    case Command::calib_reference: return "CALIB_REFERENCE";
     case Command::confirm_cameras: return "CONFIRM_CAMERAS";
   }
   return "?";
@@ -30,6 +31,7 @@ bool known_command(std::uint16_t code) {
     case Command::calib_reject:
     case Command::calib_abort:
     case Command::reset_faults:
+    case Command::calib_reference:
     case Command::confirm_cameras: return true;
   }
   return false;
@@ -128,6 +130,9 @@ std::optional<CommandRequest> Handshake::on_holding(const BlockSnapshot& holding
   bool param_ok = true;
   if (req.command == Command::calib_start) {
     param_ok = req.param == 0 || (req.param >= cfg_.calib_min_samples && req.param <= cfg_.calib_max_samples);
+  } else if (req.command == Command::calib_reference) {
+    // The poses to visit (the box refuses more than its survey file has).
+    param_ok = req.param >= 0 && req.param <= 1000;
   } else {
     param_ok = req.param == 0;
   }

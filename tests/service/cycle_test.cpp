@@ -49,6 +49,12 @@ struct Bench {
         image(map),
         cycle(cfg, cfg.contract.handshake, 16, with_model ? std::optional(true_model()) : std::nullopt,
               model_file_error, std::move(model_cameras)) {}
+  // With this model and its file's notes (the choice, the surveyed arm error).
+  Bench(const vision::StereoModel& model, config::ModelNotes notes, const std::string& extra = "")
+      : cfg(test_config(extra)),
+        map(plc::load_register_map(cfg.contract.register_map_path)),
+        image(map),
+        cycle(cfg, cfg.contract.handshake, 16, model, false, {}, std::move(notes)) {}
 
   ServiceConfig cfg;
   std::shared_ptr<const plc::RegisterMap> map;
@@ -144,6 +150,46 @@ TEST(Cycle, ATrackedPipeGivesValidSetPointsInReach) {
   EXPECT_TRUE(b.valid(n::setpoint_d2));
   EXPECT_EQ(b.value(n::stereo_points), 150);
   EXPECT_NEAR(b.value(n::processing_latency), 0.01, 1e-4);
+}
+
+// Which model is active, for the PLC: the camera model, the arm model and
+// its uncertainty (from the model and its file's notes), the reference
+// points' accuracy with a surveyed arm error; invalid codes where there is
+// nothing to say.
+TEST(Cycle, PublishesWhichCameraAndArmModelIsActive) {
+  {
+    Bench b(false);
+    b.step(0.01);
+    EXPECT_EQ(b.value(n::camera_model), 0.0);
+    EXPECT_EQ(b.value(n::arm_model), 0.0);
+    EXPECT_FALSE(b.valid(n::arm_model_uncertainty));
+    EXPECT_FALSE(b.valid(n::reference_accuracy));
+    EXPECT_FALSE(b.valid(n::reference_pose_recorded));
+  }
+  {
+    vision::StereoModel m = true_model();
+    m.arm_sag = vision::ArmSag{1.25, 0.0125};
+    config::ModelNotes notes;
+    notes.choice = "refined_arm";
+    notes.choice_reason = "refined_arm: held-out error 2.36 mm over 6 blocks of the sweep";
+    notes.arm_uncertainty_m = 0.0006;
+    Bench b(m, notes);
+    b.step(0.01);
+    EXPECT_EQ(b.value(n::camera_model), 3.0);  // REFINED
+    EXPECT_EQ(b.value(n::arm_model), 1.0);     // IN_SITU_SAG
+    EXPECT_NEAR(b.value(n::arm_model_uncertainty), 0.0006, 1e-9);
+    EXPECT_FALSE(b.valid(n::reference_accuracy));
+    EXPECT_EQ(b.cycle.model_notes().choice, "refined_arm");
+  }
+  {
+    vision::StereoModel m = true_model();
+    m.method = vision::ModelMethod::sdlt;  // the registers name it; the values are the true rig's
+    Bench b(m, config::ModelNotes{});
+    b.step(0.01);
+    EXPECT_EQ(b.value(n::camera_model), 2.0);  // SDLT
+    EXPECT_EQ(b.value(n::arm_model), 0.0);     // NONE: no uncertainty to give
+    EXPECT_FALSE(b.valid(n::arm_model_uncertainty));
+  }
 }
 
 TEST(Cycle, ALostCameraClearsResultsAndTargetInReachWithinItsTimeout) {

@@ -1,5 +1,7 @@
 #include "tdh/vision/arm_reference.hpp"
 
+#include "tdh/vision/evaluation.hpp"
+
 #include <Eigen/Dense>
 
 #include <algorithm>
@@ -216,6 +218,36 @@ IkResult inverse_compensated(const TdhGeometry& geom, const ArmPolynomial& poly,
     r = next;
   }
   return r;
+}
+
+ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const ReferencePoint> pts) {
+  std::vector<CalibrationSample> s;
+  for (const auto& p : pts) {
+    CalibrationSample c;
+    c.p0 = p.surveyed_p0;
+    c.theta1_rad = p.joints.theta1_rad;
+    c.left_px = p.left_px;
+    c.right_px = p.right_px;
+    s.push_back(c);
+  }
+  ReferenceAccuracy a;
+  const auto e = triangulate_samples(model, s);
+  double sum = 0.0, sum2 = 0.0;
+  for (std::size_t i = 0; i < e.size(); ++i) {
+    if (!e[i].ok()) continue;
+    ++a.n;
+    sum += e[i].ed_m;
+    sum2 += e[i].ed_m * e[i].ed_m;
+    if (e[i].ed_m > a.max_m) {
+      a.max_m = e[i].ed_m;
+      a.worst_line = pts[i].line;
+    }
+  }
+  if (a.n > 0) {
+    a.mae_m = sum / static_cast<double>(a.n);
+    a.rms_m = std::sqrt(sum2 / static_cast<double>(a.n));
+  }
+  return a;
 }
 
 }  // namespace tdh::vision

@@ -14,6 +14,7 @@ const char* to_string(CalibrationFailure f) {
     case CalibrationFailure::solver_failed: return "solver failed";
     case CalibrationFailure::accuracy: return "accuracy test failed";
     case CalibrationFailure::aborted: return "aborted";
+    case CalibrationFailure::reference_refused: return "reference refused";
   }
   return "unknown";
 }
@@ -189,6 +190,16 @@ void CalibrationSession::finish(std::uint64_t job_id, CalibrationOutcome outcome
   }
   state_ = outcome.failure == CalibrationFailure::none ? CalibrationState::completed : CalibrationState::failed;
   outcome_ = std::move(outcome);
+}
+
+CommandResult CalibrationSession::propose(CalibrationOutcome outcome) {
+  if (state_ != CalibrationState::completed && state_ != CalibrationState::accepted &&
+      state_ != CalibrationState::rejected)
+    return CommandResult::wrong_state;
+  if (!outcome.ok()) return CommandResult::wrong_state;
+  outcome_ = std::move(outcome);
+  state_ = CalibrationState::completed;
+  return CommandResult::ok;
 }
 
 const StereoModel* CalibrationSession::pending_model() const {

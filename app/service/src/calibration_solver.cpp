@@ -1,6 +1,9 @@
 #include "tdh/service/calibration_solver.hpp"
 
 #include "tdh/vision/evaluation.hpp"
+#include "tdh/vision/model_choice.hpp"
+
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
@@ -21,10 +24,11 @@ vision::CalibrationSample to_sample(const vision::CalibrationPoint& p) {
 
 double rms_ed_m(const vision::ModelFigures& f) { return std::sqrt(f.mae_ed_m * f.mae_ed_m + f.std_ed_m * f.std_ed_m); }
 
-StereoCalibrationSolver::StereoCalibrationSolver(vision::ImageSize image, vision::RefineOptions refine)
-    : image_(image), refine_(refine) {}
+StereoCalibrationSolver::StereoCalibrationSolver(vision::ImageSize image, vision::RefineOptions refine,
+                                                 std::optional<SurveyedReference> reference)
+    : image_(image), refine_(refine), reference_(std::move(reference)) {}
 
-void StereoCalibrationSolver::add(const vision::CalibrationPoint& p) { acc_.add(to_sample(p)); }
+void StereoCalibrationSolver::add(const vision::CalibrationPoint&) {}
 
 namespace {
 
@@ -85,72 +89,98 @@ vision::ModelFigures test_model(const vision::StereoModel& model, std::span<cons
 
 vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<vision::CalibrationPoint>& fit,
                                                           const std::vector<vision::CalibrationPoint>& holdout) {
+  using vision::CandidateKind;
   vision::CalibrationOutcome out;
   std::vector<vision::CalibrationSample> fit_s, hold_s;
   fit_s.reserve(fit.size());
   hold_s.reserve(holdout.size());
+  // In sweep order: the choice's blocks are contiguous stretches of it.
   for (const auto& p : fit) fit_s.push_back(to_sample(p));
   for (const auto& p : holdout) hold_s.push_back(to_sample(p));
-
-  std::optional<vision::StereoModel> dlt_model, sdlt_model, refined_model;
-  std::string why;
-  long dropped = 0, refined_dropped = 0;
-  std::vector<vision::HeldOutError> dlt_points, sdlt_points, refined_points;
-  const vision::CalibrationResult dlt = vision::solve_dlt(acc_, image_);
-  if (dlt.ok()) {
-    dlt_model = dlt.model;
-    out.dlt = test_model(*dlt_model, fit_s, hold_s, &dropped, &dlt_points);
-    dlt_model->figures = *out.dlt;
-  } else {
-    why += "DLT: " + dlt.reason + "; ";
+  vision::ChoiceOptions co;
+  co.refine = refine_;
+  co.try_arm_term = refine_.estimate_arm_sag;
+  if (reference_) {
+    // The surveyed arm error in place of the in-situ guess (thesis 6.2.2).
+    fit_s = vision::apply_arm_correction(fit_s, reference_->poly);
+    hold_s = vision::apply_arm_correction(hold_s, reference_->poly);
+    co.try_arm_term = false;
   }
-  const vision::CalibrationResult sdlt = vision::solve_sdlt(acc_, image_);
-  if (sdlt.ok()) {
-    sdlt_model = sdlt.model;
-    out.sdlt = test_model(*sdlt_model, fit_s, hold_s, &dropped, &sdlt_points);
-    sdlt_model->figures = *out.sdlt;
-  } else {
-    why += "SDLT: " + sdlt.reason + "; ";
-  }
-  const vision::RefineResult ref =
-      dlt_model ? vision::refine_stereo(*dlt_model, fit_s, refine_) : vision::refine_stereo(fit_s, image_, refine_);
-  if (ref.ok()) {
-    refined_model = ref.model;
-    out.refined = test_model(*refined_model, fit_s, hold_s, &dropped, &refined_points);
-    refined_dropped = dropped;
-    refined_model->figures = *out.refined;
-  } else {
-    why += "refined: " + ref.reason + "; ";
-  }
-
-  if (refined_model) {
-    out.model = refined_model;
-    out.holdout_errors = std::move(refined_points);
-  } else {
-    double best = std::numeric_limits<double>::infinity();
-    if (dlt_model && out.dlt->mae_ed_m < best) {
-      best = out.dlt->mae_ed_m;
-      out.model = dlt_model;
-      out.holdout_errors = dlt_points;
-    }
-    if (sdlt_model && out.sdlt->mae_ed_m < best) {
-      out.model = sdlt_model;
-      out.holdout_errors = std::move(sdlt_points);
-    }
-  }
-  if (!out.model) {
+  vision::ModelChoice choice = vision::choose_model(fit_s, image_, co);
+  if (!choice.ok) {
     out.failure = vision::CalibrationFailure::solver_failed;
-    out.message = why.empty() ? "no model solved" : why;
-  } else if (out.model->figures.holdout_samples == 0) {
+    out.message = choice.reason.empty() ? "no model solved" : choice.reason;
+    return out;
+  }
+
+  // The accuracy test of every candidate that solved, on the held-out frames.
+  std::optional<vision::ModelFigures> figs[vision::kCandidateKinds];
+  std::vector<vision::HeldOutError> points[vision::kCandidateKinds];
+  long dropped[vision::kCandidateKinds] = {};
+  for (int k = 0; k < vision::kCandidateKinds; ++k) {
+    const auto& ev = choice.candidates[static_cast<std::size_t>(k)];
+    if (!ev.solved) continue;
+    auto& m = choice.models[static_cast<std::size_t>(k)];
+    figs[k] = test_model(m, fit_s, hold_s, &dropped[k], &points[k]);
+    m.figures = *figs[k];
+  }
+  const int chosen = static_cast<int>(choice.chosen);
+  const int ra = static_cast<int>(CandidateKind::refined_arm), rf = static_cast<int>(CandidateKind::refined);
+  out.dlt = figs[static_cast<int>(CandidateKind::dlt)];
+  out.sdlt = figs[static_cast<int>(CandidateKind::sdlt)];
+  // The refined figures are those of the refined variant proposed (or, when
+  // a linear model was, of the one with the arm term when it was measured).
+  out.refined = chosen == ra || chosen == rf ? figs[chosen] : (figs[ra] ? figs[ra] : figs[rf]);
+  vision::StereoModel model = choice.models[static_cast<std::size_t>(chosen)];
+  model.image = image_;
+  out.holdout_errors = std::move(points[chosen]);
+  out.choice = std::string(vision::to_string(choice.chosen)) + (reference_ ? "+reference" : "");
+  out.choice_reason = choice.why;
+  if (model.arm_sag) {
+    // The term's jackknife standard error over the blocks, at the sweep's
+    // full retraction.
+    double d2_min = model.arm_sag->reference_d2_m;
+    for (const auto& s : fit_s) d2_min = std::min(d2_min, s.d2_m);
+    out.arm_uncertainty_m =
+        choice.candidates[static_cast<std::size_t>(ra)].arm_jackknife_per_m * (model.arm_sag->reference_d2_m - d2_min);
+  }
+  if (model.figures.holdout_samples == 0) {
     out.failure = vision::CalibrationFailure::solver_failed;
     out.message = "no held-out sample could be triangulated with the new model";
-  } else if (!why.empty()) {
-    out.message = why;  // a secondary model failed; the chosen one is fine
+    return out;
   }
-  if (out.model && refined_model && refined_dropped > 0) {
-    out.message += (out.message.empty() ? "" : " ") + std::to_string(refined_dropped) +
+  if (reference_) {
+    vision::ArmPolynomial poly = reference_->poly;
+    const vision::ReferenceAccuracy acc = vision::reference_accuracy(model, reference_->points);
+    poly.reference_mae_m = acc.mae_m;
+    poly.reference_max_m = acc.max_m;
+    if (acc.n == 0 || acc.max_m > reference_->bound_m) {
+      out.failure = vision::CalibrationFailure::reference_refused;
+      out.message = acc.n == 0 ? "no reference point could be triangulated with the corrected model"
+                               : fmt::format("the survey disagrees with the images by {:.1f} mm at the survey "
+                                             "file's line {} (bound {:.1f} mm): a mistyped or mismeasured "
+                                             "coordinate; reference refused",
+                                             acc.max_m * 1e3, acc.worst_line, reference_->bound_m * 1e3);
+      out.arm_poly = poly;
+      return out;
+    }
+    out.arm_poly = poly;
+    out.arm_uncertainty_m = reference_->lopo_rms_m;
+    // The reference points and the FK hold-out measure the same model: the
+    // reference points clearly worse than the hold-out and the survey's
+    // noise explain mean the arm's error is not what the polynomial says.
+    const double hold_rms = rms_ed_m(model.figures);
+    if (acc.rms_m > 2.0 * std::hypot(hold_rms, reference_->lopo_rms_m)) {
+      out.message = fmt::format("reference points RMS {:.2f} mm against {:.2f} mm on the FK hold-out: the arm "
+                                "error is not modelled by the polynomial",
+                                acc.rms_m * 1e3, hold_rms * 1e3);
+    }
+  }
+  if (dropped[chosen] > 0) {
+    out.message += (out.message.empty() ? "" : "; ") + std::to_string(dropped[chosen]) +
                    " held-out points beyond the median + 6 robust sigmas left out of the accuracy test";
   }
+  out.model = std::move(model);
   return out;
 }
 

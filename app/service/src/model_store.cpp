@@ -64,7 +64,8 @@ LoadedModel ModelStore::load() const {
   if (std::filesystem::exists(path_, ec)) {
     try {
       r.model = load_serving_model(path_);
-      r.cameras = config::load_model_notes(path_).cameras;
+      r.notes = config::load_model_notes(path_);
+      r.cameras = r.notes.cameras;
       r.source = ModelSource::active;
       return r;
     } catch (const std::exception& e) {
@@ -74,7 +75,8 @@ LoadedModel ModelStore::load() const {
   if (!r.error.empty() && std::filesystem::exists(backup_path_, ec)) {
     try {
       r.model = load_serving_model(backup_path_);
-      r.cameras = config::load_model_notes(backup_path_).cameras;
+      r.notes = config::load_model_notes(backup_path_);
+      r.cameras = r.notes.cameras;
       r.source = ModelSource::backup;
     } catch (const std::exception& e) {
       r.error += "; backup: " + std::string(e.what());
@@ -84,9 +86,9 @@ LoadedModel ModelStore::load() const {
 }
 
 std::string ModelStore::install(const vision::StereoModel& model, const config::CameraSerials& cameras,
-                                bool keep_notes) const {
+                                bool keep_notes, const config::ModelNotes& new_notes) const {
   try {
-    config::ModelNotes notes;
+    config::ModelNotes notes = keep_notes ? config::ModelNotes{} : new_notes;
     std::error_code nec;
     if (keep_notes && std::filesystem::exists(path_, nec)) {
       try {

@@ -245,6 +245,17 @@ def main():
                            f"{time.time() - t_cal:.1f} s)")
             check(os.path.exists(os.path.join(out, "model.yaml")), "model installed at model.yaml")
             check(status_bits(a.port)["calibrated"], "calibrated after ACCEPT")
+            import yaml
+            with open(os.path.join(out, "model.yaml")) as f:
+                choice = yaml.safe_load(f).get("choice", {})
+            cm = read(a.port, "camera_model", "arm_model")
+            # The default world's arm sags linearly in the retraction: the
+            # evidence must choose the physical model (with its arm term).
+            default_world = os.path.basename(a.scenario) == "default.yaml" and not a.scenario_set
+            check(not default_world or
+                  (str(choice.get("candidate", "")).startswith("refined") and cm["camera_model"]["value"] == 3),
+                  f"the box proposed {choice.get('candidate')} ({choice.get('reason')}); camera_model "
+                  f"{cm['camera_model']['value']:.0f}, arm_model {cm['arm_model']['value']:.0f}")
         acc = read(a.port, "accuracy_points", "accuracy_mae", "accuracy_max", "accuracy_rms")
         if not a.model:
             check_error_map(a.port + 1000, acc, out)

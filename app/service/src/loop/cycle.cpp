@@ -58,6 +58,16 @@ std::string ms(double s) {
   return b;
 }
 
+// What the model file records of a calibration beside the model.
+config::ModelNotes notes_of(const vision::CalibrationOutcome& o) {
+  config::ModelNotes n;
+  n.choice = o.choice;
+  n.choice_reason = o.choice_reason;
+  n.arm_uncertainty_m = o.arm_uncertainty_m;
+  n.arm_poly = o.arm_poly;
+  return n;
+}
+
 std::string px(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.2f px", v);
@@ -76,7 +86,8 @@ const char* to_string(CycleResult r) {
 }
 
 Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int counter_bits,
-             std::optional<vision::StereoModel> model, bool model_file_error, config::CameraSerials model_cameras)
+             std::optional<vision::StereoModel> model, bool model_file_error, config::CameraSerials model_cameras,
+             config::ModelNotes model_notes)
     : cfg_(cfg),
       handshake_(handshake),
       encoders_(cfg.filter.encoders),
@@ -93,7 +104,8 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
       marker_left_(cfg.health.marker.drift, 0.0),
       marker_right_(cfg.health.marker.drift, 0.0),
       model_file_error_(model_file_error),
-      model_cameras_(std::move(model_cameras)) {
+      model_cameras_(std::move(model_cameras)),
+      model_notes_(std::move(model_notes)) {
   session_ = make_session(cfg_.calibration.session);
   if (model) {
     CycleOutput ignored;
@@ -224,6 +236,8 @@ void Cycle::on_install_done(const std::string& error, CycleOutput& out) {
   }
   model_file_error_ = false;
   model_cameras_ = cameras;
+  model_notes_ = notes_of(*session_->outcome());
+  model_notes_.cameras = cameras;
   pair_changed_ = false;
   activate(*m, out);
   session_->accept();
@@ -239,6 +253,13 @@ void Cycle::on_solve_done(std::uint64_t id, vision::CalibrationOutcome outcome, 
     out.log.push_back(line(spdlog::level::info, "calibration: completed; held-out mean " + mm(f->mae_ed_m) + ", max " +
                                                     mm(f->max_ed_m) + " over " +
                                                     std::to_string(f->holdout_samples) + " points"));
+    if (!o->choice.empty())
+      out.log.push_back(line(spdlog::level::info,
+                             "calibration: proposes " + o->choice + " (" + o->choice_reason + ")" +
+                                 (std::isfinite(o->arm_uncertainty_m)
+                                      ? "; arm model uncertainty " + mm(o->arm_uncertainty_m)
+                                      : std::string()) +
+                                 (o->message.empty() ? std::string() : "; " + o->message)));
     handshake_.completed(done_seq_);
     out.log.push_back(change("calibration", "awaiting decision"));
   } else if (session_->state() == S::failed) {
@@ -304,7 +325,7 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
       // The model belongs to the cameras that took the sweep's images.
       install_cameras_ = seen_;
       install_confirms_ = false;
-      out.install = InstallAction{*m, req.seq, seen_, false};
+      out.install = InstallAction{*m, req.seq, seen_, false, notes_of(*session_->outcome())};
       return;
     }
     case Command::confirm_cameras: {
@@ -323,7 +344,7 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
       install_seq_ = req.seq;
       install_cameras_ = seen_;
       install_confirms_ = true;
-      out.install = InstallAction{*model_, req.seq, seen_, true};
+      out.install = InstallAction{*model_, req.seq, seen_, true, {}};
       return;
     }
     case Command::calib_reject:
@@ -346,6 +367,9 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
       model_file_error_ = false;
       internal_error_.reset();
       handshake_.completed(req.seq);
+      return;
+    case Command::calib_reference:
+      handshake_.refuse(req.seq, CommandError::not_allowed_now);
       return;
     case Command::none:
       return;
@@ -632,6 +656,18 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   h.marker_right_px = median_of(marker_right_.status());
   h.diameter_error = median_of(diameter_.status()) - 1.0;
   h.taper_per_m = median_of(taper_.status());
+  ModelValues& mv = out.model;
+  mv.have_model = model_.has_value();
+  if (model_) {
+    mv.method = model_->method;
+    mv.arm = model_notes_.arm_poly ? ModelValues::Arm::surveyed
+             : model_->arm_sag     ? ModelValues::Arm::in_situ_sag
+                                   : ModelValues::Arm::none;
+    if (mv.arm != ModelValues::Arm::none) mv.arm_uncertainty_m = model_notes_.arm_uncertainty_m;
+    if (model_notes_.arm_poly) mv.reference_accuracy_m = model_notes_.arm_poly->reference_mae_m;
+  }
+  // A proposal awaiting a decision that was corrected by a survey: its figure.
+  if (state == S::completed && outcome && outcome->arm_poly) mv.reference_accuracy_m = outcome->arm_poly->reference_mae_m;
   out.handshake = handshake_;
 }
 
@@ -699,6 +735,19 @@ void write_registers(const CycleOutput& out, plc::InputUpdate& u) {
   u.set(names::marker_offset_right, h.marker_right_px);
   u.set(names::pipe_diameter_error, h.diameter_error);
   u.set(names::pipe_taper, h.taper_per_m);
+  const ModelValues& mv = out.model;
+  // enum CameraModel: 0 none, 1 DLT, 2 SDLT, 3 refined (an affine model is never served).
+  double cam = 0.0;
+  if (mv.have_model) {
+    cam = mv.method == vision::ModelMethod::dlt    ? 1.0
+          : mv.method == vision::ModelMethod::sdlt ? 2.0
+                                                   : 3.0;
+  }
+  u.set(names::camera_model, cam);
+  u.set(names::arm_model, static_cast<double>(mv.arm));
+  u.set(names::arm_model_uncertainty, mv.arm_uncertainty_m);
+  u.set(names::reference_accuracy, mv.reference_accuracy_m);
+  u.set(names::reference_pose_recorded, mv.reference_pose_recorded);
 }
 
 }  // namespace tdh::service

@@ -101,9 +101,11 @@ class Runner {
     if (l.model && cfg_.health.scene.enabled)
       scene_check_ = std::make_shared<const vision::StereoConsistencyCheck>(*l.model, cfg_.health.scene.check);
     if (l.model) {
-      spdlog::info("model: {} ({} from {}), held-out mean error {:.1f} mm", vision::to_string(l.model->method),
+      spdlog::info("model: {} ({} from {}), held-out mean error {:.1f} mm{}", vision::to_string(l.model->method),
                    to_string(l.source), l.source == ModelSource::backup ? store_.backup_path() : store_.path(),
-                   l.model->figures.mae_ed_m * 1e3);
+                   l.model->figures.mae_ed_m * 1e3,
+                   l.notes.choice.empty() ? std::string()
+                                          : fmt::format("; chosen {}: {}", l.notes.choice, l.notes.choice_reason));
       pipes_->set_model(*l.model);
     } else {
       spdlog::warn("model: none at {}: not calibrated; results need an in-situ calibration", store_.path());
@@ -111,7 +113,7 @@ class Runner {
     if (l.model && l.cameras.known())
       spdlog::info("model: calibrated with the camera pair {} / {}", l.cameras.left, l.cameras.right);
     cycle_ = std::make_unique<Cycle>(cfg_, cfg_.contract.handshake, counter_bits, l.model, !l.error.empty(),
-                                     l.cameras);
+                                     l.cameras, l.notes);
     if (cfg_.web) web_ = std::make_unique<WebFeed>(*cfg_.web, *image_, map_);
   }
 
@@ -300,8 +302,9 @@ class Runner {
       // Two atomic file writes with fsyncs (model_store.hpp): on a worker,
       // so the loop keeps publishing with the old model meanwhile.
       install_model_ = std::move(out.install->model);
-      install_ = std::async(std::launch::async, [this, cameras = out.install->cameras, keep = out.install->keep_notes] {
-        return store_.install(*install_model_, cameras, keep);
+      install_ = std::async(std::launch::async, [this, cameras = out.install->cameras, keep = out.install->keep_notes,
+                                                 notes = std::move(out.install->notes)] {
+        return store_.install(*install_model_, cameras, keep, notes);
       });
     }
   }

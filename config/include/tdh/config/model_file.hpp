@@ -18,7 +18,8 @@
 //                    coefficients_m: [[x, y, z], ...], lean_per_m: [x, y], poses, points,
 //                    fit_rms_m, reference_mae_m, reference_max_m}
 //                    (optional: the arm error fitted to surveyed reference points, thesis 6.2.2)
-//   choice: {candidate, reason}                                (optional: why this model was proposed)
+//   choice: {candidate, reason, arm_uncertainty_m}             (optional: why this model was proposed, and
+//                                                               the arm model's standard uncertainty, m)
 //
 // Distortion file (thesis 3.7, measured offline per camera):
 //   format: 1
@@ -33,6 +34,7 @@
 #include "tdh/vision/arm_reference.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -64,6 +66,10 @@ struct ModelNotes {
   std::optional<vision::ArmPolynomial> arm_poly;
   std::string choice;
   std::string choice_reason;
+  // The arm model's standard uncertainty at its largest, m (the in-situ
+  // term's jackknife error at full retraction, or the surveyed polynomial's
+  // leave-one-pose-out RMS); NaN: no arm model, or not recorded.
+  double arm_uncertainty_m = std::numeric_limits<double>::quiet_NaN();
   CameraSerials cameras;
 };
 std::string format_model(const vision::StereoModel& model, const ModelNotes& notes);

@@ -18,6 +18,7 @@
 // iterative least squares (thesis 3.3.3) in O(1) memory. Every error is a
 // ConfigError naming the file and the line.
 #include "tdh/config/config_error.hpp"
+#include "tdh/vision/arm_reference.hpp"
 #include "tdh/vision/frames.hpp"
 
 #include <array>
@@ -85,5 +86,12 @@ std::vector<SampleRow> read_samples(const std::string& file);
 // written with 17 significant digits so a file round-trips bit-exactly.
 std::string samples_csv_header(const std::vector<std::string>& extra = {});
 void append_sample_row(std::string& out, const SampleRow& row, const std::vector<double>& extra = {});
+
+// The surveyed reference points of a CSV (the samples schema plus d2 and
+// theta3; x0,y0,z0 as surveyed; thesis 6.2.2). Each point's LED is the
+// tool's LED nearest to its surveyed height; a row farther than 5 cm from
+// every LED height, or without d2 or theta3, is refused naming the line.
+std::vector<vision::ReferencePoint> read_reference_points(const std::string& file,
+                                                          const std::vector<double>& led_heights_m);
 
 }  // namespace tdh::config

@@ -36,6 +36,9 @@ enum class Command : std::uint16_t {
   calib_reject = 4,   // discard the new model, keep the active one
   calib_abort = 5,    // stop collecting or solving, keep the active model
   reset_faults = 6,   // clear latched faults
+  // Record the surveyed reference poses and re-solve the last sweep with
+  // the arm error they measure (param: poses to visit, 0 = the survey's).
+  calib_reference = 7,
   // The cameras now fitted replace the calibrated pair: the operator says
   // they are mounted as the old ones were (same pose and lenses), and the
   // model is kept for them (its camera serials rewritten).
@@ -76,6 +79,9 @@ enum class FaultCode : std::uint16_t {
   // with (their serial numbers differ): no results until recalibrated or
   // CONFIRM_CAMERAS.
   camera_pair_changed = 12,
+  // The last CALIB_REFERENCE was refused (too few or non-constraining
+  // poses, a survey that disagrees with the images).
+  reference_refused = 13,
 };
 
 enum class CalibPhase : std::uint16_t {

@@ -73,6 +73,14 @@ inline constexpr std::string_view pipe_taper = "pipe_taper";                    
 // has them; not in input_names).
 inline constexpr std::string_view camera_images_unpaired = "camera_images_unpaired";
 inline constexpr std::string_view camera_images_incomplete = "camera_images_incomplete";
+// Optional: the active model's camera and arm models (the calibration's
+// choice) and the surveyed reference step (CALIB_REFERENCE); written when
+// the map has them, not in input_names.
+inline constexpr std::string_view camera_model = "camera_model";                    // enum
+inline constexpr std::string_view arm_model = "arm_model";                          // enum
+inline constexpr std::string_view arm_model_uncertainty = "arm_model_uncertainty";  // m
+inline constexpr std::string_view reference_pose_recorded = "reference_pose_recorded";
+inline constexpr std::string_view reference_accuracy = "reference_accuracy";  // m
 
 // ---- holding block (PLC -> vision) ----
 inline constexpr std::string_view plc_heartbeat = "plc_heartbeat";
@@ -85,6 +93,8 @@ inline constexpr std::string_view encoder_theta3 = "encoder_theta3";  // rad
 inline constexpr std::string_view encoder_counter = "encoder_counter";
 inline constexpr std::string_view encoder_time = "encoder_time";  // s, PLC clock (optional)
 inline constexpr std::string_view gripper_height = "gripper_height";  // m, h0 of the plane z0 = h0
+// Optional (CALIB_REFERENCE): the taught pose the tool is held at, 0 while moving.
+inline constexpr std::string_view reference_pose = "reference_pose";
 
 inline constexpr std::array<std::string_view, 32> input_names{
     status, fault_code, result_counter, vision_heartbeat, grab_x, grab_y, grab_z,

@@ -108,6 +108,16 @@ ReferenceFit fit_arm_polynomial(std::span<const ReferencePoint> points, const Td
 std::vector<CalibrationSample> apply_arm_correction(std::span<const CalibrationSample> samples,
                                                     const ArmPolynomial& poly);
 
+// Accuracy of a model at reference points: its triangulation of their
+// pixels against the survey (mean, RMS and largest Euclidean error), and the
+// line of the worst point.
+struct ReferenceAccuracy {
+  long n = 0;
+  double mae_m = 0.0, rms_m = 0.0, max_m = 0.0;
+  long worst_line = 0;
+};
+ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const ReferencePoint> pts);
+
 // Joint set-points that put the real gripper (FK plus the fitted error at
 // h = 0) at the target: IK of the target less the error, iterated (the
 // error changes slowly with the joints, so three rounds reach 0.1 mm).

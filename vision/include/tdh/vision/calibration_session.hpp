@@ -20,11 +20,13 @@
 // calibration solvers (DLT, SDLT, refined). Solving can take long, so it runs
 // as a job the caller may execute on another thread; the session only hands
 // out the job and takes back its outcome.
+#include "tdh/vision/arm_reference.hpp"
 #include "tdh/vision/kinematics.hpp"
 #include "tdh/vision/stereo_model.hpp"
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <span>
@@ -52,6 +54,9 @@ enum class CalibrationFailure : std::uint8_t {
   solver_failed,    // a solve did not converge or was degenerate
   accuracy,         // the accuracy test's mean error is above max_mae_m
   aborted,
+  // Surveyed reference points that the corrected model's images contradict
+  // beyond the stated bound (a mistyped coordinate).
+  reference_refused,
 };
 const char* to_string(CalibrationFailure f);
 
@@ -75,6 +80,16 @@ struct CalibrationOutcome {
   // The accuracy test of `model`, sample by sample (the error map of the
   // operator's view); the samples that could not be triangulated are not in it.
   std::vector<HeldOutError> holdout_errors;
+  // Which candidate was proposed and why (vision/model_choice.hpp: "refined",
+  // "refined_arm", "sdlt", "dlt"; "+reference" when the sweep's positions were
+  // corrected by a surveyed arm error), and the arm model it carries: the
+  // in-situ term's uncertainty (its jackknife standard error over the blocks
+  // of the sweep, times the sweep's retraction span: m at full retraction;
+  // NaN without an arm term), or the surveyed polynomial, whose uncertainty
+  // is its leave-one-pose-out prediction RMS.
+  std::string choice, choice_reason;
+  double arm_uncertainty_m = std::numeric_limits<double>::quiet_NaN();
+  std::optional<ArmPolynomial> arm_poly;
   bool ok() const { return failure == CalibrationFailure::none && model.has_value(); }
   // The figures of the model to install (or the best available on failure).
   std::optional<ModelFigures> headline() const;
@@ -157,6 +172,12 @@ class CalibrationSession {
   // image y: the top one is the highest LED.
   FrameVerdict add_frame(double capture_time_s, const Joints& q, std::span<const Vec2> left_px,
                          std::span<const Vec2> right_px);
+
+  // A new proposal from the same sweep (the surveyed arm error re-solved
+  // it, off the session's own solve): from completed, accepted or rejected
+  // the outcome replaces the last one and the session awaits ACCEPT again.
+  // wrong_state in the other states, or when the outcome is not ok().
+  CommandResult propose(CalibrationOutcome outcome);
 
   // In state solving: the job to run (once; nullopt afterwards or in other states).
   std::optional<SolveJob> take_job();

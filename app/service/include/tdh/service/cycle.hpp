@@ -153,6 +153,17 @@ struct HealthValues {
   double taper_per_m = NAN;
 };
 
+// Which model is active (camera_model, arm_model and its uncertainty) and
+// the surveyed reference points' figures.
+struct ModelValues {
+  bool have_model = false;
+  vision::ModelMethod method = vision::ModelMethod::refined;
+  enum class Arm : std::uint8_t { none = 0, in_situ_sag = 1, surveyed = 2 } arm = Arm::none;
+  double arm_uncertainty_m = NAN;     // NaN: none or not recorded
+  double reference_accuracy_m = NAN;  // of the proposal, else of the active model; NaN: no survey
+  double reference_pose_recorded = NAN;  // NaN: no reference step since start
+};
+
 enum class LogKind : std::uint8_t { line, change, repeat };
 struct LogEvent {
   LogKind kind = LogKind::line;
@@ -169,6 +180,9 @@ struct InstallAction {
   // CONFIRM_CAMERAS: the active model rewritten with new serials, the file's
   // other notes (arm polynomial, choice) kept.
   bool keep_notes = false;
+  // ACCEPT: the calibration's choice, its reason, the arm model's
+  // uncertainty and the surveyed arm error, recorded in the file.
+  config::ModelNotes notes;
 };
 
 // The raw samples of a session in the tdh-calib schema (fit and held out),
@@ -186,6 +200,7 @@ struct CycleOutput {
   std::optional<FrameValues> frame;  // a frame was processed: its values
   CalibrationValues calibration;
   HealthValues health;
+  ModelValues model;
   // Actions for the runner:
   std::optional<InstallAction> install;         // write this model to the store (ACCEPT)
   std::optional<vision::SolveJob> solve;        // run this solve on a worker (DONE)
@@ -211,8 +226,10 @@ class Cycle {
   // `model`: the model loaded at start (none: not calibrated);
   // `model_file_error`: the model file existed but could not be read;
   // `model_cameras`: the camera pair the model file records (empty: none).
+  // `model_notes`: the model file's notes (its choice, the surveyed arm error).
   Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int counter_bits,
-        std::optional<vision::StereoModel> model, bool model_file_error, config::CameraSerials model_cameras = {});
+        std::optional<vision::StereoModel> model, bool model_file_error, config::CameraSerials model_cameras = {},
+        config::ModelNotes model_notes = {});
 
   void add_encoders(const std::vector<EncoderReading>& readings);
   FrameTask task_for(double capture_time_s, const plc::BlockSnapshot& holding) const;
@@ -225,6 +242,8 @@ class Cycle {
   const std::optional<vision::StereoModel>& model() const { return model_; }
   // The pair the active model belongs to, and whether other cameras deliver.
   const config::CameraSerials& model_cameras() const { return model_cameras_; }
+  // The active model's notes: its choice and reason, the surveyed arm error.
+  const config::ModelNotes& model_notes() const { return model_notes_; }
   bool camera_pair_changed() const { return pair_changed_; }
   vision::CalibrationState calibration_state() const { return session_->state(); }
   const vision::EpipolarStatus& epipolar() const { return epipolar_.status(); }
@@ -275,6 +294,7 @@ class Cycle {
   vision::ImageSize image_size_;
   bool model_file_error_ = false;
   config::CameraSerials model_cameras_;  // the pair the active model was calibrated with
+  config::ModelNotes model_notes_;       // the active model's choice and surveyed arm error
   config::CameraSerials seen_;           // the pair of the last frame (empty: unknown)
   bool pair_changed_ = false;            // seen_ is not model_cameras_: no results
   std::optional<config::CameraSerials> install_cameras_;  // the pair the install in flight records

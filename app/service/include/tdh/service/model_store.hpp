@@ -22,6 +22,7 @@ struct LoadedModel {
   ModelSource source = ModelSource::none;
   std::optional<vision::StereoModel> model;
   config::CameraSerials cameras;  // the camera pair the file records (empty: none)
+  config::ModelNotes notes;       // the file's notes: the choice, the surveyed arm error (cameras as above)
   std::string error;  // why the active file (and the backup) could not be used; empty if none existed
 };
 
@@ -37,9 +38,10 @@ class ModelStore {
   // Backs up the current model (if any) and writes the new one. Returns an
   // error message, empty on success; the active file is intact on failure.
   // `cameras`: the camera pair to record with it; `keep_notes`: keep the
-  // active file's other notes (CONFIRM_CAMERAS rewrites the same model).
+  // active file's other notes (CONFIRM_CAMERAS rewrites the same model),
+  // else `notes` (the choice and its reason, the surveyed arm error).
   std::string install(const vision::StereoModel& model, const config::CameraSerials& cameras = {},
-                      bool keep_notes = false) const;
+                      bool keep_notes = false, const config::ModelNotes& notes = {}) const;
 
   // Deletes the temporary files of interrupted writes of `path` and
   // `backup_path` (the names config::write_file_atomic gives them); returns
