@@ -178,6 +178,11 @@ calibration:
   estimate_arm_sag: true     # arm sag (thesis 6.1.5) estimated with the cameras, linear in d2
   encoder_fit_samples: 3     # a frame's joints: a line through this many encoder samples either side
   max_pending_s: 0.5         # a frame waits this long at most for the samples after it
+  reference:                 # surveyed reference points (CALIB_REFERENCE, thesis 6.2.2; docs/operations.md 3.1)
+    survey_file: ""          # the survey CSV (tdh-calib's reference schema); empty: CALIB_REFERENCE refused
+    bound_m: 0.010           # a point's survey this far from its images: refused (a mistyped coordinate)
+    frames_per_pose: 8       # frames at rest with every LED found, per pose (median pixels)
+    pose_tolerance_m: 0.005  # the encoders at a pose against the survey file's joints
 
 logging:
   level: info                # trace, debug, info, warn, error

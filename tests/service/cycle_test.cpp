@@ -376,6 +376,83 @@ FrameInput led_frame(double capture_s, int i) {
   return f;
 }
 
+// CALIB_REFERENCE through the cycle: refused without a survey and without a
+// calibration since start; with both, the pose the PLC announces is
+// recorded (reference_pose_recorded), and a survey of one pose is refused by
+// the fit (too few poses): the command fails, fault 13, the proposal it
+// started from still awaits its decision.
+TEST(Cycle, CalibReferenceRecordsTheAnnouncedPoseAndRefusesTooFewPoses) {
+  Bench b;
+  b.track(0.3);
+  b.command(plc::Command::calib_reference);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::refused);  // no survey configured
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::not_allowed_now);
+  std::vector<vision::ReferencePoint> survey;
+  for (int k = 0; k < 4; ++k) {
+    vision::ReferencePoint p;
+    p.joints = {0.0, 0.8, -1.5707963};  // where the bench's encoders stand
+    p.led_height_m = 0.085 + 0.1 * k;
+    p.surveyed_p0 = vision::Vec3(0.0, 1.8, p.led_height_m);
+    p.line = 2 + k;
+    survey.push_back(p);
+  }
+  b.cycle.set_survey(group_survey(survey));
+  b.command(plc::Command::calib_reference);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::refused);  // no calibration since start
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::not_allowed_now);
+
+  b.command(plc::Command::calib_start, 80);
+  b.step(0.01);
+  for (int i = 0; i < 30; ++i) b.step(1.0 / 30.0, led_frame(b.t + 1.0 / 30.0 - 0.05, i));
+  b.step(0.1);
+  b.command(plc::Command::calib_done);
+  b.step(0.01);
+  ASSERT_TRUE(b.out.solve.has_value());
+  vision::CalibrationOutcome o;
+  o.model = true_model();
+  o.refined = o.model->figures;
+  CycleInput done;
+  done.solve = std::make_pair(b.out.solve->id, o);
+  b.step(0.01, std::nullopt, done);
+  ASSERT_EQ(b.phase(), plc::CalibPhase::awaiting_decision);
+
+  b.command(plc::Command::calib_reference, 2);  // more poses than the survey has
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::parameter_out_of_range);
+  b.command(plc::Command::calib_reference);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::executing);
+  EXPECT_EQ(b.phase(), plc::CalibPhase::collecting);
+  EXPECT_TRUE(b.bit(n::bit_calibrating));
+  EXPECT_EQ(b.cycle.task_for(b.t, *b.image.holding()).kind, DetectKind::leds);
+  EXPECT_EQ(b.value(n::reference_pose_recorded), 0);
+  // Moving: frames are not the pose's.
+  for (int i = 0; i < 10; ++i) b.step(1.0 / 30.0, led_frame(b.t + 1.0 / 30.0 - 0.05, 0));
+  EXPECT_EQ(b.value(n::reference_pose_recorded), 0);
+  b.write(n::reference_pose, 1);
+  for (int i = 0; i < 10 && b.value(n::reference_pose_recorded) == 0; ++i)
+    b.step(1.0 / 30.0, led_frame(b.t + 1.0 / 30.0 - 0.05, 0));
+  EXPECT_EQ(b.value(n::reference_pose_recorded), 1);
+  // One pose cannot constrain the polynomial: refused, fault 13.
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::failed);
+  EXPECT_EQ(b.cmd_error(), plc::CommandError::execution_failed);
+  EXPECT_EQ(b.fault(), FaultCode::reference_refused);
+  EXPECT_TRUE(b.bit(n::bit_fault));
+  EXPECT_FALSE(b.bit(n::bit_calibrating));
+  EXPECT_EQ(b.phase(), plc::CalibPhase::awaiting_decision);  // the proposal still waits
+  bool logged = false;
+  for (const auto& e : b.out.log) logged = logged || e.text.find("reference refused") != std::string::npos;
+  EXPECT_TRUE(logged);
+  b.command(plc::Command::reset_faults);
+  b.step(0.01);
+  EXPECT_EQ(b.fault(), FaultCode::none);
+  b.command(plc::Command::calib_accept);
+  b.step(0.01);
+  EXPECT_EQ(b.cmd_state(), plc::CommandState::executing);  // the in-situ model is installed
+}
+
 TEST(Cycle, CalibrationPhasesFromStartToAccept) {
   Bench b;
   b.track(0.3);

@@ -3,6 +3,7 @@
 #include "tdh/config/yaml_reader.hpp"
 
 #include <array>
+#include <filesystem>
 #include <cmath>
 
 namespace tdh::service {
@@ -203,7 +204,7 @@ void parse_health(const config::YamlReader& r, HealthConfig& h) {
 void parse_calibration(const config::YamlReader& r, CalibrationConfig& c) {
   r.reject_unknown_keys({"led_heights_m", "holdout_fraction", "target_frames", "max_frames", "min_fit_frames",
                          "max_mae_m", "samples_dir", "estimate_k2", "estimate_arm_sag", "encoder_fit_samples",
-                         "max_pending_s"});
+                         "max_pending_s", "reference"});
   auto& s = c.session;
   if (r.has("led_heights_m")) {
     const auto n = r.child("led_heights_m").node().size();
@@ -225,6 +226,19 @@ void parse_calibration(const config::YamlReader& r, CalibrationConfig& c) {
   c.encoder_fit_samples =
       static_cast<std::size_t>(r.get_or("encoder_fit_samples", static_cast<int>(c.encoder_fit_samples), {1, 20}));
   c.max_pending_s = r.get_or("max_pending_s", c.max_pending_s, {0.05, 5.0});
+  if (auto ref = r.optional_child("reference")) {
+    ref->reject_unknown_keys({"survey_file", "bound_m", "frames_per_pose", "pose_tolerance_m"});
+    auto& f = c.reference;
+    f.survey_file = ref->get_or<std::string>("survey_file", f.survey_file);
+    if (!f.survey_file.empty()) {
+      std::filesystem::path p(f.survey_file);
+      if (p.is_relative()) p = std::filesystem::path(r.file()).parent_path() / p;
+      f.survey_file = p.lexically_normal().string();
+    }
+    f.bound_m = ref->get_or("bound_m", f.bound_m, {0.001, 1.0});
+    f.frames_per_pose = ref->get_or("frames_per_pose", f.frames_per_pose, {1, 1000});
+    f.pose_tolerance_m = ref->get_or("pose_tolerance_m", f.pose_tolerance_m, {1e-4, 0.5});
+  }
 }
 
 void parse_logging(const config::YamlReader& r, LoggingConfig& l) {

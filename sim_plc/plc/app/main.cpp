@@ -4,7 +4,7 @@
 // and runs the pipe-handling programs).
 //
 //   tdh-simplc --scenario config/scenarios/default.yaml --vision tcp://127.0.0.1:1502|rtu:/dev/ttyX|can:vcan0
-//              --program tripout|calibrate|idle|jog [--duration S] [--seed N]
+//              --program tripout|calibrate|reference|idle|jog [--duration S] [--seed N]
 //              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
 //              [--camera-shm NAME [--fps N]]
 //              [--camera gige [--gige-left ADDR] [--gige-right ADDR] [--gige-serials L,R]]
@@ -361,6 +361,9 @@ int run(const Options& o) {
     program = std::make_unique<TripoutProgram>(world.robot, spec.tripout, o.pipes);
   } else if (o.program == "calibrate") {
     program = std::make_unique<CalibrationProgram>(world.robot, world.sweep, spec.calibration, spec.tripout.ready);
+  } else if (o.program == "reference") {
+    // The taught poses are the survey's (tdh-calib synth's reference.csv).
+    program = std::make_unique<ReferenceProgram>(reference_poses(world.sweep), spec.calibration, spec.tripout.ready);
   } else {
     if (jog) jog = MotionController(world.robot, start).clamp(*jog);
     program = std::make_unique<IdleProgram>(jog, spec.jog_speed_fraction);
@@ -614,7 +617,7 @@ int main(int argc, char** argv) {
   app.add_option("--scenario", o.scenario, "Scenario YAML (config/scenarios/*.yaml)")->required()->check(CLI::ExistingFile);
   app.add_option("--vision", o.vision, "Vision box: tcp://HOST:PORT, rtu:/dev/ttyX?baud=115200 or can:IFACE")->capture_default_str();
   app.add_option("--program", o.program, "PLC program")
-      ->check(CLI::IsMember({"tripout", "calibrate", "idle", "jog"}))
+      ->check(CLI::IsMember({"tripout", "calibrate", "reference", "idle", "jog"}))
       ->capture_default_str();
   app.add_option("--register-map", o.register_map, "Register map YAML")->check(CLI::ExistingFile)->capture_default_str();
   app.add_option("--duration", o.duration_s, "Stop after S seconds (0: until the program ends or Ctrl-C)")

@@ -54,6 +54,7 @@ VisionCommand to_vision_command(std::uint32_t code) {
     case tdh::plc::Command::calib_reject: return VisionCommand::calib_reject;
     case tdh::plc::Command::calib_abort: return VisionCommand::calib_abort;
     case tdh::plc::Command::confirm_cameras: return VisionCommand::confirm_cameras;
+    case tdh::plc::Command::calib_reference: return VisionCommand::calib_reference;
     default: return VisionCommand::none;
   }
 }
@@ -87,6 +88,7 @@ tdh::plc::Command to_contract(VisionCommand c) {
     case VisionCommand::calib_reject: return tdh::plc::Command::calib_reject;
     case VisionCommand::calib_abort: return tdh::plc::Command::calib_abort;
     case VisionCommand::confirm_cameras: return tdh::plc::Command::confirm_cameras;
+    case VisionCommand::calib_reference: return tdh::plc::Command::calib_reference;
   }
   return tdh::plc::Command::none;
 }
@@ -143,7 +145,24 @@ VisionInput ContractCodec::decode_input(std::span<const std::uint16_t> block) co
   in.accuracy_rms_m = rms.value;
   in.accuracy_max_m = mx.value;
   in.accuracy_mae_m = mae.value;
+  if (const Entry* e = map_->find(names::reference_pose_recorded); e && e->address + e->word_count() <= block.size()) {
+    const auto r = get(*e, block);
+    in.reference_pose_recorded = r.valid() ? static_cast<int>(r.value) : -1;
+  }
+  if (const Entry* e = map_->find(names::camera_model); e && e->address < block.size())
+    in.camera_model = static_cast<std::uint16_t>(get(*e, block).code);
+  if (const Entry* e = map_->find(names::arm_model); e && e->address < block.size())
+    in.arm_model = static_cast<std::uint16_t>(get(*e, block).code);
   return in;
+}
+
+std::optional<std::pair<std::uint16_t, std::vector<std::uint16_t>>> ContractCodec::encode_reference_pose(
+    const PlcOutputs& out) const {
+  const Entry* e = map_->find(names::reference_pose);
+  if (!e || !e->writable()) return std::nullopt;
+  const auto enc = tdh::plc::encode(*e, out.reference_pose);
+  return std::pair{static_cast<std::uint16_t>(e->address),
+                   std::vector<std::uint16_t>(enc.words.begin(), enc.words.begin() + e->word_count())};
 }
 
 std::vector<std::uint16_t> ContractCodec::encode_holding(const PlcOutputs& out) const {

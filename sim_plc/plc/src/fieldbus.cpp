@@ -137,6 +137,21 @@ class ModbusVisionLink final : public VisionLink {
       ++stats_.writes_failed;
       stats_.last_error = ws.message;
       if (ws.kind == mb::Status::Kind::comm_error) lost(ws, t_s);
+      return in;
+    }
+    // reference_pose lies apart from the block: written on change (and
+    // again until the write succeeds).
+    if (out.reference_pose != reference_pose_written_) {
+      if (auto rp = codec_->encode_reference_pose(out)) {
+        const mb::Status rs2 = client_.write_registers(rp->first, rp->second);
+        if (rs2.ok()) {
+          reference_pose_written_ = out.reference_pose;
+        } else {
+          ++stats_.writes_failed;
+          stats_.last_error = rs2.message;
+          if (rs2.kind == mb::Status::Kind::comm_error) lost(rs2, t_s);
+        }
+      }
     }
     return in;
   }
@@ -145,6 +160,7 @@ class ModbusVisionLink final : public VisionLink {
   std::string describe() const override { return url_.text; }
 
  private:
+  int reference_pose_written_ = -1;  // -1: never written (the box's initial value is unknown)
   static mb::Client make_client(const VisionUrl& u) {
     if (u.kind == VisionUrl::Kind::tcp) return mb::Client::tcp(u.host, u.port, u.unit_id);
     mb::RtuParams p;
@@ -176,6 +192,7 @@ class ModbusVisionLink final : public VisionLink {
       if (connected_) spdlog::warn("vision link {}: lost ({})", url_.text, st.message);
       client_.close();
       connected_ = false;
+      reference_pose_written_ = -1;
       next_reconnect_s_ = t_s + t_.reconnect_interval_s;
     }
   }

@@ -434,6 +434,192 @@ ProgramOutput CalibrationProgram::step(const ScanContext& ctx) {
   return o;
 }
 
+// ------------------------------------------------------- reference poses
+
+const char* to_string(ReferenceState s) {
+  switch (s) {
+    case ReferenceState::start: return "start";
+    case ReferenceState::mount: return "mount";
+    case ReferenceState::move: return "move";
+    case ReferenceState::hold: return "hold";
+    case ReferenceState::wait_result: return "wait_result";
+    case ReferenceState::decide: return "decide";
+    case ReferenceState::unmount: return "unmount";
+    case ReferenceState::accepted: return "accepted";
+    case ReferenceState::rejected: return "rejected";
+    case ReferenceState::failed: return "failed";
+  }
+  return "?";
+}
+
+ReferenceProgram::ReferenceProgram(std::vector<Joints> poses, CalibrationProgramSpec spec, Joints ready,
+                                   std::uint16_t first_seq)
+    : poses_(std::move(poses)), spec_(spec), ready_(ready), seq_(static_cast<std::uint16_t>(first_seq - 1)) {}
+
+void ReferenceProgram::go(ReferenceState s, double t_s, const std::string& why) {
+  log_transition(to_string(state_), to_string(s), why);
+  state_ = s;
+  entered_s_ = t_s;
+}
+
+void ReferenceProgram::send(VisionCommand c) {
+  cmd_ = c;
+  ++seq_;
+  if (seq_ == 0) seq_ = 1;
+  spdlog::info("{}: command {} seq {}", name(), to_string(c), seq_);
+}
+
+CommandState ReferenceProgram::answer(const VisionInput& in) const {
+  if (!in.link_ok || in.cmd_ack_seq != seq_ || in.cmd_ack_command != cmd_) return CommandState::unknown;
+  return in.cmd_state;
+}
+
+ProgramOutput ReferenceProgram::step(const ScanContext& ctx) {
+  ProgramOutput o;
+  const double t = ctx.t_s;
+  if (entered_s_ < 0.0) entered_s_ = t;
+  const double in_state_s = t - entered_s_;
+  const CommandState ans = answer(ctx.vision);
+  const bool refused = ans == CommandState::refused || ans == CommandState::failed;
+  const std::string why = fmt::format("{} {} by the box (fault_code {})", to_string(cmd_), to_string(ans),
+                                      ctx.vision.fault_code);
+  // A taught pose is held for this long at most before the box must have
+  // recorded it (frames_per_pose frames at the camera rate, and margin).
+  constexpr double kHoldTimeout_s = 10.0;
+  o.motion = MotionKind::hold;
+  switch (state_) {
+    case ReferenceState::start:
+      if (poses_.empty()) {
+        go(ReferenceState::failed, t, "no taught poses");
+        fail("the scenario has no reference poses (calibration.reference_poses)");
+        break;
+      }
+      if (!started_) {
+        if (ctx.vision.link_ok && ctx.vision.plc_link_ok) {
+          started_ = true;
+          entered_s_ = t;
+          send(VisionCommand::calib_reference);
+        } else if (in_state_s > spec_.ack_timeout_s) {
+          go(ReferenceState::failed, t, "the box does not see the PLC heartbeat");
+          fail("the vision box never reported plc_link_ok");
+        }
+      } else if (ans == CommandState::executing) {
+        go(ReferenceState::mount, t, "CALIB_REFERENCE executing");
+      } else if (refused || ans == CommandState::completed) {
+        go(ReferenceState::failed, t, why);
+        fail(why);
+      } else if (in_state_s > spec_.ack_timeout_s) {
+        go(ReferenceState::failed, t, "no acknowledgement of CALIB_REFERENCE");
+        fail("no acknowledgement of CALIB_REFERENCE within " + std::to_string(spec_.ack_timeout_s) + " s");
+      }
+      break;
+
+    case ReferenceState::mount:
+      o.motion = MotionKind::move_to;
+      o.target = poses_.front();
+      o.led_tool = true;
+      if (in_state_s >= spec_.mount_s) {
+        o.leds = true;
+        pose_ = 0;
+        go(ReferenceState::move, t, "LED tool mounted and lit");
+      }
+      break;
+
+    case ReferenceState::move:
+      o.motion = MotionKind::move_to;
+      o.target = poses_[pose_];
+      if (refused) {
+        final_ = ReferenceState::failed;
+        go(ReferenceState::unmount, t, why);
+        fail(why);
+      } else if (ctx.motion_at_rest && near(ctx.encoders.joints, poses_[pose_], kArrivedEps)) {
+        go(ReferenceState::hold, t, fmt::format("at rest at reference pose {} of {}", pose_ + 1, poses_.size()));
+      }
+      break;
+
+    case ReferenceState::hold:
+      o.motion = MotionKind::move_to;
+      o.target = poses_[pose_];
+      o.reference_pose = static_cast<std::uint16_t>(pose_ + 1);
+      if (refused) {
+        final_ = ReferenceState::failed;
+        go(ReferenceState::unmount, t, why);
+        fail(why);
+      } else if (ctx.vision.link_ok && ctx.vision.reference_pose_recorded == static_cast<int>(pose_ + 1)) {
+        o.reference_pose = 0;
+        if (++pose_ >= poses_.size()) {
+          o.leds = false;
+          go(ReferenceState::wait_result, t, fmt::format("the box recorded all {} poses", poses_.size()));
+        } else {
+          go(ReferenceState::move, t, fmt::format("the box recorded pose {}", pose_));
+        }
+      } else if (in_state_s > kHoldTimeout_s) {
+        final_ = ReferenceState::failed;
+        go(ReferenceState::unmount, t, "pose not recorded");
+        fail(fmt::format("the box did not record reference pose {} within {:.0f} s", pose_ + 1, kHoldTimeout_s));
+      }
+      break;
+
+    case ReferenceState::wait_result:
+      if (refused) {
+        final_ = ReferenceState::failed;
+        go(ReferenceState::unmount, t, why);
+        fail(why);
+      } else if (ans == CommandState::completed && ctx.vision.link_ok && ctx.vision.calibration_done) {
+        const double rms_mm = ctx.vision.accuracy_rms_m * 1000.0;
+        const double max_mm = ctx.vision.accuracy_max_m * 1000.0;
+        accept_ = ctx.vision.accuracy_valid && rms_mm <= spec_.accept_max_rms_mm && max_mm <= spec_.accept_max_error_mm;
+        send(accept_ ? VisionCommand::calib_accept : VisionCommand::calib_reject);
+        go(ReferenceState::decide, t,
+           fmt::format("re-solved with the survey: accuracy rms {:.2f} mm max {:.2f} mm on {} points: {}", rms_mm,
+                       max_mm, ctx.vision.accuracy_points, accept_ ? "accept" : "reject"));
+      } else if (in_state_s > spec_.result_timeout_s) {
+        final_ = ReferenceState::failed;
+        go(ReferenceState::unmount, t, "no result");
+        fail("no reference result within " + std::to_string(spec_.result_timeout_s) + " s");
+      }
+      break;
+
+    case ReferenceState::decide:
+      if (ans == CommandState::completed) {
+        final_ = accept_ ? ReferenceState::accepted : ReferenceState::rejected;
+        go(ReferenceState::unmount, t, std::string(to_string(cmd_)) + " completed");
+      } else if (refused) {
+        final_ = ReferenceState::failed;
+        go(ReferenceState::unmount, t, why);
+        fail(why);
+      } else if (in_state_s > spec_.result_timeout_s) {
+        final_ = ReferenceState::failed;
+        go(ReferenceState::unmount, t, std::string(to_string(cmd_)) + " not completed");
+        fail(std::string(to_string(cmd_)) + " not completed within " + std::to_string(spec_.result_timeout_s) + " s");
+      }
+      break;
+
+    case ReferenceState::unmount:
+      o.motion = MotionKind::move_to;
+      o.target = ready_;
+      o.led_tool = false;
+      o.leds = false;
+      if (ctx.motion_at_rest && near(ctx.encoders.joints, ready_, kArrivedEps)) {
+        go(final_, t, "tool off, at the ready pose");
+        if (final_ == ReferenceState::accepted) {
+          finish();
+        } else if (final_ == ReferenceState::rejected) {
+          fail("the re-solved model rejected by the configured thresholds");
+        }
+      }
+      break;
+
+    case ReferenceState::accepted:
+    case ReferenceState::rejected:
+    case ReferenceState::failed:
+      break;
+  }
+  o.command = cmd_;
+  o.command_seq = seq_;
+  return o;
+}
+
 // ------------------------------------------------------------ idle and jog
 
 IdleProgram::IdleProgram(std::optional<Joints> jog_target, double speed_fraction)

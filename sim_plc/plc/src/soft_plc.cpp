@@ -166,6 +166,7 @@ PlcOutputs SoftPlc::scan(double t_s, const VisionInput& in, double latch_s) {
   o.command = out.command;
   o.command_seq = out.command_seq;
   o.gripper_height_m = 0.0;
+  o.reference_pose = out.reference_pose;
 
   rec.ctx = std::move(ctx);
   rec.out = out;

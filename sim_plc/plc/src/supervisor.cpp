@@ -11,6 +11,7 @@ const char* to_string(VisionCommand c) {
     case VisionCommand::calib_reject: return "CALIB_REJECT";
     case VisionCommand::calib_abort: return "CALIB_ABORT";
     case VisionCommand::confirm_cameras: return "CONFIRM_CAMERAS";
+    case VisionCommand::calib_reference: return "CALIB_REFERENCE";
   }
   return "?";
 }

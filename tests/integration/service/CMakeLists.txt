@@ -61,6 +61,18 @@ if(closed_loop_truth_test IN_LIST tests)
     list(APPEND tests fault_stop_${fault}_test)
   endforeach()
 endif()
+# The surveyed reference step over the registers after an in-situ
+# calibration (about 90 s), and its refusals: a malformed survey file at
+# start, a mistyped surveyed coordinate (fault 13).
+if(closed_loop_truth_test IN_LIST tests)
+  add_test(NAME reference_test COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/reference_test.py 15492
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  add_test(NAME reference_typo_test COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/reference_test.py --typo 15493
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(reference_test reference_typo_test PROPERTIES LABELS integration TIMEOUT 240
+                       RESOURCE_LOCK realtime_cpu ENVIRONMENT "${env}")
+  list(APPEND tests reference_test reference_typo_test)
+endif()
 # A camera knocked mid-trip-out is flagged within 2 s and the robot stops (about 12 s).
 if(closed_loop_truth_test IN_LIST tests)
   add_test(NAME knock_test COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/knock_test.py 15455

@@ -113,11 +113,21 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
   }
 }
 
-std::unique_ptr<vision::CalibrationSession> Cycle::make_session(const vision::CalibrationSessionConfig& sc) {
+vision::RefineOptions Cycle::refine_options() const {
   vision::RefineOptions ro;
   ro.estimate_k2 = cfg_.calibration.estimate_k2;
   ro.estimate_arm_sag = cfg_.calibration.estimate_arm_sag;
   ro.arm_sag_reference_d2_m = cfg_.robot.geometry.limits.d2_max_m;
+  return ro;
+}
+
+void Cycle::set_survey(std::vector<SurveyPose> poses) {
+  reference_ = std::make_unique<ReferenceStep>(std::move(poses), cfg_.calibration.reference,
+                                               cfg_.calibration.session.led_heights_m, cfg_.robot.geometry);
+}
+
+std::unique_ptr<vision::CalibrationSession> Cycle::make_session(const vision::CalibrationSessionConfig& sc) {
+  const vision::RefineOptions ro = refine_options();
   // The solver is made when the session starts, from the image size of the
   // frames seen by then.
   return std::make_unique<vision::CalibrationSession>(
@@ -153,7 +163,7 @@ FrameTask Cycle::task_for(double capture_time_s, const plc::BlockSnapshot& holdi
   const vision::EncoderAt q = encoders_.at(capture_time_s);
   t.joints_ok = q.ok();
   if (q.ok()) t.joints = q.joints;
-  if (session_->state() == S::collecting) {
+  if (session_->state() == S::collecting || (reference_ && reference_->active())) {
     // Calibration mode: the LEDs instead of the pipe (thesis 3.6.2).
     t.kind = DetectKind::leds;
     t.expected_leds = static_cast<int>(session_->config().led_heights_m.size());
@@ -189,6 +199,8 @@ CycleResult Cycle::update(const CycleInput& in, CycleOutput& out) {
   out.log.push_back(change("plc link", link ? "yes" : "no", link ? spdlog::level::info : spdlog::level::warn));
   const plc::Decoded h0 = in.holding->get(names::gripper_height);
   gripper_height_m_ = h0.valid() ? h0.value : 0.0;
+  const plc::Decoded rp = in.holding->get(names::reference_pose);
+  reference_pose_ = rp.valid() ? static_cast<int>(rp.value) : 0;
   if (req) handle_command(*req, t, out);
 
   if (in.solve) on_solve_done(in.solve->first, in.solve->second, out);
@@ -246,6 +258,10 @@ void Cycle::on_install_done(const std::string& error, CycleOutput& out) {
 }
 
 void Cycle::on_solve_done(std::uint64_t id, vision::CalibrationOutcome outcome, CycleOutput& out) {
+  if (reference_job_ && id == *reference_job_) {
+    on_reference_solved(std::move(outcome), out);
+    return;
+  }
   session_->finish(id, std::move(outcome));
   const auto& o = session_->outcome();
   if (session_->state() == S::completed) {
@@ -275,7 +291,7 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
   using R = vision::CommandResult;
   switch (req.command) {
     case Command::calib_start: {
-      if (session_->state() == S::collecting || session_->state() == S::solving || install_seq_) {
+      if (session_->state() == S::collecting || session_->state() == S::solving || install_seq_ || reference_seq_) {
         handshake_.refuse(req.seq, CommandError::busy);
         return;
       }
@@ -289,6 +305,7 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
       }
       session_ = make_session(sc);
       session_->start();
+      reference_fault_ = false;
       handshake_.completed(req.seq);
       out.log.push_back(change("calibration", "collecting"));
       return;
@@ -314,8 +331,8 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
     }
     case Command::calib_accept: {
       const vision::StereoModel* m = session_->pending_model();
-      if (!m || install_seq_) {
-        handshake_.refuse(req.seq, install_seq_ ? CommandError::busy : CommandError::not_allowed_now);
+      if (!m || install_seq_ || reference_seq_) {
+        handshake_.refuse(req.seq, install_seq_ || reference_seq_ ? CommandError::busy : CommandError::not_allowed_now);
         return;
       }
       // Two atomic file writes with fsyncs (model_store.hpp) on the runner's
@@ -355,7 +372,20 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
       handshake_.completed(req.seq);
       out.log.push_back(change("calibration", "rejected"));
       return;
+    case Command::calib_reference:
+      handle_reference(req, out);
+      return;
     case Command::calib_abort:
+      if (reference_seq_) {
+        // Stops the reference step only: the proposal it started from stays.
+        reference_->stop();
+        reference_job_.reset();
+        handshake_.failed(*reference_seq_, CommandError::aborted);
+        reference_seq_.reset();
+        handshake_.completed(req.seq);
+        out.log.push_back(change("reference", "aborted"));
+        return;
+      }
       pending_calib_.clear();
       session_->abort();
       handshake_.completed(req.seq);
@@ -366,14 +396,128 @@ void Cycle::handle_command(const plc::CommandRequest& req, double now_s, CycleOu
       // and an internal error. A condition still present sets its fault again.
       model_file_error_ = false;
       internal_error_.reset();
+      reference_fault_ = false;
       handshake_.completed(req.seq);
-      return;
-    case Command::calib_reference:
-      handshake_.refuse(req.seq, CommandError::not_allowed_now);
       return;
     case Command::none:
       return;
   }
+}
+
+// CALIB_REFERENCE: the surveyed reference poses over the registers (thesis
+// 6.2.2). It re-solves the sweep of the session's last calibration, so it
+// needs one since start; the PLC then holds the tool at each pose.
+void Cycle::handle_reference(const plc::CommandRequest& req, CycleOutput& out) {
+  const S st = session_->state();
+  if (install_seq_ || st == S::collecting || st == S::solving) {
+    handshake_.refuse(req.seq, CommandError::busy);
+    return;
+  }
+  if (!reference_ || reference_->poses() == 0) {
+    handshake_.refuse(req.seq, CommandError::not_allowed_now);
+    out.log.push_back(line(spdlog::level::warn, "CALIB_REFERENCE refused: no survey (calibration.reference.survey_file)"));
+    return;
+  }
+  if (session_->samples().empty() || !(st == S::completed || st == S::accepted || st == S::rejected)) {
+    handshake_.refuse(req.seq, CommandError::not_allowed_now);
+    out.log.push_back(line(spdlog::level::warn, "CALIB_REFERENCE refused: it re-solves the sweep of a calibration, "
+                                                "and none was solved since start (CALIB_START, sweep, CALIB_DONE)"));
+    return;
+  }
+  if (req.param > reference_->poses()) {
+    handshake_.refuse(req.seq, CommandError::parameter_out_of_range);
+    out.log.push_back(line(spdlog::level::warn, fmt::format("CALIB_REFERENCE refused: {} poses asked for, the survey "
+                                                            "file has {}",
+                                                            req.param, reference_->poses())));
+    return;
+  }
+  reference_->start(req.param);
+  reference_fault_ = false;
+  reference_ran_ = true;
+  reference_job_.reset();
+  reference_seq_ = req.seq;
+  handshake_.executing(req.seq);
+  out.log.push_back(change("reference", fmt::format("recording {} surveyed poses", reference_->wanted())));
+}
+
+void Cycle::feed_reference(const LedObservation& leds, const vision::EncoderAt& q, CycleOutput& out) {
+  if (!q.ok()) return;
+  const auto v = reference_->add(reference_pose_, q.joints, leds.left_px, leds.right_px);
+  if (v == ReferenceStep::Verdict::refused) {
+    fail_reference(reference_->why(), out);
+    return;
+  }
+  if (v == ReferenceStep::Verdict::recorded)
+    out.log.push_back(line(spdlog::level::info, fmt::format("reference pose {} recorded ({} of {})",
+                                                            reference_->last_recorded(), reference_->recorded(),
+                                                            reference_->wanted())));
+  if (reference_->complete()) start_reference_solve(out);
+}
+
+void Cycle::start_reference_solve(CycleOutput& out) {
+  const std::vector<vision::ReferencePoint> pts = reference_->points();
+  reference_->stop();
+  const vision::ReferenceFit fit = vision::fit_arm_polynomial(pts, cfg_.robot.geometry);
+  if (!fit.ok) {
+    fail_reference(fit.reason, out);
+    return;
+  }
+  SurveyedReference ref{fit.poly, pts, fit.lopo_rms_m, cfg_.calibration.reference.bound_m};
+  auto solver = std::make_shared<StereoCalibrationSolver>(image_size_, refine_options(), std::move(ref));
+  auto fit_p = std::make_shared<std::vector<vision::CalibrationPoint>>();
+  auto hold_p = std::make_shared<std::vector<vision::CalibrationPoint>>();
+  for (const auto& p : session_->samples()) (p.holdout ? hold_p : fit_p)->push_back(p);
+  // Its own id space: never one of the session's jobs.
+  const std::uint64_t id = (std::uint64_t{1} << 63) | ++reference_jobs_;
+  reference_job_ = id;
+  out.solve = vision::SolveJob{id, std::move(solver), std::move(fit_p), std::move(hold_p)};
+  out.log.push_back(change("reference", fmt::format("{} poses recorded ({} points); arm-error polynomial of order {}{}, "
+                                                    "fit RMS {:.2f} mm, leave-one-pose-out {:.2f} mm; re-solving the sweep",
+                                                    fit.poses, fit.points, fit.poly.order,
+                                                    fit.poly.lean_per_m.isZero() ? "" : " with the tool's lean",
+                                                    fit.fit_rms_m * 1e3, fit.lopo_rms_m * 1e3)));
+}
+
+void Cycle::on_reference_solved(vision::CalibrationOutcome outcome, CycleOutput& out) {
+  reference_job_.reset();
+  if (!reference_seq_) return;  // aborted meanwhile
+  if (!outcome.ok()) {
+    fail_reference(outcome.message.empty() ? std::string(vision::to_string(outcome.failure)) : outcome.message, out);
+    return;
+  }
+  const auto f = outcome.headline();
+  if (f && f->mae_ed_m > cfg_.calibration.session.max_mae_m) {
+    fail_reference("the re-solved model's accuracy test: mean error " + mm(f->mae_ed_m) + " over " +
+                       mm(cfg_.calibration.session.max_mae_m),
+                   out);
+    return;
+  }
+  const std::string text =
+      fmt::format("reference: proposes {} ({}); reference points mean {}, max {}; held-out mean {}, max {} over {} "
+                  "points{}; awaiting CALIB_ACCEPT",
+                  outcome.choice, outcome.choice_reason, mm(outcome.arm_poly->reference_mae_m),
+                  mm(outcome.arm_poly->reference_max_m), mm(f->mae_ed_m), mm(f->max_ed_m), f->holdout_samples,
+                  outcome.message.empty() ? std::string() : "; " + outcome.message);
+  // The reference points clearly worse than the hold-out: the journal warns.
+  const bool warn = outcome.message.find("not modelled") != std::string::npos;
+  if (session_->propose(std::move(outcome)) != vision::CommandResult::ok) {
+    fail_reference("the calibration it re-solved is no longer there", out);
+    return;
+  }
+  handshake_.completed(*reference_seq_);
+  reference_seq_.reset();
+  out.log.push_back(line(warn ? spdlog::level::warn : spdlog::level::info, text));
+  out.log.push_back(change("calibration", "awaiting decision"));
+}
+
+void Cycle::fail_reference(const std::string& why, CycleOutput& out) {
+  if (reference_) reference_->stop();
+  reference_job_.reset();
+  reference_fault_ = true;
+  if (reference_seq_) handshake_.failed(*reference_seq_, CommandError::execution_failed);
+  reference_seq_.reset();
+  out.log.push_back(line(spdlog::level::warn, "reference refused: " + why + "; the proposal and the model are unchanged"));
+  out.log.push_back(change("reference", "refused"));
 }
 
 std::optional<SamplesAction> Cycle::samples_csv() const {
@@ -533,6 +677,7 @@ void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
       if (model_) feed_epipolar(led_epipolar_px(*f.leds), out);
       // The frame waits for the encoder samples after it (drain_calibration_frames).
       if (session_->state() == S::collecting) pending_calib_.push_back({f.capture_time_s, *f.leds});
+      if (reference_ && reference_->active()) feed_reference(*f.leds, q, out);
     } else {
       out.log.push_back(repeat("calibration frame", "LEDs not used: " + f.leds->why, spdlog::level::debug));
     }
@@ -582,7 +727,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
                              encoder_clock_.using_plc_time() ? "yes" : "no"));
   const bool link = handshake_.plc_link_ok(t);
   const auto state = session_->state();
-  const bool calibrating = state == S::collecting || state == S::solving;
+  const bool calibrating = state == S::collecting || state == S::solving || reference_seq_.has_value();
   const bool degraded = this->degraded();
   const bool degraded_stops = degraded && cfg_.health.on_degraded == DegradedPolicy::stop;
   // Everything a result needs besides its own age (the handshake's rule).
@@ -614,6 +759,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   else if (!enc_fresh) fault = FaultCode::encoder_stale;
   else if (overrun_) fault = FaultCode::processing_overrun;
   else if (degraded) fault = FaultCode::model_degraded;
+  else if (reference_fault_) fault = FaultCode::reference_refused;
   else if (state == S::failed) fault = FaultCode::calibration_failed;
   else if (!model_) fault = FaultCode::no_calibration;
   out.log.push_back(change("fault", std::to_string(static_cast<int>(fault)),
@@ -637,6 +783,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
 
   CalibrationValues& c = out.calibration;
   c.phase = phase_of(state);
+  if (reference_seq_) c.phase = reference_job_ ? plc::CalibPhase::solving : plc::CalibPhase::collecting;
   c.samples = static_cast<double>(session_->progress().frames *
                                   static_cast<long>(session_->config().led_heights_m.size()));
   c.progress_percent = session_->progress().percent;
@@ -666,6 +813,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
     if (mv.arm != ModelValues::Arm::none) mv.arm_uncertainty_m = model_notes_.arm_uncertainty_m;
     if (model_notes_.arm_poly) mv.reference_accuracy_m = model_notes_.arm_poly->reference_mae_m;
   }
+  if (reference_ran_) mv.reference_pose_recorded = reference_->last_recorded();
   // A proposal awaiting a decision that was corrected by a survey: its figure.
   if (state == S::completed && outcome && outcome->arm_poly) mv.reference_accuracy_m = outcome->arm_poly->reference_mae_m;
   out.handshake = handshake_;

@@ -7,6 +7,7 @@
 #include "tdh/service/service.hpp"
 
 #include "tdh/config/atomic_file.hpp"
+#include "tdh/config/samples_csv.hpp"
 #include "tdh/config/yaml_reader.hpp"
 #include "tdh/drivers/camera/source_config.hpp"
 #include "tdh/drivers/clock.hpp"
@@ -114,6 +115,13 @@ class Runner {
       spdlog::info("model: calibrated with the camera pair {} / {}", l.cameras.left, l.cameras.right);
     cycle_ = std::make_unique<Cycle>(cfg_, cfg_.contract.handshake, counter_bits, l.model, !l.error.empty(),
                                      l.cameras, l.notes);
+    if (const auto& ref = cfg_.calibration.reference; !ref.survey_file.empty()) {
+      // A bad survey file stops the start, naming the file and the line.
+      std::vector<SurveyPose> poses =
+          group_survey(config::read_reference_points(ref.survey_file, cfg_.calibration.session.led_heights_m));
+      spdlog::info("reference: {} surveyed poses from {} (CALIB_REFERENCE)", poses.size(), ref.survey_file);
+      cycle_->set_survey(std::move(poses));
+    }
     if (cfg_.web) web_ = std::make_unique<WebFeed>(*cfg_.web, *image_, map_);
   }
 

@@ -21,6 +21,7 @@
 #include "tdh/plc/handshake.hpp"
 #include "tdh/plc/register_image.hpp"
 #include "tdh/service/frame_source.hpp"
+#include "tdh/service/reference_step.hpp"
 #include "tdh/service/service_config.hpp"
 #include "tdh/vision/calibration_session.hpp"
 #include "tdh/vision/drift_monitor.hpp"
@@ -29,6 +30,7 @@
 #include "tdh/vision/epipolar_monitor.hpp"
 #include "tdh/vision/gripper_marker.hpp"
 #include "tdh/vision/kalman.hpp"
+#include "tdh/vision/refine.hpp"
 #include "tdh/vision/kinematics.hpp"
 #include "tdh/vision/stereo_consistency.hpp"
 #include "tdh/vision/stereo_model.hpp"
@@ -235,6 +237,12 @@ class Cycle {
   FrameTask task_for(double capture_time_s, const plc::BlockSnapshot& holding) const;
   CycleResult update(const CycleInput& in, CycleOutput& out);
 
+  // The survey of the reference step (calibration.reference.survey_file,
+  // read by the runner at start); without one CALIB_REFERENCE is refused.
+  void set_survey(std::vector<SurveyPose> poses);
+  // The reference step (null: no survey).
+  const ReferenceStep* reference() const { return reference_.get(); }
+
   // A model install is in flight for this command sequence (the runner
   // completes it before taking a newer command).
   std::optional<std::uint16_t> install_in_flight() const { return install_seq_; }
@@ -262,6 +270,12 @@ class Cycle {
   void on_install_done(const std::string& error, CycleOutput& out);
   void on_solve_done(std::uint64_t id, vision::CalibrationOutcome outcome, CycleOutput& out);
   void handle_command(const plc::CommandRequest& req, double now_s, CycleOutput& out);
+  void handle_reference(const plc::CommandRequest& req, CycleOutput& out);
+  void feed_reference(const LedObservation& leds, const vision::EncoderAt& q, CycleOutput& out);
+  void start_reference_solve(CycleOutput& out);
+  void on_reference_solved(vision::CalibrationOutcome outcome, CycleOutput& out);
+  void fail_reference(const std::string& why, CycleOutput& out);
+  vision::RefineOptions refine_options() const;
   void process_frame(const FrameInput& f, double now_s, CycleOutput& out);
   void drain_calibration_frames(double now_s, bool final, CycleOutput& out);
   std::optional<SamplesAction> samples_csv() const;
@@ -289,6 +303,14 @@ class Cycle {
   vision::EpipolarMonitor scene_;  // the scene check's median |epipolar distance|
   vision::DriftMonitor marker_left_, marker_right_;  // |found - predicted| of the gripper marker, px
   std::unique_ptr<vision::CalibrationSession> session_;
+  // CALIB_REFERENCE: the step, its command while it runs, its solve job.
+  std::unique_ptr<ReferenceStep> reference_;
+  std::optional<std::uint16_t> reference_seq_;
+  std::optional<std::uint64_t> reference_job_;
+  std::uint64_t reference_jobs_ = 0;
+  bool reference_fault_ = false;  // REFERENCE_REFUSED, latched
+  bool reference_ran_ = false;    // a step has run since start (reference_pose_recorded valid)
+  int reference_pose_ = 0;        // holding reference_pose this pass
   std::optional<vision::StereoModel> model_;
   Eigen::Matrix3d fundamental_ = Eigen::Matrix3d::Zero();
   vision::ImageSize image_size_;

@@ -139,8 +139,26 @@ struct HealthConfig {
   double watchdog_period_s = 0.0;   // systemd watchdog pings; 0: half of WatchdogSec from the environment
 };
 
+// The surveyed reference step (CALIB_REFERENCE, thesis 6.2.2): the
+// reference poses' surveyed LED positions, and how the box records them.
+struct ReferenceConfig {
+  // The survey: tdh-calib's reference CSV (the samples schema plus d2 and
+  // theta3; x0,y0,z0 as surveyed, one row per LED; a pose is the rows with
+  // the same joints, numbered 1, 2, ... in the file's order; the pixel
+  // columns are not used). Relative to the config file; empty: no survey,
+  // CALIB_REFERENCE is refused. Read at start: a bad file stops the start
+  // with its name and line.
+  std::string survey_file;
+  // A reference point whose triangulation is farther than this from its
+  // survey is a wrong survey (a typo), and the reference is refused.
+  double bound_m = 0.010;
+  int frames_per_pose = 8;           // frames with every LED found, at rest, per pose (pixels: their median)
+  double pose_tolerance_m = 0.005;   // the encoders at a pose vs the survey file's joints: d2, and a3 x each angle
+};
+
 struct CalibrationConfig {
   vision::CalibrationSessionConfig session;
+  ReferenceConfig reference;
   std::string samples_dir = "/var/lib/tdh-vision/calibration";  // raw samples CSV (tdh-calib schema)
   bool estimate_k2 = true;
   // Arm sag estimated with the cameras (thesis 6.1.5), linear in the

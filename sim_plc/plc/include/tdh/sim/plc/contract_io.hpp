@@ -17,6 +17,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace tdh::sim::plc {
@@ -39,6 +40,10 @@ class ContractCodec {
   VisionInput decode_input(std::span<const std::uint16_t> block) const;
   // The writable holding block [0, holding_write_size()), ready for one FC16.
   std::vector<std::uint16_t> encode_holding(const PlcOutputs& out) const;
+  // The reference_pose register apart from the block (it lies past the
+  // read-only holding_map_version): its address and words, nullopt when the
+  // map has no writable reference_pose.
+  std::optional<std::pair<std::uint16_t, std::vector<std::uint16_t>>> encode_reference_pose(const PlcOutputs& out) const;
 
  private:
   const tdh::plc::Entry& need(std::string_view name) const;

@@ -53,6 +53,7 @@ struct ProgramOutput {
   std::uint16_t command_seq = 0;
   bool pipe_racked = false;           // a stand was released in the rack this scan
   bool grab_attempt = false;          // the gripper was told to close on a pipe this scan
+  std::uint16_t reference_pose = 0;   // holding reference_pose: the taught pose held at, 0 moving
 };
 
 enum class ProgramStatus : std::uint8_t { running, finished, failed };
@@ -165,6 +166,50 @@ class CalibrationProgram : public Program {
   std::uint16_t seq_;
   bool accept_ = false;
   CalibState final_ = CalibState::accepted;
+};
+
+// ---- (b') the surveyed reference poses (CALIB_REFERENCE, thesis 6.2.2) ----
+enum class ReferenceState : std::uint8_t {
+  start,     // write CALIB_REFERENCE, wait for executing
+  mount,     // LED tool on, LEDs lit
+  move,      // to the next taught pose (reference_pose 0)
+  hold,      // at rest there, reference_pose = its number, until the box has recorded it
+  wait_result,  // every pose recorded: the box fits the arm error and re-solves
+  decide,    // CALIB_ACCEPT or CALIB_REJECT by the calibration's thresholds
+  unmount,
+  accepted,
+  rejected,
+  failed,
+};
+const char* to_string(ReferenceState s);
+
+// After a calibration (the box keeps its sweep): the LED tool is held at each
+// taught pose (the survey poses, in the survey file's order), the box
+// records each, fits the arm-error polynomial to the survey and re-solves;
+// the new proposal is accepted like a calibration's.
+class ReferenceProgram : public Program {
+ public:
+  ReferenceProgram(std::vector<Joints> poses, CalibrationProgramSpec spec, Joints ready, std::uint16_t first_seq = 1);
+  const char* name() const override { return "reference"; }
+  const char* state_name() const override { return to_string(state_); }
+  ReferenceState state() const { return state_; }
+  ProgramOutput step(const ScanContext& ctx) override;
+
+ private:
+  void go(ReferenceState s, double t_s, const std::string& why);
+  void send(VisionCommand c);
+  CommandState answer(const VisionInput& in) const;
+  std::vector<Joints> poses_;
+  CalibrationProgramSpec spec_;
+  Joints ready_;
+  std::size_t pose_ = 0;
+  ReferenceState state_ = ReferenceState::start;
+  double entered_s_ = -1.0;
+  bool started_ = false;
+  VisionCommand cmd_ = VisionCommand::none;
+  std::uint16_t seq_;
+  bool accept_ = false;
+  ReferenceState final_ = ReferenceState::accepted;
 };
 
 // ---- (c) idle and manual jog ----

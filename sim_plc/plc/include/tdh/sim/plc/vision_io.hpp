@@ -19,6 +19,7 @@ enum class VisionCommand : std::uint8_t {
   calib_reject,
   calib_abort,
   confirm_cameras,
+  calib_reference,
 };
 const char* to_string(VisionCommand c);
 
@@ -55,6 +56,9 @@ struct VisionInput {
   double accuracy_rms_m = 0.0;
   double accuracy_max_m = 0.0;
   double accuracy_mae_m = 0.0;
+  // CALIB_REFERENCE: the last taught pose the box recorded (-1: not published).
+  int reference_pose_recorded = -1;
+  std::uint16_t camera_model = 0, arm_model = 0;  // the active model's (0 when not published)
 };
 
 struct PlcOutputs {
@@ -65,6 +69,9 @@ struct PlcOutputs {
   VisionCommand command = VisionCommand::none;
   std::uint16_t command_seq = 0;
   double gripper_height_m = 0.0;
+  // CALIB_REFERENCE: the taught pose the LED tool is held at, 0 while moving
+  // (holding reference_pose; written apart from the block, on change).
+  std::uint16_t reference_pose = 0;
 };
 
 }  // namespace tdh::sim::plc
