@@ -103,7 +103,7 @@ register_map:
       unit: rad
       range: [-6.3, 6.3]
       update: per result
-      description: Joint set-point theta1 (torso) from the TDH inverse kinematics.
+      description: Joint set-point theta1 (torso) from the TDH inverse kinematics; with a surveyed arm error (arm_model SURVEYED), the joints that put the real gripper on the grab point (forward kinematics plus the fitted error).
     - name: setpoint_d2
       address: 12
       type: i32

@@ -192,6 +192,41 @@ TEST(Cycle, PublishesWhichCameraAndArmModelIsActive) {
   }
 }
 
+// With a surveyed arm error in the active model file, the published
+// set-points put the REAL gripper (forward kinematics plus the fitted error)
+// on the grab point; forward kinematics alone would put it on the grab point
+// and the real gripper 7.2 mm off. The error here: 6 mm sideways and 4 mm
+// back in the torso's frame, plus 5 mm sideways per metre of d2 from its
+// middle (thesis 6.2.2's polynomial in the joints).
+TEST(Cycle, SetpointsCompensateTheSurveyedArmError) {
+  vision::ArmPolynomial p;
+  p.order = 1;
+  p.d2_mid_m = 1.0;
+  p.d2_half_m = 0.4;
+  p.lateral_mid_m = 0.0;
+  p.lateral_half_m = 0.5;
+  p.coeffs = {vision::Vec3(0.006, -0.004, -0.01), vision::Vec3(0.002, 0.0, 0.0), vision::Vec3::Zero()};
+  config::ModelNotes notes;
+  notes.choice = "refined+reference";
+  notes.arm_poly = p;
+  notes.arm_uncertainty_m = 0.0008;
+  for (double x : {0.0, 0.25, -0.3}) {
+    Bench b(true_model(), notes);
+    b.track(0.5, x);
+    ASSERT_TRUE(b.bit(n::bit_target_in_reach));
+    const vision::Vec2 grab(b.value(n::grab_x), b.value(n::grab_y));
+    const vision::Joints q{b.value(n::setpoint_theta1), b.value(n::setpoint_d2), b.value(n::setpoint_theta3)};
+    const auto& g = b.cfg.robot.geometry;
+    const vision::Vec3 fk = vision::forward(g, q);
+    const vision::Vec3 real = fk + p.error_m(q.theta1_rad, q.d2_m, g.a3_m * std::cos(q.theta3_rad), 0.0);
+    // Within the registers' resolution (0.1 mm of the grab point; 1 urad and 10 um of the joints).
+    EXPECT_LT((real.head<2>() - grab).norm(), 0.0004) << "x " << x;
+    EXPECT_GT((fk.head<2>() - grab).norm(), 0.006) << "x " << x;
+    EXPECT_EQ(b.value(n::arm_model), 2.0);  // SURVEYED
+    EXPECT_NEAR(b.value(n::arm_model_uncertainty), 0.0008, 1e-9);
+  }
+}
+
 TEST(Cycle, ALostCameraClearsResultsAndTargetInReachWithinItsTimeout) {
   Bench b;
   b.track(0.5);

@@ -163,6 +163,14 @@ def main():
         check(r["reference_accuracy"] is not None and r["reference_accuracy"] < 0.004,
               f"reference_accuracy {(r['reference_accuracy'] or 0) * 1e3:.2f} mm at the surveyed points")
         surveyed = validate_against_truth(os.path.join(out, "model.yaml"), SCENARIO, os.path.join(out, "surveyed"))
+        # The set-points now compensate the surveyed arm error: the loop still grabs.
+        truth = os.path.join(out, "truth.csv")
+        rc = simplc(["--scenario", SCENARIO, "--program", "tripout", "--pipes", "2", "--truth-log", truth], port, shm,
+                    os.path.join(out, "tripout.log"), timeout=60)
+        t = closed_loop.summarise_truth(truth)
+        check(rc == 0 and t["racked"] >= 2,
+              f"trip-out with the surveyed model: {t['racked']} of 2 pipes racked, grab-point error at the grab "
+              f"{max(t['misses_m'] or [0]) * 1e3:.1f} mm at most (tdh-simplc exit {rc})")
     finally:
         stop(proc)
     print()

@@ -698,7 +698,9 @@ void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
         filter_.update(f.capture_time_s, xy);
         if (auto e = filter_.predict(publish_s)) xy = e->position_m;
       }
-      v.ik = solve_setpoints(cfg_.robot, xy);
+      // The set-points put the real gripper on the grab point: with a
+      // surveyed arm error, FK plus that error (thesis 6.2.2).
+      v.ik = solve_setpoints(cfg_.robot, xy, model_notes_.arm_poly ? &*model_notes_.arm_poly : nullptr);
       v.have_result = true;
       v.grab_m = {xy.x(), xy.y(), gripper_height_m_};
       v.axis0 = pipe.axis_dir.normalized();

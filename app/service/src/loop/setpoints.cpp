@@ -6,7 +6,9 @@ namespace tdh::service {
 
 namespace names = plc::names;
 
-vision::IkResult solve_setpoints(const RobotConfig& robot, const vision::Vec2& grab_xy0_m) {
+vision::IkResult solve_setpoints(const RobotConfig& robot, const vision::Vec2& grab_xy0_m,
+                                 const vision::ArmPolynomial* arm) {
+  if (arm) return vision::inverse_compensated(robot.geometry, *arm, grab_xy0_m, robot.theta3_grab_rad);
   return vision::inverse(robot.geometry, grab_xy0_m, robot.theta3_grab_rad);
 }
 
