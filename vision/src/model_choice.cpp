@@ -187,6 +187,18 @@ ModelChoice choose_model(std::span<const CalibrationSample> samples, ImageSize i
                       ev.arm_per_m * 1000.0, ev.arm_jackknife_per_m * 1000.0);
         ev.solved = false;
         ev.reason = b;
+      } else if (ev.arm_per_m < 0.0 && opt.arm_sag_only) {
+        // The term is a sag: zero at full extension, largest fully retracted
+        // (thesis 6.1.5). A measured rise towards retraction says the arm's
+        // error grows the other way; its zero is then not at full extension,
+        // and that offset, which no sweep can measure (it is the cameras'
+        // height), would go into the cameras' pose.
+        std::snprintf(b, sizeof b,
+                      "set aside: the arm term (%.2f mm/m, +-%.2f) rises towards retraction, the opposite of the sag "
+                      "it models (zero at full extension): the arm's error has another shape",
+                      ev.arm_per_m * 1000.0, ev.arm_jackknife_per_m * 1000.0);
+        ev.solved = false;
+        ev.reason = b;
       }
     }
   }

@@ -76,6 +76,12 @@ struct ChoiceOptions {
   // many jackknife standard errors (not measured at all).
   double arm_max_instability = 3.0;
   double arm_min_significance = 3.0;
+  // ... or when it is measured with the wrong sign for a sag: the term is
+  // zero at full extension (thesis 6.1.5: the error is largest fully
+  // retracted), so a negative drop (the arm rising towards retraction) means
+  // its error grows towards extension, where the term puts no error at all;
+  // the difference is an offset the cameras' height takes up.
+  bool arm_sag_only = true;
   // A candidate displaces a preferred one only when its held-out error is
   // lower by more than this many standard errors of the paired difference
   // and by at least this fraction.
