@@ -137,10 +137,23 @@ INSTANTIATE_TEST_SUITE_P(ArmErrors, EveryShapeSurveyed,
                            return std::string(info.param.size_m == 0.0 ? "none" : sim::to_string(info.param.shape));
                          });
 
+// A drop that grows towards extension ("reach"): the sweep measures a stable
+// term of the wrong sign for a sag (zero at full extension), which put the
+// offset between the two zeros into the cameras' height (1.6 times the best
+// candidate); it is set aside for its sign.
+TEST(ModelChoice, AnArmTermRisingTowardsRetractionIsSetAside) {
+  const Outcome o = run({ArmErrorShape::reach, 0.010});
+  const auto& ev = o.choice.candidates[static_cast<std::size_t>(CandidateKind::refined_arm)];
+  EXPECT_LT(ev.arm_per_m, 0.0);
+  EXPECT_FALSE(ev.solved);
+  EXPECT_NE(ev.reason.find("rises towards retraction"), std::string::npos) << ev.reason;
+  EXPECT_EQ(o.choice.chosen, CandidateKind::refined) << o.choice.why;
+}
+
 // Without a survey: the chosen model within 3 % of the best candidate on the
-// true positions in every validation area. Not yet for a drop linear in
-// reach: there the arm term passes the stability test and makes the model
-// 1.6 times worse than the best candidate (docs/accuracy/arm_error.md).
+// true positions in every validation area (docs/accuracy/arm_error.md; the
+// reach shape at 1.024 of the best with the scenario's seed, 1.025-1.033
+// with three others).
 class EveryShape : public ::testing::TestWithParam<Case> {};
 
 TEST_P(EveryShape, TheChosenModelIsWithinThreePercentOfTheBestCandidate) {
@@ -152,7 +165,8 @@ TEST_P(EveryShape, TheChosenModelIsWithinThreePercentOfTheBestCandidate) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ArmErrors, EveryShape,
-                         ::testing::Values(Case{ArmErrorShape::quadratic_d2, 0.025},
+                         ::testing::Values(Case{ArmErrorShape::sag_retraction, 0.010},
+                                           Case{ArmErrorShape::reach, 0.010}, Case{ArmErrorShape::quadratic_d2, 0.025},
                                            Case{ArmErrorShape::twist_theta3, 0.010},
                                            Case{ArmErrorShape::backlash_d2, 0.005}),
                          [](const auto& info) { return std::string(sim::to_string(info.param.shape)); });
