@@ -648,6 +648,18 @@ can:
       description: RMS of the accuracy test of the active model, which a PLC's accept rule needs beside the mean and the maximum of vision_calibration.
       signals:
         - {name: accuracy_rms, start_bit: 0, length: 16}
+    - name: vision_model
+      id: 0x194
+      direction: tx
+      dlc: 6
+      period_ms: 500
+      send_on_change: [camera_model, arm_model]
+      description: Which camera and arm models are active (the calibration's choice), the arm model's uncertainty and the accuracy at the surveyed reference points. The reference step itself (CALIB_REFERENCE, holding reference_pose) needs Modbus.
+      signals:
+        - {name: camera_model, start_bit: 0, length: 8}
+        - {name: arm_model, start_bit: 8, length: 8}
+        - {name: arm_model_uncertainty, start_bit: 16, length: 16}
+        - {name: reference_accuracy, start_bit: 32, length: 16}
     - name: vision_heartbeat
       id: 0x701
       direction: tx

@@ -112,7 +112,7 @@ TEST(CanMap, LengthThatCannotHoldTheRange) {
   const std::string e3 = error_of(
       "    - name: r\n      id: 0x203\n      direction: tx\n      dlc: 8\n      period_ms: 50\n      signals:\n"
       "        - {name: fault_code, start_bit: 0, length: 3}\n");
-  EXPECT_NE(e3.find("signal 'fault_code': 3-bit unsigned cannot hold code 12"), std::string::npos) << e3;  // CAMERA_PAIR_CHANGED
+  EXPECT_NE(e3.find("signal 'fault_code': 3-bit unsigned cannot hold code 13"), std::string::npos) << e3;  // REFERENCE_REFUSED
 }
 
 TEST(CanMap, NamesMustBeRegisterEntries) {
