@@ -297,14 +297,19 @@ def measure_calibration(tools, work, quick, failures):
         for m in opts["methods"]:
             variants.append((m, []))
             if m == "refined" and opts["sag_ref"]:
-                # the service solves with the arm term zero at the joint's full extension
-                variants.append((m + " as the box (arm term zero at d2 = 1.4 m)", [opts["sag_ref"], "1.4"]))
+                # the service's arm term: zero at the joint's full extension
+                variants.append((m + " with the box's arm term (zero at d2 = 1.4 m)", [opts["sag_ref"], "1.4"]))
             if m == "refined" and opts["no_arm"]:
                 variants.append((m + " no arm term", [opts["no_arm"]]))
             if opts["reference"]:
                 variants.append((m + " + reference", [opts["reference"], paths["reference"]]))
+        if opts["auto"]:
+            # The box proposes the candidate the evidence favours after its in-situ
+            # calibration (docs/operations.md, CALIB_DONE), as --method auto does.
+            variants.append(("auto: the box's choice (arm term zero at d2 = 1.4 m)",
+                             [opts["sag_ref"], "1.4"] if opts["sag_ref"] else []))
         for name, extra in variants:
-            method = name.split()[0]
+            method = name.split()[0].rstrip(":")
             out_model = os.path.join(d, re.sub(r"\W+", "_", name) + ".yaml")
             cmd = [tools["calib"], "solve", "--method", method, "--samples", paths["samples"], "--out", out_model]
             if opts["holdout"]:
@@ -342,7 +347,7 @@ def measure_calibration(tools, work, quick, failures):
 
 
 def _proposal(text):
-    m = re.search(r"(propos\w*|recommend\w*|best)[^\n]*", text, re.I)
+    m = re.search(r"^chosen [^\n]*", text, re.M) or re.search(r"(propos\w*|recommend\w*|best)[^\n]*", text, re.I)
     return m.group(0).strip()[:90] if m else None
 
 
@@ -401,8 +406,7 @@ def calibration_tables(opts, entries):
         text += "\n\nWhat the tool proposes:\n" + "\n".join(f"- {a} {b} {c}: {d}" for a, b, c, d in props)
     else:
         text += ("\n\n`tdh-calib solve` proposes no model by itself (the method is an argument); the box "
-                 "proposes one after an in-situ calibration (docs/operations.md), which is not run here: the "
-                 "column 'as the box' is the refined model solved with the service's arm-term setting.")
+                 "proposes one after an in-situ calibration (docs/operations.md), which is not run here.")
     if arms:
         text += "\n\nArm terms estimated:\n" + "\n".join(f"- {a} {b} {c}: {d}" for a, b, c, d in arms)
     return text
