@@ -174,7 +174,7 @@ calibration:
   min_fit_frames: 60
   max_mae_m: 0.03            # accuracy test: a larger mean error fails the calibration
   samples_dir: /var/lib/tdh-vision/calibration   # raw samples, CSV in the tdh-calib schema
-  estimate_k2: true
+  estimate_k2: false         # k2 held at 0: the sweep covers part of the image only, and a k2 fitted there extrapolates badly at other torso angles
   estimate_arm_sag: true     # arm sag (thesis 6.1.5) estimated with the cameras, linear in d2
   encoder_fit_samples: 3     # a frame's joints: a line through this many encoder samples either side
   max_pending_s: 0.5         # a frame waits this long at most for the samples after it
