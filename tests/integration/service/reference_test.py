@@ -11,7 +11,7 @@ polynomial to the survey, re-solves the sweep with it, and the PLC accepts
 the new proposal. The registers name the active camera and arm models
 before and after; the model file records the choice, its reason and the
 polynomial; the installed model is checked on the validation areas against
-true positions (within 1.15 x the true rig; the issue's target with 8 poses is 1.10).
+true positions (the issue's target with 8 poses: within 1.10 x the true rig).
 
   reference_test.py [PORT]          the step accepted
   reference_test.py --typo [PORT]   first a survey file with a malformed row stops the start naming the file
@@ -181,13 +181,11 @@ def main():
         a, b = in_situ[area][0]["mae_ed_m"], surveyed[area][0]["mae_ed_m"]
         print(f"| {area} | {o * 1e3:.2f} | {a * 1e3:.2f} ({a / o:.3f}) | {b * 1e3:.2f} ({b / o:.3f}) |")
     print(f"logs in {out}")
-    # The target is 1.10; measured 1.09-1.12 (the survey's 0.5 mm
-    # noise on 32 points leaves a few tenths of a millimetre in the fitted
-    # polynomial): asserted with the in-situ loop's bound, the figures printed.
+    # Measured 1.033-1.037 (with calibration.estimate_k2 false, as shipped).
     for area, (mm, o) in surveyed.items():
-        check(mm["mae_ed_m"] <= 1.15 * o["mae_ed_m"],
-              f"surveyed model on {area}: mean {mm['mae_ed_m'] * 1e3:.2f} mm within 1.15 x the true rig's "
-              f"{o['mae_ed_m'] * 1e3:.2f} mm ({mm['mae_ed_m'] / o['mae_ed_m']:.3f}; target 1.10)")
+        check(mm["mae_ed_m"] <= 1.10 * o["mae_ed_m"],
+              f"surveyed model on {area}: mean {mm['mae_ed_m'] * 1e3:.2f} mm within 1.10 x the true rig's "
+              f"{o['mae_ed_m'] * 1e3:.2f} mm ({mm['mae_ed_m'] / o['mae_ed_m']:.3f})")
 
 
 if __name__ == "__main__":
