@@ -7,8 +7,11 @@ at row_speed_fraction 0.5: the frames take their joints from the encoder
 samples around them, timed by the PLC's clock (held-out mean about 0.45 mm).
 The installed model is then checked on the default world's validation areas
 against true positions: its mean error within 15 % of the true rig's on the
-same pixels (measured 101.5-108 %, with about a quarter of the fit samples of the
-offline refined model of tdh-calib, which reaches 101 %)."""
+same pixels (measured 100.9-103.0 % with the box's choice, refined_arm, and k2
+held at 0 as shipped; 100.8-105.9 % with k2 estimated; with about a quarter of
+the fit samples of the offline refined model of tdh-calib, which reaches 101 %).
+The box must propose the refined model on this world (closed_loop.py checks
+the model file's choice and camera_model)."""
 import os
 import sys
 import tempfile
