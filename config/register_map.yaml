@@ -385,6 +385,45 @@ register_map:
       out_of_range: saturate
       update: per found pipe
       description: Median change of the pipe's measured diameter along it, as a fraction per metre upwards (health.taper window); about roll / baseline for a camera rolled since calibration. Invalid before the first pipe and after a new model.
+    - name: pipe_diameter_active
+      address: 50
+      type: u16
+      scale: 0.0001
+      unit: m
+      range: [0.02, 0.5]
+      update: on change
+      description: The pipe diameter the detector looks for now (echo of pipe_diameter once the detector is rebuilt for it, else detect.pipe.diameter_m of vision.yaml).
+    - name: pipe_diameter_measured
+      address: 51
+      type: u16
+      scale: 0.0001
+      unit: m
+      range: [0.0, 0.5]
+      update: per frame
+      description: 3-D diameter of the last pipe seen, the job's or another size (a stand of another size is reported as no pipe; this says which size it was). Invalid when no pipe was measured.
+    - name: band_contrast
+      address: 52
+      type: u16
+      unit: DN
+      range: [0, 255]
+      out_of_range: saturate
+      update: per frame
+      description: Band-to-deck contrast of the last frame pair (grey levels of the deck beside the pipe minus the pipe's, the lower of the two images; of the clearest band when no pipe was found). Below about 15 the detector cannot be relied on.
+    - name: exposure_left
+      address: 53
+      type: enum
+      update: per frame
+      description: Exposure state of the left camera, for its exposure control and for the operator.
+      enum: &exposure_states
+        - {value: 0, name: OK, description: The image uses the range without clipping.}
+        - {value: 1, name: UNDER, description: The bright end stays below a quarter of the range; raise exposure or gain.}
+        - {value: 2, name: OVER, description: More than 2 % of the image is saturated; lower exposure or gain.}
+    - name: exposure_right
+      address: 54
+      type: enum
+      update: per frame
+      description: Exposure state of the right camera.
+      enum: *exposure_states
     - name: camera_model
       address: 55
       type: enum
@@ -555,6 +594,15 @@ register_map:
       initial: 2
       update: constant
       description: Copy of map_version readable with FC03, for PLCs that cannot read input registers. Read-only (writes get exception 02).
+    - name: pipe_diameter
+      address: 17
+      type: u16
+      scale: 0.0001
+      unit: m
+      access: RW
+      range: [0.05, 0.14]
+      update: on job change
+      description: Diameter of the pipe of this job (tubing 0.0603, 0.0730, 0.0889 m; drill pipe 0.1143, 0.1270 m). Writes outside the range get exception 03. The box rebuilds its detector for it in the background; pipe_diameter_active echoes it once in use. Invalid (never written) = detect.pipe.diameter_m of vision.yaml.
     - name: reference_pose
       address: 19
       type: u16
@@ -648,6 +696,19 @@ can:
       description: RMS of the accuracy test of the active model, which a PLC's accept rule needs beside the mean and the maximum of vision_calibration.
       signals:
         - {name: accuracy_rms, start_bit: 0, length: 16}
+    - name: vision_image_quality
+      id: 0x193
+      direction: tx
+      dlc: 7
+      period_ms: 100
+      description: Image quality of the last frame pair and the pipe size, so that a camera driver or the PLC on CAN can see why a frame gave no pipe.
+      signals:
+        - {name: band_contrast, start_bit: 0, length: 8}
+        - {name: exposure_left, start_bit: 8, length: 4}
+        - {name: exposure_right, start_bit: 12, length: 4}
+        - {name: pipe_diameter_active, start_bit: 16, length: 16}
+        - {name: pipe_diameter_measured, start_bit: 32, length: 16}
+        - {name: result_counter, start_bit: 48, length: 8}
     - name: vision_model
       id: 0x194
       direction: tx

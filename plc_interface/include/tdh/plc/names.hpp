@@ -81,6 +81,13 @@ inline constexpr std::string_view arm_model = "arm_model";                      
 inline constexpr std::string_view arm_model_uncertainty = "arm_model_uncertainty";  // m
 inline constexpr std::string_view reference_pose_recorded = "reference_pose_recorded";
 inline constexpr std::string_view reference_accuracy = "reference_accuracy";  // m
+// Optional image-quality and pipe-size figures (published when the map has
+// them; not in input_names).
+inline constexpr std::string_view pipe_diameter_active = "pipe_diameter_active";      // m
+inline constexpr std::string_view pipe_diameter_measured = "pipe_diameter_measured";  // m
+inline constexpr std::string_view band_contrast = "band_contrast";                    // DN
+inline constexpr std::string_view exposure_left = "exposure_left";                    // enum ExposureState
+inline constexpr std::string_view exposure_right = "exposure_right";
 
 // ---- holding block (PLC -> vision) ----
 inline constexpr std::string_view plc_heartbeat = "plc_heartbeat";
@@ -95,6 +102,8 @@ inline constexpr std::string_view encoder_time = "encoder_time";  // s, PLC cloc
 inline constexpr std::string_view gripper_height = "gripper_height";  // m, h0 of the plane z0 = h0
 // Optional (CALIB_REFERENCE): the taught pose the tool is held at, 0 while moving.
 inline constexpr std::string_view reference_pose = "reference_pose";
+// Optional: the job's pipe size (absent from a map: detect.pipe.diameter_m).
+inline constexpr std::string_view pipe_diameter = "pipe_diameter";    // m
 
 inline constexpr std::array<std::string_view, 32> input_names{
     status, fault_code, result_counter, vision_heartbeat, grab_x, grab_y, grab_z,
