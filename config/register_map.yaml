@@ -405,10 +405,10 @@ register_map:
       address: 52
       type: u16
       unit: DN
-      range: [0, 255]
+      range: [0, 254]
       out_of_range: saturate
       update: per frame
-      description: Band-to-deck contrast of the last frame pair (grey levels of the deck beside the pipe minus the pipe's, the lower of the two images; of the clearest band when no pipe was found). Below about 15 the detector cannot be relied on.
+      description: Band-to-deck contrast of the last frame pair (grey levels of the deck beside the pipe minus the pipe's, the lower of the two images; of the clearest band when no pipe was found). Below about 15 the detector cannot be relied on. Invalid when the images could not be read, and during a calibration.
     - name: exposure_left
       address: 53
       type: enum
@@ -602,7 +602,7 @@ register_map:
       access: RW
       range: [0.05, 0.14]
       update: on job change
-      description: Diameter of the pipe of this job (tubing 0.0603, 0.0730, 0.0889 m; drill pipe 0.1143, 0.1270 m). Writes outside the range get exception 03. The box rebuilds its detector for it in the background; pipe_diameter_active echoes it once in use. Invalid (never written) = detect.pipe.diameter_m of vision.yaml.
+      description: Diameter of the pipe of this job (tubing 0.0603, 0.0730, 0.0889 m; drill pipe 0.1143, 0.1270 m). Writes outside the range get exception 03. The box rebuilds its detector for it in the background, publishing no results meanwhile; pipe_diameter_active echoes it once in use. Invalid (never written) = detect.pipe.diameter_m of vision.yaml.
     - name: reference_pose
       address: 19
       type: u16

@@ -47,6 +47,7 @@ struct Options {
   unsigned seed = 2026;
   bool json = false;
   bool png = false;  // lossless examples (JPEG by default: a fraction of the size in the repository)
+  bool each = false;  // one line per pose on stderr: the outcome, its reason, the contrast and the error
 };
 
 // What one condition is judged on; the targets apply to `eligible` poses:
@@ -179,6 +180,8 @@ std::string first_comment(const std::string& file) {
   return text;
 }
 
+std::string fmt(const char* f, double v);
+
 Condition run_condition(const std::string& file, const Options& o, const fs::path& out_dir) {
   Condition c;
   c.file = file;
@@ -254,6 +257,12 @@ Condition run_condition(const std::string& file, const Options& o, const fs::pat
         ++c.misses[why];
       }
     }
+    if (o.each) {
+      std::fprintf(stderr, "%s pose %d: %s, contrast %.0f DN, error %s: %s\n", c.name.c_str(), i,
+                   res.found() ? "found" : vision::to_string(res.status), contrast,
+                   res.found() ? fmt("%.2f mm", 1e3 * (res.grab_point_m - pipe.grab_point_m).norm()).c_str() : "-",
+                   res.reason.c_str());
+    }
     const bool want = !out_dir.empty() && ((res.found() && examples_found < (o.examples + 1) / 2) ||
                                            (!res.found() && examples_missed < o.examples / 2));
     if (want) {
@@ -272,6 +281,9 @@ Condition run_condition(const std::string& file, const Options& o, const fs::pat
     const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
     ++c.clutter_frames;
     if (res.found()) ++c.false_pipes;
+    if (o.each && res.found())
+      std::fprintf(stderr, "%s clutter %d: a false pipe at (%.3f, %.3f)\n", c.name.c_str(), i, res.grab_point_m.x(),
+                   res.grab_point_m.y());
   }
   return c;
 }
@@ -414,6 +426,7 @@ const tdh::app::Subcommand reg{
       sub.add_option("--out", o->out, "write README.md and the example overlays here");
       sub.add_flag("--json", o->json, "print the figures as JSON instead of the table");
       sub.add_flag("--png", o->png, "write the examples as PNG (default JPEG)");
+      sub.add_flag("--each", o->each, "one line per pose on stderr: outcome, reason, contrast, error");
       return [o] { return run_report(*o); };
     }};
 

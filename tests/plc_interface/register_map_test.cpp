@@ -39,9 +39,9 @@ TEST(RegisterMap, ProductMapLoadsWithInputBlockContiguousFromZero) {
   EXPECT_EQ(map->version(), 2);
   EXPECT_EQ(map->input_size(), 65);  // one FC04 of 65 registers reads everything
   EXPECT_LE(map->input_size(), 125);
-  // 50-54 and 62 are reserved (set aside for later entries, read 0); every other register has its entry.
+  // 62 is reserved (set aside for a later entry, reads 0); every other register has its entry.
   for (std::uint16_t a = 0; a < map->input_size(); ++a) {
-    const bool reserved = (a >= 50 && a <= 54) || a == 62;
+    const bool reserved = a == 62;
     EXPECT_EQ(map->at(Block::input, a) == nullptr, reserved) << a;
   }
   const Entry* gx = map->find(names::grab_x);

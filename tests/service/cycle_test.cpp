@@ -1027,5 +1027,113 @@ TEST(Cycle, TheDriversDroppedImageCountsArePublishedAndWrap) {
   EXPECT_EQ(b.value(n::camera_images_incomplete), 12);
 }
 
+// The job's pipe size (holding pipe_diameter): the PLC writes it, the cycle
+// asks the runner for a locator of that size, publishes no results until it
+// is in use, then echoes it as pipe_diameter_active; the diameter check
+// compares with the new size from then on.
+TEST(Cycle, APipeSizeFromThePlcRebuildsTheLocatorOffTheLoopAndIsEchoed) {
+  Bench b;
+  b.track(0.5);
+  EXPECT_FALSE(b.out.build_locator_m.has_value());
+  EXPECT_NEAR(b.value(n::pipe_diameter_active), 0.073, 1e-9);  // detect.pipe.diameter_m
+  ASSERT_TRUE(b.bit(n::bit_results_valid));
+
+  b.write(n::pipe_diameter, 0.0889);
+  b.step(1.0 / 30.0, b.pipe());
+  ASSERT_TRUE(b.out.build_locator_m.has_value());
+  EXPECT_NEAR(*b.out.build_locator_m, 0.0889, 1e-9);
+  EXPECT_NEAR(b.cycle.requested_pipe_diameter_m(), 0.0889, 1e-9);
+  // While it is being built: no results, the old size still echoed, and
+  // the build is asked for once.
+  for (int i = 0; i < 5; ++i) {
+    b.step(1.0 / 30.0, b.pipe());
+    EXPECT_FALSE(b.out.build_locator_m.has_value());
+    EXPECT_FALSE(b.bit(n::bit_results_valid));
+    EXPECT_FALSE(b.bit(n::bit_target_in_reach));
+    EXPECT_NEAR(b.value(n::pipe_diameter_active), 0.073, 1e-9);
+  }
+  CycleInput built;
+  built.locator_built_m = 0.0889;
+  FrameInput f = b.pipe();
+  f.pipe->diameter_m = 0.0889;
+  b.step(1.0 / 30.0, f, built);
+  EXPECT_NEAR(b.value(n::pipe_diameter_active), 0.0889, 1e-9);
+  EXPECT_NEAR(b.cycle.pipe_diameter_m(), 0.0889, 1e-9);
+  for (int i = 0; i < 30; ++i) {
+    f = b.pipe();
+    f.pipe->diameter_m = 0.0889;
+    b.step(1.0 / 30.0, f);
+  }
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+  // The 88.9 mm pipe measured as 88.9 mm is no drift of the model.
+  EXPECT_NEAR(b.cycle.diameter().median, 1.0, 1e-9);
+  EXPECT_FALSE(b.bit(n::bit_model_degraded));
+}
+
+TEST(Cycle, APipeSizeChangedWhileItsLocatorIsBuiltIsBuiltNext) {
+  Bench b;
+  b.track(0.2);
+  b.write(n::pipe_diameter, 0.1143);
+  b.step(0.01);
+  ASSERT_TRUE(b.out.build_locator_m.has_value());
+  b.write(n::pipe_diameter, 0.127);
+  b.step(0.01);
+  EXPECT_FALSE(b.out.build_locator_m.has_value());  // one build at a time
+  CycleInput built;
+  built.locator_built_m = 0.1143;
+  b.step(0.01, std::nullopt, built);
+  EXPECT_NEAR(b.value(n::pipe_diameter_active), 0.1143, 1e-9);
+  ASSERT_TRUE(b.out.build_locator_m.has_value());  // the newer size, at once
+  EXPECT_NEAR(*b.out.build_locator_m, 0.127, 1e-9);
+  b.track(0.2);
+  EXPECT_FALSE(b.bit(n::bit_results_valid));  // 127 mm asked for, 114.3 mm in use
+}
+
+TEST(Cycle, APipeSizeOutsideTheContractRangeIsRefusedWithIllegalValue) {
+  Bench b;
+  for (double v : {0.04, 0.2}) {
+    const plc::WriteResult r = b.image.write_holding_value(n::pipe_diameter, v, 0);
+    EXPECT_EQ(r.status, plc::WriteStatus::illegal_value) << v;  // Modbus exception 03
+  }
+  b.track(0.2);
+  EXPECT_FALSE(b.out.build_locator_m.has_value());
+  EXPECT_NEAR(b.value(n::pipe_diameter_active), 0.073, 1e-9);
+  EXPECT_TRUE(b.bit(n::bit_results_valid));
+}
+
+TEST(Cycle, ContrastExposureAndTheMeasuredDiameterArePublishedPerFrame) {
+  Bench b;
+  FrameInput f = b.pipe();
+  f.pipe->contrast_dn = 41.6f;
+  f.pipe->exposure = std::array{vision::ExposureState::ok, vision::ExposureState::over};
+  f.pipe->measured_diameter_m = 0.0731;
+  b.step(1.0 / 30.0, f);
+  EXPECT_EQ(b.value(n::band_contrast), 42);
+  EXPECT_EQ(b.value(n::exposure_left), static_cast<double>(vision::ExposureState::ok));
+  EXPECT_EQ(b.value(n::exposure_right), static_cast<double>(vision::ExposureState::over));
+  EXPECT_NEAR(b.value(n::pipe_diameter_measured), 0.0731, 1e-9);
+  // A stand of another size: no pipe, but its size and the contrast are there.
+  f = b.pipe();
+  f.pipe->found = false;
+  f.pipe->why = "wrong_diameter: no pipe of 73.0 mm: the pipe in the workspace measures 88.7 mm (410 points)";
+  f.pipe->contrast_dn = 300.0f;  // saturates at 254 (255 is the CAN signal's invalid code)
+  f.pipe->exposure = std::array{vision::ExposureState::under, vision::ExposureState::under};
+  f.pipe->measured_diameter_m = 0.0887;
+  b.step(1.0 / 30.0, f);
+  EXPECT_EQ(b.value(n::band_contrast), 254);
+  EXPECT_EQ(b.value(n::exposure_left), static_cast<double>(vision::ExposureState::under));
+  EXPECT_NEAR(b.value(n::pipe_diameter_measured), 0.0887, 1e-9);
+  EXPECT_FALSE(b.valid(n::grab_x));
+  // Images that could not be read: nothing measured.
+  f = b.pipe();
+  f.pipe = PipeObservation{};
+  f.pipe->why = "bad_image: left image: 1x1 px";
+  b.step(1.0 / 30.0, f);
+  EXPECT_FALSE(b.valid(n::band_contrast));
+  EXPECT_FALSE(b.valid(n::exposure_left));
+  EXPECT_FALSE(b.valid(n::exposure_right));
+  EXPECT_FALSE(b.valid(n::pipe_diameter_measured));
+}
+
 }  // namespace
 }  // namespace tdh::service

@@ -8,7 +8,7 @@
 //              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
 //              [--camera-shm NAME [--fps N]]
 //              [--camera gige [--gige-left ADDR] [--gige-right ADDR] [--gige-serials L,R]]
-//              [--confirm-cameras]
+//              [--confirm-cameras] [--pipe-diameter M] [--pipe-diameter-at S:M ...]
 //
 // --camera-shm renders the world at each camera tick into the shared-memory
 // ring NAME (sim_plc/feed CameraFeed), which the vision box reads as its
@@ -21,6 +21,10 @@
 // software trigger or free-running, as the box set it. --confirm-cameras is
 // the operator's "camera replaced" button: while the box reports
 // CAMERA_PAIR_CHANGED the PLC sends CONFIRM_CAMERAS once, beside any program.
+// --pipe-diameter M writes the job's pipe size (holding pipe_diameter, metres)
+// once connected, --pipe-diameter-at S:M a new size S seconds after start, as
+// a PLC does when the job changes; a size the box refuses is logged with its
+// exception (03 outside the contract's range).
 //
 // Exit codes: 0 ok (program finished, or --duration elapsed without a failure);
 // 1 the vision box is unreachable at start or the link stayed lost for
@@ -50,6 +54,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -100,6 +105,8 @@ struct Options {
   double freeze_heartbeat_at_s = -1.0;  // the PLC heartbeat stops changing, as a PLC task that hangs
   std::string faults;  // faults commanded while running (FaultScript)
   bool confirm_cameras = false;  // send CONFIRM_CAMERAS once the box reports CAMERA_PAIR_CHANGED
+  std::optional<double> pipe_diameter_m;        // written from the start
+  std::vector<std::string> pipe_diameter_at;    // "S:M": a new size S s after start
 };
 
 // Faults commanded while the soft PLC runs, for the fault-storm soak
@@ -336,6 +343,31 @@ int run(const Options& o) {
     return kExitBadInput;
   }
 
+  // The job's pipe size over time: (seconds after start, metres).
+  std::vector<std::pair<double, double>> sizes;
+  if (o.pipe_diameter_m) sizes.emplace_back(0.0, *o.pipe_diameter_m);
+  for (const std::string& a : o.pipe_diameter_at) {
+    const auto colon = a.find(':');
+    double at = 0.0, m = 0.0;
+    std::size_t n1 = 0, n2 = 0;
+    bool ok = colon != std::string::npos;
+    try {
+      if (ok) {
+        at = std::stod(a.substr(0, colon), &n1);
+        m = std::stod(a.substr(colon + 1), &n2);
+        ok = n1 == colon && n2 == a.size() - colon - 1 && at >= 0.0 && std::isfinite(m) && m > 0.0;
+      }
+    } catch (const std::exception&) {
+      ok = false;
+    }
+    if (!ok) {
+      spdlog::error("--pipe-diameter-at: expected S:M (seconds after start >= 0, diameter in metres), got '{}'", a);
+      return kExitBadInput;
+    }
+    sizes.emplace_back(at, m);
+  }
+  std::stable_sort(sizes.begin(), sizes.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+
   // ---- the link: unreachable is exit 1, bounded by the connect timeout.
   auto codec = std::make_shared<const ContractCodec>(map, world.robot.geometry.limits);
   std::unique_ptr<VisionLink> link;
@@ -438,6 +470,9 @@ int run(const Options& o) {
     const double t = monotonic_now_s();
     const VisionInput in = link->exchange(t, out);
     out = plc.scan(t, in, clock.deadline_s());
+    for (const auto& [at, m] : sizes) {
+      if (t - t0 >= at) out.pipe_diameter_m = m;
+    }
     if (o.confirm_cameras && confirm_state == 0 && in.link_ok && in.plc_link_ok && in.fault_code == kCameraPairChanged) {
       spdlog::warn("the vision box reports CAMERA_PAIR_CHANGED: command CONFIRM_CAMERAS seq {}", kConfirmSeq);
       confirm_state = 1;
@@ -657,6 +692,11 @@ int main(int argc, char** argv) {
   app.add_flag("--confirm-cameras", o.confirm_cameras,
                "Send CONFIRM_CAMERAS once when the vision box reports CAMERA_PAIR_CHANGED (the operator's word "
                "that the replaced cameras sit as the old ones did)");
+  app.add_option("--pipe-diameter", o.pipe_diameter_m,
+                 "Write the job's pipe size M (metres; holding pipe_diameter) once connected, e.g. 0.0889")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--pipe-diameter-at", o.pipe_diameter_at,
+                 "S:M: write the pipe size M (metres) S seconds after start, as at a job change (repeatable)");
   app.add_option("--log-level", o.log_level, "spdlog level")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();

@@ -156,6 +156,7 @@ CanPayload CanPlcFrames::encode(const CanFrameDef& f, const PlcOutputs& out) {
     else if (s.name == names::encoder_theta3) v = out.encoder.theta3_rad;
     else if (s.name == names::encoder_counter) v = static_cast<double>(out.encoder_counter % 65536u);
     else if (s.name == names::gripper_height) v = out.gripper_height_m;
+    else if (s.name == names::pipe_diameter && std::isfinite(out.pipe_diameter_m)) v = out.pipe_diameter_m;
     else if (e.initial) v = *e.initial;  // an entry the PLC does not know: its documented initial value
     const std::uint64_t raw = v ? tdh::plc::encode_signal(s, *v).raw : s.invalid_raw.value_or(0);
     tdh::plc::insert_raw(s, raw, p.data);

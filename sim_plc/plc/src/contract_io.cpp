@@ -197,4 +197,11 @@ std::vector<std::uint16_t> ContractCodec::encode_holding(const PlcOutputs& out) 
   return words;
 }
 
+std::optional<std::pair<std::uint16_t, std::vector<std::uint16_t>>> ContractCodec::encode_pipe_diameter(double m) const {
+  const Entry* e = map_->find(names::pipe_diameter);
+  if (!e || e->block != tdh::plc::Block::holding || !e->writable()) return std::nullopt;
+  const auto enc = tdh::plc::encode(*e, m);
+  return std::make_pair(e->address, std::vector<std::uint16_t>(enc.words.begin(), enc.words.begin() + e->word_count()));
+}
+
 }  // namespace tdh::sim::plc

@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <charconv>
+#include <cmath>
 #include <stdexcept>
 #include <vector>
 
@@ -153,6 +154,7 @@ class ModbusVisionLink final : public VisionLink {
         }
       }
     }
+    if (connected_) write_pipe_diameter(out.pipe_diameter_m, t_s);
     return in;
   }
 
@@ -172,6 +174,32 @@ class ModbusVisionLink final : public VisionLink {
     return mb::Client::rtu(p, u.unit_id);
   }
 
+  // The job's pipe size, written once per change (and again after a
+  // reconnect: a restarted box starts from its vision.yaml).
+  void write_pipe_diameter(double m, double t_s) {
+    if (!std::isfinite(m) || m == diameter_written_) return;
+    const auto w = codec_->encode_pipe_diameter(m);
+    if (!w) {
+      spdlog::error("vision link {}: the register map has no writable pipe_diameter; {:.4f} m not sent", url_.text, m);
+      diameter_written_ = m;
+      return;
+    }
+    const mb::Status st = client_.write_registers(w->first, w->second);
+    if (st.ok()) {
+      spdlog::info("vision link {}: pipe_diameter {:.4f} m written (holding {})", url_.text, m, w->first);
+    } else if (st.kind == mb::Status::Kind::exception) {
+      ++stats_.writes_failed;
+      stats_.last_error = st.message;
+      spdlog::error("vision link {}: pipe_diameter {:.4f} m refused by the box: exception {:02d} ({})", url_.text, m,
+                    st.exception, st.message);
+    } else {
+      ++stats_.writes_failed;
+      lost(st, t_s);
+      return;  // sent again once reconnected
+    }
+    diameter_written_ = m;
+  }
+
   bool connect(double timeout_s) {
     // libmodbus bounds its TCP connect by the response timeout.
     client_.set_response_timeout(timeout_s);
@@ -183,6 +211,7 @@ class ModbusVisionLink final : public VisionLink {
     }
     client_.set_response_timeout(t_.response_s);
     connected_ = true;
+    diameter_written_ = NAN;
     return true;
   }
 
@@ -203,6 +232,7 @@ class ModbusVisionLink final : public VisionLink {
   mb::Client client_;
   std::vector<std::uint16_t> block_;
   bool connected_ = false;
+  double diameter_written_ = NAN;  // the pipe_diameter last written (NaN: none since connecting)
   double next_reconnect_s_ = 0.0;
   ExchangeStats stats_;
 };

@@ -80,6 +80,15 @@ if(closed_loop_truth_test IN_LIST tests)
   set_tests_properties(knock_test PROPERTIES LABELS integration TIMEOUT 90 ENVIRONMENT "${env}")
   list(APPEND tests knock_test)
 endif()
+# The job's pipe size over the contract: no result while the job is 73 mm and
+# the stands 88.9 mm, exception 03 for a size outside the range (pymodbus),
+# the soft PLC's write rebuilds the detector and the robot racks (about 20 s).
+if(closed_loop_truth_test IN_LIST tests)
+  add_test(NAME pipe_size_test COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/pipe_size_test.py 15458
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(pipe_size_test PROPERTIES LABELS integration TIMEOUT 120 ENVIRONMENT "${env}")
+  list(APPEND tests pipe_size_test)
+endif()
 # tdh-regs check against the loop: all pass while it runs, the right line
 # fails when the camera feed stops or the PLC heartbeat freezes (about 12 s each).
 if(closed_loop_truth_test IN_LIST tests)
@@ -112,7 +121,8 @@ if(closed_loop_truth_test IN_LIST tests AND TARGET tdh_web)
 endif()
 foreach(name IN ITEMS web_api_test web_image_log_test web_page_test closed_loop_truth_test closed_loop_fast_sway_test
                       closed_loop_calibration_test fault_stop_camera_test fault_stop_heartbeat_test kill_during_install_test
-                      regs_check_camera_test regs_check_heartbeat_test closed_loop_gige_test camera_pair_test)
+                      regs_check_camera_test regs_check_heartbeat_test closed_loop_gige_test camera_pair_test
+                      pipe_size_test)
   if(name IN_LIST tests)
     set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
   endif()

@@ -165,6 +165,30 @@ TEST(CanCodec, TxFrameCarriesTheRegisterImage) {
   EXPECT_EQ(j.data[1], 0x80);
 }
 
+// 0x193: the image quality and the pipe size, from the input registers.
+TEST(CanCodec, ImageQualityFrameCarriesContrastExposureAndThePipeSize) {
+  RegisterImage image(test::product_registers());
+  const auto& f = *product_can_map()->find("vision_image_quality");
+  EXPECT_EQ(f.id, 0x193u);
+  EXPECT_EQ(f.direction, CanDirection::tx);
+  image.update_input([](InputUpdate& u) {
+    u.set(names::band_contrast, 37);
+    u.set(names::exposure_left, 0);   // OK
+    u.set(names::exposure_right, 2);  // OVER
+    u.set(names::pipe_diameter_active, 0.0889);
+    u.set(names::pipe_diameter_measured, 0.0733);
+    u.set(names::result_counter, 9);
+  });
+  const CanPayload p = encode_frame(f, *image.input());
+  EXPECT_EQ(p.dlc, 7);
+  // 37 DN; left 0 and right 2 in the two nibbles; 889 (0x0379) and 733 (0x02DD) at 0.1 mm; counter 9.
+  const std::array<std::uint8_t, 8> expect{37, 0x20, 0x79, 0x03, 0xDD, 0x02, 9, 0x00};
+  EXPECT_EQ(p.data, expect);
+  const DecodedFrame d = decode_frame(f, p);
+  ASSERT_TRUE(d.dlc_ok);
+  EXPECT_NEAR(d.signals[3].value, 0.0889, 1e-9);
+}
+
 TEST(CanCodec, RxFrameWritesTheHoldingBlockThroughItsValidation) {
   RegisterImage image(test::product_registers());
   const auto& f = *product_can_map()->find("plc_encoder");

@@ -105,7 +105,9 @@ Cycle::Cycle(const ServiceConfig& cfg, plc::HandshakeConfig handshake, int count
       marker_right_(cfg.health.marker.drift, 0.0),
       model_file_error_(model_file_error),
       model_cameras_(std::move(model_cameras)),
-      model_notes_(std::move(model_notes)) {
+      model_notes_(std::move(model_notes)),
+      pipe_diameter_m_(cfg.detect.pipe.pipe_diameter_m),
+      requested_diameter_m_(cfg.detect.pipe.pipe_diameter_m) {
   session_ = make_session(cfg_.calibration.session);
   if (model) {
     CycleOutput ignored;
@@ -201,6 +203,7 @@ CycleResult Cycle::update(const CycleInput& in, CycleOutput& out) {
   gripper_height_m_ = h0.valid() ? h0.value : 0.0;
   const plc::Decoded rp = in.holding->get(names::reference_pose);
   reference_pose_ = rp.valid() ? static_cast<int>(rp.value) : 0;
+  follow_pipe_size(*in.holding, in.locator_built_m, out);
   if (req) handle_command(*req, t, out);
 
   if (in.solve) on_solve_done(in.solve->first, in.solve->second, out);
@@ -210,6 +213,43 @@ CycleResult Cycle::update(const CycleInput& in, CycleOutput& out) {
   publish(t, in.frame.has_value(), in.camera_configured, out);
   return CycleResult::ok;
 }
+
+// The job's pipe size: the PLC's pipe_diameter (the register map validates
+// it, exception 03 outside its range; never written: detect.pipe.diameter_m).
+// The locator for another size precomputes its band widths over both images
+// (tens of ms), so the runner builds it on a worker while the loop goes on;
+// results wait until the locator in use is of the size asked for.
+void Cycle::follow_pipe_size(const plc::BlockSnapshot& holding, const std::optional<double>& built_m,
+                             CycleOutput& out) {
+  constexpr double same_m = 5e-5;  // the register's resolution is 0.1 mm
+  if (built_m) {
+    locator_in_flight_m_.reset();
+    if (std::abs(*built_m - pipe_diameter_m_) > same_m) {
+      out.log.push_back(line(spdlog::level::info, fmt::format("pipe size: the detector looks for {:.1f} mm pipe now "
+                                                              "(was {:.1f} mm)",
+                                                              *built_m * 1e3, pipe_diameter_m_ * 1e3)));
+      pipe_diameter_m_ = *built_m;
+      // The diameter's window and the grab point's track were of the other size.
+      diameter_.reset();
+      taper_.reset();
+      filter_.reset();
+    }
+  }
+  const plc::Decoded d = holding.get(names::pipe_diameter);
+  const double want = d.valid() ? d.value : cfg_.detect.pipe.pipe_diameter_m;
+  if (std::abs(want - requested_diameter_m_) > same_m)
+    out.log.push_back(line(spdlog::level::info,
+                           fmt::format("pipe size: {:.1f} mm asked for{} (was {:.1f} mm)", want * 1e3,
+                                       d.valid() ? " by the PLC (pipe_diameter)" : " (detect.pipe.diameter_m)",
+                                       requested_diameter_m_ * 1e3)));
+  requested_diameter_m_ = want;
+  if (!locator_in_flight_m_ && std::abs(want - pipe_diameter_m_) > same_m) {
+    locator_in_flight_m_ = want;
+    out.build_locator_m = want;
+  }
+}
+
+bool Cycle::size_pending() const { return std::abs(requested_diameter_m_ - pipe_diameter_m_) > 5e-5; }
 
 void Cycle::on_install_done(const std::string& error, CycleOutput& out) {
   if (!install_seq_) return;
@@ -686,7 +726,10 @@ void Cycle::process_frame(const FrameInput& f, double now_s, CycleOutput& out) {
   if (f.pipe) {
     const PipeObservation& pipe = *f.pipe;
     if (std::isfinite(pipe.epipolar_residual_px)) feed_epipolar(pipe.epipolar_residual_px, out);
-    if (pipe.found && pipe.diameter_m > 0.0) feed_diameter(pipe.diameter_m / cfg_.detect.pipe.pipe_diameter_m, out);
+    v.contrast_dn = pipe.contrast_dn;
+    v.exposure = pipe.exposure;
+    v.measured_diameter_m = pipe.measured_diameter_m;
+    if (pipe.found && pipe.diameter_m > 0.0) feed_diameter(pipe.diameter_m / pipe_diameter_m_, out);
     if (pipe.found && std::isfinite(pipe.taper_per_m)) feed_taper(pipe.taper_per_m, out);
     if (!pipe.found) {
       out.log.push_back(repeat("pipe", "not found: " + pipe.why, spdlog::level::debug));
@@ -746,8 +789,14 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
     }
     out.log.push_back(change("camera pair", text, pair_changed_ ? spdlog::level::warn : spdlog::level::info));
   }
+  // A new pipe size: no results until the locator in use is of that size.
+  const bool sized = !size_pending();
+  out.log.push_back(change("pipe size", sized ? fmt::format("{:.1f} mm", pipe_diameter_m_ * 1e3)
+                                              : fmt::format("{:.1f} mm asked for, the detector is being built for it "
+                                                            "(no results until then; {:.1f} mm in use)",
+                                                            requested_diameter_m_ * 1e3, pipe_diameter_m_ * 1e3)));
   const bool gates = !pair_changed_ && left_ok && right_ok && link && enc_fresh && model_.has_value() && !calibrating && !overrun_ &&
-                     !degraded_stops && !internal_error_;
+                     !degraded_stops && !internal_error_ && sized;
   if (new_frame) handshake_.on_result(gates && last_.have_result && last_.ik.ok(), last_.capture_time_s, t);
 
   FaultCode fault = FaultCode::none;
@@ -818,6 +867,7 @@ void Cycle::publish(double t, bool new_frame, bool camera_configured, CycleOutpu
   if (reference_ran_) mv.reference_pose_recorded = reference_->last_recorded();
   // A proposal awaiting a decision that was corrected by a survey: its figure.
   if (state == S::completed && outcome && outcome->arm_poly) mv.reference_accuracy_m = outcome->arm_poly->reference_mae_m;
+  out.pipe_diameter_m = pipe_diameter_m_;
   out.handshake = handshake_;
 }
 
@@ -862,7 +912,19 @@ void write_registers(const CycleOutput& out, plc::InputUpdate& u) {
     if (v.images_unpaired) u.set(names::camera_images_unpaired, static_cast<double>(*v.images_unpaired % 65536));
     if (v.images_incomplete)
       u.set(names::camera_images_incomplete, static_cast<double>(*v.images_incomplete % 65536));
+    // Image quality (optional in the map): a frame without a pipe task, or
+    // whose images could not be read, leaves them invalid.
+    u.set(names::band_contrast, v.contrast_dn >= 0.0f ? static_cast<double>(v.contrast_dn) : NAN);
+    if (v.exposure) {
+      u.set(names::exposure_left, static_cast<double>((*v.exposure)[0]));
+      u.set(names::exposure_right, static_cast<double>((*v.exposure)[1]));
+    } else {
+      u.set_invalid(names::exposure_left);
+      u.set_invalid(names::exposure_right);
+    }
+    u.set(names::pipe_diameter_measured, v.measured_diameter_m);  // NaN: the invalid code
   }
+  if (out.pipe_diameter_m > 0.0) u.set(names::pipe_diameter_active, out.pipe_diameter_m);
   u.set_bit(names::status, names::bit_target_in_reach, s.target_in_reach);
   const CalibrationValues& c = out.calibration;
   u.set(names::calib_phase, static_cast<double>(c.phase));

@@ -25,6 +25,8 @@ class VisionPipeLocator : public PipeLocator {
     o.edges_left = {std::move(r.band_edges[0].first), std::move(r.band_edges[0].second)};
     o.edges_right = {std::move(r.band_edges[1].first), std::move(r.band_edges[1].second)};
     o.stands_m = std::move(r.stands_m);
+    if (r.status != vision::PipeStatus::bad_image) o.exposure = r.exposure;
+    if (r.diameter_m > 0.0) o.measured_diameter_m = r.diameter_m;
     if (!r.found()) {
       o.why = std::string(vision::to_string(r.status)) + (r.reason.empty() ? "" : ": " + r.reason);
       return o;

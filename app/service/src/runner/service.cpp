@@ -186,6 +186,7 @@ class Runner {
     if (solve_.valid()) solve_.wait();
     if (install_.valid()) install_.wait();
     if (scene_.valid()) scene_.wait();
+    if (locator_build_.valid()) locator_build_.wait();
     return 0;
   }
 
@@ -225,6 +226,22 @@ class Runner {
         in.internal_error = std::string("calibration solve: ") + e.what();
       }
     }
+    if (locator_build_.valid() && locator_build_.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+      // The locator for the PLC's pipe size, built on a worker: in use from
+      // this pass's frame on. One built for a model replaced meanwhile is
+      // built again for the new one.
+      try {
+        std::unique_ptr<PipeLocator> built = locator_build_.get();
+        if (locator_build_generation_ == scene_generation_) {
+          pipes_ = std::move(built);
+          in.locator_built_m = locator_build_m_;
+        } else {
+          start_locator_build(locator_build_m_);
+        }
+      } catch (const std::exception& e) {
+        in.internal_error = std::string("pipe locator: ") + e.what();
+      }
+    }
     std::optional<FrameFindings> findings;
     float f_contrast = -1.0f;  // the pipe's contrast against the deck in this pair (-1: not measured)
     if (scene_.valid() && scene_.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
@@ -256,7 +273,7 @@ class Runner {
           std::optional<vision::MarkerPipe> pipe;  // to refuse a marker the pipe hides
           if (f.pipe && f.pipe->found)
             pipe = vision::MarkerPipe{f.pipe->grab_point_m, f.pipe->axis_dir,
-                                      f.pipe->diameter_m > 0.0 ? f.pipe->diameter_m : cfg_.detect.pipe.pipe_diameter_m};
+                                      f.pipe->diameter_m > 0.0 ? f.pipe->diameter_m : cycle_->pipe_diameter_m()};
           const auto& mk = cfg_.health.marker;
           f.marker = vision::check_marker(frame->left, frame->right, *cycle_->model(), cfg_.robot.geometry, task.joints,
                                           mk.offset, mk.finder, pipe);
@@ -302,6 +319,7 @@ class Runner {
                                                      *out.activated, cfg_.health.scene.check)
                                                : nullptr;
     }
+    if (out.build_locator_m) start_locator_build(*out.build_locator_m);
     if (out.save_samples) save_samples(*out.save_samples);
     if (out.solve) {
       solve_ = std::async(std::launch::async, [j = std::move(*out.solve)] { return std::make_pair(j.id, j.run()); });
@@ -351,6 +369,22 @@ class Runner {
                  100.0 * std::max(m.saturated[0], m.saturated[1]),
                  pipe_contrast_dn >= 0.0f ? fmt::format("{:.0f} DN", pipe_contrast_dn) : std::string("not measured"),
                  before.exposure_us, next->exposure_us, before.gain_db, next->gain_db);
+  }
+
+  // A pipe locator for another pipe size (the PLC's pipe_diameter) with the
+  // active model, on a worker: its band-width tables take tens of ms, which
+  // the loop's frames must not wait for. The loop swaps it in when done.
+  void start_locator_build(double diameter_m) {
+    vision::PipeLocatorConfig c = cfg_.detect.pipe;
+    c.pipe_diameter_m = diameter_m;
+    locator_build_m_ = diameter_m;
+    locator_build_generation_ = scene_generation_;
+    spdlog::info("pipe size: building the pipe detector for {:.1f} mm", diameter_m * 1e3);
+    locator_build_ = std::async(std::launch::async, [c, model = cycle_->model()] {
+      std::unique_ptr<PipeLocator> p = make_pipe_locator(c);
+      if (model) p->set_model(*model);
+      return p;
+    });
   }
 
   // The scene's epipolar check (health.scene) on a copy of the pair, on a
@@ -433,6 +467,9 @@ class Runner {
   std::shared_ptr<const vision::StereoConsistencyCheck> scene_check_;  // of the active model; null: off
   std::uint64_t scene_generation_ = 0;  // counts model activations
   std::future<std::pair<std::uint64_t, vision::StereoConsistency>> scene_;
+  std::future<std::unique_ptr<PipeLocator>> locator_build_;  // the pipe locator for another size
+  double locator_build_m_ = 0.0;
+  std::uint64_t locator_build_generation_ = 0;  // scene_generation_ (the model) it was started with
   double next_scene_s_ = 0.0;
   LoopStats stats_;
   std::unique_ptr<WebFeed> web_;  // the operator page; after image_, which it reads

@@ -15,7 +15,7 @@
 //                                        the workers' completions and the time in;
 //                                        register values, status, fault and actions out
 //   5. the runner writes output's registers (write_registers) and does its actions
-//      (install a model, start a solve, save samples, log)
+//      (install a model, start a solve, build a pipe locator, save samples, log)
 // Steps 1-2 come before the detector because theta1 at the capture instant
 // (thesis eq. 4-1) comes from the encoder history the cycle owns.
 #include "tdh/plc/handshake.hpp"
@@ -38,6 +38,7 @@
 
 #include <spdlog/common.h>
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <deque>
@@ -106,6 +107,9 @@ struct CycleInput {
   // The runner caught an exception (a detector, a worker): latched as
   // INTERNAL_ERROR until RESET_FAULTS.
   std::optional<std::string> internal_error;
+  // The pipe locator the cycle asked for (CycleOutput::build_locator_m) is
+  // built and in use from this pass's frame on: its diameter.
+  std::optional<double> locator_built_m;
 };
 
 // ---- output ----
@@ -136,6 +140,12 @@ struct FrameValues {
   double capture_time_s = 0.0;
   double processing_s = 0.0;
   std::optional<std::uint64_t> images_unpaired, images_incomplete;  // the driver's counts
+  // Image quality of the pair (the pipe task): band-to-deck contrast (-1:
+  // not measured), each camera's exposure state, and the 3-D diameter of
+  // the pipe the locator measured, the job's or another size (NaN: none).
+  float contrast_dn = -1.0f;
+  std::optional<std::array<vision::ExposureState, 2>> exposure;
+  double measured_diameter_m = NAN;
 };
 
 struct CalibrationValues {
@@ -203,11 +213,16 @@ struct CycleOutput {
   CalibrationValues calibration;
   HealthValues health;
   ModelValues model;
+  double pipe_diameter_m = 0.0;  // the diameter the pipe locator in use looks for (pipe_diameter_active)
   // Actions for the runner:
   std::optional<InstallAction> install;         // write this model to the store (ACCEPT)
   std::optional<vision::SolveJob> solve;        // run this solve on a worker (DONE)
   std::optional<SamplesAction> save_samples;    // write the session's samples
   std::optional<vision::StereoModel> activated;  // the model now in use: rebuild the pipe locator
+  // The PLC asked for another pipe size (holding pipe_diameter): build a
+  // locator for this diameter on a worker, with the active model, and
+  // report it in CycleInput::locator_built_m once it is in use.
+  std::optional<double> build_locator_m;
   std::vector<LogEvent> log;
 };
 
@@ -263,6 +278,12 @@ class Cycle {
     return side == vision::CameraSide::left ? marker_left_.status() : marker_right_.status();
   }
   const vision::CalibrationSession& session() const { return *session_; }
+  // The pipe diameter the locator in use looks for; the one the PLC asks
+  // for (pipe_diameter, else detect.pipe.diameter_m), and whether a locator
+  // for it is being built.
+  double pipe_diameter_m() const { return pipe_diameter_m_; }
+  double requested_pipe_diameter_m() const { return requested_diameter_m_; }
+  std::optional<double> locator_in_flight() const { return locator_in_flight_m_; }
 
  private:
   std::unique_ptr<vision::CalibrationSession> make_session(const vision::CalibrationSessionConfig& sc);
@@ -291,6 +312,8 @@ class Cycle {
            marker_left_.status().drifted || marker_right_.status().drifted;
   }
   void publish(double now_s, bool new_frame, bool camera_configured, CycleOutput& out);
+  void follow_pipe_size(const plc::BlockSnapshot& holding, const std::optional<double>& built_m, CycleOutput& out);
+  bool size_pending() const;
 
   ServiceConfig cfg_;
   plc::Handshake handshake_;
@@ -336,6 +359,9 @@ class Cycle {
   bool last_left_ok_ = false, last_right_ok_ = false;
   bool overrun_ = false;  // the last frame took longer than health.processing_budget_s
   FrameValues last_;      // the last frame's values
+  double pipe_diameter_m_ = 0.0;        // the locator in use looks for this diameter
+  double requested_diameter_m_ = 0.0;   // the PLC's pipe_diameter, else detect.pipe.diameter_m
+  std::optional<double> locator_in_flight_m_;  // a locator for this diameter is being built
 };
 
 }  // namespace tdh::service

@@ -13,6 +13,7 @@
 #include <opencv2/core.hpp>
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -81,6 +82,11 @@ struct PipeObservation {
   double taper_per_m = NAN;           // its change along the axis per metre (vision::PipeResult::taper_per_m)
   double epipolar_residual_px = NAN;  // for the health monitor; NaN when the locator gives none
   float contrast_dn = -1.0f;          // the pipe (or clearest band) against the deck beside it; -1: not measured
+  // Each camera's exposure state (left, right), when the images were read.
+  std::optional<std::array<vision::ExposureState, 2>> exposure;
+  // The 3-D diameter of the pipe the locator measured, the job's or another
+  // size (wrong_diameter), NaN when none was measured.
+  double measured_diameter_m = NAN;
   std::string why;                    // when not found
   // For the operator's view only (the loop does not read them): the band
   // edges the detector measured in each image, when it fitted an axis
@@ -97,6 +103,8 @@ class PipeLocator {
   virtual PipeObservation locate(const cv::Mat& left, const cv::Mat& right, double theta1_rad,
                                  double plane_height_m) = 0;
 };
+// `cfg` with its pipe_diameter_m (detect.pipe.diameter_m, or the PLC's
+// pipe_diameter register: the runner builds a new locator for it on a worker).
 std::unique_ptr<PipeLocator> make_pipe_locator(const vision::PipeLocatorConfig& cfg);
 
 // The LED tool in one frame pair: matched pairs top to bottom.

@@ -44,6 +44,12 @@ class ContractCodec {
   // read-only holding_map_version): its address and words, nullopt when the
   // map has no writable reference_pose.
   std::optional<std::pair<std::uint16_t, std::vector<std::uint16_t>>> encode_reference_pose(const PlcOutputs& out) const;
+  // The job's pipe size, a register of its own after the block (holding
+  // pipe_diameter), written when the job changes: its address and words,
+  // none when the map has no such writable register. A value outside the
+  // contract's range is sent as its invalid code, which the box refuses
+  // with exception 03 like any value outside the range.
+  std::optional<std::pair<std::uint16_t, std::vector<std::uint16_t>>> encode_pipe_diameter(double m) const;
 
  private:
   const tdh::plc::Entry& need(std::string_view name) const;

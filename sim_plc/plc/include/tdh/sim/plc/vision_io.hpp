@@ -6,6 +6,7 @@
 // VisionInput directly.
 #include "tdh/sim/world.hpp"
 
+#include <cmath>
 #include <cstdint>
 
 namespace tdh::sim::plc {
@@ -72,6 +73,9 @@ struct PlcOutputs {
   // CALIB_REFERENCE: the taught pose the LED tool is held at, 0 while moving
   // (holding reference_pose; written apart from the block, on change).
   std::uint16_t reference_pose = 0;
+  // The job's pipe size (holding pipe_diameter), written when it changes;
+  // NaN: the PLC does not set it (the box uses its detect.pipe.diameter_m).
+  double pipe_diameter_m = NAN;
 };
 
 }  // namespace tdh::sim::plc
