@@ -47,6 +47,7 @@ struct Options {
   unsigned seed = 2026;
   bool json = false;
   bool png = false;  // lossless examples (JPEG by default: a fraction of the size in the repository)
+  std::string dump;  // write every pose's pair here (NAME_I_left.pgm, NAME_I_right.pgm)
   bool each = false;  // one line per pose on stderr: the outcome, its reason, the contrast and the error
 };
 
@@ -257,6 +258,11 @@ Condition run_condition(const std::string& file, const Options& o, const fs::pat
         ++c.misses[why];
       }
     }
+    if (!o.dump.empty()) {
+      const std::string base = o.dump + "/" + c.name.substr(c.name.find('/') + 1) + "_" + std::to_string(i);
+      cv::imwrite(base + "_left.pgm", img.left);
+      cv::imwrite(base + "_right.pgm", img.right);
+    }
     if (o.each) {
       std::fprintf(stderr, "%s pose %d: %s, contrast %.0f DN, error %s: %s\n", c.name.c_str(), i,
                    res.found() ? "found" : vision::to_string(res.status), contrast,
@@ -426,6 +432,7 @@ const tdh::app::Subcommand reg{
       sub.add_option("--out", o->out, "write README.md and the example overlays here");
       sub.add_flag("--json", o->json, "print the figures as JSON instead of the table");
       sub.add_flag("--png", o->png, "write the examples as PNG (default JPEG)");
+      sub.add_option("--dump", o->dump, "write every pose's rendered pair as PGM files into this directory");
       sub.add_flag("--each", o->each, "one line per pose on stderr: outcome, reason, contrast, error");
       return [o] { return run_report(*o); };
     }};

@@ -316,10 +316,11 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
     const std::uint8_t* thr = out.threshold_map.data() + brow;
     const std::uint8_t* bgm = out.background_map.data() + brow;
     int x = 0;
+    int prev_b = 0;  // the end of the last run wide enough to be a band: a run widened leftwards stops there
     while (x < W) {
       x = find_pixel_var(row, x, W, thr, false);
       if (x >= W) break;
-      const int a = x;  // first dark pixel
+      int a = x;  // first dark pixel
       x = find_pixel_var(row, x, W, thr, true);
       // A few brighter pixels that are still well below the background (a
       // highlight, a rain streak) do not end the run.
@@ -331,7 +332,27 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
         if (!dark_gap) break;
         x = find_pixel_var(row, next, W, thr, true);
       }
-      const int b = x;  // first bright pixel after the run
+      int b = x;  // first bright pixel after the run
+      if (cfg.own_level_threshold && b - a >= 2) {
+        // The run's own threshold: the same share of the way from the deck
+        // to the run's own level, not to the darkest block within reach. A
+        // stand darker than the pipe beside it pulls the block threshold
+        // below the lit side of a light pipe, which then is cut off (the band
+        // too narrow, its centre off); the run is widened over the pixels
+        // below its own threshold, up to the deck on either side.
+        int sum = 0;
+        for (int k = a; k < b; ++k) sum += row[k];
+        const double level = static_cast<double>(sum) / (b - a);
+        const double bg = bgm[std::min(out.block_cols - 1, ((a + b) / 2) >> 3)];
+        const double t_own = bg - std::max<double>(cfg.min_contrast_dn, cfg.threshold_share * (bg - level));
+        const int limit = static_cast<int>(wmax);
+        int ga = a, gb = b;
+        while (ga > prev_b && a - ga < limit && row[ga - 1] < t_own) --ga;
+        while (gb < W && gb - b < limit && row[gb] < t_own) ++gb;
+        a = ga;
+        b = gb;
+        x = std::max(x, b);
+      }
       const int w = b - a;
       if (w < 2 * kEdge + 2) continue;
       const bool left_in = a >= kEdge + 3;
@@ -339,6 +360,7 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       if (left_in && right_in && w + 2 < wmin) continue;
       // Narrower than any pipe could be here: not a pipe, nor one beside clutter.
       if (left_in && right_in && w + 2 < widths.local_min(a, b, y)) continue;
+      prev_b = b;
       // Background beside each edge and the band's own level next to each edge.
       const double bg_l = left_in ? 0.5 * (row[a - kEdge - 1] + row[a - kEdge - 2]) : 0.0;
       const double bg_r = right_in ? 0.5 * (row[b + kEdge] + row[b + kEdge + 1]) : 0.0;

@@ -113,8 +113,9 @@ TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndTh
   ASSERT_GT(found, 0);
   const double mean = sum / found;
   std::printf("grab point error over %d of %d poses: mean %.2f mm, max %.2f mm\n", found, n, mean * 1e3, worst * 1e3);
-  // Measured 486 of 500 (mean 0.53 mm, max 6.7 mm) with the local
-  // thresholds and no absolute darkness test (before them 487, 0.54 mm,
+  // Measured 487 of 500 (mean 0.53 mm, max 6.65 mm) with each run widened
+  // to its own threshold (486 with the block thresholds alone; before the
+  // local thresholds and with an absolute darkness test 487, 0.54 mm,
   // 5.2 mm); over five other pose seeds 474-487, max 2.9-19.4 mm. The misses are refused with a reason,
   // none wrong: in one image the pipe covers a stand as dark as itself
   // (the default world's 73 mm stands at x0 = -0.62 and -0.71 m, and the

@@ -72,6 +72,11 @@ struct BandScanConfig {
   // object changes by 1-2 DN per pixel; the noise of a 3-pixel mean is about
   // 1.2 DN at the default 2 DN.
   int min_internal_step_dn = 10;
+  // Each run is widened over the pixels below its own threshold: the
+  // threshold_share of the way from the deck to the run's own level. The
+  // block thresholds find the run; its own level sets its extent, so a dark
+  // stand within reach no longer cuts off the lit side of a lighter pipe.
+  bool own_level_threshold = true;
   ExposureLimits exposure;
 };
 
