@@ -392,7 +392,7 @@ int run_report(const Options& o) {
         "tilt up to 0.05 rad, torso -27.8 to 5.6 deg) among the racked stands, and clutter-only pairs; its "
         "scenario file says what it varies.\n\n"
         "The detector keeps only relative cues (thesis 1.2.4): a band darker than the deck beside it on both sides "
-        "(a local threshold and a 12 DN contrast floor), of the width the model predicts for the configured "
+        "(a local threshold finds it, its own level sets its edges, and a 12 DN contrast floor), of the width the model predicts for the configured "
         "diameter at that place, straight over many rows, matched along the epipolar lines and of the same 3-D "
         "diameter in both images. Clutter is told apart by its diameter, its place (the workspace) and the other "
         "image, never by how dark it is.\n\n"
