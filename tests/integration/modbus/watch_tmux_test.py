@@ -46,7 +46,7 @@ def main():
                  "--bit-rows: one row per status bit with its state")
         pc.check(max(len(l) for l in r.stdout.splitlines()) <= WIDTH, "--bit-rows fits %d columns" % WIDTH)
         cmd = "%s watch --map %s --tcp 127.0.0.1:%d --interval 0.2 --log %s" % (pc.TDH_REGS, pc.MAP, PORT, log)
-        subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", str(WIDTH), "-y", "60", cmd], check=True)
+        subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", str(WIDTH), "-y", "100", cmd], check=True)
         screen = ""
         deadline = time.time() + 10
         while time.time() < deadline:
