@@ -69,7 +69,7 @@ rm -rf "$asan_reports"
 mkdir -p "$asan_reports"
 asan_status=0
 ASAN_OPTIONS="detect_leaks=1 log_path=$asan_reports/asan" \
-  LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp" \
+  LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp print_suppressions=0" \
   UBSAN_OPTIONS="print_stacktrace=1 halt_on_error=1 log_path=$asan_reports/ubsan" \
   ctest --test-dir build/asan -L 'unit|service' --output-on-failure -j "$jobs" --timeout 600 || asan_status=1
 if compgen -G "$asan_reports/*" >/dev/null; then
