@@ -130,8 +130,16 @@ TEST(ModelStoreKillTest, SigkillAtRandomMomentsOfInstallsLeavesTheOldOrTheNewMod
 #else
   constexpr int kKills = 200;
 #endif
+  // On a fast file system (tmpfs: fsync costs nothing) the temporary file
+  // lives for a small part of an install, so a fixed count of kills can land
+  // in it too rarely to show anything: keep killing, up to a bound, until
+  // both windows have been hit often enough.
+  constexpr int kMinHits = 5;
+  constexpr int kMaxKills = 5 * kKills;
   int kills_with_temporary = 0, kills_between_steps = 0, kills_after_unreported_rename = 0, installs = 0;
-  for (int i = 0; i < kKills; ++i) {
+  int kills = 0;
+  for (int i = 0; i < kMaxKills && (i < kKills || kills_with_temporary < kMinHits || kills_between_steps < kMinHits);
+       ++i, ++kills) {
     int fds[2];
     ASSERT_EQ(::pipe(fds), 0);
     const int first = active + 1;
@@ -185,14 +193,14 @@ TEST(ModelStoreKillTest, SigkillAtRandomMomentsOfInstallsLeavesTheOldOrTheNewMod
     active = now_active;
     backup = now_backup;
   }
-  std::cout << "[ kill -9 ] " << kKills << " kills, one install "
+  std::cout << "[ kill -9 ] " << kills << " kills, one install "
             << std::chrono::duration<double, std::milli>(install_time).count() << " ms, delays 1 us.."
             << max_delay_s * 1e3 << " ms: " << installs << " installs completed, " << kills_with_temporary
             << " kills left a temporary file, " << kills_between_steps << " between backup and new model, "
             << kills_after_unreported_rename << " just after the new model's rename\n";
   // The kills must have landed inside installs, or the test showed nothing.
-  EXPECT_GE(kills_with_temporary, 5);
-  EXPECT_GE(kills_between_steps, 5);
+  EXPECT_GE(kills_with_temporary, kMinHits);
+  EXPECT_GE(kills_between_steps, kMinHits);
   EXPECT_GT(installs, 0);
   fs::remove_all(dir);
 }

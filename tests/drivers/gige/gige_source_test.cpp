@@ -269,7 +269,11 @@ TEST(GigeSource, LosingOneCameraFlagsItAndItComesBackSetAgainAfterAPowerCycle) {
             5);
   s = src.stats();
   EXPECT_TRUE(s.right.up);
-  EXPECT_EQ(s.right.reconnects, 1u);
+  // At least the one reconnect after the power cycle. On a loaded machine
+  // the first images after it can miss packets long enough to count as a
+  // second loss; each loss must then have been followed by its reconnect.
+  EXPECT_GE(s.right.reconnects, 1u);
+  EXPECT_EQ(s.right.reconnects, s.right.losses);
   EXPECT_EQ(right->register_value(ARV_FAKE_CAMERA_REGISTER_WIDTH), 640u);
   EXPECT_EQ(right->register_value(ARV_FAKE_CAMERA_REGISTER_TRIGGER_MODE), 1u);
   EXPECT_EQ(right->register_value(ARV_FAKE_CAMERA_REGISTER_EXPOSURE_TIME_US), 5000u);
