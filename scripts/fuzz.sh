@@ -30,10 +30,16 @@ for tool in clang-19 clang++-19; do
   command -v "$tool" >/dev/null || { echo "fuzz.sh: $tool missing (scripts/install-deps.sh installs clang-19 and libclang-rt-19-dev)" >&2; exit 2; }
 done
 export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
+# Two runs at once (one per core, on different targets) share the build:
+# the second waits for the first's configure and build to finish.
+mkdir -p build/fuzz
+exec 9>build/fuzz/.build.lock
+flock 9
 cmake -S . -B build/fuzz -G Ninja -DCMAKE_C_COMPILER=clang-19 -DCMAKE_CXX_COMPILER=clang++-19 \
   -DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -g" "-DCMAKE_C_FLAGS_RELEASE=-O1 -g" \
   -DTDH_FUZZ=ON -DTDH_BUILD_TESTS=OFF -DTDH_BUILD_BENCH=OFF >/dev/null
 cmake --build build/fuzz -j "$(nproc)" --target "${targets[@]/#/fuzz_}"
+flock -u 9
 mkdir -p build/fuzz/findings /dev/shm/tdh-fuzz
 touch build/fuzz/totals.txt
 status=0
