@@ -57,7 +57,7 @@ register_map:
         - {value: 10, name: INTERNAL_ERROR, description: Unexpected internal error; see the log.}
         - {value: 11, name: MODEL_DEGRADED, description: 'The stereo model no longer fits the cameras (one was knocked or moved since calibration); the journal names the cue; recalibrate.'}
         - {value: 12, name: CAMERA_PAIR_CHANGED, description: "The cameras' serial numbers are not those the model was calibrated with (a camera replaced): no results until recalibrated or CONFIRM_CAMERAS."}
-        - {value: 13, name: REFERENCE_REFUSED, description: "The last CALIB_REFERENCE was refused: too few poses recorded, poses that do not constrain the arm-error polynomial, a pose whose encoders are not the survey file's, or a survey disagreeing with the images beyond calibration.reference.bound_m (a mistyped coordinate); the journal names the pose or the survey file's line. The proposal and the active model are unchanged. Cleared by RESET_FAULTS, CALIB_START or the next CALIB_REFERENCE."}
+        - {value: 13, name: REFERENCE_REFUSED, description: "The last CALIB_REFERENCE was refused: too few poses recorded, poses that do not constrain the arm-error polynomial, a pose whose encoders are not the survey file's, or a survey disagreeing with the images beyond what their triangulation explains there and beyond calibration.reference.bound_m (a mistyped coordinate); the journal names the pose or the survey file's line. The proposal and the active model are unchanged. Cleared by RESET_FAULTS, CALIB_START or the next CALIB_REFERENCE."}
     - name: result_counter
       address: 2
       type: u16

@@ -180,7 +180,8 @@ calibration:
   max_pending_s: 0.5         # a frame waits this long at most for the samples after it
   reference:                 # surveyed reference points (CALIB_REFERENCE, thesis 6.2.2; docs/operations.md 3.1)
     survey_file: ""          # the survey CSV (tdh-calib's reference schema); empty: CALIB_REFERENCE refused
-    bound_m: 0.010           # a point's survey this far from its images: refused (a mistyped coordinate)
+    bound_m: 0.010           # least survey-to-images disagreement refused (a mistyped coordinate); above it,
+                             # only beyond 5 times the point's own triangulation uncertainty
     frames_per_pose: 8       # frames at rest with every LED found, per pose (median pixels)
     pose_tolerance_m: 0.005  # the encoders at a pose against the survey file's joints
 

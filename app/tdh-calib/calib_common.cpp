@@ -2,6 +2,7 @@
 
 #include "tdh/vision/refine.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -57,7 +58,81 @@ void residual_chunk(const vision::StereoModel& model, const std::vector<vision::
   }
 }
 
+double median_of(std::vector<double> v) {
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
 }  // namespace
+
+SweepTool tool_of_sweep(const std::vector<config::SampleRow>& rows) {
+  // Tolerances: the CSV's printed precision and a 16-bit angle encoder are
+  // far below them; an arm error or a true (not nominal) position far above.
+  constexpr double kLengthTol = 0.0005;  // m
+  constexpr double kAngleTol = 0.001;    // rad
+  constexpr double kHeightGap = 0.005;   // m between two LEDs' heights at least
+  constexpr std::size_t kMaxLeds = 16;
+  SweepTool t;
+  std::vector<double> a3, z;
+  std::vector<const config::SampleRow*> with_joints;
+  for (const auto& r : rows) {
+    if (!std::isfinite(r.d2_m)) continue;
+    // {0} position of the gripper minus the prismatic joint's part: the arm.
+    const vision::Vec2 arm(r.p0.x() + std::sin(r.theta1_rad) * r.d2_m, r.p0.y() - std::cos(r.theta1_rad) * r.d2_m);
+    a3.push_back(arm.norm());
+    z.push_back(r.p0.z());
+    with_joints.push_back(&r);
+  }
+  t.rows = static_cast<long>(a3.size());
+  std::ostringstream why;
+  why.precision(4);
+  if (a3.empty()) {
+    t.why = "no row carries d2";
+    return t;
+  }
+  t.a3_m = median_of(a3);
+  for (std::size_t i = 0; i < a3.size(); ++i) {
+    const config::SampleRow& r = *with_joints[i];
+    if (std::abs(a3[i] - t.a3_m) > kLengthTol) {
+      why << "a row's x0,y0 is " << std::abs(a3[i] - t.a3_m) * 1000.0 << " mm off the arm length " << t.a3_m
+          << " m the other rows give";
+      t.why = why.str();
+      return t;
+    }
+    if (std::isfinite(r.theta3_rad)) {
+      const double want = r.theta1_rad - r.theta3_rad;
+      const double got = std::atan2(r.p0.y() - std::cos(r.theta1_rad) * r.d2_m, r.p0.x() + std::sin(r.theta1_rad) * r.d2_m);
+      const double d = std::remainder(got - want, 2.0 * M_PI);
+      if (std::abs(d) > kAngleTol) {
+        why << "a row's x0,y0 points " << d * 1000.0 << " mrad away from its theta3";
+        t.why = why.str();
+        return t;
+      }
+    }
+  }
+  std::sort(z.begin(), z.end());
+  std::vector<double> group{z.front()};
+  auto close_group = [&] {
+    if (group.back() - group.front() > kLengthTol) return false;
+    t.led_heights_m.push_back(median_of(group));
+    return true;
+  };
+  for (std::size_t i = 1; i < z.size(); ++i) {
+    if (z[i] - z[i - 1] > kHeightGap) {
+      if (!close_group()) break;
+      group.clear();
+    }
+    group.push_back(z[i]);
+  }
+  if (group.back() - group.front() > kLengthTol || !close_group() || t.led_heights_m.size() > kMaxLeds) {
+    t.led_heights_m.clear();
+    t.why = "the rows' z0 do not fall on a few LED heights";
+    return t;
+  }
+  t.consistent = true;
+  return t;
+}
 
 vision::CalibrationSample to_sample(const config::SampleRow& r) {
   return vision::CalibrationSample{r.p0, r.theta1_rad, r.left_px, r.right_px, r.d2_m};
@@ -93,19 +168,53 @@ vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
                        "model is a comparison of thesis 6.1.6");
     }
     std::vector<vision::CalibrationSample> samples;
+    std::vector<config::SampleRow> rows;
     {
       config::SamplesCsvReader reader(req.samples_file);
       while (auto row = reader.next()) {
         check_in_image(reader, *row, req.image);
         samples.push_back(to_sample(*row));
+        if (req.reference_file) rows.push_back(*row);
       }
       if (reader.rows() == 0) throw config::ConfigError(req.samples_file, "", "no data rows after the header");
     }
     std::optional<vision::ArmPolynomial> poly;
     std::vector<vision::ReferencePoint> ref;
     if (req.reference_file) {
-      ref = read_reference_points(*req.reference_file, req.led_heights_m);
-      const vision::ReferenceFit fit = vision::fit_arm_polynomial(ref, req.geometry);
+      // The reference points' nominal positions come from the same
+      // kinematics and tool as the sweep's, read from the sweep.
+      vision::TdhGeometry geometry = req.geometry;
+      std::vector<double> led_heights = req.led_heights_m;
+      const SweepTool tool = tool_of_sweep(rows);
+      rows.clear();
+      rows.shrink_to_fit();
+      if (tool.consistent) {
+        std::ostringstream os;
+        os.precision(4);
+        if (req.a3_given && std::abs(req.geometry.a3_m - tool.a3_m) > 0.0005) {
+          os << "--a3 " << req.geometry.a3_m << " m disagrees with " << req.samples_file << ", whose x0,y0 are the "
+             << "forward kinematics of its joints with a3 = " << tool.a3_m << " m";
+          throw InputError(os.str());
+        }
+        if (req.led_heights_given) {
+          for (double h : tool.led_heights_m) {
+            const bool listed = std::any_of(led_heights.begin(), led_heights.end(),
+                                            [&](double x) { return std::abs(x - h) <= 0.0005; });
+            if (!listed) {
+              os << "--led-heights does not list " << h << " m, a height of the LEDs in " << req.samples_file;
+              throw InputError(os.str());
+            }
+          }
+        }
+        geometry.a3_m = tool.a3_m;
+        led_heights = tool.led_heights_m;
+      } else if (notes) {
+        notes->warnings.push_back(req.samples_file + ": the arm and tool cannot be read from it (" + tool.why +
+                                  "); the reference poses use a3 = " + std::to_string(geometry.a3_m) +
+                                  " m and the LED heights " + (req.led_heights_given ? "given" : "of the default tool"));
+      }
+      ref = read_reference_points(*req.reference_file, led_heights);
+      const vision::ReferenceFit fit = vision::fit_arm_polynomial(ref, geometry);
       if (!fit.ok) throw InputError(*req.reference_file + ": " + fit.reason);
       long missing = 0;
       for (const auto& s : samples) missing += std::isfinite(s.d2_m) ? 0 : 1;
@@ -168,14 +277,19 @@ vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
     }
     ReferenceAccuracy acc;
     if (poly) {
-      acc = reference_accuracy(model, ref);
+      vision::ReferenceBound bound;
+      bound.floor_m = req.reference_bound_m;
+      bound.survey_sigma_m = req.survey_sigma_m;
+      acc = reference_accuracy(model, ref, bound);
       poly->reference_mae_m = acc.mae_m;
       poly->reference_max_m = acc.max_m;
-      if (acc.max_m > req.reference_bound_m) {
+      if (acc.refused) {
         std::ostringstream os;
         os.precision(3);
-        os << *req.reference_file << ": line " << acc.worst_line << ": the survey disagrees with the images by "
-           << acc.max_m * 1000.0 << " mm (bound " << req.reference_bound_m * 1000.0
+        os << *req.reference_file << ": line " << acc.refused_line << ": the survey disagrees with the images by "
+           << acc.refused_error_m * 1000.0 << " mm (bound " << acc.refused_allowance_m * 1000.0 << " mm: "
+           << bound.sigmas << " times the " << acc.refused_sigma_m * 1000.0
+           << " mm the images and the survey explain there, at least " << bound.floor_m * 1000.0
            << " mm): a mistyped or mismeasured coordinate; reference refused";
         throw InputError(os.str());
       }

@@ -38,13 +38,33 @@ struct SolveRequest {
   // Surveyed reference points (thesis 6.2.2): the arm-error polynomial
   // corrects the sweep's positions in place of the in-situ sag.
   std::optional<std::string> reference_file;
-  vision::TdhGeometry geometry;                      // forward kinematics of the reference poses
+  // The forward kinematics of the reference poses and the tool's LED
+  // heights. Unless given (--a3, --led-heights), both are read from the
+  // sweep itself when its positions are the forward kinematics of its
+  // joints (tool_of_sweep); these defaults apply only when they are not.
+  vision::TdhGeometry geometry;
   std::vector<double> led_heights_m{0.085, 0.185, 0.285, 0.385};
+  bool a3_given = false;
+  bool led_heights_given = false;
   // A reference point whose triangulation is farther than this from its
   // survey is a wrong survey (a typo), and the reference is refused.
   double reference_bound_m = 0.010;
   double survey_sigma_m = 0.001;                     // the survey's stated accuracy per coordinate
 };
+
+// The arm and tool a sweep was recorded with, read back from its rows. The
+// box writes each sample's x0,y0,z0 as the forward kinematics of the joints
+// in its d2 (and theta3) columns plus the LED's height on the tool (z0 = 0
+// is the gripper plane, thesis Table 2-1), so the arm length a3 and the LED
+// heights are in the file: a survey of another arm or tool needs no option.
+struct SweepTool {
+  bool consistent = false;  // every row with joints fits one a3 and one of a few heights
+  double a3_m = 0.0;
+  std::vector<double> led_heights_m;
+  long rows = 0;            // rows with joints
+  std::string why;          // when not consistent
+};
+SweepTool tool_of_sweep(const std::vector<config::SampleRow>& rows);
 
 // What solve() found worth telling besides the model: the notes for the
 // model file, the warnings, and the choice's evidence (printed by the tools).

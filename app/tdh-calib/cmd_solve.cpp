@@ -1,7 +1,8 @@
 // `tdh-calib solve`: a stereo model from a calibration sample CSV.
 //   tdh-calib solve --samples calib.csv --method dlt|sdlt|refined|affine|auto [--distortion dist.yaml]
 //                   [--holdout holdout.csv] [--no-sag] [--sag-reference-d2 M]
-//                   [--reference survey.csv [--a3 M] [--reference-bound M]] --out model.yaml
+//                   [--reference survey.csv [--a3 M] [--led-heights M...] [--reference-bound M]]
+//                   --out model.yaml
 // --method auto proposes the candidate the evidence favours (DLT, SDLT,
 // refined with and without the arm term; model_choice.hpp) and prints every
 // candidate's evidence. --reference corrects the sweep's positions by the
@@ -22,6 +23,8 @@ namespace {
 struct Options {
   std::string samples, method, distortion, holdout, out, reference;
   double a3_m = 1.0;
+  bool a3_given = false;
+  std::vector<double> led_heights_m;
   double reference_bound_m = 0.010;
   int width = 640, height = 480;
   bool no_sag = false;
@@ -35,6 +38,11 @@ int run_solve(const Options& o) {
   req.method = req.choose ? tdh::vision::ModelMethod::refined : *tdh::vision::model_method_from_string(o.method);
   if (!o.reference.empty()) req.reference_file = o.reference;
   req.geometry.a3_m = o.a3_m;
+  req.a3_given = o.a3_given;
+  if (!o.led_heights_m.empty()) {
+    req.led_heights_m = o.led_heights_m;
+    req.led_heights_given = true;
+  }
   req.reference_bound_m = o.reference_bound_m;
   if (!o.distortion.empty()) req.distortion = tdh::config::load_distortion(o.distortion);
   if (!o.holdout.empty()) req.holdout_file = o.holdout;
@@ -102,14 +110,24 @@ const tdh::app::Subcommand reg{
                      "service uses the joint's full extension)");
       sub.add_option("--reference", o->reference,
                      "surveyed reference points (samples schema plus d2 and theta3; x0,y0,z0 as surveyed)");
-      sub.add_option("--a3", o->a3_m, "gripper arm length for the reference poses' kinematics, m")
+      CLI::Option* a3 = sub.add_option("--a3", o->a3_m,
+                     "gripper arm length for the reference poses' kinematics, m (default: read from the samples' "
+                     "x0,y0 and d2 when they are its forward kinematics; else 1.0)")
           ->check(CLI::Range(0.05, 5.0));
+      sub.add_option("--led-heights", o->led_heights_m,
+                     "the tool's LED heights above the gripper plane, m (default: read from the samples' z0 when "
+                     "they are forward kinematics; else 0.085 0.185 0.285 0.385)")
+          ->check(CLI::Range(0.0, 2.0))
+          ->expected(1, 16);
       sub.add_option("--reference-bound", o->reference_bound_m,
                      "largest disagreement of a reference point's survey with its images, m (default 0.010)")
           ->check(CLI::Range(0.001, 1.0));
       sub.add_option("--width", o->width, "image width, px")->check(CLI::Range(16, 16384));
       sub.add_option("--height", o->height, "image height, px")->check(CLI::Range(16, 16384));
-      return [o] { return run_solve(*o); };
+      return [o, a3] {
+        o->a3_given = a3->count() > 0;
+        return run_solve(*o);
+      };
     }};
 
 }  // namespace

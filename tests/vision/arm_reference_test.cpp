@@ -2,6 +2,8 @@
 // handful of reference poses, what it refuses, and the set-points it gives.
 #include "tdh/vision/arm_reference.hpp"
 
+#include "calibration_fixture.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -128,6 +130,65 @@ TEST(ArmReference, CompensatedSetPointsPutTheRealGripperOnTheTarget) {
     const Vec3 missed = forward(g, qp) + p.error_m(qp.theta1_rad, qp.d2_m, g.a3_m * std::cos(qp.theta3_rad), 0.0);
     EXPECT_GT((missed.head<2>() - target).norm(), 0.003);
   }
+}
+
+// The survey check: a reference point is a typo when it disagrees with its
+// images by more than their own triangulation explains there (and by more
+// than the floor), not by more than one fixed distance for every rig.
+TEST(ArmReference, ASurveyIsJudgedByEachPointsOwnTriangulationUncertainty) {
+  const auto rig = testing::make_rig();
+  StereoModel model = testing::oracle_model(rig);
+  auto points = [&](double pixel_sigma_px, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> n(0.0, pixel_sigma_px);
+    std::vector<ReferencePoint> out;
+    long line = 2;
+    for (double y : {1.55, 1.85, 2.15}) {
+      for (double x : {-0.35, 0.0, 0.35}) {
+        for (double h : kHeights) {
+          ReferencePoint p;
+          p.surveyed_p0 = Vec3(x, y, h);
+          p.led_height_m = h;
+          p.left_px = *project(rig.left, base_to_torso(0.0, p.surveyed_p0)) + Vec2(n(rng), n(rng));
+          p.right_px = *project(rig.right, base_to_torso(0.0, p.surveyed_p0)) + Vec2(n(rng), n(rng));
+          p.line = line++;
+          out.push_back(p);
+        }
+      }
+    }
+    return out;
+  };
+
+  // A precise rig (0.2 px): an exact survey passes (its far points
+  // disagree by several millimetres in depth all the same); 25 mm across the
+  // line of sight on one point is a typo.
+  model.figures.rms_reproj_px = 0.2 * std::sqrt(2.0);
+  auto pts = points(0.2, 5);
+  ReferenceAccuracy a = reference_accuracy(model, pts);
+  EXPECT_EQ(a.n, 36);
+  EXPECT_FALSE(a.refused) << "line " << a.refused_line << ": " << a.refused_error_m * 1e3 << " mm";
+  pts[17].surveyed_p0.x() += 0.025;
+  a = reference_accuracy(model, pts);
+  EXPECT_TRUE(a.refused);
+  EXPECT_EQ(a.refused_line, 19);
+  EXPECT_NEAR(a.refused_error_m, 0.025, 0.003);
+  EXPECT_DOUBLE_EQ(a.refused_allowance_m, 0.010);  // the floor: the images explain far less across the view
+
+  // A coarse rig (1.5 px, as blurred LEDs or a longer range give): its
+  // points disagree with a perfect survey by far more than 10 mm, and are
+  // not typos; 8 cm across the view on a near one is.
+  model.figures.rms_reproj_px = 1.5 * std::sqrt(2.0);
+  pts = points(1.5, 6);
+  a = reference_accuracy(model, pts);
+  EXPECT_GT(a.max_m, 0.010) << "the test needs points the fixed 10 mm would refuse";
+  EXPECT_FALSE(a.refused) << "line " << a.refused_line << ": " << a.refused_error_m * 1e3 << " mm against "
+                          << a.refused_allowance_m * 1e3 << " mm";
+  pts[1].surveyed_p0.x() += 0.08;
+  a = reference_accuracy(model, pts);
+  EXPECT_TRUE(a.refused);
+  EXPECT_EQ(a.refused_line, 3);
+  EXPECT_GT(a.refused_allowance_m, 0.010);
+  EXPECT_NEAR(a.refused_allowance_m, 5.0 * a.refused_sigma_m, 1e-12);
 }
 
 }  // namespace

@@ -220,8 +220,13 @@ IkResult inverse_compensated(const TdhGeometry& geom, const ArmPolynomial& poly,
   return r;
 }
 
-ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const ReferencePoint> pts) {
+ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const ReferencePoint> pts,
+                                     const ReferenceBound& bound) {
+  // Each point, and each with one of its four pixel coordinates moved by
+  // kStep: the finite differences give the triangulation's Jacobian there.
+  constexpr double kStep = 0.5;  // px
   std::vector<CalibrationSample> s;
+  s.reserve(5 * pts.size());
   for (const auto& p : pts) {
     CalibrationSample c;
     c.p0 = p.surveyed_p0;
@@ -229,20 +234,48 @@ ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const R
     c.left_px = p.left_px;
     c.right_px = p.right_px;
     s.push_back(c);
-  }
-  ReferenceAccuracy a;
-  const auto e = triangulate_samples(model, s);
-  double sum = 0.0, sum2 = 0.0;
-  for (std::size_t i = 0; i < e.size(); ++i) {
-    if (!e[i].ok()) continue;
-    ++a.n;
-    sum += e[i].ed_m;
-    sum2 += e[i].ed_m * e[i].ed_m;
-    if (e[i].ed_m > a.max_m) {
-      a.max_m = e[i].ed_m;
-      a.worst_line = pts[i].line;
+    for (int k = 0; k < 4; ++k) {
+      CalibrationSample d = c;
+      (k < 2 ? d.left_px : d.right_px)(k % 2) += kStep;
+      s.push_back(d);
     }
   }
+  // The pixel noise per coordinate: the fit's reprojection RMS is of the
+  // 2-D residual of an image point.
+  const double sigma_px = std::max(model.figures.rms_reproj_px / std::sqrt(2.0), 0.1);
+  ReferenceAccuracy a;
+  const auto e = triangulate_samples(model, s);
+  double sum = 0.0, sum2 = 0.0, worst_ratio = 0.0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const PositionError& at = e[5 * i];
+    if (!at.ok()) continue;
+    ++a.n;
+    sum += at.ed_m;
+    sum2 += at.ed_m * at.ed_m;
+    if (at.ed_m > a.max_m) {
+      a.max_m = at.ed_m;
+      a.worst_line = pts[i].line;
+    }
+    // The disagreement's standard deviation along its own direction.
+    const Vec3 dir = at.ed_m > 0.0 ? Vec3(at.error_m / at.ed_m) : Vec3(0.0, 0.0, 1.0);
+    double var = bound.survey_sigma_m * bound.survey_sigma_m;
+    for (int k = 0; k < 4; ++k) {
+      const PositionError& moved = e[5 * i + 1 + static_cast<std::size_t>(k)];
+      if (!moved.ok()) continue;
+      const double along = dir.dot(moved.estimate_p0 - at.estimate_p0) / kStep * sigma_px;
+      var += along * along;
+    }
+    const double sigma = std::sqrt(var);
+    const double allowance = std::max(bound.floor_m, bound.sigmas * sigma);
+    if (at.ed_m / allowance > worst_ratio) {
+      worst_ratio = at.ed_m / allowance;
+      a.refused_line = pts[i].line;
+      a.refused_error_m = at.ed_m;
+      a.refused_allowance_m = allowance;
+      a.refused_sigma_m = sigma;
+    }
+  }
+  a.refused = worst_ratio > 1.0;
   if (a.n > 0) {
     a.mae_m = sum / static_cast<double>(a.n);
     a.rms_m = std::sqrt(sum2 / static_cast<double>(a.n));

@@ -151,16 +151,21 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
   }
   if (reference_) {
     vision::ArmPolynomial poly = reference_->poly;
-    const vision::ReferenceAccuracy acc = vision::reference_accuracy(model, reference_->points);
+    vision::ReferenceBound bound;
+    bound.floor_m = reference_->bound_m;
+    const vision::ReferenceAccuracy acc = vision::reference_accuracy(model, reference_->points, bound);
     poly.reference_mae_m = acc.mae_m;
     poly.reference_max_m = acc.max_m;
-    if (acc.n == 0 || acc.max_m > reference_->bound_m) {
+    if (acc.n == 0 || acc.refused) {
       out.failure = vision::CalibrationFailure::reference_refused;
       out.message = acc.n == 0 ? "no reference point could be triangulated with the corrected model"
                                : fmt::format("the survey disagrees with the images by {:.1f} mm at the survey "
-                                             "file's line {} (bound {:.1f} mm): a mistyped or mismeasured "
-                                             "coordinate; reference refused",
-                                             acc.max_m * 1e3, acc.worst_line, reference_->bound_m * 1e3);
+                                             "file's line {} (bound {:.1f} mm: {:g} times the {:.1f} mm the "
+                                             "images and the survey explain there, at least {:.1f} mm): a "
+                                             "mistyped or mismeasured coordinate; reference refused",
+                                             acc.refused_error_m * 1e3, acc.refused_line,
+                                             acc.refused_allowance_m * 1e3, bound.sigmas, acc.refused_sigma_m * 1e3,
+                                             bound.floor_m * 1e3);
       out.arm_poly = poly;
       return out;
     }

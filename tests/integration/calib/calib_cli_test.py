@@ -319,6 +319,29 @@ def case_choice_and_reference(tmp):
         f[i_d2], f[i_t3] = repr(0.6 + 0.05 * k), repr(-1.9 + 0.05 * k)
         line.append(",".join(f))
     refused(write(os.path.join(tmp, "line.csv"), "\n".join(line) + "\n"), "do not constrain")
+    # The reference poses' kinematics and LED heights are read from the
+    # sweep's own rows (their x0,y0,z0 are the forward kinematics of their
+    # joints): options that contradict them are refused, naming both.
+    out_model = os.path.join(tmp, "refused.yaml")
+    rc, _, err = run("solve", "--samples", calib, "--method", "refined", "--reference", ref, "--a3", "0.9",
+                     "--out", out_model)
+    check(rc == 2 and "--a3 0.9 m disagrees with " + calib in err and "a3 = 1 m" in err,
+          "a contradicting --a3 is refused with the sweep's own value: " + err.strip())
+    rc, _, err = run("solve", "--samples", calib, "--method", "refined", "--reference", ref, "--led-heights",
+                     "0.085", "0.185", "0.285", "--out", out_model)
+    check(rc == 2 and "--led-heights does not list 0.385 m" in err,
+          "--led-heights without one of the sweep's LEDs is refused: " + err.strip())
+    check(not os.path.exists(out_model), "no model written for a refused option")
+    rc, out, err = run("solve", "--samples", calib, "--method", "refined", "--reference", ref, "--a3", "1.0",
+                       "--led-heights", "0.085", "0.185", "0.285", "0.385", "--out", os.path.join(tmp, "agree.yaml"))
+    check(rc == 0, "options that agree with the sweep are accepted (%s)" % err.strip())
+    # A typo of 2 cm across the line of sight, where the images are good to
+    # about a millimetre: refused (line 12).
+    typo = list(rows)
+    f = typo[11].split(",")
+    f[i_x0] = repr(float(f[i_x0]) + 0.02)
+    typo[11] = ",".join(f)
+    refused(write(os.path.join(tmp, "typo2.csv"), "\n".join(typo) + "\n"), "line 12", "disagrees with the images")
     # A typo in one surveyed coordinate: 9 cm off in x0 on line 7.
     typo = list(rows)
     f = typo[6].split(",")

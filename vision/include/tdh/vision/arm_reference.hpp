@@ -108,15 +108,37 @@ ReferenceFit fit_arm_polynomial(std::span<const ReferencePoint> points, const Td
 std::vector<CalibrationSample> apply_arm_correction(std::span<const CalibrationSample> samples,
                                                     const ArmPolynomial& poly);
 
+// When a reference point's survey and its images disagree too much to be
+// the same point (a mistyped or mismeasured coordinate): by more than
+// floor_m and by more than `sigmas` times what the images and the survey
+// explain there. The images' part is the point's own triangulation
+// uncertainty, the model's reprojection noise propagated through its
+// triangulation at that place, along the disagreement. The default world's
+// far points triangulate to about 4 mm in depth at 0.2 px (a 53 cm baseline
+// at 2.7 m), so a perfect survey disagrees with them by up to 10 mm, while
+// 2 cm across the line of sight, where the images are good to a millimetre,
+// is a typo on any rig.
+struct ReferenceBound {
+  double floor_m = 0.010;
+  double sigmas = 5.0;
+  double survey_sigma_m = 0.001;  // per coordinate
+};
+
 // Accuracy of a model at reference points: its triangulation of their
-// pixels against the survey (mean, RMS and largest Euclidean error), and the
-// line of the worst point.
+// pixels against the survey (mean, RMS and largest Euclidean error), the
+// line of the worst point, and the point that exceeds its bound the most.
 struct ReferenceAccuracy {
   long n = 0;
   double mae_m = 0.0, rms_m = 0.0, max_m = 0.0;
   long worst_line = 0;
+  // The point with the largest error relative to its allowance
+  // max(floor_m, sigmas * sigma): refused when that ratio is above 1.
+  bool refused = false;
+  long refused_line = 0;
+  double refused_error_m = 0.0, refused_allowance_m = 0.0, refused_sigma_m = 0.0;
 };
-ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const ReferencePoint> pts);
+ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const ReferencePoint> pts,
+                                     const ReferenceBound& bound = {});
 
 // Joint set-points that put the real gripper (FK plus the fitted error at
 // h = 0) at the target: IK of the target less the error, iterated (the
