@@ -153,11 +153,13 @@ void validate_entry(const std::string& source, Entry& e, std::uint32_t block_lim
       fail_entry(source, e, "range does not fit a 32-bit float");
     }
   } else {
-    CodeRange need = code_range(e);
+    // In double first: a range far beyond any register's codes (1e44 at
+    // scale 1) has no 64-bit code to convert to (code_range).
+    const double need_min = std::round(e.min / e.scale), need_max = std::round(e.max / e.scale);
     CodeRange have = type_codes(e);
-    if (need.min < have.min || need.max > have.max) {
+    if (!(need_min >= static_cast<double>(have.min) && need_max <= static_cast<double>(have.max))) {
       fail_entry(source, e, "range [" + fmt(e.min) + ", " + fmt(e.max) + "] " + e.unit + " at scale " + fmt(e.scale) +
-                                " needs codes " + std::to_string(need.min) + ".." + std::to_string(need.max) + ", type " +
+                                " needs codes " + fmt(need_min) + ".." + fmt(need_max) + ", type " +
                                 std::string(to_string(e.type)) + " holds " + std::to_string(have.min) + ".." +
                                 std::to_string(have.max) + (e.wraps ? "" : " (its invalid code excluded)"));
     }

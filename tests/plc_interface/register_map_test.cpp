@@ -106,6 +106,15 @@ TEST(RegisterMap, RangeTheTypeCannotHoldNamesTheEntry) {
   EXPECT_NE(err.find("needs codes -100000..100000"), std::string::npos) << err;
 }
 
+TEST(RegisterMap, RangeBeyondEvery64BitCodeIsAnErrorNotAnOverflow) {
+  // Found by the register_map fuzz target: 1e44 had no 64-bit code to
+  // convert to (undefined behaviour) before the check could refuse it.
+  std::string err = load_error(
+      small_map("    - {name: huge, address: 3, type: u32, range: [-1e44, 6.5e44], update: x, description: d}\n"));
+  EXPECT_NE(err.find("'huge'"), std::string::npos) << err;
+  EXPECT_NE(err.find("needs codes -1e+44..6.5e+44, type u32 holds 0..4294967294"), std::string::npos) << err;
+}
+
 TEST(RegisterMap, RangeReachingTheInvalidCodeIsRejected) {
   std::string err = load_error(small_map("    - {name: full, address: 3, type: u16, range: [0, 65535], update: x, description: d}\n"));
   EXPECT_NE(err.find("'full'"), std::string::npos) << err;
