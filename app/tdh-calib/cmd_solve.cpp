@@ -84,7 +84,7 @@ int run_solve(const Options& o) {
   if (notes.model.arm_poly) {
     const auto& a = *notes.model.arm_poly;
     std::cout << std::setprecision(2) << "; surveyed arm error: order " << a.order
-              << (a.lean_per_m.isZero() ? "" : " with the tool's lean") << " from " << a.poses << " poses ("
+              << (!a.has_lean() ? "" : a.has_varying_lean() ? " with the tool's lean varying with the joints" : " with the tool's lean") << " from " << a.poses << " poses ("
               << a.points << " points, fit RMS " << a.fit_rms_m * 1000.0 << " mm); reference points: mean error "
               << a.reference_mae_m * 1000.0 << " mm, max " << a.reference_max_m * 1000.0 << " mm";
   }

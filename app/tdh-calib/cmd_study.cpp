@@ -143,7 +143,7 @@ int run_study(const Options& o) {
       const auto rc = tdh::vision::choose_model(tdh::vision::apply_arm_correction(calib, fit.poly), w.rig.image, cr);
       const StereoModel& m = rc.model;
       md << "| surveyed: " << tdh::vision::to_string(rc.chosen) << " + polynomial (order " << fit.poly.order
-         << (fit.poly.lean_per_m.isZero() ? "" : ", lean") << ", " << fit.poses << " poses) | |";
+         << (!fit.poly.has_lean() ? "" : fit.poly.has_varying_lean() ? ", varying lean" : ", lean") << ", " << fit.poses << " poses) | |";
       for (std::size_t ai = 0; ai < data.validation.size(); ++ai) {
         const double mae = tdh::vision::evaluate(m, samples_of(data.validation[ai].rows)).mae_ed_m;
         ref_ratio.push_back(mae / oracle_mae[ai]);

@@ -227,7 +227,12 @@ std::string format_model(const vision::StereoModel& m, const ModelNotes& notes) 
        << "  lateral_mid_m: " << num(a.lateral_mid_m) << "\n  lateral_half_m: " << num(a.lateral_half_m) << "\n"
        << "  coefficients_m:\n";
     for (const auto& c : a.coeffs) os << "    - [" << num(c.x()) << ", " << num(c.y()) << ", " << num(c.z()) << "]\n";
-    os << "  lean_per_m: [" << num(a.lean_per_m.x()) << ", " << num(a.lean_per_m.y()) << "]\n"
+    os << "  lean_per_m: [" << num(a.lean_per_m.x()) << ", " << num(a.lean_per_m.y()) << "]\n";
+    if (a.has_varying_lean()) {
+      os << "  lean_slopes_per_m: [" << num(a.lean_u_per_m.x()) << ", " << num(a.lean_u_per_m.y()) << ", "
+         << num(a.lean_v_per_m.x()) << ", " << num(a.lean_v_per_m.y()) << "]\n";
+    }
+    os
        << "  poses: " << a.poses << "\n  points: " << a.points << "\n"
        << "  fit_rms_m: " << num(a.fit_rms_m) << "\n"
        << "  reference_mae_m: " << num(a.reference_mae_m) << "\n"
@@ -267,7 +272,7 @@ ModelNotes read_notes(const YamlReader& root) {
   }
   if (auto ap = root.optional_child("arm_polynomial")) {
     ap->reject_unknown_keys({"order", "d2_mid_m", "d2_half_m", "lateral_mid_m", "lateral_half_m", "coefficients_m",
-                             "lean_per_m", "poses", "points", "fit_rms_m", "reference_mae_m", "reference_max_m"});
+                             "lean_per_m", "lean_slopes_per_m", "poses", "points", "fit_rms_m", "reference_mae_m", "reference_max_m"});
     vision::ArmPolynomial a;
     a.order = ap->get<int>("order", {0, 2});
     a.d2_mid_m = ap->get<double>("d2_mid_m", {-100.0, 100.0});
@@ -297,6 +302,17 @@ ModelNotes read_notes(const YamlReader& root) {
     }
     const auto lean = ap->get_doubles("lean_per_m", 2);
     a.lean_per_m = {lean[0], lean[1]};
+    if (ap->has("lean_slopes_per_m")) {
+      // The lean's change with u and v: [du x, du y, dv x, dv y].
+      const auto sl = ap->get_doubles("lean_slopes_per_m", 4);
+      a.lean_u_per_m = {sl[0], sl[1]};
+      a.lean_v_per_m = {sl[2], sl[3]};
+    }
+    // A lean of a metre per metre of height (45 deg) is a wrong file, not a tool.
+    for (const auto& [key, v] : {std::pair{"lean_per_m", a.lean_per_m}, std::pair{"lean_slopes_per_m", a.lean_u_per_m},
+                                 std::pair{"lean_slopes_per_m", a.lean_v_per_m}}) {
+      if (!(v.cwiseAbs().maxCoeff() < 1.0)) ap->fail(key, "a lean is within +-1 m per m of height");
+    }
     a.poses = ap->get_or<int>("poses", 0, {0, 100000});
     a.points = ap->get_or<long>("points", 0, {0, 1e9});
     a.fit_rms_m = ap->get_or<double>("fit_rms_m", 0.0, {0.0, 10.0});

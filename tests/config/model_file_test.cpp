@@ -203,6 +203,33 @@ TEST(ModelFile, ArmSagOfARefinedModelRoundTripsAndIsValidated) {
             std::string::npos);
 }
 
+TEST(ModelFile, ASurveyedArmErrorWithAVaryingLeanRoundTripsAndIsValidated) {
+  const StereoModel m = sample_model(ModelMethod::refined);
+  tdh::config::ModelNotes notes;
+  vision::ArmPolynomial p;
+  p.order = 1;
+  p.coeffs = {vision::Vec3(0.001, -0.002, -0.006), vision::Vec3(0, 0, -0.005), vision::Vec3(0.0004, 0, 0)};
+  p.lean_per_m = vision::Vec2(0.002, -0.001);
+  p.lean_u_per_m = vision::Vec2(0.0003, 0.0001);
+  p.lean_v_per_m = vision::Vec2(-0.0305, 0.0012);
+  notes.arm_poly = p;
+  const std::string text = format_model(m, notes);
+  const auto b = tdh::config::parse_model_notes(text, "model.yaml");
+  ASSERT_TRUE(b.arm_poly);
+  EXPECT_EQ(b.arm_poly->lean_u_per_m, p.lean_u_per_m);
+  EXPECT_EQ(b.arm_poly->lean_v_per_m, p.lean_v_per_m);
+  EXPECT_EQ(b.arm_poly->error_m(0.1, 0.9, 0.2, 0.3), p.error_m(0.1, 0.9, 0.2, 0.3));
+  // Without slopes the key is not written, and an older file reads as a constant lean.
+  p.lean_u_per_m = p.lean_v_per_m = vision::Vec2::Zero();
+  notes.arm_poly = p;
+  EXPECT_EQ(format_model(m, notes).find("lean_slopes_per_m"), std::string::npos);
+  std::string t = text;
+  const auto at = t.find("lean_slopes_per_m: [");
+  ASSERT_NE(at, std::string::npos);
+  t.replace(at, t.find('\n', at) - at, "lean_slopes_per_m: [0.0003, 0.0001, -1.5, 0.0012]");
+  EXPECT_NE(error_of(t).find("arm_polynomial.lean_slopes_per_m"), std::string::npos) << error_of(t);
+}
+
 TEST(ModelFile, TheCameraPairsSerialsRoundTripAndAreValidated) {
   const StereoModel m = sample_model(ModelMethod::dlt);
   EXPECT_EQ(format_model(m).find("cameras:"), std::string::npos);  // none known: none written

@@ -80,6 +80,33 @@ TEST(ArmReference, ATwistedArmIsFittedAsTheToolsLean) {
   EXPECT_NEAR(fit.poly.error_m(0.0, 0.8, std::cos(-80 * kDeg), 0.0).norm(), 0.0, 5e-4);
 }
 
+TEST(ArmReference, ATwistGrowingWithTheta3IsFittedAsALeanVaryingWithTheJoints) {
+  const TdhGeometry g;
+  // The gripper arm twists with theta3: the tool's bar tilts sideways (across
+  // the arm) by 30 mrad per 20 deg from -90 deg, so its top LED moves 12 mm
+  // from one edge of the sector to the other.
+  auto twist = [](const Joints& q, double h) -> Vec3 {
+    const double tilt = 0.03 * (q.theta3_rad + 90.0 * kDeg) / (20.0 * kDeg);
+    const double a = q.theta1_rad - q.theta3_rad;  // the arm's direction in {0}
+    return Vec3(-std::sin(a), std::cos(a), 0.0) * (h * tilt);
+  };
+  const ReferenceFit fit = fit_arm_polynomial(survey(g, ring_poses(), twist, 0.0002), g);
+  ASSERT_TRUE(fit.ok) << fit.reason;
+  EXPECT_TRUE(fit.poly.has_varying_lean());
+  // Between the poses, at the top LED: within 2 mm (the lean turns with the
+  // arm, which a lean linear in the joints follows to about 1.5 mm; a
+  // constant one is off by 7-9 mm at -105 and -80 deg).
+  for (double d2 : {0.7, 0.95}) {
+    for (double t3 : {-105.0, -80.0}) {
+      const Joints q{0.0, d2, t3 * kDeg};
+      const double lateral = g.a3_m * std::cos(t3 * kDeg);
+      EXPECT_LT((fit.poly.error_m(0.0, d2, lateral, 0.385) - twist(q, 0.385)).norm(), 2e-3) << d2 << " " << t3;
+    }
+  }
+  // The lean is the tool's: the gripper itself (h = 0) is not moved.
+  EXPECT_LT(fit.poly.error_m(0.0, 0.8, std::cos(-80 * kDeg), 0.0).norm(), 5e-4);
+}
+
 TEST(ArmReference, RefusesTooFewPosesAndPosesOnOneLine) {
   const TdhGeometry g;
   auto none = [](const Joints&, double) { return Vec3(0, 0, 0); };

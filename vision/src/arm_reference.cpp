@@ -18,11 +18,12 @@ namespace {
 
 struct Structure {
   int order;
-  bool lean;
+  int lean;  // 0: none, 1: a constant lean, 2: a lean linear in (u, v)
 };
 
-// The design of one point: terms of (u, v), and h for the lean.
-int unknowns(const Structure& s) { return 3 * ArmPolynomial::terms(s.order) + (s.lean ? 2 : 0); }
+// The design of one point: terms of (u, v), and h (h u, h v) for the lean.
+int lean_unknowns(int lean) { return lean == 0 ? 0 : lean == 1 ? 2 : 6; }
+int unknowns(const Structure& s) { return 3 * ArmPolynomial::terms(s.order) + lean_unknowns(s.lean); }
 
 // Least squares of the residuals (survey - FK in the torso's frame) over the
 // points whose pose index is not `skip`; nullopt when rank deficient.
@@ -44,7 +45,11 @@ std::optional<ArmPolynomial> solve_structure(const std::vector<Vec3>& resid, con
     for (int c = 0; c < 3; ++c) {
       const auto row = static_cast<Eigen::Index>(3 * r + static_cast<std::size_t>(c));
       for (int k = 0; k < nt; ++k) A(row, 3 * k + c) = t[k];
-      if (st.lean && c < 2) A(row, 3 * nt + c) = h[i];
+      if (st.lean >= 1 && c < 2) A(row, 3 * nt + c) = h[i];
+      if (st.lean == 2 && c < 2) {
+        A(row, 3 * nt + 2 + c) = h[i] * u[i];
+        A(row, 3 * nt + 4 + c) = h[i] * v[i];
+      }
       b(row) = resid[i](c);
     }
   }
@@ -56,7 +61,9 @@ std::optional<ArmPolynomial> solve_structure(const std::vector<Vec3>& resid, con
   p.order = st.order;
   p.coeffs.assign(static_cast<std::size_t>(nt), Vec3::Zero());
   for (int k = 0; k < nt; ++k) p.coeffs[static_cast<std::size_t>(k)] = x.segment<3>(3 * k);
-  p.lean_per_m = st.lean ? Vec2(x(3 * nt), x(3 * nt + 1)) : Vec2::Zero();
+  p.lean_per_m = st.lean >= 1 ? Vec2(x(3 * nt), x(3 * nt + 1)) : Vec2::Zero();
+  p.lean_u_per_m = st.lean == 2 ? Vec2(x(3 * nt + 2), x(3 * nt + 3)) : Vec2::Zero();
+  p.lean_v_per_m = st.lean == 2 ? Vec2(x(3 * nt + 4), x(3 * nt + 5)) : Vec2::Zero();
   return p;
 }
 
@@ -142,14 +149,17 @@ ReferenceFit fit_arm_polynomial(std::span<const ReferencePoint> pts, const TdhGe
   // richer one must predict better by 10 % to be taken.
   std::vector<Structure> structures;
   for (int order = 0; order <= opt.max_order; ++order) {
-    structures.push_back({order, false});
-    if (opt.try_lean) structures.push_back({order, true});
+    structures.push_back({order, 0});
+    if (opt.try_lean) {
+      structures.push_back({order, 1});
+      structures.push_back({order, 2});
+    }
   }
   double best_cv = std::numeric_limits<double>::infinity();
   std::optional<Structure> best;
   for (const auto& st : structures) {
     // Each left-out pose must leave enough poses for the terms.
-    if (out.poses - 1 < ArmPolynomial::terms(st.order) + 1) continue;
+    if (out.poses - 1 < ArmPolynomial::terms(st.order) + (st.lean == 2 ? 3 : 0) + 1) continue;
     double sum = 0.0;
     long cnt = 0;
     bool ok = true;

@@ -514,7 +514,7 @@ void Cycle::start_reference_solve(CycleOutput& out) {
   out.log.push_back(change("reference", fmt::format("{} poses recorded ({} points); arm-error polynomial of order {}{}, "
                                                     "fit RMS {:.2f} mm, leave-one-pose-out {:.2f} mm; re-solving the sweep",
                                                     fit.poses, fit.points, fit.poly.order,
-                                                    fit.poly.lean_per_m.isZero() ? "" : " with the tool's lean",
+                                                    !fit.poly.has_lean() ? "" : fit.poly.has_varying_lean() ? " with the tool's lean varying with the joints" : " with the tool's lean",
                                                     fit.fit_rms_m * 1e3, fit.lopo_rms_m * 1e3)));
 }
 

@@ -44,6 +44,12 @@ struct ArmPolynomial {
   double d2_mid_m = 0.0, d2_half_m = 1.0, lateral_mid_m = 0.0, lateral_half_m = 1.0;
   std::vector<Vec3> coeffs;  // per term: 1, u, v, u^2, u v, v^2 (as many as the order has)
   Vec2 lean_per_m = Vec2::Zero();
+  // A lean that changes with the joints (a gripper arm twisting with
+  // theta3 tilts the tool's bar more the farther it turns): its slopes in u
+  // and v, zero unless the leave-one-pose-out choice took them.
+  Vec2 lean_u_per_m = Vec2::Zero(), lean_v_per_m = Vec2::Zero();
+  bool has_lean() const { return !lean_per_m.isZero() || !lean_u_per_m.isZero() || !lean_v_per_m.isZero(); }
+  bool has_varying_lean() const { return !lean_u_per_m.isZero() || !lean_v_per_m.isZero(); }
   // How it was measured, and the model's accuracy at the reference points
   // (their pixels triangulated against the survey).
   int poses = 0;
@@ -57,7 +63,7 @@ struct ArmPolynomial {
     const double t[6] = {1.0, u, v, u * u, u * v, v * v};
     Vec3 e = Vec3::Zero();
     for (std::size_t i = 0; i < coeffs.size() && i < 6; ++i) e += t[i] * coeffs[i];
-    e.head<2>() += height_m * lean_per_m;
+    e.head<2>() += height_m * (lean_per_m + u * lean_u_per_m + v * lean_v_per_m);
     const double c = std::cos(theta1_rad), s = std::sin(theta1_rad);
     return {c * e.x() - s * e.y(), s * e.x() + c * e.y(), e.z()};
   }
