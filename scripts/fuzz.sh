@@ -55,9 +55,12 @@ for t in "${targets[@]}"; do
   esac
   log=build/fuzz/$t.log
   set +e
-  # Scratch files of the loaders that read a path go to /dev/shm.
+  # Scratch files of the loaders that read a path go to /dev/shm. The
+  # timeout is generous: the runs are niced to 19, and on a busy machine an
+  # input waited more than 10 s for a core (a register map that takes 0.15 s
+  # alone); a real hang still shows.
   TMPDIR=/dev/shm/tdh-fuzz nice -n 19 "build/fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
-    -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 -artifact_prefix="build/fuzz/findings/$t-" \
+    -rss_limit_mb=2048 -timeout=60 -print_final_stats=1 -artifact_prefix="build/fuzz/findings/$t-" \
     "$work" "fuzz/corpus/$t" >"$log" 2>&1
   rc=$?
   set -e

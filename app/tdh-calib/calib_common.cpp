@@ -288,7 +288,7 @@ vision::StereoModel solve(const SolveRequest& req, SolveNotes* notes) {
         os.precision(3);
         os << *req.reference_file << ": line " << acc.refused_line << ": the survey disagrees with the images by "
            << acc.refused_error_m * 1000.0 << " mm (bound " << acc.refused_allowance_m * 1000.0 << " mm: "
-           << bound.sigmas << " times the " << acc.refused_sigma_m * 1000.0
+           << acc.refused_sigmas << " times the " << acc.refused_sigma_m * 1000.0
            << " mm the images and the survey explain there, at least " << bound.floor_m * 1000.0
            << " mm): a mistyped or mismeasured coordinate; reference refused";
         throw InputError(os.str());

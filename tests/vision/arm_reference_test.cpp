@@ -215,7 +215,25 @@ TEST(ArmReference, ASurveyIsJudgedByEachPointsOwnTriangulationUncertainty) {
   EXPECT_TRUE(a.refused);
   EXPECT_EQ(a.refused_line, 3);
   EXPECT_GT(a.refused_allowance_m, 0.010);
+  EXPECT_EQ(a.refused_sigmas, 5.0);  // noise alone: the points' median is well under one sigma
+  EXPECT_LT(a.median_sigmas, 1.0);
   EXPECT_NEAR(a.refused_allowance_m, 5.0 * a.refused_sigma_m, 1e-12);
+
+  // A model a little off everywhere (its baseline 5 mm short, 1 %, as a
+  // slightly wrong solve would be): every point disagrees more, up to 2 cm,
+  // the bound grows with their median, and only the typo stands out.
+  model.figures.rms_reproj_px = 0.2 * std::sqrt(2.0);
+  pts = points(0.2, 7);
+  model.right.t.x() *= 0.99;
+  a = reference_accuracy(model, pts);
+  EXPECT_GT(a.median_sigmas, 1.0);
+  EXPECT_GT(a.max_m, 0.015);
+  EXPECT_FALSE(a.refused) << "line " << a.refused_line << ": " << a.refused_error_m * 1e3 << " mm against "
+                          << a.refused_allowance_m * 1e3 << " mm";
+  pts[5].surveyed_p0.x() -= 0.08;
+  a = reference_accuracy(model, pts);
+  EXPECT_TRUE(a.refused);
+  EXPECT_EQ(a.refused_line, 7);
 }
 
 }  // namespace

@@ -255,7 +255,8 @@ ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const R
   const double sigma_px = std::max(model.figures.rms_reproj_px / std::sqrt(2.0), 0.1);
   ReferenceAccuracy a;
   const auto e = triangulate_samples(model, s);
-  double sum = 0.0, sum2 = 0.0, worst_ratio = 0.0;
+  double sum = 0.0, sum2 = 0.0;
+  std::vector<double> sigma(pts.size(), 0.0), z;
   for (std::size_t i = 0; i < pts.size(); ++i) {
     const PositionError& at = e[5 * i];
     if (!at.ok()) continue;
@@ -275,14 +276,32 @@ ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const R
       const double along = dir.dot(moved.estimate_p0 - at.estimate_p0) / kStep * sigma_px;
       var += along * along;
     }
-    const double sigma = std::sqrt(var);
-    const double allowance = std::max(bound.floor_m, bound.sigmas * sigma);
+    sigma[i] = std::sqrt(var);
+    z.push_back(at.ed_m / sigma[i]);
+  }
+  // A model that is itself a little off (a linear model on a lens with
+  // distortion, an arm error the polynomial leaves) raises every point's
+  // disagreement, not one: the bound grows with the points' median, so a
+  // typo is a point far beyond the others as well as beyond the noise.
+  double scale = bound.sigmas;
+  if (!z.empty()) {
+    const auto mid = z.begin() + static_cast<std::ptrdiff_t>(z.size() / 2);
+    std::nth_element(z.begin(), mid, z.end());
+    a.median_sigmas = *mid;
+    scale = std::max(scale, bound.median_multiple * a.median_sigmas);
+  }
+  double worst_ratio = 0.0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const PositionError& at = e[5 * i];
+    if (!at.ok()) continue;
+    const double allowance = std::max(bound.floor_m, scale * sigma[i]);
     if (at.ed_m / allowance > worst_ratio) {
       worst_ratio = at.ed_m / allowance;
       a.refused_line = pts[i].line;
       a.refused_error_m = at.ed_m;
       a.refused_allowance_m = allowance;
-      a.refused_sigma_m = sigma;
+      a.refused_sigma_m = sigma[i];
+      a.refused_sigmas = scale;
     }
   }
   a.refused = worst_ratio > 1.0;

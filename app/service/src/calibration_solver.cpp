@@ -164,7 +164,7 @@ vision::CalibrationOutcome StereoCalibrationSolver::solve(const std::vector<visi
                                              "images and the survey explain there, at least {:.1f} mm): a "
                                              "mistyped or mismeasured coordinate; reference refused",
                                              acc.refused_error_m * 1e3, acc.refused_line,
-                                             acc.refused_allowance_m * 1e3, bound.sigmas, acc.refused_sigma_m * 1e3,
+                                             acc.refused_allowance_m * 1e3, acc.refused_sigmas, acc.refused_sigma_m * 1e3,
                                              bound.floor_m * 1e3);
       out.arm_poly = poly;
       return out;

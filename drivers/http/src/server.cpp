@@ -493,6 +493,11 @@ void HttpServer::start() {
   // writes the 503s, and a niced one let the listen backlog fill on a busy
   // box, so that clients beyond max_clients waited in SYN retries instead of
   // being refused at once.
+  // spdlog's registry is created on first use, inside libspdlog: made here,
+  // before the server's threads, it is never first created on one of them
+  // while another logs (a hand-over ThreadSanitizer cannot see in the
+  // uninstrumented library).
+  spdlog::default_logger_raw();
   s.thread_ = std::thread([&s] { s.listen_after_bind(); });
   // httplib's stop() only ends a listener that is already running.
   const auto until = Clock::now() + std::chrono::seconds(2);

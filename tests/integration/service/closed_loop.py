@@ -130,7 +130,9 @@ def check_error_map(web_port, acc, out):
     with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/api/calibration", timeout=10) as r:
         cal = json.load(r)
     m = cal.get("error_map")
-    check(m is not None and m.get("points"), "/api/calibration: the error map of the calibration")
+    check(m is not None and m.get("points"), "/api/calibration: the error map of the calibration (got %s)" %
+          json.dumps({k: (v if k != "error_map" or not v else {kk: vv for kk, vv in v.items() if kk != "points"})
+                      for k, v in cal.items()})[:600])
     kept = [p for p in m["points"] if not p[7]]
     mean_mm = sum(p[3] for p in kept) / 10.0 / max(1, len(kept))
     check(len(kept) == round(acc["accuracy_points"]["value"]) and

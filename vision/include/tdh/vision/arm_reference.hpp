@@ -127,6 +127,9 @@ std::vector<CalibrationSample> apply_arm_correction(std::span<const CalibrationS
 struct ReferenceBound {
   double floor_m = 0.010;
   double sigmas = 5.0;
+  // ... or this many times the points' median disagreement in sigmas, when
+  // that is larger (a model slightly off everywhere; about 0.7 for noise alone).
+  double median_multiple = 5.0;
   double survey_sigma_m = 0.001;  // per coordinate
 };
 
@@ -138,10 +141,13 @@ struct ReferenceAccuracy {
   double mae_m = 0.0, rms_m = 0.0, max_m = 0.0;
   long worst_line = 0;
   // The point with the largest error relative to its allowance
-  // max(floor_m, sigmas * sigma): refused when that ratio is above 1.
+  // max(floor_m, max(sigmas, median_multiple * median) * sigma): refused
+  // when that ratio is above 1.
   bool refused = false;
   long refused_line = 0;
   double refused_error_m = 0.0, refused_allowance_m = 0.0, refused_sigma_m = 0.0;
+  double refused_sigmas = 0.0;  // the multiple of sigma the bound used
+  double median_sigmas = 0.0;   // the points' median disagreement over their sigma
 };
 ReferenceAccuracy reference_accuracy(const StereoModel& model, std::span<const ReferencePoint> pts,
                                      const ReferenceBound& bound = {});
