@@ -245,13 +245,23 @@ class ConnStream : public httplib::Stream {
     }
     return static_cast<ssize_t>(size);
   }
+  // httplib asks for both on every request; they are the connection's, so
+  // asked of the kernel once (four system calls a request otherwise).
   void get_remote_ip_and_port(std::string& ip, int& port) const override {
-    ip = peer_of(fd_, false);
-    port = port_of(fd_, false);
+    if (remote_port_ < 0) {
+      remote_ip_ = peer_of(fd_, false);
+      remote_port_ = port_of(fd_, false);
+    }
+    ip = remote_ip_;
+    port = remote_port_;
   }
   void get_local_ip_and_port(std::string& ip, int& port) const override {
-    ip = peer_of(fd_, true);
-    port = port_of(fd_, true);
+    if (local_port_ < 0) {
+      local_ip_ = peer_of(fd_, true);
+      local_port_ = port_of(fd_, true);
+    }
+    ip = local_ip_;
+    port = local_port_;
   }
   socket_t socket() const override { return fd_; }
 
@@ -336,6 +346,8 @@ class ConnStream : public httplib::Stream {
   const std::atomic<bool>& stopping_;
   std::string pending_;
   bool slow_ = false;
+  mutable std::string remote_ip_, local_ip_;
+  mutable int remote_port_ = -1, local_port_ = -1;
 };
 
 // A short response written whole or not at all, without waiting (refusals).
