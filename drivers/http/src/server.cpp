@@ -10,6 +10,7 @@
 #include <netinet/tcp.h>
 #include <poll.h>
 #include <sys/resource.h>
+#include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -17,6 +18,7 @@
 #include <cctype>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstring>
 #include <deque>
@@ -205,8 +207,8 @@ int port_of(int fd, bool local) {
 // slices so a stopping server is not held by a silent client.
 class ConnStream : public httplib::Stream {
  public:
-  ConnStream(int fd, const HttpServerConfig& cfg, const std::atomic<bool>& stopping)
-      : fd_(fd), cfg_(cfg), stopping_(stopping) {}
+  ConnStream(int fd, const HttpServerConfig& cfg, const std::atomic<bool>& stopping, int stop_fd)
+      : fd_(fd), cfg_(cfg), stopping_(stopping), stop_fd_(stop_fd) {}
 
   bool is_readable() const override { return !pending_.empty() || wait(POLLIN, cfg_.header_timeout_s); }
   bool is_writable() const override { return wait(POLLOUT, cfg_.write_timeout_s); }
@@ -286,7 +288,7 @@ class ConnStream : public httplib::Stream {
       if (stopping_.load()) return Head::stopping;
       const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
       if (left <= 0.0) return started || first ? Head::timeout : Head::idle;
-      if (!wait(POLLIN, std::min(left, 0.1))) continue;
+      if (!wait(POLLIN, left)) continue;
       const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
       if (n < 0 && errno == EINTR) continue;
       if (n <= 0) return Head::closed;
@@ -328,22 +330,26 @@ class ConnStream : public httplib::Stream {
     if (a == std::string::npos && b == std::string::npos) return std::string::npos;
     return a != std::string::npos && (b == std::string::npos || a < b) ? a + 4 : b + 2;
   }
-  // Waits for the event up to timeout_s, in slices, giving up when stopping.
+  // Waits for the event up to timeout_s, giving up when stopping: the
+  // server's stop descriptor becomes readable then, so an idle connection
+  // sleeps until its client or the stop wakes it (no periodic wakeups).
   bool wait(short events, double timeout_s) const {
     const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
     for (;;) {
       const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
       if (left <= 0.0 || stopping_.load()) return false;
-      pollfd p{fd_, events, 0};
-      const int ms = std::max(1, static_cast<int>(std::min(left, 0.1) * 1000.0));
-      const int r = ::poll(&p, 1, ms);
-      if (r > 0) return true;
+      pollfd p[2] = {{fd_, events, 0}, {stop_fd_, POLLIN, 0}};
+      const int ms = std::max(1, static_cast<int>(std::ceil(std::min(left, 3600.0) * 1000.0)));
+      const int r = ::poll(p, stop_fd_ >= 0 ? 2 : 1, ms);
+      if (r > 0 && p[0].revents != 0) return true;
+      if (r > 0) return false;  // stopping
       if (r < 0 && errno != EINTR) return false;
     }
   }
   int fd_;
   const HttpServerConfig& cfg_;
   const std::atomic<bool>& stopping_;
+  int stop_fd_;
   std::string pending_;
   bool slow_ = false;
   mutable std::string remote_ip_, local_ip_;
@@ -387,7 +393,7 @@ struct HttpServer::Impl : public httplib::Server {
     // head, 40 ms on Linux, on every keep-alive request.
     const int one = 1;
     ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-    ConnStream strm(sock, owner_.cfg_, stopping_);
+    ConnStream strm(sock, owner_.cfg_, stopping_, stop_fd_);
     for (int n = 0;; ++n) {
       const auto head = strm.read_head(n == 0);
       if (head == ConnStream::Head::timeout) {
@@ -424,6 +430,10 @@ struct HttpServer::Impl : public httplib::Server {
 
   HttpServer& owner_;
   std::atomic<bool> stopping_{false};
+  int stop_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);  // readable once stopping
+  ~Impl() override {
+    if (stop_fd_ >= 0) ::close(stop_fd_);
+  }
   std::thread thread_;
   int port_ = 0;
 };
@@ -520,6 +530,10 @@ void HttpServer::stop() {
   Impl& s = *impl_;
   if (!s.thread_.joinable()) return;
   s.stopping_ = true;
+  if (s.stop_fd_ >= 0) {
+    const std::uint64_t one = 1;
+    (void)!::write(s.stop_fd_, &one, sizeof one);
+  }
   s.stop();
   s.thread_.join();
 }

@@ -341,6 +341,11 @@ struct WebService::Impl {
       o.headers["Cache-Control"] = "no-store";
       if (!authorised(r)) return unauthorised(o);
       last_watch_s = now_s();
+      std::uint64_t seen = 0;  // frames handed over before the newest one is looked up
+      {
+        std::lock_guard lock(live_mutex);
+        seen = frames_handed;
+      }
       auto e = entry_for_latest();
       const std::string after = r.param("after");
       if (!after.empty()) {
@@ -352,16 +357,14 @@ struct WebService::Impl {
           o.body = "after must be a frame number\n";
           return;
         }
-        const double until = now_s() + kLiveWaitS;
+        const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(kLiveWaitS);
         while ((!e || e->frame->id == have) && !stopping_live.load()) {
+          // publish() counts a frame after the snapshot that holds it is in
+          // place: one handed over since `seen` was read is in `e` or wakes this.
           std::unique_lock lock(live_mutex);
-          const std::uint64_t seen = frames_handed;
-          if (!live_cv.wait_for(lock, std::chrono::duration<double>(std::min(0.1, until - now_s())),
-                                [&] { return frames_handed != seen || stopping_live.load(); }) &&
-              now_s() >= until)
-            break;
+          if (!live_cv.wait_until(lock, until, [&] { return frames_handed != seen || stopping_live.load(); })) break;
+          seen = frames_handed;
           lock.unlock();
-          last_watch_s = now_s();  // a page waiting is a page watching
           e = entry_for_latest();
         }
       }
