@@ -9,6 +9,8 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
@@ -33,7 +35,7 @@ namespace tdh::drivers::http {
 HttpServerConfig load_http_server_config(const config::YamlReader& s, const std::vector<std::string>& extra_keys) {
   std::vector<std::string> known{"enabled",          "bind",           "port",           "max_clients",
                                  "max_header_bytes", "header_timeout_s", "write_timeout_s", "keep_alive_s",
-                                 "thread_nice"};
+                                 "thread_nice",      "thread_idle"};
   known.insert(known.end(), extra_keys.begin(), extra_keys.end());
   s.reject_unknown_keys(known);
   HttpServerConfig c;
@@ -47,6 +49,7 @@ HttpServerConfig load_http_server_config(const config::YamlReader& s, const std:
   c.write_timeout_s = s.get_or<double>("write_timeout_s", c.write_timeout_s, {.min = 0.1, .max = 60});
   c.keep_alive_s = s.get_or<double>("keep_alive_s", c.keep_alive_s, {.min = 0.0, .max = 600});
   c.thread_nice = s.get_or<int>("thread_nice", c.thread_nice, {.min = 0, .max = 19});
+  c.thread_idle = s.get_or<bool>("thread_idle", c.thread_idle);
   return c;
 }
 
@@ -86,7 +89,13 @@ thread_local bool tl_close = false;
 // thread's; Linux keeps one per thread; at most 19): on a box whose cores the loop shares with the web
 // threads, the scheduler then gives the loop the CPU first when both want
 // it. Raising is always allowed; a failure leaves the thread as it was.
-void lower_priority(int nice) {
+void lower_priority(int nice, bool idle) {
+  if (idle) {
+    // Always allowed (a thread may lower its own class); a failure leaves it as it was.
+    const sched_param none{};
+    if (::pthread_setschedparam(::pthread_self(), SCHED_IDLE, &none) != 0)
+      spdlog::debug("http: the workers stay in the normal scheduling class (SCHED_IDLE refused)");
+  }
   if (nice <= 0) return;
   errno = 0;
   const int process = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::getpid()));  // the main thread's
@@ -98,10 +107,10 @@ void lower_priority(int nice) {
 // connection handler then writes the 503 without blocking and closes).
 class BoundedPool : public httplib::TaskQueue {
  public:
-  BoundedPool(int n, int nice) {
+  BoundedPool(int n, int nice, bool idle) {
     for (int i = 0; i < n; ++i)
-      workers_.emplace_back([this, nice] {
-        lower_priority(nice);
+      workers_.emplace_back([this, nice, idle] {
+        lower_priority(nice, idle);
         work();
       });
     size_ = static_cast<std::size_t>(n);
@@ -441,7 +450,8 @@ struct HttpServer::Impl : public httplib::Server {
 HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::make_unique<Impl>(*this)) {
   Impl& s = *impl_;
   const int n = cfg_.max_clients, nice = cfg_.thread_nice;
-  s.new_task_queue = [n, nice] { return new BoundedPool(n, nice); };
+  const bool idle = cfg_.thread_idle;
+  s.new_task_queue = [n, nice, idle] { return new BoundedPool(n, nice, idle); };
   s.set_read_timeout(std::chrono::duration<double>(cfg_.header_timeout_s));
   s.set_write_timeout(std::chrono::duration<double>(cfg_.write_timeout_s));
   s.set_payload_max_length(64 * 1024);

@@ -45,6 +45,11 @@ struct HttpServerConfig {
   // much nicer than the process (at most 19): the loop's thread gets the CPU
   // first when both want it.
   int thread_nice = 10;
+  // And in Linux's idle scheduling class (SCHED_IDLE): a worker runs only on
+  // a core no other thread wants, and the loop's thread, when it wakes for a
+  // frame, takes the core from it at once instead of waiting for the end of
+  // its time slice (up to ~1 ms with a nice value alone).
+  bool thread_idle = true;
 };
 // Reads a `web:`-style map's server keys; `extra_keys` are the caller's own
 // keys of the same map (validated by the caller).
