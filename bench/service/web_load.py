@@ -231,6 +231,7 @@ def main():
                 if busy:
                     for k, v in counts.items():
                         requests.setdefault(k, []).append(v / seconds / a.browsers)
+                    images = sum(v for k, v in counts.items() if k.startswith("/api/image")) / seconds / a.browsers
                 cs = conn.take()
                 dt = last["t"] - first["t"]
                 hz = os.sysconf("SC_CLK_TCK")
@@ -253,6 +254,7 @@ def main():
                       f"frame-ready to snapshot p99 {p['ready_p99_us']} us, capture to snapshot p99 "
                       f"{p['capture_p99_ms']} ms, connections max {p['connections_max']:.0f}, refused busy "
                       f"{p['refused_busy']:.0f}" + (f", {p['live']} pages live" if busy else "") +
+                      (f", {images:.1f} images a second per page" if busy else "") +
                       (f", {len(lat)} frames drawn" if busy and chromium else "") +
                       (f", client CPU {client_cpu[-1]:.2f} %" if busy and not chromium else ""), flush=True)
         quiet = [p for p in phases if not p["busy"]]
