@@ -176,6 +176,10 @@ def main():
                     help="the page client program (another page's script, e.g. an older one's, to compare)")
     ap.add_argument("--port", type=int, default=15480)
     a = ap.parse_args()
+    # Stopped from outside (SIGTERM, or SIGINT in a background job, where it
+    # is ignored by default): the pages, the service and the simulator still end.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     chromium = a.pages == "chromium"
     loop = Loop(a.port, a.port + 1, pipes=100000)
     url = f"http://127.0.0.1:{a.port + 1}/"

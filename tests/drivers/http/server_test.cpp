@@ -175,13 +175,15 @@ TEST_F(HttpServerTest, HandlersRunAtTheConfiguredNiceValue) {
   EXPECT_NE(r.find("\r\n\r\n" + std::to_string(want)), std::string::npos) << r;
 }
 
-TEST_F(HttpServerTest, HandlersRunInTheIdleSchedulingClassUnlessTurnedOff) {
+TEST_F(HttpServerTest, HandlersRunInTheIdleSchedulingClassWhenAsked) {
   for (const bool idle : {true, false}) {
     server_->stop();
     HttpServerConfig c = server_->config();
     c.thread_idle = idle;
     server_ = std::make_unique<HttpServer>(c);
-    server_->get("/class", [](const HttpRequest&, HttpResponse& o) { o.body = "class " + std::to_string(::sched_getscheduler(0)); });
+    server_->get("/class", [](const HttpRequest&, HttpResponse& o) {
+      o.body = "class " + std::to_string(::sched_getscheduler(0));
+    });
     server_->start();
     Conn conn(server_->port());
     conn.send("GET /class HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
