@@ -258,8 +258,9 @@ void WebFeed::hand_frame(const StereoFrame& f, const FrameFindings& i, double t)
       cv::Mat buf = std::move(p->pair);
       p->left.release();
       p->right.release();
+      // Only a buffer nothing else still views (a Mat header copied out of the frame).
       std::lock_guard lock(b->mutex);
-      if (b->free.size() < 8) b->free.push_back(std::move(buf));
+      if (buf.u && buf.u->refcount == 1 && b->free.size() < 8) b->free.push_back(std::move(buf));
     }
     delete p;
   });
