@@ -212,6 +212,7 @@ def main():
                     for b in browsers:
                         b.eval("window.tdh && (window.tdh.latencies.length = 0); performance.setResourceTimingBufferSize"
                                "(100000); performance.clearResourceTimings()")
+                    t_clear = time.time()
                 busy0 = conn.busy
                 conn.take()
                 first = lines.next()
@@ -224,7 +225,7 @@ def main():
                         lat += b.eval("window.tdh ? window.tdh.latencies : []") or []
                         for k, v in (b.eval(PAGE_JS_COUNTS) or {}).items():
                             counts[k] = counts.get(k, 0) + v
-                    seconds = time.time() - first["t"]  # cleared just before the first window
+                    seconds = time.time() - t_clear  # counted since the clear, before the first window
                 elif busy:
                     r = clients.stop()
                     # The client ran from before the changing window to now: its counts per second.
@@ -305,8 +306,7 @@ def main():
         lat = sorted(v for p in busy for v in p["latencies_ms"])
         if lat:
             q = lambda f: lat[min(len(lat) - 1, int(f * len(lat)))]  # noqa: E731
-            print(f"capture to pixels in the pages: p50 {q(0.5):.0f} ms, p99 {q(0.99):.0f} ms over {len(lat)} frames drawn "
-                  f"({len(lat) / (len(busy) * a.windows * 10.0 * a.browsers):.1f} frames a second per page)")
+            print(f"capture to pixels in the pages: p50 {q(0.5):.0f} ms, p99 {q(0.99):.0f} ms over {len(lat)} frames drawn")
         if chromium and a.pixels_seconds > 0:
             # Capture to pixels as one operator sees it: one page alone, its
             # chromium at the default priority (the busy phases' pages, niced
