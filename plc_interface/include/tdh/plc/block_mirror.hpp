@@ -11,6 +11,15 @@
 // for the writer (a preempted publisher cannot stall a Modbus reply, unlike
 // the lock of the snapshot cell), never allocates, and hands
 // out words of one swap only, so no 32-bit value is ever torn.
+//
+// Nor does a reader ever go back in time. `latest` carries the publish's
+// number with its slot, and each slot the number of the publish it holds:
+// a copy of a slot the writer has refilled since `latest` named it (it
+// lapped the ring) is not handed out but taken again from the slot `latest`
+// names now. Handing out that newer copy would let the reader's next read,
+// made before the writer's store of `latest` reaches it, return the older
+// publish `latest` still names (ThreadSanitizer's slow readers showed it).
+
 #include <array>
 #include <atomic>
 #include <cstddef>
@@ -37,11 +46,13 @@ class BlockMirror {
   static constexpr std::size_t kSlots = 4;
   struct alignas(64) Slot {
     std::atomic<std::uint64_t> seq{0};  // odd while the writer fills the slot
+    std::atomic<std::uint64_t> publish{0};  // the number of the publish it holds
     std::vector<std::atomic<std::uint16_t>> words;
   };
   std::size_t size_;
   std::array<Slot, kSlots> slots_;
-  std::atomic<std::size_t> latest_{0};
+  // publish number * kSlots + slot index of the latest publish
+  std::atomic<std::uint64_t> latest_{0};
 };
 
 }  // namespace tdh::plc
