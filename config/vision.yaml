@@ -203,6 +203,8 @@ web:
   write_timeout_s: 2.0       # a browser that stops reading is dropped after this
   keep_alive_s: 5.0
   thread_nice: 10            # the web threads run this much nicer than the loop, which gets the CPU first
+  thread_idle: false         # true: also in the idle scheduling class (the loop takes a core from them at
+                             # once; on a box other work keeps busy the page then starves)
   frame_rate_hz: 10          # frames handed to the page at most this often (only while one watches)
   jpeg_quality: 80
   pipe_diameter_m: 0.073     # draws the band edges on both sides of the fitted axis

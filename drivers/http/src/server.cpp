@@ -9,7 +9,10 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
+#include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -17,6 +20,7 @@
 #include <cctype>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstring>
 #include <deque>
@@ -31,7 +35,7 @@ namespace tdh::drivers::http {
 HttpServerConfig load_http_server_config(const config::YamlReader& s, const std::vector<std::string>& extra_keys) {
   std::vector<std::string> known{"enabled",          "bind",           "port",           "max_clients",
                                  "max_header_bytes", "header_timeout_s", "write_timeout_s", "keep_alive_s",
-                                 "thread_nice"};
+                                 "thread_nice",      "thread_idle"};
   known.insert(known.end(), extra_keys.begin(), extra_keys.end());
   s.reject_unknown_keys(known);
   HttpServerConfig c;
@@ -45,6 +49,7 @@ HttpServerConfig load_http_server_config(const config::YamlReader& s, const std:
   c.write_timeout_s = s.get_or<double>("write_timeout_s", c.write_timeout_s, {.min = 0.1, .max = 60});
   c.keep_alive_s = s.get_or<double>("keep_alive_s", c.keep_alive_s, {.min = 0.0, .max = 600});
   c.thread_nice = s.get_or<int>("thread_nice", c.thread_nice, {.min = 0, .max = 19});
+  c.thread_idle = s.get_or<bool>("thread_idle", c.thread_idle);
   return c;
 }
 
@@ -84,7 +89,13 @@ thread_local bool tl_close = false;
 // thread's; Linux keeps one per thread; at most 19): on a box whose cores the loop shares with the web
 // threads, the scheduler then gives the loop the CPU first when both want
 // it. Raising is always allowed; a failure leaves the thread as it was.
-void lower_priority(int nice) {
+void lower_priority(int nice, bool idle) {
+  if (idle) {
+    // Always allowed (a thread may lower its own class); a failure leaves it as it was.
+    const sched_param none{};
+    if (::pthread_setschedparam(::pthread_self(), SCHED_IDLE, &none) != 0)
+      spdlog::debug("http: the workers stay in the normal scheduling class (SCHED_IDLE refused)");
+  }
   if (nice <= 0) return;
   errno = 0;
   const int process = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::getpid()));  // the main thread's
@@ -96,10 +107,10 @@ void lower_priority(int nice) {
 // connection handler then writes the 503 without blocking and closes).
 class BoundedPool : public httplib::TaskQueue {
  public:
-  BoundedPool(int n, int nice) {
+  BoundedPool(int n, int nice, bool idle) {
     for (int i = 0; i < n; ++i)
-      workers_.emplace_back([this, nice] {
-        lower_priority(nice);
+      workers_.emplace_back([this, nice, idle] {
+        lower_priority(nice, idle);
         work();
       });
     size_ = static_cast<std::size_t>(n);
@@ -205,8 +216,8 @@ int port_of(int fd, bool local) {
 // slices so a stopping server is not held by a silent client.
 class ConnStream : public httplib::Stream {
  public:
-  ConnStream(int fd, const HttpServerConfig& cfg, const std::atomic<bool>& stopping)
-      : fd_(fd), cfg_(cfg), stopping_(stopping) {}
+  ConnStream(int fd, const HttpServerConfig& cfg, const std::atomic<bool>& stopping, int stop_fd)
+      : fd_(fd), cfg_(cfg), stopping_(stopping), stop_fd_(stop_fd) {}
 
   bool is_readable() const override { return !pending_.empty() || wait(POLLIN, cfg_.header_timeout_s); }
   bool is_writable() const override { return wait(POLLOUT, cfg_.write_timeout_s); }
@@ -245,13 +256,23 @@ class ConnStream : public httplib::Stream {
     }
     return static_cast<ssize_t>(size);
   }
+  // httplib asks for both on every request; they are the connection's, so
+  // asked of the kernel once (four system calls a request otherwise).
   void get_remote_ip_and_port(std::string& ip, int& port) const override {
-    ip = peer_of(fd_, false);
-    port = port_of(fd_, false);
+    if (remote_port_ < 0) {
+      remote_ip_ = peer_of(fd_, false);
+      remote_port_ = port_of(fd_, false);
+    }
+    ip = remote_ip_;
+    port = remote_port_;
   }
   void get_local_ip_and_port(std::string& ip, int& port) const override {
-    ip = peer_of(fd_, true);
-    port = port_of(fd_, true);
+    if (local_port_ < 0) {
+      local_ip_ = peer_of(fd_, true);
+      local_port_ = port_of(fd_, true);
+    }
+    ip = local_ip_;
+    port = local_port_;
   }
   socket_t socket() const override { return fd_; }
 
@@ -276,7 +297,7 @@ class ConnStream : public httplib::Stream {
       if (stopping_.load()) return Head::stopping;
       const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
       if (left <= 0.0) return started || first ? Head::timeout : Head::idle;
-      if (!wait(POLLIN, std::min(left, 0.1))) continue;
+      if (!wait(POLLIN, left)) continue;
       const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
       if (n < 0 && errno == EINTR) continue;
       if (n <= 0) return Head::closed;
@@ -318,24 +339,30 @@ class ConnStream : public httplib::Stream {
     if (a == std::string::npos && b == std::string::npos) return std::string::npos;
     return a != std::string::npos && (b == std::string::npos || a < b) ? a + 4 : b + 2;
   }
-  // Waits for the event up to timeout_s, in slices, giving up when stopping.
+  // Waits for the event up to timeout_s, giving up when stopping: the
+  // server's stop descriptor becomes readable then, so an idle connection
+  // sleeps until its client or the stop wakes it (no periodic wakeups).
   bool wait(short events, double timeout_s) const {
     const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
     for (;;) {
       const double left = std::chrono::duration<double>(deadline - Clock::now()).count();
       if (left <= 0.0 || stopping_.load()) return false;
-      pollfd p{fd_, events, 0};
-      const int ms = std::max(1, static_cast<int>(std::min(left, 0.1) * 1000.0));
-      const int r = ::poll(&p, 1, ms);
-      if (r > 0) return true;
+      pollfd p[2] = {{fd_, events, 0}, {stop_fd_, POLLIN, 0}};
+      const int ms = std::max(1, static_cast<int>(std::ceil(std::min(left, 3600.0) * 1000.0)));
+      const int r = ::poll(p, stop_fd_ >= 0 ? 2 : 1, ms);
+      if (r > 0 && p[0].revents != 0) return true;
+      if (r > 0) return false;  // stopping
       if (r < 0 && errno != EINTR) return false;
     }
   }
   int fd_;
   const HttpServerConfig& cfg_;
   const std::atomic<bool>& stopping_;
+  int stop_fd_;
   std::string pending_;
   bool slow_ = false;
+  mutable std::string remote_ip_, local_ip_;
+  mutable int remote_port_ = -1, local_port_ = -1;
 };
 
 // A short response written whole or not at all, without waiting (refusals).
@@ -375,7 +402,7 @@ struct HttpServer::Impl : public httplib::Server {
     // head, 40 ms on Linux, on every keep-alive request.
     const int one = 1;
     ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-    ConnStream strm(sock, owner_.cfg_, stopping_);
+    ConnStream strm(sock, owner_.cfg_, stopping_, stop_fd_);
     for (int n = 0;; ++n) {
       const auto head = strm.read_head(n == 0);
       if (head == ConnStream::Head::timeout) {
@@ -412,6 +439,10 @@ struct HttpServer::Impl : public httplib::Server {
 
   HttpServer& owner_;
   std::atomic<bool> stopping_{false};
+  int stop_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);  // readable once stopping
+  ~Impl() override {
+    if (stop_fd_ >= 0) ::close(stop_fd_);
+  }
   std::thread thread_;
   int port_ = 0;
 };
@@ -419,7 +450,8 @@ struct HttpServer::Impl : public httplib::Server {
 HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::make_unique<Impl>(*this)) {
   Impl& s = *impl_;
   const int n = cfg_.max_clients, nice = cfg_.thread_nice;
-  s.new_task_queue = [n, nice] { return new BoundedPool(n, nice); };
+  const bool idle = cfg_.thread_idle;
+  s.new_task_queue = [n, nice, idle] { return new BoundedPool(n, nice, idle); };
   s.set_read_timeout(std::chrono::duration<double>(cfg_.header_timeout_s));
   s.set_write_timeout(std::chrono::duration<double>(cfg_.write_timeout_s));
   s.set_payload_max_length(64 * 1024);
@@ -508,6 +540,10 @@ void HttpServer::stop() {
   Impl& s = *impl_;
   if (!s.thread_.joinable()) return;
   s.stopping_ = true;
+  if (s.stop_fd_ >= 0) {
+    const std::uint64_t one = 1;
+    (void)!::write(s.stop_fd_, &one, sizeof one);
+  }
   s.stop();
   s.thread_.join();
 }

@@ -8,6 +8,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -172,6 +173,23 @@ TEST_F(HttpServerTest, HandlersRunAtTheConfiguredNiceValue) {
   // Relative to the process (its main thread), which a test runner may have niced itself.
   const int want = std::min(19, ::getpriority(PRIO_PROCESS, static_cast<id_t>(::getpid())) + 7);
   EXPECT_NE(r.find("\r\n\r\n" + std::to_string(want)), std::string::npos) << r;
+}
+
+TEST_F(HttpServerTest, HandlersRunInTheIdleSchedulingClassWhenAsked) {
+  for (const bool idle : {true, false}) {
+    server_->stop();
+    HttpServerConfig c = server_->config();
+    c.thread_idle = idle;
+    server_ = std::make_unique<HttpServer>(c);
+    server_->get("/class", [](const HttpRequest&, HttpResponse& o) {
+      o.body = "class " + std::to_string(::sched_getscheduler(0));
+    });
+    server_->start();
+    Conn conn(server_->port());
+    conn.send("GET /class HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    const std::string r = conn.read_all(2.0);
+    EXPECT_NE(r.find("class " + std::to_string(idle ? SCHED_IDLE : SCHED_OTHER)), std::string::npos) << idle << r;
+  }
 }
 
 TEST_F(HttpServerTest, UnknownPathIs404AndCounted) {

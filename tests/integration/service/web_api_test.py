@@ -156,6 +156,31 @@ def main():
             ids.add(get_json(WEB, f"/api/live?token={TOKEN}")["frame"])
             time.sleep(0.02)
         check(len(ids) <= 21, f"at most 10 frames a second reach the page ({len(ids)} in 2 s, polled at ~50 Hz)")
+        # The page's way: ?after= the frame it has drawn is answered with the
+        # next frame handed over, as soon as it is (one request a frame).
+        have = get_json(WEB, f"/api/live?token={TOKEN}")["frame"]
+        waits, nxt = [], None
+        for _ in range(5):
+            t0 = time.time()
+            nxt = get_json(WEB, f"/api/live?after={have}&token={TOKEN}")
+            waits.append(time.time() - t0)
+            check(nxt["frame"] is not None and nxt["frame"] > have,
+                  f"/api/live?after={have}: a newer frame ({nxt['frame']})")
+            have = nxt["frame"]
+        waits.sort()
+        check(waits[2] > 0.03 and waits[-1] < 0.5 and nxt["age_s"] < 0.1,
+              f"... answered when the box hands it over: waits {', '.join(f'{w * 1e3:.0f}' for w in waits)} ms "
+              f"(frames at most 10 a second), the frame {nxt['age_s'] * 1e3:.0f} ms old")
+        status, _, _ = get(WEB, f"/api/live?after=x&token={TOKEN}")
+        check(status == 400, f"/api/live?after=x: {status}")
+        # Both images in one JPEG, left above right: the page's one request a frame.
+        status, headers, pair = get(WEB, f"/api/image?side=pair&frame={have}&token={TOKEN}")
+        sof = pair.find(b"\xff\xc0")
+        h, w = int.from_bytes(pair[sof + 5:sof + 7], "big"), int.from_bytes(pair[sof + 7:sof + 9], "big")
+        check(status == 200 and headers["content-type"] == "image/jpeg" and (w, h) == (lv["width"], 2 * lv["height"]),
+              f"/api/image?side=pair: {status}, both images in one JPEG ({w}x{h})")
+        status, _, _ = get(WEB, f"/api/image?side=top&token={TOKEN}")
+        check(status == 400, f"/api/image?side=top: {status}")
 
         # Calibration and log.
         cal = get_json(WEB, "/api/calibration")

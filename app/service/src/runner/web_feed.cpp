@@ -245,16 +245,52 @@ void WebFeed::remember_stands(const std::vector<vision::Vec3>& seen, double t) {
 
 // The page's copy of a frame pair with what the loop found in it, at most
 // frame_rate_hz and only while a page watches; republished at once with the
-// last snapshot (the two copies, ~0.1 ms at 640x480, come after the frame's
-// registers are written).
+// last snapshot (the copy, ~0.1 ms at 640x480, comes after the frame's
+// registers are written). Both images go into one buffer, left above right,
+// taken from the pool when one is free there (the pool's lock is only tried:
+// the loop never waits for a web thread).
 void WebFeed::hand_frame(const StereoFrame& f, const FrameFindings& i, double t) {
   if (!web_ || !last_snap_ || !web_->wants_frame(t)) return;
   web_->frame_taken(t);
-  auto wf = std::make_shared<web::WebFrame>();
+  std::weak_ptr<BufferPool> pool = buffers_;
+  auto wf = std::shared_ptr<web::WebFrame>(new web::WebFrame, [pool](web::WebFrame* p) {
+    if (auto b = pool.lock(); b && !p->pair.empty()) {
+      cv::Mat buf = std::move(p->pair);
+      p->left.release();
+      p->right.release();
+      // Only a buffer nothing else still views (a Mat header copied out of the frame).
+      std::lock_guard lock(b->mutex);
+      if (buf.u && buf.u->refcount == 1 && b->free.size() < 8) b->free.push_back(std::move(buf));
+    }
+    delete p;
+  });
   wf->id = f.id;
   wf->capture_time_s = f.capture_time_s;
-  wf->left = f.left.clone();
-  wf->right = f.right.clone();
+  if (!f.left.empty() && !f.right.empty() && f.left.cols == f.right.cols && f.left.type() == f.right.type()) {
+    const int rows = f.left.rows + f.right.rows;
+    cv::Mat buf;
+    if (std::unique_lock lock(buffers_->mutex, std::try_to_lock); lock) {
+      auto& free = buffers_->free;
+      const auto it = std::find_if(free.begin(), free.end(), [&](const cv::Mat& m) {
+        return m.rows == rows && m.cols == f.left.cols && m.type() == f.left.type();
+      });
+      if (it != free.end()) {
+        buf = std::move(*it);
+        free.erase(it);
+      } else {
+        free.clear();  // another size: the camera changed
+      }
+    }
+    if (buf.empty()) buf.create(rows, f.left.cols, f.left.type());
+    wf->left = buf.rowRange(0, f.left.rows);
+    wf->right = buf.rowRange(f.left.rows, rows);
+    f.left.copyTo(wf->left);
+    f.right.copyTo(wf->right);
+    wf->pair = std::move(buf);
+  } else {
+    wf->left = f.left.clone();
+    wf->right = f.right.clone();
+  }
   wf->joints_ok = i.joints_ok;
   wf->theta1_rad = i.joints_ok ? i.joints.theta1_rad : 0.0;
   wf->calibrating = i.calibration;

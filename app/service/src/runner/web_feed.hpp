@@ -13,7 +13,9 @@
 #include "tdh/web/web_service.hpp"
 
 #include <memory>
+#include <mutex>
 #include <string>
+#include <vector>
 
 namespace tdh::service {
 
@@ -72,6 +74,15 @@ class WebFeed {
   std::shared_ptr<const std::vector<web::StandSeen>> stands_shared_;
   double stands_published_s_ = -1e9;
   bool first_pass_ = true;
+  // The pair buffers of frames the page no longer holds, for the next
+  // frames handed over (a WebFrame's deleter returns its buffer here, on
+  // whichever thread drops it last): the loop copies into memory it already
+  // has instead of mapping, faulting in and unmapping 0.6 MB a frame.
+  struct BufferPool {
+    std::mutex mutex;
+    std::vector<cv::Mat> free;
+  };
+  std::shared_ptr<BufferPool> buffers_ = std::make_shared<BufferPool>();
   std::shared_ptr<const web::WebFrame> web_frame_;
   std::shared_ptr<const web::WebSnapshot> last_snap_;
   std::uint64_t seq_ = 0;

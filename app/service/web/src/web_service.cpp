@@ -103,15 +103,19 @@ struct TrendPoint {
   double rate_hz = NAN, latency_p99_s = NAN, epipolar_px = NAN, confidence = NAN, detection_rate = NAN;
 };
 
-// A frame pair as the page gets it: the overlays in pixels, the JPEGs
-// encoded once, on the first request, by whichever web thread asks.
+// A frame pair as the page gets it: the overlays in pixels, serialised
+// once for every page that asks; the JPEGs encoded once, on the first
+// request, by whichever web thread asks.
 struct FrameEntry {
   std::shared_ptr<const WebFrame> frame;
   std::shared_ptr<const vision::StereoModel> model;
-  std::once_flag encoded_left, encoded_right;
-  std::string jpeg_left, jpeg_right;
-  json overlay;
+  std::once_flag encoded_left, encoded_right, encoded_pair;
+  std::string jpeg_left, jpeg_right, jpeg_pair;
+  std::string overlay;  // a JSON object, without the age the answer adds
 };
+
+// How long /api/live?after=ID waits for a frame newer than ID.
+constexpr double kLiveWaitS = 1.0;
 
 json polyline(const std::vector<vision::Vec2>& pts) {
   json a = json::array();
@@ -252,6 +256,12 @@ struct WebService::Impl {
   std::mutex frames_mutex;
   std::deque<std::shared_ptr<FrameEntry>> frames;  // newest last, a few kept for late image requests
 
+  // Frames handed over by the loop, for the answers of /api/live waiting for one.
+  std::mutex live_mutex;
+  std::condition_variable live_cv;
+  std::uint64_t frames_handed = 0;
+  std::atomic<bool> stopping_live{false};
+
   std::mutex trend_mutex;
   std::vector<TrendPoint> trends;  // ring
   std::size_t trend_next = 0, trend_count = 0;
@@ -281,7 +291,7 @@ struct WebService::Impl {
     auto e = std::make_shared<FrameEntry>();
     e->frame = s->frame;
     e->model = s->model;
-    e->overlay = make_overlay(*s->frame, s->model.get(), 0.5 * cfg.pipe_diameter_m);
+    e->overlay = make_overlay(*s->frame, s->model.get(), 0.5 * cfg.pipe_diameter_m).dump();
     frames.push_back(e);
     while (frames.size() > 4) frames.pop_front();
     return e;
@@ -323,23 +333,57 @@ struct WebService::Impl {
     json_route("/api/calibration", [this](const HttpRequest& r) { return calibration_json(r); });
     json_route("/api/log", [this](const HttpRequest&) { return log_json(); });
     json_route("/api/trends", [this](const HttpRequest&) { return trends_json(); });
+    // ?after=ID (the frame the page has drawn): the answer waits, at most
+    // kLiveWaitS, until the loop hands over a newer frame, so a page asks
+    // once per frame and gets it as soon as it is handed over.
     server.get("/api/live", [this](const HttpRequest& r, HttpResponse& o) {
       o.content_type = "application/json";
       o.headers["Cache-Control"] = "no-store";
       if (!authorised(r)) return unauthorised(o);
       last_watch_s = now_s();
-      const auto e = entry_for_latest();
-      json j = e ? e->overlay : json{{"frame", nullptr}};
-      if (e) j["age_s"] = now_s() - e->frame->capture_time_s;
-      o.body = j.dump();
+      std::uint64_t seen = 0;  // frames handed over before the newest one is looked up
+      {
+        std::lock_guard lock(live_mutex);
+        seen = frames_handed;
+      }
+      auto e = entry_for_latest();
+      const std::string after = r.param("after");
+      if (!after.empty()) {
+        std::uint64_t have = 0;
+        try {
+          have = std::stoull(after);
+        } catch (const std::exception&) {
+          o.status = 400;
+          o.body = "after must be a frame number\n";
+          return;
+        }
+        const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(kLiveWaitS);
+        while ((!e || e->frame->id == have) && !stopping_live.load()) {
+          // publish() counts a frame after the snapshot that holds it is in
+          // place: one handed over since `seen` was read is in `e` or wakes this.
+          std::unique_lock lock(live_mutex);
+          if (!live_cv.wait_until(lock, until, [&] { return frames_handed != seen || stopping_live.load(); })) break;
+          seen = frames_handed;
+          lock.unlock();
+          e = entry_for_latest();
+        }
+      }
+      if (!e) {
+        o.body = R"({"frame":null})";
+        return;
+      }
+      // The cached object with its age at this answer appended.
+      const std::string age = json(now_s() - e->frame->capture_time_s).dump();
+      o.body.reserve(e->overlay.size() + age.size() + 12);
+      o.body.append(e->overlay, 0, e->overlay.size() - 1).append(",\"age_s\":").append(age).append("}");
     });
     server.get("/api/image", [this](const HttpRequest& r, HttpResponse& o) {
       if (!authorised(r)) return unauthorised(o);
       last_watch_s = now_s();
       const std::string side = r.param("side");
-      if (side != "left" && side != "right") {
+      if (side != "left" && side != "right" && side != "pair") {
         o.status = 400;
-        o.body = "side must be left or right\n";
+        o.body = "side must be left, right or pair\n";
         return;
       }
       std::shared_ptr<FrameEntry> e;
@@ -360,15 +404,39 @@ struct WebService::Impl {
         o.body = "no such frame (frames are kept for a moment only)\n";
         return;
       }
-      const bool left = side == "left";
-      std::call_once(left ? e->encoded_left : e->encoded_right, [&] {
-        (left ? e->jpeg_left : e->jpeg_right) =
-            encode_gray_jpeg(left ? e->frame->left : e->frame->right, cfg.jpeg_quality);
-      });
+      const WebFrame& f = *e->frame;
+      const std::string* jpeg = nullptr;
+      if (side == "pair") {
+        // Left above right in one JPEG: one request and one encode per
+        // frame for the page, which draws each half on its own canvas.
+        std::call_once(e->encoded_pair, [&] {
+          if (!f.pair.empty()) {
+            e->jpeg_pair = encode_gray_jpeg(f.pair, cfg.jpeg_quality);
+            return;
+          }
+          if (f.left.empty() || f.right.empty() || f.left.type() != f.right.type()) return;
+          cv::Mat both(f.left.rows + f.right.rows, std::max(f.left.cols, f.right.cols), f.left.type(), cv::Scalar(0));
+          f.left.copyTo(both(cv::Rect(0, 0, f.left.cols, f.left.rows)));
+          f.right.copyTo(both(cv::Rect(0, f.left.rows, f.right.cols, f.right.rows)));
+          e->jpeg_pair = encode_gray_jpeg(both, cfg.jpeg_quality);
+        });
+        jpeg = &e->jpeg_pair;
+      } else {
+        const bool left = side == "left";
+        std::call_once(left ? e->encoded_left : e->encoded_right, [&] {
+          (left ? e->jpeg_left : e->jpeg_right) = encode_gray_jpeg(left ? f.left : f.right, cfg.jpeg_quality);
+        });
+        jpeg = left ? &e->jpeg_left : &e->jpeg_right;
+      }
+      if (jpeg->empty()) {
+        o.status = 404;
+        o.body = "no image in this frame\n";
+        return;
+      }
       o.content_type = "image/jpeg";
       o.headers["Cache-Control"] = "no-store";
-      o.headers["X-Capture-Age"] = std::to_string(now_s() - e->frame->capture_time_s);
-      o.body = left ? e->jpeg_left : e->jpeg_right;
+      o.headers["X-Capture-Age"] = std::to_string(now_s() - f.capture_time_s);
+      o.body = *jpeg;
     });
     json_route("/api/imagelog", [this](const HttpRequest&) {
       json j{{"enabled", image_log != nullptr}};
@@ -744,6 +812,11 @@ void WebService::start() {
 
 void WebService::stop() {
   {
+    std::lock_guard lock(impl_->live_mutex);
+    impl_->stopping_live = true;
+  }
+  impl_->live_cv.notify_all();
+  {
     std::lock_guard lock(impl_->stop_mutex);
     impl_->stopping = true;
   }
@@ -758,9 +831,19 @@ int WebService::port() const { return impl_->server.port(); }
 
 void WebService::publish(std::shared_ptr<const WebSnapshot> snap) {
   std::shared_ptr<const WebSnapshot> old;
+  const bool new_frame = snap && snap->frame && (!impl_->snap || impl_->snap->frame != snap->frame);
   {
     std::lock_guard lock(impl_->snap_mutex);
     old = std::exchange(impl_->snap, std::move(snap));
+  }
+  if (new_frame) {
+    // At most frame_rate_hz: wakes the pages' waiting /api/live answers (a
+    // futex wake when one waits, nothing when none does).
+    {
+      std::lock_guard lock(impl_->live_mutex);
+      ++impl_->frames_handed;
+    }
+    impl_->live_cv.notify_all();
   }
   // `old` (and maybe its frame) is freed here, outside the lock.
 }

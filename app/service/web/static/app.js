@@ -185,10 +185,12 @@ function drawTop(s) {
 
 function poly(x, pts, sx, sy) { if (!pts || pts.length < 2) return; x.beginPath(); pts.forEach((p, i) => i ? x.lineTo(p[0] * sx, p[1] * sy) : x.moveTo(p[0] * sx, p[1] * sy)); x.stroke(); }
 
+// bmp: the frame pair's image, left above right; this side's part of it.
 function drawCam(canvas, bmp, ov, side) {
   const x = canvas.getContext("2d");
-  if (canvas.width !== bmp.width) { canvas.width = bmp.width; canvas.height = bmp.height; }
-  x.drawImage(bmp, 0, 0);
+  const top = side === "left" ? 0 : ov.height, w = bmp.width, h = side === "left" ? ov.height : bmp.height - ov.height;
+  if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
+  x.drawImage(bmp, 0, top, w, h, 0, 0, w, h);
   const o = ov.sides[side] || {}, sx = canvas.width / (ov.width || canvas.width), sy = canvas.height / (ov.height || canvas.height);
   x.lineWidth = 1; x.setLineDash([3, 5]); x.strokeStyle = "rgba(255,255,255,0.55)"; (o.silhouette || []).forEach(e => poly(x, e, sx, sy)); x.setLineDash([]);
   x.lineWidth = 2;
@@ -216,22 +218,24 @@ function drawCam(canvas, bmp, ov, side) {
 }
 
 async function liveLoop() {
-  let misses = 0;
   for (;;) {
     const t0 = performance.now();
     let wake = t0 + 100;
     try {
       if ($("hold").checked) throw null;  // the operator holds the frame to look at it
-      const ov = await getJson("/api/live?" + tq.slice(1));
+      // after=: the box answers when it hands over a frame newer than the
+      // one drawn (within a second), so the page asks once per frame.
+      const after = window.tdh.lastFrame ?? "";
+      const ov = await getJson("/api/live?after=" + after + tq);
       if (ov.frame !== null && ov.frame !== window.tdh.lastFrame) {
         const tAsk = performance.now();
-        const [l, r] = await Promise.all(["left", "right"].map(async side => {
-          const res = await fetch("/api/image?side=" + side + "&frame=" + ov.frame + tq, { cache: "no-store" });
-          if (!res.ok) throw new Error("image " + res.status);
-          return createImageBitmap(await res.blob());
-        }));
-        drawCam($("cam-left"), l, ov, "left");
-        drawCam($("cam-right"), r, ov, "right");
+        // Both images in one JPEG (one request, one encode in the box).
+        const res = await fetch("/api/image?side=pair&frame=" + ov.frame + tq, { cache: "no-store" });
+        if (!res.ok) throw new Error("image " + res.status);
+        const pair = await createImageBitmap(await res.blob());
+        drawCam($("cam-left"), pair, ov, "left");
+        drawCam($("cam-right"), pair, ov, "right");
+        pair.close();
         // Painted: the second animation frame after drawing starts once the first, with the images, is on screen.
         await new Promise(res => requestAnimationFrame(() => requestAnimationFrame(() => res())));
         // Capture to pixels: the frame's age when the box answered, plus the
@@ -241,10 +245,7 @@ async function liveLoop() {
         const sorted = [...latencies].sort((a, b) => a - b), q = p => sorted[Math.min(sorted.length - 1, Math.floor(p * sorted.length))];
         $("latency").textContent = "p50 " + q(0.5).toFixed(0) + " ms, p99 " + q(0.99).toFixed(0) + " ms";
         $("latency").dataset.p50 = q(0.5); $("latency").dataset.p99 = q(0.99);
-        // The box hands the page a frame at most every 100 ms, the first one
-        // captured after that: ask again just after the next one is due
-        // (this one's capture + 110 ms), not a whole period after asking.
-        wake = Math.max(performance.now() + 10, tAsk - ov.age_s * 1e3 + 110); misses = 0;
+        wake = performance.now();  // the next answer waits for the next frame
         window.tdh.lastFrame = ov.frame; window.tdh.lastOverlay = ov; window.tdh.frames++;
         document.body.dataset.frames = window.tdh.frames;
         $("cap-left").textContent = $("cap-right").textContent = "frame " + ov.frame;
@@ -252,8 +253,8 @@ async function liveLoop() {
         $("det-quality").textContent = fmt(ov.quality, 2);
         const what = (ov.epipolar || []).length ? (ov.calibrating ? " (" + ov.epipolar.length + " LEDs)" : " (gripper marker)") : "";
         $("det-epipolar").textContent = fmt(ov.epipolar_px, 2, " px") + what;
-      } else if (ov.frame !== null && ++misses <= 4) {
-        wake = performance.now() + 25;  // the next frame is late (the camera's rate): look again soon, a few times
+      } else if (ov.frame !== null) {
+        wake = performance.now();  // no newer frame within the box's wait: ask again
       }
     } catch (e) {
       if (e !== null) $("det-state").textContent = String(e.message || e);

@@ -23,6 +23,10 @@ struct WebFrame {
   std::uint64_t id = 0;
   double capture_time_s = 0.0;  // steady clock
   cv::Mat left, right;          // 8-bit mono
+  // Both in one buffer, left above right, when they have the same width and
+  // type (left and right are then views of it): the page's one JPEG of the
+  // pair is encoded from it without another copy. Empty otherwise.
+  cv::Mat pair;
   double theta1_rad = 0.0;      // torso at the capture instant
   bool joints_ok = false;
   bool calibrating = false;

@@ -12,8 +12,10 @@
 //   GET /api/calibration  phase, progress, last and active accuracy figures
 //   GET /api/log          the event log (info and above)
 //   GET /api/trends       the last hour: update rate, latency p99, epipolar residual, confidence
-//   GET /api/live         the newest frame's id and its overlays in pixels
-//   GET /api/image?side=left|right&frame=ID   JPEG (token when one is set)
+//   GET /api/live         the newest frame's id and its overlays in pixels;
+//                         ?after=ID waits (1 s at most) for a frame newer than ID
+//   GET /api/image?side=left|right|pair&frame=ID   JPEG (token when one is set);
+//                         pair: both in one image, left above right
 //   GET /api/imagelog     the image log's entries, newest first
 //   GET /api/imagelog/file?entry=NAME&file=left.png|right.png|result.json|model.yaml   (PNGs: token)
 //   GET /metrics          Prometheus text format

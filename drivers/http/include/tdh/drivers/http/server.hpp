@@ -45,6 +45,13 @@ struct HttpServerConfig {
   // much nicer than the process (at most 19): the loop's thread gets the CPU
   // first when both want it.
   int thread_nice = 10;
+  // Optionally in Linux's idle scheduling class (SCHED_IDLE): a worker then
+  // runs only on a core no other thread wants, and the loop's thread, when it
+  // wakes for a frame, takes the core from it at once instead of waiting for
+  // the end of its time slice. Off by default: on a box whose cores other
+  // work keeps busy the pages then starve (measured: 2.7 frames a second a
+  // page instead of 8 at a load of 6 on two cores, bench/service/README.md).
+  bool thread_idle = false;
 };
 // Reads a `web:`-style map's server keys; `extra_keys` are the caller's own
 // keys of the same map (validated by the caller).
