@@ -74,41 +74,37 @@ SweepTool tool_of_sweep(const std::vector<config::SampleRow>& rows) {
   constexpr double kHeightGap = 0.005;   // m between two LEDs' heights at least
   constexpr std::size_t kMaxLeds = 16;
   SweepTool t;
-  std::vector<double> a3, z;
-  std::vector<const config::SampleRow*> with_joints;
-  for (const auto& r : rows) {
-    if (!std::isfinite(r.d2_m)) continue;
-    // {0} position of the gripper minus the prismatic joint's part: the arm.
-    const vision::Vec2 arm(r.p0.x() + std::sin(r.theta1_rad) * r.d2_m, r.p0.y() - std::cos(r.theta1_rad) * r.d2_m);
-    a3.push_back(arm.norm());
-    z.push_back(r.p0.z());
-    with_joints.push_back(&r);
-  }
-  t.rows = static_cast<long>(a3.size());
   std::ostringstream why;
   why.precision(4);
-  if (a3.empty()) {
-    t.why = "no row carries d2";
-    return t;
-  }
-  t.a3_m = median_of(a3);
-  for (std::size_t i = 0; i < a3.size(); ++i) {
-    const config::SampleRow& r = *with_joints[i];
-    if (std::abs(a3[i] - t.a3_m) > kLengthTol) {
-      why << "a row's x0,y0 is " << std::abs(a3[i] - t.a3_m) * 1000.0 << " mm off the arm length " << t.a3_m
-          << " m the other rows give";
-      t.why = why.str();
-      return t;
-    }
+  std::vector<double> a3, z;
+  for (const auto& r : rows) {
+    if (!std::isfinite(r.d2_m)) continue;
+    // {0} position of the gripper minus the prismatic joint's part: the arm,
+    // pointing at theta1 - theta3.
+    const vision::Vec2 arm(r.p0.x() + std::sin(r.theta1_rad) * r.d2_m, r.p0.y() - std::cos(r.theta1_rad) * r.d2_m);
     if (std::isfinite(r.theta3_rad)) {
-      const double want = r.theta1_rad - r.theta3_rad;
-      const double got = std::atan2(r.p0.y() - std::cos(r.theta1_rad) * r.d2_m, r.p0.x() + std::sin(r.theta1_rad) * r.d2_m);
-      const double d = std::remainder(got - want, 2.0 * M_PI);
+      const double d = std::remainder(std::atan2(arm.y(), arm.x()) - (r.theta1_rad - r.theta3_rad), 2.0 * M_PI);
       if (std::abs(d) > kAngleTol) {
         why << "a row's x0,y0 points " << d * 1000.0 << " mrad away from its theta3";
         t.why = why.str();
         return t;
       }
+    }
+    a3.push_back(arm.norm());
+    z.push_back(r.p0.z());
+  }
+  t.rows = static_cast<long>(a3.size());
+  if (a3.empty()) {
+    t.why = "no row carries d2";
+    return t;
+  }
+  t.a3_m = median_of(a3);
+  for (double x : a3) {
+    if (std::abs(x - t.a3_m) > kLengthTol) {
+      why << "a row's x0,y0 is " << std::abs(x - t.a3_m) * 1000.0 << " mm off the arm length " << t.a3_m
+          << " m the other rows give";
+      t.why = why.str();
+      return t;
     }
   }
   std::sort(z.begin(), z.end());
