@@ -295,6 +295,8 @@ std::shared_ptr<const CanMap> parse_can_map(const config::YamlReader& root,
       const YAML::Node list = fr.node()["send_on_change"];
       if (!list.IsSequence()) fr.fail("send_on_change", "expected a list of entry names");
       for (const YAML::Node& n : list) {
+        // Each item a name: a map or a list there is an error, not an escape.
+        if (!n.IsScalar()) fr.fail("send_on_change", "expected a list of entry names, found an item that is not a name");
         const std::string name = n.as<std::string>();
         const std::optional<EntryId> id = registers->id(name);
         if (!id) fail_frame(root.file(), f, "send_on_change names '" + name + "', which is no register-map entry");

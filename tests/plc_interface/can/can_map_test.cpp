@@ -164,5 +164,25 @@ TEST(CanMap, FrameLevelChecks) {
             std::string::npos);
 }
 
+TEST(CanMap, ASendOnChangeItemThatIsNotANameIsAnErrorNamingTheKey) {
+  // Found by fuzz_register_map: an item that is a map (`[status, cmd: x]`)
+  // escaped the loader as yaml-cpp's own conversion exception, which ended
+  // the program. It is a ConfigError naming the file, the frame's line and
+  // the key, as every other mistake in the map.
+  const std::string frame =
+      "    - name: p\n      id: 0x207\n      direction: tx\n      dlc: 8\n      period_ms: 50\n"
+      "      send_on_change: [grab_x, cmd: x]\n"
+      "      signals:\n        - {name: grab_x, start_bit: 0, length: 16, scale: 0.0005}\n";
+  const std::string e = error_of(frame);
+  EXPECT_NE(e.find("map.yaml"), std::string::npos) << e;
+  EXPECT_NE(e.find("send_on_change"), std::string::npos) << e;
+  EXPECT_NE(e.find("not a name"), std::string::npos) << e;
+  // A list of names still loads.
+  EXPECT_EQ(error_of("    - name: p\n      id: 0x207\n      direction: tx\n      dlc: 8\n      period_ms: 50\n"
+                     "      send_on_change: [grab_x]\n"
+                     "      signals:\n        - {name: grab_x, start_bit: 0, length: 16, scale: 0.0005}\n"),
+            "(no error)");
+}
+
 }  // namespace
 }  // namespace tdh::plc
