@@ -71,6 +71,7 @@ detect:
     threshold_share: 0.7       # local threshold between the deck (0) and the band (1) levels
     max_gap_px: 4              # brighter pixels (a highlight, a rain streak) inside one band
     min_internal_step_dn: 10   # a dark run is split at a step this large (pipe in front of clutter)
+    light_pass_drop_share: 0.15  # no pipe found: scan again with thresholds at most this share below the deck (1: off)
   leds:
     threshold_dn: 200          # a pixel above this belongs to an LED
     min_area_px: 3

@@ -104,6 +104,41 @@ TEST(DetectPipe, APipeBesideClutterIsFoundWhicheverSideIsLighter) {
   EXPECT_NEAR(s.points[0].width_px, 27.5, 0.1);
 }
 
+TEST(DetectPipe, ALightPipeWhoseShadingFallsSteeplyIsReadWholeAndSplit) {
+  // A light pipe (a galvanised or worn one, lit from the left) on the deck at
+  // 150: a lit plateau at 80 DN, then its shading falls steeply, 6 DN a pixel,
+  // to 30 DN at its dark limb. Read whole it is 24 px wide, centred at 311.5;
+  // the steep fall is also an internal step, which splits off an 18 px part
+  // centred 3 px to the left, as a pipe beside a dark seam would be. Both
+  // readings are kept: the stereo stage tells which one is a pipe.
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(150));
+  for (int x = 300; x < 324; ++x) {
+    const int level = x < 316 ? 80 : 80 - 6 * (x - 315) - (x == 323 ? 2 : 0);
+    img.col(x).setTo(cv::Scalar(level));
+  }
+  const BandScan s = scan_dark_bands(img, uniform(16, 30));
+  ASSERT_EQ(s.exposure, ExposureVerdict::ok);
+  EXPECT_EQ(s.whole_points, 240);
+  EXPECT_GE(s.split_points, 200);
+  BandScan whole, split;
+  select_reading(s, BandReading::whole, whole);
+  select_reading(s, BandReading::split, split);
+  ASSERT_EQ(whole.points.size(), 240u);
+  EXPECT_NEAR(whole.points[0].centre_px.x(), 311.5, 0.1);
+  EXPECT_NEAR(whole.points[0].width_px, 24.0, 0.2);
+  ASSERT_GE(split.points.size(), 200u);
+  EXPECT_LT(split.points[0].centre_px.x(), 310.0);
+  EXPECT_LT(split.points[0].width_px, 20.0);
+  for (const BandPoint& p : whole.points) EXPECT_NE(p.reading, BandReading::split);
+  for (const BandPoint& p : split.points) EXPECT_NE(p.reading, BandReading::whole);
+  // A run read one way only has no second reading.
+  const BandScan plain = scan_dark_bands(band(300.3, 324.3), uniform(16, 30));
+  EXPECT_EQ(plain.whole_points + plain.split_points, 0);
+  BandScan one;
+  select_reading(plain, BandReading::whole, one);
+  EXPECT_EQ(one.points.size(), plain.points.size());
+}
+
 TEST(DetectPipe, StepsBelowTheThresholdDoNotSplitARun) {
   // 25 against 31 DN: a change the shading of one object could make. The
   // run stays whole; too wide for a band, it leaves its two edges.

@@ -190,34 +190,42 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
     for (int x = x0; x < x1; ++x) sum += row[x];
     return x1 > x0 ? static_cast<double>(sum) / (x1 - x0) : 0.0;
   };
-  for (int i = 0; i + 1 < n; ++i) {
-    const int s0 = step_x[i], s1 = step_x[i + 1];
-    if (s1 - s0 < 2 * kEdge + 2) continue;
-    const bool outer_l = i == 0, outer_r = i + 2 == n;
-    if ((outer_l && !left_ok) || (outer_r && !right_ok)) continue;
+  // Each boundary's edge once, by the area of its profile between the two
+  // levels it separates: as the left edge of the part after it and as the
+  // right edge of the part before it. NaN where it is no edge (an outer edge
+  // without contrast, an internal step smaller than the floor).
+  double left_at[kMaxSteps + 2], right_at[kMaxSteps + 2];
+  for (int i = 0; i < n; ++i) {
+    left_at[i] = right_at[i] = NAN;
+    const int sx = step_x[i];
+    if (i == 0) {
+      if (left_ok) left_at[i] = left_edge_subpixel(row, sx - kEdge, sx + kEdge - 1, bg_l, 0.5 * (row[sx + kEdge] + row[sx + kEdge + 1]));
+    } else if (i == n - 1) {
+      if (right_ok) right_at[i] = right_edge_subpixel(row, sx - kEdge, sx + kEdge - 1, bg_r, 0.5 * (row[sx - kEdge - 1] + row[sx - kEdge - 2]));
+    } else {
+      const double u = 0.5 * (row[sx - 4] + row[sx - 3]), v = 0.5 * (row[sx + 2] + row[sx + 3]);
+      if (std::abs(u - v) >= cfg.min_internal_step_dn) {
+        left_at[i] = left_edge_subpixel(row, sx - 2, sx + 1, u, v);
+        right_at[i] = right_edge_subpixel(row, sx - 2, sx + 1, v, u);
+      }
+    }
+  }
+  // The band between boundaries i < j, if it is one: both its edges, darker
+  // than the background by the floor, and of a width that fits here.
+  auto band_between = [&](int i, int j, BandPoint& p) {
+    const int s0 = step_x[i], s1 = step_x[j];
+    if (s1 - s0 < 2 * kEdge + 2 || std::isnan(left_at[i]) || std::isnan(right_at[j])) return false;
     const double inner = level(s0 + kEdge, s1 - kEdge);
-    if (bg - inner < cfg.min_contrast_dn) continue;  // a lighter part between darker ones
-
-    // Each edge by the area of its profile between the two levels it separates.
-    double el, er;
-    if (outer_l) {
-      el = left_edge_subpixel(row, s0 - kEdge, s0 + kEdge - 1, bg_l, 0.5 * (row[s0 + kEdge] + row[s0 + kEdge + 1]));
-    } else {
-      const double u = 0.5 * (row[s0 - 4] + row[s0 - 3]), v = 0.5 * (row[s0 + 2] + row[s0 + 3]);
-      if (std::abs(u - v) < cfg.min_internal_step_dn) continue;
-      el = left_edge_subpixel(row, s0 - 2, s0 + 1, u, v);
-    }
-    if (outer_r) {
-      er = right_edge_subpixel(row, s1 - kEdge, s1 + kEdge - 1, bg_r, 0.5 * (row[s1 - kEdge - 1] + row[s1 - kEdge - 2]));
-    } else {
-      const double u = 0.5 * (row[s1 - 4] + row[s1 - 3]), v = 0.5 * (row[s1 + 2] + row[s1 + 3]);
-      if (std::abs(u - v) < cfg.min_internal_step_dn) continue;
-      er = right_edge_subpixel(row, s1 - 2, s1 + 1, v, u);
-    }
-    const double width = er - el;
-    const double cx = 0.5 * (el + er);
-    if (!(width > 0.0) || !widths.fits(cx, y, width)) continue;
-    out.push_back({Vec2(cx, y), width, static_cast<float>(inner / bg), static_cast<float>(inner)});
+    if (bg - inner < cfg.min_contrast_dn) return false;  // a lighter part between darker ones
+    const double width = right_at[j] - left_at[i];
+    const double cx = 0.5 * (left_at[i] + right_at[j]);
+    if (!(width > 0.0) || !widths.fits(cx, y, width)) return false;
+    p = {Vec2(cx, y), width, static_cast<float>(inner / bg), static_cast<float>(inner)};
+    return true;
+  };
+  for (int i = 0; i + 1 < n; ++i) {
+    BandPoint p;
+    if (band_between(i, i + 1, p)) out.push_back(p);
   }
   return out.size() > before;
 }
@@ -288,6 +296,7 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
   out.points.clear();
   out.edges.clear();
   out.rows_scanned = 0;
+  out.whole_points = out.split_points = 0;
   out.threshold_dn = 0;
   out.block_cols = out.block_rows = 0;
   out.threshold_map.clear();
@@ -373,36 +382,67 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
         if (left_ok) out.edges.push_back({Vec2(left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l), y), +1});
         if (right_ok) out.edges.push_back({Vec2(right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r), y), -1});
       };
+      // The run as one band: both edges against the deck, darker than it on
+      // both sides across the band (not only at its edges), and of a width
+      // that fits here.
+      BandPoint whole;
+      bool whole_fits = false;
+      if (left_ok && right_ok && w - 2 <= wmax) {
+        int inner = 0;
+        for (int k = a + kEdge; k < b - kEdge; ++k) inner += row[k];
+        const double level = inner / static_cast<double>(b - a - 2 * kEdge);
+        const double el = left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l);
+        const double er = right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r);
+        const double width = er - el;
+        const double cx = 0.5 * (el + er);
+        whole = {Vec2(cx, y), width, static_cast<float>(level / (0.5 * (bg_l + bg_r))), static_cast<float>(level), local_bg};
+        whole_fits = std::min(bg_l, bg_r) - level >= cfg.min_contrast_dn && widths.fits(cx, y, width);
+      }
       // A run with internal steps is more than one object (the pipe before
-      // or beside dark clutter): the bands are the parts between the steps.
-      // When no part is one (a highlight down a pipe, strong side light), the
-      // run is judged whole. Its outer edges, and those of any run that is
-      // not a band, serve the single-edge fallback of the pipe locator.
-      // A run wider than three of the widest bands is a horizontal structure
-      // (the monkey board): not split, a pipe before it shows above and below.
+      // or beside dark clutter), or one light pipe whose shading falls
+      // steeply: the parts between the steps are the split reading. When no
+      // part is a band (a highlight down a pipe, strong side light), the run
+      // is judged whole only. The outer edges of a split run, and those of
+      // any run that is not a band, serve the single-edge fallback of the
+      // pipe locator. A run wider than three of the widest bands is a
+      // horizontal structure (the monkey board): not split, a pipe before it
+      // shows above and below.
       const std::size_t before = out.points.size();
-      if ((w <= 3.0 * wmax && split_dark_run(row, W, y, a, b, left_ok, right_ok, bg_l, bg_r, widths, cfg, out.points)) ||
-          !left_ok || !right_ok || w - 2 > wmax) {
-        for (std::size_t k = before; k < out.points.size(); ++k) out.points[k].local_bg_dn = local_bg;
-        push_edges();
-        continue;
+      const bool split = w <= 3.0 * wmax && split_dark_run(row, W, y, a, b, left_ok, right_ok, bg_l, bg_r, widths, cfg, out.points);
+      for (std::size_t k = before; k < out.points.size(); ++k) {
+        out.points[k].local_bg_dn = local_bg;
+        if (whole_fits) out.points[k].reading = BandReading::split;
       }
-      int inner = 0;
-      for (int k = a + kEdge; k < b - kEdge; ++k) inner += row[k];
-      const double bg = 0.5 * (bg_l + bg_r);
-      const double level = inner / static_cast<double>(b - a - 2 * kEdge);
-      const double el = left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l);
-      const double er = right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r);
-      const double width = er - el;
-      const double cx = 0.5 * (el + er);
-      // Darker than the background on both sides across the band, not only at its edges.
-      if (std::min(bg_l, bg_r) - level < cfg.min_contrast_dn || !widths.fits(cx, y, width)) {
-        push_edges();
-        continue;
+      if (whole_fits) {
+        if (split) {
+          whole.reading = BandReading::whole;
+          ++out.whole_points;
+          out.split_points += static_cast<int>(out.points.size() - before);
+        }
+        out.points.push_back(whole);
       }
-      out.points.push_back({Vec2(cx, y), width, static_cast<float>(level / bg), static_cast<float>(level), local_bg});
+      if (split || !whole_fits) push_edges();
     }
   }
+}
+
+void select_reading(const BandScan& scan, BandReading reading, BandScan& out) {
+  out.exposure = scan.exposure;
+  out.stats = scan.stats;
+  out.threshold_dn = scan.threshold_dn;
+  out.backdrop_dn = scan.backdrop_dn;
+  out.rows_scanned = scan.rows_scanned;
+  out.block_cols = scan.block_cols;
+  out.block_rows = scan.block_rows;
+  out.threshold_map = scan.threshold_map;
+  out.background_map = scan.background_map;
+  out.edges = scan.edges;
+  out.points.clear();
+  for (const BandPoint& p : scan.points) {
+    if (p.reading == BandReading::both || p.reading == reading) out.points.push_back(p);
+  }
+  out.whole_points = reading == BandReading::whole ? scan.whole_points : 0;
+  out.split_points = reading == BandReading::split ? scan.split_points : 0;
 }
 
 }  // namespace tdh::vision

@@ -293,7 +293,7 @@ double PipeLocator::expected_row_width(const Vec3& p1, const Vec3& axis1, double
   return w * std::sqrt(1.0 + slope * slope);
 }
 
-void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& lines, int max_lines) const {
+void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& lines, int max_lines, double min_density) const {
   lines.clear();
   std::vector<char> used(pts.size(), 0);
   XorShift rng{0x9E3779B97F4A7C15ULL};
@@ -355,8 +355,9 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
       line.y_min = std::min(line.y_min, pts[static_cast<std::size_t>(i)].y());
       line.y_max = std::max(line.y_max, pts[static_cast<std::size_t>(i)].y());
     }
+    const double rows = (line.y_max - line.y_min) / std::max(1, cfg_.scan.row_step) + 1.0;
     if (static_cast<int>(inl.size()) >= cfg_.min_line_points && std::abs(b) <= cfg_.max_image_slope &&
-        line.y_max - line.y_min >= cfg_.min_line_span_px) {
+        line.y_max - line.y_min >= cfg_.min_line_span_px && static_cast<double>(inl.size()) >= min_density * rows) {
       lines.push_back(std::move(line));
     }
   }
@@ -702,25 +703,34 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     return refuse(PipeStatus::bad_image, why);
   }
 
-  const PipeResult r = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false);
+  const PipeResult r = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, cfg_.scan, true);
+  const bool no_pipe = r.status == PipeStatus::no_band || r.status == PipeStatus::no_stereo_match;
+  // No pipe: a light one beside darker clutter? (PipeLocatorConfig::light_pass_drop_share)
+  if ((no_pipe || r.status == PipeStatus::low_confidence) && cfg_.light_pass_drop_share < 1.0) {
+    BandScanConfig light = cfg_.scan;
+    light.max_drop_share = std::min(light.max_drop_share, cfg_.light_pass_drop_share);
+    PipeResult l = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, light, false);
+    if (l.status == PipeStatus::found) return l;
+  }
   // No pipe of the job's size: is one of another size there? A second scan
   // with the band widths of the neighbouring sizes, only on frames without
   // the pipe, so that a stand of another size is named, not missed.
-  if (r.status == PipeStatus::no_band || r.status == PipeStatus::no_stereo_match) {
-    PipeResult other = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, true);
+  if (no_pipe) {
+    PipeResult other = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, true, cfg_.scan, true);
     if (other.status == PipeStatus::wrong_diameter) return other;
   }
   return r;
 }
 
 PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad,
-                                  double plane_height_m, bool size_search) const {
+                                  double plane_height_m, bool size_search, const BandScanConfig& scan,
+                                  bool single_edges) const {
   BandScan scans[2];
   const char* names[2] = {"left", "right"};
   const cv::Mat* imgs[2] = {&left_gray, &right_gray};
   const WidthTable* tables[2] = {size_search ? &wide_left_ : &widths_left_, size_search ? &wide_right_ : &widths_right_};
   for (int s = 0; s < 2; ++s) {
-    scan_dark_bands(*imgs[s], *tables[s], cfg_.scan, scans[s]);
+    scan_dark_bands(*imgs[s], *tables[s], scan, scans[s]);
     const ExposureVerdict v = scans[s].exposure;
     if (v != ExposureVerdict::ok) {
       const PipeStatus st = v == ExposureVerdict::overexposed ? PipeStatus::overexposed
@@ -731,13 +741,34 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
       return r;
     }
   }
+  // Runs read two ways (BandReading): the whole reading first, which a
+  // light pipe's steep shading needs; when its band pairs give no pipe, the
+  // split one, which a pipe beside a dark seam or bar needs, with the
+  // single-edge fallback after it. The fallback never runs on the whole
+  // reading: a band read whole over a seam is no band pair, and its edge
+  // would stand in for the pipe the split reading finds.
+  if (scans[0].whole_points + scans[1].whole_points == 0) return locate_scans(scans, imgs, theta1_rad, plane_height_m, single_edges, 0.0);
+  BandScan reading[2];
+  for (int s = 0; s < 2; ++s) select_reading(scans[s], BandReading::whole, reading[s]);
+  PipeResult whole = locate_scans(reading, imgs, theta1_rad, plane_height_m, false, cfg_.min_whole_line_density);
+  if (whole.status == PipeStatus::found) return whole;
+  for (int s = 0; s < 2; ++s) select_reading(scans[s], BandReading::split, reading[s]);
+  PipeResult split = locate_scans(reading, imgs, theta1_rad, plane_height_m, single_edges, 0.0);
+  if (split.status == PipeStatus::found || (split.status == PipeStatus::wrong_diameter && whole.status != PipeStatus::wrong_diameter))
+    return split;
+  return whole;
+}
+
+PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* const (&imgs)[2], double theta1_rad,
+                                     double plane_height_m, bool single_edges, double min_line_density) const {
+  const char* names[2] = {"left", "right"};
   std::vector<Vec2> ideal[2];
   std::vector<Line2> lines[2];
   for (int s = 0; s < 2; ++s) {
     const CameraSide side = s == 0 ? CameraSide::left : CameraSide::right;
     ideal[s].reserve(scans[s].points.size());
     for (const BandPoint& p : scans[s].points) ideal[s].push_back(undistort_observed(model_, side, p.centre_px));
-    fit_lines(ideal[s], lines[s], cfg_.max_lines_per_image);
+    fit_lines(ideal[s], lines[s], cfg_.max_lines_per_image, min_line_density);
     mark_open_ends(scans[s], lines[s]);
     set_darkness(scans[s], lines[s]);
   }
@@ -846,7 +877,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   // as a step from the darker pipe to the lighter clutter on average (else
   // the edge may be the clutter's own, and the pair a phantom), the axis must
   // be pipe-dark in both images, and the pair goes through the same checks.
-  if (found.empty()) {
+  if (found.empty() && single_edges) {
     for (int good = 0; good < 2; ++good) {
       const int bad = 1 - good;
       const CameraSide bad_side = bad == 0 ? CameraSide::left : CameraSide::right;

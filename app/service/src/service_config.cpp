@@ -32,7 +32,7 @@ void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c
   r.reject_unknown_keys({"diameter_m", "width_tolerance", "diameter_tolerance", "max_width_ratio_gap", "lateral_m",
                          "forward_m", "height_m", "workspace_x0_m", "workspace_y0_m", "max_tilt_deg", "min_3d_points",
                          "min_confidence", "ambiguity_m", "row_step", "min_contrast_dn", "threshold_share",
-                         "max_gap_px", "min_internal_step_dn"});
+                         "max_gap_px", "min_internal_step_dn", "light_pass_drop_share"});
   c.pipe_diameter_m = r.get_or("diameter_m", c.pipe_diameter_m, {0.01, 0.6});
   c.width_tolerance = r.get_or("width_tolerance", c.width_tolerance, {0.01, 0.9});
   c.diameter_tolerance = r.get_or("diameter_tolerance", c.diameter_tolerance, {0.01, 0.9});
@@ -51,6 +51,7 @@ void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c
   c.scan.threshold_share = r.get_or("threshold_share", c.scan.threshold_share, {0.05, 0.95});
   c.scan.max_gap_px = r.get_or("max_gap_px", c.scan.max_gap_px, {0, 64});
   c.scan.min_internal_step_dn = r.get_or("min_internal_step_dn", c.scan.min_internal_step_dn, {1, 255});
+  c.light_pass_drop_share = r.get_or("light_pass_drop_share", c.light_pass_drop_share, {0.02, 1.0});
 }
 
 // detect.leds: the LED tool's blobs and their left/right matching.

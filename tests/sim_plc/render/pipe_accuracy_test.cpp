@@ -126,6 +126,75 @@ TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndTh
   EXPECT_LT(worst, 0.03);
 }
 
+// Light pipes on a plain deck at 150 DN, among the default world's stands,
+// located with the true model: how many of `n` poses are found, their mean
+// error, and how many results are more than 15 mm off.
+struct LightFigures {
+  int found = 0, wrong = 0;
+  double mean_m = 0.0;
+};
+LightFigures light_pipes(const World& world, const vision::PipeLocator& locator, double level, int n, unsigned seed) {
+  RenderOptions o;
+  o.deck.enabled = true;
+  o.deck.level_dn = 150.0;
+  o.finish.level_to_deck = level;
+  StereoRenderer r(world, o, 13);
+  const std::vector<ClutterPipe> clutter = default_world_clutter();
+  const std::vector<WorkspacePose> poses = workspace_poses(world, n, seed);
+  LightFigures f;
+  double sum = 0.0;
+  for (int i = 0; i < n; ++i) {
+    WorldState s;
+    s.true_joints.theta1_rad = poses[i].theta1_rad;
+    s.pipes.push_back(poses[i].pipe);
+    s.racked = clutter;
+    const StereoPair img = r.render(s, static_cast<std::uint64_t>(i));
+    const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
+    if (!res.found()) {
+      EXPECT_FALSE(res.reason.empty());
+      continue;
+    }
+    const double e = (res.grab_point_m - poses[i].pipe.grab_point_m).norm();
+    ++f.found;
+    sum += e;
+    if (e > 0.015) ++f.wrong;
+  }
+  f.mean_m = f.found ? sum / f.found : 0.0;
+  std::printf("light pipes at %.2f of the deck: %d of %d found, mean %.2f mm, %d more than 15 mm off\n", level, f.found, n,
+              f.mean_m * 1e3, f.wrong);
+  return f;
+}
+
+TEST_F(PipeAccuracy, LightPipesWhoseShadingFallsSteeplyAreFoundAndNeverWrong) {
+  // An oiled or galvanised pipe at 0.45 of the deck's level: its shading
+  // falls steeply to its dark limb, an internal step that splits the band
+  // into a narrower part. Read split only, 14 of these 60 poses were found, 2
+  // of them more than 15 mm off, and most were named a pipe of about 62 mm;
+  // read whole first, 51 are found and none is wrong (issue 14). The misses
+  // are no result with a reason: the pipe before or beside a stand in one
+  // image.
+  const LightFigures f = light_pipes(world, locator, 0.45, 60, 4045);
+  EXPECT_GE(f.found, 48);
+  EXPECT_EQ(f.wrong, 0);
+  EXPECT_LT(f.mean_m, 0.003);
+}
+
+TEST_F(PipeAccuracy, APipeNearlyAsLightAsTheDeckBesideADarkStandIsFoundByTheLightPass) {
+  // A new pipe at 0.7 of the deck: beside a dark stand, the local threshold
+  // (between the deck and the stand) lies below the whole pipe, which is then
+  // no run at all. Without the light pass none of these poses was found; with
+  // it, a second scan whose thresholds lie at most 15 % below the deck finds
+  // them, band pairs only.
+  const LightFigures f = light_pipes(world, locator, 0.7, 40, 7070);
+  EXPECT_GE(f.found, 30);
+  EXPECT_EQ(f.wrong, 0);
+  EXPECT_LT(f.mean_m, 0.003);
+  vision::PipeLocatorConfig off;
+  off.light_pass_drop_share = 1.0;
+  const LightFigures without = light_pipes(world, vision::PipeLocator(true_model(world), off), 0.7, 40, 7070);
+  EXPECT_LT(without.found, f.found / 2);
+}
+
 TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {
   StereoRenderer r(world, {}, 12);
   std::mt19937 rng(7);

@@ -80,12 +80,23 @@ struct BandScanConfig {
   ExposureLimits exposure;
 };
 
+// Which reading of its dark run a band point belongs to. A run with both
+// edges against the deck and of a width that fits is one band read whole;
+// if it also has internal steps, the parts between them are a second
+// reading: the same run may be a light pipe whose shading falls steeply
+// towards its dark side (whole), or a pipe beside a dark seam, bar or stand
+// (split). The scan cannot tell the two apart; the stereo stage can (the
+// same diameter in both images), so the pipe locator tries the whole
+// reading and then the split one. Runs with one reading only are `both`.
+enum class BandReading : std::uint8_t { both, whole, split };
+
 struct BandPoint {
   Vec2 centre_px;         // midpoint of the two sub-pixel edges, observed pixels
   double width_px = 0.0;  // distance between the edges
   float darkness = 0.0f;  // mean level across the band / background beside it
   float level_dn = 0.0f;  // mean level across the band
   float local_bg_dn = 0.0f;  // the brightest block mean within reach: the deck around the band
+  BandReading reading = BandReading::both;
 };
 
 // One sub-pixel edge of a dark run that is not a band (wider than a pipe,
@@ -112,9 +123,14 @@ struct BandScan {
     const int r = std::clamp(static_cast<int>(y) / kBlock, 0, block_rows - 1);
     return threshold_map[static_cast<std::size_t>(r) * block_cols + c];
   }
-  std::vector<BandPoint> points;  // every band of a plausible width, row by row
+  std::vector<BandPoint> points;  // every band of a plausible width, row by row (both readings)
   std::vector<EdgePoint> edges;   // the good edges of dark runs that are not bands
+  int whole_points = 0, split_points = 0;  // points of runs read two ways (BandReading)
 };
+
+// The scan with the points of one reading: those of `reading` and those
+// read one way only (`both`). For the pipe locator.
+void select_reading(const BandScan& scan, BandReading reading, BandScan& out);
 
 // Reusable output storage keeps a detection loop free of allocations.
 BandScan scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg = {});

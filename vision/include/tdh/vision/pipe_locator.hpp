@@ -51,11 +51,26 @@ struct PipeLocatorConfig {
   std::array<double, 2> workspace_y0_m{1.4, 2.1};
   double max_tilt_rad = 0.35;        // axis from the vertical
   BandScanConfig scan;
+  // The light pass: when the scan finds no pipe (no band, no stereo match,
+  // too weak an axis), the images are scanned again with each local
+  // threshold at most this share of the deck below it. A light pipe (0.7
+  // of the deck) beside a dark stand lies above a threshold set between the
+  // deck and the stand, and so is never a run; the capped threshold sits just
+  // below the deck. Not the first pass: it lets more of a textured deck in,
+  // and night scenes lost poses with it. Band pairs only: its single edges
+  // (the weakest cue) made phantom pipes of stands beside the light. 1: off.
+  double light_pass_drop_share = 0.15;
   int max_lines_per_image = 5;
   int min_line_points = 25;          // band points on one centre line
   double line_inlier_px = 1.2;       // 2-D RANSAC inlier distance
   double max_image_slope = 0.6;      // |dx/dy| of a centre line
   double min_line_span_px = 80.0;    // rows covered by a centre line
+  // In the whole reading of runs read two ways (BandReading), a centre line
+  // must have a point on at least this share of the scanned rows it spans:
+  // sparse lines there were the parts of a mud-patched stand read whole in
+  // a few rows, and one made a phantom pipe 100 mm from the true one. Not in
+  // the split reading: rain and night break a pipe's band into short runs.
+  double min_whole_line_density = 0.3;
   double min_hidden_step_dn = 7.0;   // a single-edge band's hidden edge: mean step from pipe to clutter
   double end_tolerance_px = 14.0;    // a band's closed end seen at rows this far apart in the two images: not one pipe
   // One pipe is equally dark in both images (the cameras see the same side
@@ -157,8 +172,15 @@ class PipeLocator {
   struct Candidate;
 
   PipeResult locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad, double plane_height_m,
-                       bool size_search) const;
-  void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines, int max_lines) const;
+                       bool size_search, const BandScanConfig& scan, bool single_edges) const;
+  // The stereo stage on one reading of both images' band scans; with
+  // `single_edges`, the single-edge fallback when no band pair is a pipe;
+  // centre lines with points on fewer than `min_line_density` of their rows
+  // are no bands.
+  PipeResult locate_scans(const BandScan (&scans)[2], const cv::Mat* const (&imgs)[2], double theta1_rad,
+                          double plane_height_m, bool single_edges, double min_line_density) const;
+  // Lines with fewer points than `min_density` of the scanned rows they span are dropped.
+  void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines, int max_lines, double min_density = 0.0) const;
   void mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const;
   static void set_darkness(const BandScan& scan, std::vector<Line2>& lines);
   void edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
