@@ -652,6 +652,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     const PlaneIntersection hit = intersect_plane_z(torso_to_base(theta1_rad, out.axis1.point), d0, plane_height_m, {0.05, 1e-6});
     out.other_size = hit.ok() && hit.point.x() >= cfg_.workspace_x0_m[0] && hit.point.x() <= cfg_.workspace_x0_m[1] &&
                      hit.point.y() >= cfg_.workspace_y0_m[0] && hit.point.y() <= cfg_.workspace_y0_m[1];
+    if (out.other_size) out.axis_point0 = hit.point;
     return false;
   }
   out.consistent = true;  // a pipe of the right diameter, wherever it crosses the plane
@@ -803,6 +804,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   Candidate other;  // the best supported stand of another diameter in the workspace
   std::string rejected;
   std::vector<Candidate> objects;  // every band pair that is a pipe in view, for the uniqueness check
+  std::vector<Candidate> sized;    // ...and every one that is a pipe of another size in the workspace
   auto consider_with = [&](const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& sl,
                            const BandScan& sr, const Line2& ll, const Line2& lr, int li, int ri, bool from_edges) {
     Candidate c;
@@ -826,6 +828,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
       c.why = "the pixels along the axis are not pipe-dark in both images";
     }
     if (!ok && c.other_size && c.inliers > other.inliers) other = c;
+    if (!ok && c.other_size && !from_edges) sized.push_back(c);
     if (ok) {
       c.edges = {band_edges_of(sl, ll.inliers), band_edges_of(sr, lr.inliers)};
       found.push_back(c);
@@ -857,10 +860,19 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   // lines: a band that makes a pipe of the right diameter with two different
   // bands of the other image is explained twice, and its pairing in the
   // workspace may be the phantom. Such a candidate is refused.
+  // A band that makes a pipe of another size in the workspace with another
+  // band counts too: a stand of the job's size beside a pipe of another
+  // size pairs with the latter's band into a phantom of the job's size.
   auto explained_twice = [&](const Candidate& c) {
     for (const Candidate& o : objects) {
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
       if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m) return true;
+    }
+    // Two sizes from one band: the two pairings lie along that band's rays,
+    // a few centimetres apart (a pipe's variants of one band, a few mm).
+    for (const Candidate& o : sized) {
+      const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
+      if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.other_size_ambiguity_m) return true;
     }
     return false;
   };
@@ -877,16 +889,17 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   // as a step from the darker pipe to the lighter clutter on average (else
   // the edge may be the clutter's own, and the pair a phantom), the axis must
   // be pipe-dark in both images, and the pair goes through the same checks.
-  if (found.empty() && single_edges) {
+  // Not when a pipe of another size stands in the workspace: beside it the
+  // single edges made phantoms of the job's size from parts of its band.
+  if (found.empty() && single_edges && sized.empty()) {
     for (int good = 0; good < 2; ++good) {
       const int bad = 1 - good;
       const CameraSide bad_side = bad == 0 ? CameraSide::left : CameraSide::right;
       for (std::size_t gi = 0; gi < lines[good].size(); ++gi) {
         const Line2& lg = lines[good][gi];
-        const bool taken = std::any_of(objects.begin(), objects.end(), [&](const Candidate& o) {
-          return (good == 0 ? o.left_line : o.right_line) == static_cast<int>(gi);
-        });
-        if (taken) continue;  // explained by a pipe with a band of the other image
+        auto uses = [&](const Candidate& o) { return (good == 0 ? o.left_line : o.right_line) == static_cast<int>(gi); };
+        const bool taken = std::any_of(objects.begin(), objects.end(), uses) || std::any_of(sized.begin(), sized.end(), uses);
+        if (taken) continue;  // explained by a pipe (of this size or another) with a band of the other image
         BandScan pseudo;
         std::vector<double> hidden_step;
         edge_band_points(scans[good], lg, scans[bad].edges, *imgs[bad], pseudo.points, hidden_step);

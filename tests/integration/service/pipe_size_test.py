@@ -101,12 +101,12 @@ def main():
     after = [(t, s) for t, s in samples if t >= switch_at_s + 3.0]
     check(len(before) >= 5, f"{len(before)} reads of the 73 mm phase")
     valid_before = [t for t, s in before if s["status"]["bits"]["results_valid"]]
-    # The detector still pairs a racked stand's band with the 88.9 mm pipe
-    # now and then and publishes it as a 73 mm pipe (detect-report's
-    # wrong_size: 3 of 100 pairs; docs/detection): a known defect, so one
-    # read of the phase may show it. More than that is a regression.
-    check(len(valid_before) <= 1, f"no result while the job is 73.0 mm and the pipe 88.9 mm ({len(valid_before)} of "
-          f"{len(before)} reads valid; at most 1 allowed, the known wrong-size phantom)")
+    # A racked stand's band paired with the 88.9 mm pipe's once made a
+    # phantom 73 mm pipe (3 of 100 pairs in detect-report's wrong_size); a
+    # band that also makes a pipe of another size in the workspace is now
+    # explained twice and refused (0 of 100), so no read may be valid.
+    check(not valid_before, f"no result while the job is 73.0 mm and the pipe 88.9 mm ({len(valid_before)} of "
+          f"{len(before)} reads valid)")
     active_before = {round(value(s, "pipe_diameter_active") or 0, 4) for _, s in before}
     check(active_before == {0.073}, f"pipe_diameter_active echoes 0.0730 m before the PLC writes a size "
           f"({sorted(active_before)})")

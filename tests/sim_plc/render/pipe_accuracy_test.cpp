@@ -195,6 +195,40 @@ TEST_F(PipeAccuracy, APipeNearlyAsLightAsTheDeckBesideADarkStandIsFoundByTheLigh
   EXPECT_LT(without.found, f.found / 2);
 }
 
+TEST_F(PipeAccuracy, APipeOfAnotherSizeIsNamedAndNeverMadeIntoOneOfTheJobsSize) {
+  // The job is 73 mm and an 88.9 mm pipe hangs in the workspace among the
+  // 73 mm stands. A stand's band paired with the pipe's once gave a phantom
+  // pipe of the job's size, 37-175 mm off (3 of 100 poses); such a band is
+  // explained twice and refused, and the single-edge fallback stays out of
+  // the way of a pipe of another size.
+  StereoRenderer r(world, {}, 14);
+  const std::vector<ClutterPipe> clutter = default_world_clutter();
+  const int n = 60;
+  const std::vector<WorkspacePose> poses = workspace_poses(world, n, 889);
+  int found = 0, named = 0;
+  for (int i = 0; i < n; ++i) {
+    WorldState s;
+    s.true_joints.theta1_rad = poses[i].theta1_rad;
+    PipeState p = poses[i].pipe;
+    p.segment.diameter_m = 0.0889;
+    s.pipes.push_back(p);
+    s.racked = clutter;
+    const StereoPair img = r.render(s, static_cast<std::uint64_t>(i));
+    const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
+    if (res.found()) {
+      ++found;
+      std::printf("another size, pose %d: found %.1f mm off\n", i, (res.grab_point_m - p.grab_point_m).norm() * 1e3);
+    }
+    if (res.status == vision::PipeStatus::wrong_diameter) {
+      ++named;
+      EXPECT_NEAR(res.diameter_m, 0.0889, 0.006) << i << ": " << res.reason;
+    }
+  }
+  std::printf("another size: %d of %d named, %d found\n", named, n, found);
+  EXPECT_EQ(found, 0);
+  EXPECT_GE(named, 50);
+}
+
 TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {
   StereoRenderer r(world, {}, 12);
   std::mt19937 rng(7);

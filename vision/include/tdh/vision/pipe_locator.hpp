@@ -80,6 +80,11 @@ struct PipeLocatorConfig {
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
   int min_3d_points = 60;
   double ambiguity_m = 0.05;         // two candidates further apart than this: ambiguous...
+  // A pipe of the job's size that shares a band with a pipe of another size
+  // in the workspace, further than this from it: the band is explained
+  // twice, and the result refused (a stand of the job's size beside the
+  // other size's pipe made phantoms 37 and 175 mm off).
+  double other_size_ambiguity_m = 0.02;
   double min_confidence = 0.7;       // below: reported as low_confidence, never as a grab point
   double rival_support = 0.2;        // ...when the weaker has at least this share of the stronger's points
 };
