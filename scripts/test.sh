@@ -102,7 +102,16 @@ if ((tsan)); then
   # scripts/tsan.supp: third-party reports only, each with its reason.
   export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4 suppressions=$PWD/scripts/tsan.supp log_path=$reports/tsan"
   tsan_status=0
-  ctest --test-dir build/tsan -R "$tsan_tests" --output-on-failure -j "$jobs" --timeout 900 || tsan_status=1
+  # Two loops are left out: their targets are real-time ones (nine of ten
+  # pipes racked on a pipe swaying fast, and through Aravis' fake cameras),
+  # which no build 5-15 times slower can meet. The same threads run in the
+  # loops that stay (closed_loop_truth_test, closed_loop_calibration_test,
+  # the storm below). TDH_UNDER_TSAN gives timing checks that only need longer
+  # (web_api_test's immediate 503s) their longer time.
+  export TDH_UNDER_TSAN=1
+  ctest --test-dir build/tsan -R "$tsan_tests" -E 'closed_loop_fast_sway_test|closed_loop_gige_test' \
+    --output-on-failure -j "$jobs" --timeout 900 || tsan_status=1
+  unset TDH_UNDER_TSAN
   # The fault storm for three minutes on the instrumented programs: garbage
   # and reconnecting clients, unlisted writers, heartbeat pauses, camera
   # drops and kill -9 of the soft PLC, all at once with the loop's threads.

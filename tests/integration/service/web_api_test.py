@@ -3,6 +3,7 @@
 checked by a plain HTTP client: values equal to what the PLC reads with
 tdh-regs, Prometheus text a scraper accepts, the images behind the access
 token, refusals with their status and counters, and the loop unharmed."""
+import os
 import re
 import socket
 import time
@@ -219,10 +220,13 @@ def main():
         for _ in range(limit + 8):
             s = socket.create_connection(("127.0.0.1", WEB))
             flood.append(s)
-        time.sleep(0.3)
+        # Under ThreadSanitizer (scripts/test.sh --tsan sets TDH_UNDER_TSAN) the
+        # server runs 5-15 times slower: "at once" is given that much longer.
+        slow = 10.0 if os.environ.get("TDH_UNDER_TSAN") else 1.0
+        time.sleep(0.3 * slow)
         refused = 0
         for s in flood:
-            s.settimeout(0.2)
+            s.settimeout(0.2 * slow)
             try:
                 if s.recv(64).startswith(b"HTTP/1.1 503"):
                     refused += 1
