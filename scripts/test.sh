@@ -16,8 +16,9 @@
 #                            fault storm; any report fails it. Another cold
 #                            build (about 20 minutes on 2 cores), so not in
 #                            CI's 30-minute budget.
-# Run it inside a private network namespace (the tests use fixed ports):
-#   unshare -rn sh -c 'ip link set lo up && scripts/test.sh --tsan'
+# Run it as the plain one is run: the VM's test fetches its inputs with
+# apt, which a user namespace (unshare -r) refuses; the storm makes its own
+# network namespace.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 tsan=0
@@ -38,7 +39,7 @@ cmake --build build/release -j "$jobs"
 ctest --test-dir build/release --output-on-failure -j "$jobs" --timeout 600
 tsan_configure() {
   cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g" \
-    -DTDH_TSAN=ON -DTDH_BUILD_BENCH=OFF >/dev/null
+    -DTDH_TSAN=ON -DTDH_BUILD_BENCH=OFF -DTDH_VM_CLOSED_LOOP=OFF >/dev/null
 }
 if ((!tsan)); then
   # ThreadSanitizer on what every thread of the box shares, in every run (CI
@@ -102,9 +103,11 @@ if ((tsan)); then
   # scripts/tsan.supp: third-party reports only, each with its reason.
   export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 history_size=4 suppressions=$PWD/scripts/tsan.supp log_path=$reports/tsan"
   tsan_status=0
-  # Two loops are left out: their targets are real-time ones (nine of ten
-  # pipes racked on a pipe swaying fast, and through Aravis' fake cameras),
-  # which no build 5-15 times slower can meet. The same threads run in the
+  # Three loops are left out: their targets are real-time ones (nine of ten
+  # pipes racked on a pipe swaying fast, and through Aravis' fake cameras;
+  # in the VM, two of three over CAN, already at 2 frames/s in emulation:
+  # TDH_VM_CLOSED_LOOP=OFF above), which no build 5-15 times slower can
+  # meet. The VM still runs the CAN link and bridge tests instrumented. The same threads run in the
   # loops that stay (closed_loop_truth_test, closed_loop_calibration_test,
   # the storm below). TDH_UNDER_TSAN gives timing checks that only need longer
   # (web_api_test's immediate 503s) their longer time.
