@@ -170,9 +170,9 @@ TEST_F(PipeAccuracy, LightPipesWhoseShadingFallsSteeplyAreFoundAndNeverWrong) {
   // falls steeply to its dark limb, an internal step that splits the band
   // into a narrower part. Read split only, 14 of these 60 poses were found, 2
   // of them more than 15 mm off, and most were named a pipe of about 62 mm;
-  // read whole first, 51 are found and none is wrong (issue 14). The misses
-  // are no result with a reason: the pipe before or beside a stand in one
-  // image.
+  // read whole first, 50 are found (mean 0.53 mm) and none is wrong (issue
+  // 14). The misses are no result with a reason: the pipe before or beside
+  // a stand in one image.
   const LightFigures f = light_pipes(world, locator, 0.45, 60, 4045);
   EXPECT_GE(f.found, 48);
   EXPECT_EQ(f.wrong, 0);
