@@ -4,20 +4,21 @@ that the box's cost of open pages can be measured without the browsers'
 own CPU on the box's cores (on a rig the pages run on other computers).
 
 What one page does, as app.js does it:
-  - the live view: GET /api/live?after=ID of the frame drawn (the box
-    answers when it hands over a newer one, within a second); when the answer
-    names a frame the page has not drawn, the JPEG of that frame's pair
-    (/api/image?side=pair&frame=ID), then two animation frames (the
+  - the live view: GET /api/live?image=pair&after=ID of the frame drawn (the
+    box answers when it hands over a newer one, within a second, with the
+    overlays and that frame pair's JPEG in one multipart answer); when the
+    answer names a frame the page has not drawn, two animation frames (the
     paint, emulated as the second 60 Hz tick), then at once the next
-    /api/live; when it names the frame already drawn, at once again; no
+    /api/live; when it names the frame already drawn, at once again; a newer
+    frame without its image (JSON only): /api/image?side=pair&frame=ID; no
     frame yet or an error: again in 100 ms;
   - pollers, each waiting its period after its answer: /api/status 500 ms,
     /api/registers 500 ms, /api/calibration 1000 ms (?map=ID once it has the
     error map), /api/log 2000 ms, /api/imagelog 3000 ms, /api/trends 5000 ms.
 Each page keeps at most 6 keep-alive connections to the box, as Chromium
 does per host (a request waits for a free one), and sends Chromium's
-request headers. Responses are read whole; the JSON of /api/live and
-/api/calibration is parsed (the client needs the frame id, its age and the
+request headers. Responses are read whole; the JSON of /api/live (the
+multipart answer's "overlay" part) and /api/calibration is parsed (the client needs the frame id, its age and the
 error map's id), the rest is not.
 
 Run: page_client.py --port P --pages 4. It runs until SIGTERM or SIGINT,
@@ -52,6 +53,19 @@ POLLS = [("/api/status", 0.5), ("/api/registers", 0.5), ("/api/calibration", 1.0
 MAX_CONNECTIONS = 6  # Chromium's per host
 
 
+def form_parts(body, ctype):
+    """{name: bytes} of a multipart/form-data answer."""
+    boundary = ctype.split("boundary=", 1)[1].strip().encode()
+    parts = {}
+    for chunk in body.split(b"--" + boundary)[1:]:
+        if chunk.startswith(b"--"):
+            break
+        head, _, data = chunk.partition(b"\r\n\r\n")
+        name = head.split(b'name="', 1)[1].split(b'"', 1)[0].decode()
+        parts[name] = data[:-2] if data.endswith(b"\r\n") else data
+    return parts
+
+
 class Pool:
     """One page's keep-alive connections: at most 6, a request waits for a free one."""
 
@@ -80,7 +94,7 @@ class Pool:
             self.cv.notify()
 
     def get(self, path):
-        """(status, body); one retry on a fresh connection when the box had
+        """(status, body, content type); one retry on a fresh connection when the box had
         closed an idle one (keep_alive_s), as a browser does."""
         for attempt in (0, 1):
             c = self._take()
@@ -89,7 +103,7 @@ class Pool:
                 r = c.getresponse()
                 body = r.read()
                 self._give(c, not r.will_close)
-                return r.status, body
+                return r.status, body, r.getheader("Content-Type", "")
             except (http.client.HTTPException, OSError):
                 self._give(c, False)
                 if attempt or self.stop.is_set():
@@ -104,21 +118,23 @@ class Page:
         self.frames = 0
         self.map_id = None
 
-    def fetch(self, path):
+    def fetch(self, path, typed=False):
+        """The body (None on an error), with its content type when typed."""
         key = path.split("?", 1)[0]
         if key == "/api/image":
             key += "?side=" + path.split("side=", 1)[1].split("&", 1)[0]
         try:
-            status, body = self.pool.get(path)
+            status, body, ctype = self.pool.get(path)
         except (http.client.HTTPException, OSError):
             with self.lock:
                 self.errors += 1
-            return None
+            return (None, "") if typed else None
         with self.lock:
             self.counts[key] = self.counts.get(key, 0) + 1
             if status != 200:
                 self.errors += 1
-        return body if status == 200 else None
+        body = body if status == 200 else None
+        return (body, ctype) if typed else body
 
     def sleep_until(self, t):
         self.stop.wait(max(0.0, t - time.monotonic()))
@@ -143,15 +159,18 @@ class Page:
         while not self.stop.is_set():
             t0 = time.monotonic()
             wake = t0 + 0.1
-            body = self.fetch("/api/live?after=" + ("" if last is None else str(last)))
-            ov = None
+            body, ctype = self.fetch("/api/live?image=pair&after=" + ("" if last is None else str(last)), typed=True)
+            ov, jpeg = None, None
             if body:
                 try:
-                    ov = json.loads(body)
-                except ValueError:
+                    parts = form_parts(body, ctype) if ctype.startswith("multipart/form-data") else {"overlay": body}
+                    ov, jpeg = json.loads(parts["overlay"]), parts.get("image")
+                except (ValueError, KeyError, IndexError):
                     ov = None
             if ov and ov.get("frame") is not None and ov["frame"] != last:
-                if self.fetch(f"/api/image?side=pair&frame={ov['frame']}") is not None:
+                if jpeg is None:  # a newer frame without its image
+                    jpeg = self.fetch(f"/api/image?side=pair&frame={ov['frame']}")
+                if jpeg:
                     # Drawn, then the second animation frame (60 Hz) after it.
                     now = time.monotonic()
                     self.sleep_until(now + (1 / 60.0 - now % (1 / 60.0)) + 1 / 60.0)

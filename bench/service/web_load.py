@@ -236,7 +236,8 @@ def main():
                 if busy:
                     for k, v in counts.items():
                         requests.setdefault(k, []).append(v / seconds / a.browsers)
-                    images = sum(v for k, v in counts.items() if k.startswith("/api/image")) / seconds / a.browsers
+                    # Frame pairs drawn (one /api/live?image=pair answer each).
+                    images = (len(lat) if chromium else r["frames"]) / seconds / a.browsers
                 cs = conn.take()
                 dt = last["t"] - first["t"]
                 hz = os.sysconf("SC_CLK_TCK")

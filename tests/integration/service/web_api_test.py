@@ -3,6 +3,9 @@
 checked by a plain HTTP client: values equal to what the PLC reads with
 tdh-regs, Prometheus text a scraper accepts, the images behind the access
 token, refusals with their status and counters, and the loop unharmed."""
+import email.parser
+import email.policy
+import json
 import os
 import re
 import socket
@@ -182,6 +185,30 @@ def main():
               f"/api/image?side=pair: {status}, both images in one JPEG ({w}x{h})")
         status, _, _ = get(WEB, f"/api/image?side=top&token={TOKEN}")
         check(status == 400, f"/api/image?side=top: {status}")
+        # The page's one request a frame: ?image=pair answers the next frame's
+        # overlays and its pair JPEG together, multipart/form-data, read here
+        # by Python's own MIME parser.
+        status, headers, body = get(WEB, f"/api/live?image=pair&after={have}&token={TOKEN}")
+        ctype = headers.get("content-type", "")
+        check(status == 200 and ctype.startswith("multipart/form-data; boundary="),
+              f"/api/live?image=pair: {status} {ctype}")
+        msg = email.parser.BytesParser(policy=email.policy.default).parsebytes(
+            b"Content-Type: " + ctype.encode() + b"\r\n\r\n" + body)
+        parts = {p.get_param("name", header="content-disposition"): p for p in msg.iter_parts()}
+        check(sorted(parts) == ["image", "overlay"], f"/api/live?image=pair: parts {sorted(parts)}")
+        ov = json.loads(parts["overlay"].get_content())
+        jpeg = parts["image"].get_payload(decode=True)
+        sof = jpeg.find(b"\xff\xc0")
+        h, w = int.from_bytes(jpeg[sof + 5:sof + 7], "big"), int.from_bytes(jpeg[sof + 7:sof + 9], "big")
+        check(ov["frame"] > have and "sides" in ov and parts["image"].get_content_type() == "image/jpeg"
+              and jpeg[:2] == b"\xff\xd8" and (w, h) == (lv["width"], 2 * lv["height"]),
+              f"... the overlays of frame {ov['frame']} (newer than {have}) and its pair JPEG ({w}x{h}, {len(jpeg)} bytes)")
+        status, headers, pair = get(WEB, f"/api/image?side=pair&frame={ov['frame']}&token={TOKEN}")
+        check(status == 200 and pair == jpeg, "... the same JPEG as /api/image?side=pair of that frame")
+        status, _, _ = get(WEB, f"/api/live?image=pair&token=wrong")
+        check(status == 401, f"/api/live?image=pair without the token: {status}")
+        status, _, _ = get(WEB, f"/api/live?image=left&token={TOKEN}")
+        check(status == 400, f"/api/live?image=left: {status}")
 
         # Calibration and log.
         cal = get_json(WEB, "/api/calibration")

@@ -71,7 +71,11 @@ def main():
                                   "window.tdh.lastOverlay && window.tdh.lastOverlay.pipe_found && "
                                   "document.querySelectorAll('#registers tbody tr').length > 30 && "
                                   "document.body.dataset.frames", 90)
-        check(frames is not None, "the page shows live frames with the pipe found and the register table")
+        if frames is None:
+            drawn = browser.eval("document.body.dataset.frames")
+            state = browser.eval("document.getElementById('det-state').textContent")
+            fail(f"the page shows live frames with the pipe found and the register table (frames drawn: {drawn}, "
+                 f"detection: {state})")
 
         # Status in words, and register values equal to tdh-regs' in the same second.
         agreed = None

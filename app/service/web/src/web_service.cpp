@@ -304,6 +304,24 @@ struct WebService::Impl {
     return nullptr;
   }
 
+  // Left above right in one JPEG: one request and one encode per frame for
+  // the page, which draws each half on its own canvas.
+  const std::string& pair_jpeg(FrameEntry& e) {
+    std::call_once(e.encoded_pair, [&] {
+      const WebFrame& f = *e.frame;
+      if (!f.pair.empty()) {
+        e.jpeg_pair = encode_gray_jpeg(f.pair, cfg.jpeg_quality);
+        return;
+      }
+      if (f.left.empty() || f.right.empty() || f.left.type() != f.right.type()) return;
+      cv::Mat both(f.left.rows + f.right.rows, std::max(f.left.cols, f.right.cols), f.left.type(), cv::Scalar(0));
+      f.left.copyTo(both(cv::Rect(0, 0, f.left.cols, f.left.rows)));
+      f.right.copyTo(both(cv::Rect(0, f.left.rows, f.right.cols, f.right.rows)));
+      e.jpeg_pair = encode_gray_jpeg(both, cfg.jpeg_quality);
+    });
+    return e.jpeg_pair;
+  }
+
   void routes() {
     using drivers::http::HttpRequest;
     using drivers::http::HttpResponse;
@@ -340,6 +358,12 @@ struct WebService::Impl {
       o.content_type = "application/json";
       o.headers["Cache-Control"] = "no-store";
       if (!authorised(r)) return unauthorised(o);
+      const std::string image = r.param("image");
+      if (!image.empty() && image != "pair") {
+        o.status = 400;
+        o.body = "image must be pair\n";
+        return;
+      }
       last_watch_s = now_s();
       std::uint64_t seen = 0;  // frames handed over before the newest one is looked up
       {
@@ -348,8 +372,8 @@ struct WebService::Impl {
       }
       auto e = entry_for_latest();
       const std::string after = r.param("after");
+      std::uint64_t have = 0;
       if (!after.empty()) {
-        std::uint64_t have = 0;
         try {
           have = std::stoull(after);
         } catch (const std::exception&) {
@@ -374,8 +398,31 @@ struct WebService::Impl {
       }
       // The cached object with its age at this answer appended.
       const std::string age = json(now_s() - e->frame->capture_time_s).dump();
-      o.body.reserve(e->overlay.size() + age.size() + 12);
-      o.body.append(e->overlay, 0, e->overlay.size() - 1).append(",\"age_s\":").append(age).append("}");
+      std::string ov;
+      ov.reserve(e->overlay.size() + age.size() + 12);
+      ov.append(e->overlay, 0, e->overlay.size() - 1).append(",\"age_s\":").append(age).append("}");
+      // The image only with a frame newer than the one the page has drawn.
+      const bool newer = after.empty() || e->frame->id != have;
+      const std::string* jpeg = image.empty() || !newer ? nullptr : &pair_jpeg(*e);
+      if (!jpeg || jpeg->empty()) {
+        o.body = std::move(ov);
+        return;
+      }
+      // ?image=pair: the overlays and the frame pair's JPEG in one answer,
+      // multipart/form-data (a browser's Response.formData() reads it), so
+      // the page makes one request per frame, not two.
+      static constexpr std::string_view kBoundary = "tdh-live-7c1f0e9a3b5d";
+      if (std::string_view(*jpeg).find(kBoundary) != std::string_view::npos) {  // then JSON only: the page asks /api/image
+        o.body = std::move(ov);
+        return;
+      }
+      o.content_type = "multipart/form-data; boundary=" + std::string(kBoundary);
+      const std::string b(kBoundary);
+      o.body.reserve(ov.size() + jpeg->size() + 300);
+      o.body.append("--").append(b).append("\r\nContent-Disposition: form-data; name=\"overlay\"\r\n")
+          .append("Content-Type: application/json\r\n\r\n").append(ov).append("\r\n--").append(b)
+          .append("\r\nContent-Disposition: form-data; name=\"image\"; filename=\"pair.jpg\"\r\n")
+          .append("Content-Type: image/jpeg\r\n\r\n").append(*jpeg).append("\r\n--").append(b).append("--\r\n");
     });
     server.get("/api/image", [this](const HttpRequest& r, HttpResponse& o) {
       if (!authorised(r)) return unauthorised(o);
@@ -407,20 +454,7 @@ struct WebService::Impl {
       const WebFrame& f = *e->frame;
       const std::string* jpeg = nullptr;
       if (side == "pair") {
-        // Left above right in one JPEG: one request and one encode per
-        // frame for the page, which draws each half on its own canvas.
-        std::call_once(e->encoded_pair, [&] {
-          if (!f.pair.empty()) {
-            e->jpeg_pair = encode_gray_jpeg(f.pair, cfg.jpeg_quality);
-            return;
-          }
-          if (f.left.empty() || f.right.empty() || f.left.type() != f.right.type()) return;
-          cv::Mat both(f.left.rows + f.right.rows, std::max(f.left.cols, f.right.cols), f.left.type(), cv::Scalar(0));
-          f.left.copyTo(both(cv::Rect(0, 0, f.left.cols, f.left.rows)));
-          f.right.copyTo(both(cv::Rect(0, f.left.rows, f.right.cols, f.right.rows)));
-          e->jpeg_pair = encode_gray_jpeg(both, cfg.jpeg_quality);
-        });
-        jpeg = &e->jpeg_pair;
+        jpeg = &pair_jpeg(*e);
       } else {
         const bool left = side == "left";
         std::call_once(left ? e->encoded_left : e->encoded_right, [&] {

@@ -226,13 +226,27 @@ async function liveLoop() {
       // after=: the box answers when it hands over a frame newer than the
       // one drawn (within a second), so the page asks once per frame.
       const after = window.tdh.lastFrame ?? "";
-      const ov = await getJson("/api/live?after=" + after + tq);
-      if (ov.frame !== null && ov.frame !== window.tdh.lastFrame) {
-        const tAsk = performance.now();
-        // Both images in one JPEG (one request, one encode in the box).
-        const res = await fetch("/api/image?side=pair&frame=" + ov.frame + tq, { cache: "no-store" });
-        if (!res.ok) throw new Error("image " + res.status);
-        const pair = await createImageBitmap(await res.blob());
+      // image=pair: the overlays and both images (one JPEG, encoded once in
+      // the box for every page) in one multipart answer.
+      const res = await fetch("/api/live?image=pair&after=" + after + tq, { cache: "no-store" });
+      const tAsk = performance.now();  // the head is in: the box has answered
+      if (!res.ok) throw new Error("live " + res.status);
+      let ov, jpeg = null;
+      if ((res.headers.get("Content-Type") || "").startsWith("multipart/form-data")) {
+        const form = await res.formData();
+        const part = form.get("overlay");  // a string: the part has no file name
+        ov = JSON.parse(typeof part === "string" ? part : await part.text());
+        jpeg = form.get("image");
+      } else {
+        ov = await res.json();  // no frame yet, or none newer within the box's wait
+        if (ov.frame !== null && ov.frame !== window.tdh.lastFrame) {  // a newer frame without its image: ask for it
+          const img = await fetch("/api/image?side=pair&frame=" + ov.frame + tq, { cache: "no-store" });
+          if (!img.ok) throw new Error("image " + img.status);
+          jpeg = await img.blob();
+        }
+      }
+      if (jpeg && ov.frame !== null && ov.frame !== window.tdh.lastFrame) {
+        const pair = await createImageBitmap(jpeg);
         drawCam($("cam-left"), pair, ov, "left");
         drawCam($("cam-right"), pair, ov, "right");
         pair.close();
