@@ -5,7 +5,7 @@
 #include "subcommand.hpp"
 
 #include "tdh/config/model_file.hpp"
-#include "tdh/config/yaml_reader.hpp"
+#include "tdh/service/service_config.hpp"
 #include "tdh/vision/kinematics.hpp"
 #include "tdh/vision/pipe_locator.hpp"
 
@@ -24,42 +24,18 @@ struct Options {
   std::string model, left, right, config;
   double theta1_rad = 0.0;
   double plane_height_m = 0.0;
+  double pipe_diameter_m = 0.0;  // 0: the configuration's (detect.pipe.diameter_m)
   bool json = false;
 };
-
-constexpr double kDeg = M_PI / 180.0;
-
-// The robot section of config/vision.yaml (a3, theta3 for grabbing, limits).
-void read_robot(const std::string& file, tdh::vision::TdhGeometry& g, double& theta3_rad) {
-  const auto root = tdh::config::YamlReader::load_file(file);
-  const auto r = root.child("robot");
-  g.a3_m = r.get_or<double>("a3_m", g.a3_m, {0.05, 5.0});
-  theta3_rad = r.get_or<double>("theta3_grab_deg", theta3_rad / kDeg, {-360.0, 360.0}) * kDeg;
-  if (auto lim = r.optional_child("limits")) {
-    auto& L = g.limits;
-    if (lim->has("theta1_deg")) {
-      auto v = lim->get_doubles("theta1_deg", 2);
-      L.theta1_min_rad = v[0] * kDeg;
-      L.theta1_max_rad = v[1] * kDeg;
-    }
-    if (lim->has("d2_m")) {
-      auto v = lim->get_doubles("d2_m", 2);
-      L.d2_min_m = v[0];
-      L.d2_max_m = v[1];
-    }
-    if (lim->has("theta3_deg")) {
-      auto v = lim->get_doubles("theta3_deg", 2);
-      L.theta3_min_rad = v[0] * kDeg;
-      L.theta3_max_rad = v[1] * kDeg;
-    }
-  }
-}
 
 int run_locate(const Options& o) {
   using namespace tdh;
   vision::StereoModel model;
-  vision::TdhGeometry geom;
-  double theta3 = -90.0 * kDeg;
+  // The box's own configuration when given: the same detect.pipe (the pipe's
+  // diameter, where it can be and where it is presented, the detector's
+  // settings) and robot sections as `tdh-vision run` reads, so a result is
+  // reproduced as the box found it; without it, the defaults.
+  service::ServiceConfig cfg;
   try {
     model = config::load_model(o.model);
     if (model.method == vision::ModelMethod::affine) {
@@ -68,7 +44,7 @@ int run_locate(const Options& o) {
                                 "an affine (weak-perspective) model is for comparison in tdh-calib only; locating "
                                 "needs a pinhole model (dlt, sdlt or refined)");
     }
-    if (!o.config.empty()) read_robot(o.config, geom, theta3);
+    if (!o.config.empty()) cfg = service::load_service_config(o.config);
   } catch (const std::exception& e) {
     std::cerr << "tdh-vision locate: " << e.what() << "\n";
     return app::kExitUsage;
@@ -82,14 +58,16 @@ int run_locate(const Options& o) {
       return app::kExitUsage;
     }
   }
-  const vision::PipeLocator locator(model);
+  vision::PipeLocatorConfig pipe = cfg.detect.pipe;
+  if (o.pipe_diameter_m > 0.0) pipe.pipe_diameter_m = o.pipe_diameter_m;  // the job's size, as the PLC writes it
+  const vision::PipeLocator locator(model, pipe);
   const vision::PipeResult r = locator.locate(left, right, o.theta1_rad, o.plane_height_m);
   if (r.status == vision::PipeStatus::bad_image) {
     std::cerr << "tdh-vision locate: " << r.reason << "\n";
     return app::kExitUsage;
   }
   vision::IkResult ik;
-  if (r.found()) ik = vision::inverse(geom, r.grab_point_m.head<2>(), theta3);
+  if (r.found()) ik = vision::inverse(cfg.robot.geometry, r.grab_point_m.head<2>(), cfg.robot.theta3_grab_rad);
 
   if (o.json) {
     nlohmann::json j;
@@ -97,6 +75,7 @@ int run_locate(const Options& o) {
     j["confidence"] = r.confidence;
     j["points"] = r.points;
     j["band_points"] = {r.band_points_left, r.band_points_right};
+    j["expected_diameter_m"] = pipe.pipe_diameter_m;
     if (r.found()) {
       j["grab_point_m"] = {r.grab_point_m.x(), r.grab_point_m.y(), r.grab_point_m.z()};
       j["axis_point_m"] = {r.axis_point_m.x(), r.axis_point_m.y(), r.axis_point_m.z()};
@@ -146,7 +125,12 @@ const tdh::app::Subcommand reg{
       sub.add_option("--right", o->right, "right image (PNG)")->required();
       sub.add_option("--theta1", o->theta1_rad, "torso angle at capture, rad");
       sub.add_option("--plane-height", o->plane_height_m, "gripper plane height h0 in {0}, m");
-      sub.add_option("--config", o->config, "vision.yaml with the robot section (default: a3 = 1 m, theta3 = -90 deg)");
+      sub.add_option("--config", o->config,
+                     "the box's vision.yaml: its detect.pipe and robot sections (default: the 73 mm pipe, the default "
+                     "world's workspace, a3 = 1 m, theta3 = -90 deg)");
+      sub.add_option("--pipe-diameter", o->pipe_diameter_m,
+                     "the job's pipe diameter, m (as the PLC writes pipe_diameter; default: the configuration's)")
+          ->check(CLI::Range(0.01, 0.6));
       sub.add_flag("--json", o->json, "print one JSON object");
       return [o] { return run_locate(*o); };
     }};

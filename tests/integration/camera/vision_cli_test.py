@@ -145,6 +145,37 @@ def main():
             check(rc == 0 and j.get("pipe_found") is True and dist(j["grab_point_m"], j0["grab_point_m"]) < 1e-3,
                   "locate colour (BGR left image): converted, same grab point")
 
+        # The job's size and the box's own configuration: a 73 mm pipe is no
+        # pipe of 88.9 mm, whether the size comes from --pipe-diameter (as the
+        # PLC writes pipe_diameter) or from the vision.yaml's detect.pipe.
+        check_no_pipe(d, "pipe", "no pipe of 88.9 mm: the pipe in the workspace measures 73.", "--pipe-diameter", "0.0889")
+        job = os.path.join(d, "job.yaml")
+        with open(job, "w") as f:
+            f.write("detect:\n  pipe:\n    diameter_m: 0.0889\n")
+        check_no_pipe(d, "pipe", "no pipe of 88.9 mm", "--config", job)
+        rc, out, _ = locate(d, "pipe", "--config", job, "--pipe-diameter", "0.073")
+        j = parse(out, "locate --config --pipe-diameter")
+        check(rc == 0 and j.get("pipe_found") is True and abs(j.get("expected_diameter_m", 0) - 0.073) < 1e-12,
+              "locate --pipe-diameter 0.073 overrides the configuration's 88.9 mm: found")
+        if j0.get("pipe_found"):
+            ws = os.path.join(d, "workspace.yaml")
+            y = j0["grab_point_m"][1]
+            with open(ws, "w") as f:
+                f.write("detect:\n  pipe:\n    workspace_y0_m: [%.3f, %.3f]\n" % (y + 0.1, y + 0.5))
+            check_no_pipe(d, "pipe", "outside the workspace", "--config", ws)
+            shipped = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "config", "vision.yaml")
+            rc, out, _ = locate(d, "pipe", "--config", shipped)
+            j = parse(out, "locate --config config/vision.yaml")
+            check(rc == 0 and j.get("pipe_found") is True and dist(j["grab_point_m"], j0["grab_point_m"]) < 1e-9,
+                  "locate --config config/vision.yaml (the box's own): the same grab point as the defaults")
+        bad = os.path.join(d, "bad_config.yaml")
+        with open(bad, "w") as f:
+            f.write("detect:\n  pipe:\n    diameter: 0.0889\n")
+        rc, _, err = locate(d, "pipe", "--config", bad)
+        check_bad_input("locate --config with an unknown key", rc, err, bad, "detect.pipe.diameter")
+        rc, _, err = locate(d, "pipe", "--pipe-diameter", "2")
+        check_bad_input("locate --pipe-diameter 2 (m)", rc, err, "--pipe-diameter")
+
         # No pipe, with a reason.
         check_no_pipe(d, "clutter", "")
         check_no_pipe(d, "overexposed", "overexposed")

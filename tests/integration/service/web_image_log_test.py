@@ -63,7 +63,11 @@ def main():
         check(get(WEB, f"/api/imagelog/file?entry={entry['name']}&file=../../vision.yaml")[0] == 404,
               "nothing but the log's own files")
 
-        # `tdh-vision locate` reproduces it offline from the entry alone.
+        # `tdh-vision locate` reproduces it offline from the entry alone, for
+        # the job's pipe size the loop looked for.
+        check(abs(result.get("pipe_diameter_m", 0) - 0.073) < 1e-9 and
+              "--pipe-diameter 0.073" in result["reproduce"],
+              f"result.json names the job's pipe size, and the command passes it ({result['reproduce']})")
         args = result["reproduce"].split()[2:]
         r = subprocess.run([TDH_VISION, "locate", *args], cwd=path, capture_output=True, text=True, timeout=30)
         check(r.returncode == 0, f"tdh-vision locate on the entry (exit {r.returncode} {r.stderr.strip()})")

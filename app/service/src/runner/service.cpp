@@ -283,7 +283,10 @@ class Runner {
       }
       f.processing_s = now_s() - ready_s;
       if (f.pipe) f_contrast = f.pipe->contrast_dn;
-      if (web_) findings = findings_of(task, f);
+      if (web_) {
+        findings = findings_of(task, f);
+        findings->pipe_diameter_m = cycle_->pipe_diameter_m();  // the job's size the locator used
+      }
       in.frame = std::move(f);
     }
     in.now_s = now_s();

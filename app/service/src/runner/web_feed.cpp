@@ -333,6 +333,7 @@ std::string WebFeed::result_json(const std::string& reason, const FrameFindings&
   j["mode"] = i.calibration ? "calibration" : "pipe";
   j["fault"] = fault_name(last_fault_);
   j["plane_height_m"] = i.plane_height_m;
+  if (!i.calibration) j["pipe_diameter_m"] = i.pipe_diameter_m;
   if (i.joints_ok)
     j["joints"] = {{"theta1_rad", i.joints.theta1_rad}, {"d2_m", i.joints.d2_m}, {"theta3_rad", i.joints.theta3_rad}};
   else
@@ -351,8 +352,10 @@ std::string WebFeed::result_json(const std::string& reason, const FrameFindings&
   }
   if (i.joints_ok && !i.calibration)
     j["reproduce"] = fmt::format("tdh-vision locate --model model.yaml --left left.png --right right.png "
-                                 "--theta1 {:.17g} --plane-height {:.17g} --json",
-                                 i.joints.theta1_rad, i.plane_height_m);
+                                 "--theta1 {:.17g} --plane-height {:.17g}{} --json",
+                                 i.joints.theta1_rad, i.plane_height_m,
+                                 i.pipe_diameter_m > 0.0 ? fmt::format(" --pipe-diameter {}", i.pipe_diameter_m)
+                                                         : std::string());
   return j.dump(2);
 }
 

@@ -32,6 +32,7 @@ struct FrameFindings {
   std::vector<vision::Vec2> leds_left_px, leds_right_px;
   int leds_expected = 0;
   double plane_height_m = 0.0;
+  double pipe_diameter_m = 0.0;  // the job's pipe size the locator looked for
   std::array<std::vector<vision::Vec2>, 2> edges_left, edges_right;
   std::vector<vision::Vec3> stands_m;
   bool marker_ok = false;
