@@ -68,7 +68,7 @@ def crashed(rc):
 # ---------------------------------------------------------------- detection
 def _detect_one(args):
     """Render one pair, write it, run locate on it: (result, truth line, render CPU s). Runs in a worker."""
-    idx, quick, tools, work, models = args
+    idx, quick, tools, work, models, commission = args
     p = _pairs(quick)[idx]
     t0 = time.process_time()
     left, right = scenes.render_pair(p)
@@ -80,6 +80,12 @@ def _detect_one(args):
     line = json.dumps(dict(key=p.key, condition=p.condition, left=lp, right=rp, **p.truth))
     cmd = [tools["vision"], "locate", "--model", models[p.rig.name], "--left", lp, "--right", rp,
            "--theta1", repr(p.theta1), "--plane-height", repr(p.h0), "--json"]
+    if commission:
+        # The box commissioned for this rig (COMMISSIONING) and told the job's
+        # pipe size, as the PLC writes pipe_diameter when the job changes.
+        cmd += ["--config", commission]
+        if p.truth.get("pipe"):
+            cmd += ["--pipe-diameter", repr(p.truth["diameter_m"])]
     rc, out, err, dt = run(cmd, timeout=60)
     res = dict(key=p.key, condition=p.condition, truth=p.truth, rc=rc, time_s=dt,
                cmd=" ".join(cmd), found=False, err_mm=None, reason=None)
@@ -112,14 +118,34 @@ def _pairs(quick):
     return _PAIRS[quick]
 
 
-def measure_detection(tools, work, quick, failures, jobs=1):
+# What a commissioning engineer sets for these rigs (`detect.pipe` of the
+# box's vision.yaml): where the set presents pipes (scenes._workspace_point:
+# x within 0.38 m, y 1.45-2.3 m in front of the torso, turned by theta1
+# -0.12..0.08 rad; base-frame bounds with 10 cm of margin, as the shipped
+# file has around the default world's), and the stereo region forward to
+# 2.3 m plus the pipe's lean and margin. The default world's values in the
+# shipped file stop at y0 = 2.1 m.
+COMMISSIONING = """detect:
+  pipe:
+    workspace_x0_m: [-0.75, 0.75]
+    workspace_y0_m: [1.35, 2.4]
+    forward_m: [1.2, 2.6]
+"""
+
+
+def measure_detection(tools, work, quick, failures, jobs=1, as_shipped=False):
+    commission = None
+    if not as_shipped:
+        commission = os.path.join(work, "vision.yaml")
+        with open(commission, "w") as f:
+            f.write(COMMISSIONING)
     models = {}
     for R in (rigmod.rig_vga(), rigmod.rig_sxga()):
         path = os.path.join(work, f"true_{R.name.split()[0]}.yaml")
         with open(path, "w") as f:
             f.write(rigmod.model_yaml(R))
         models[R.name] = path
-    tasks = [(i, quick, tools, work, models) for i in range(len(_pairs(quick)))]
+    tasks = [(i, quick, tools, work, models, commission) for i in range(len(_pairs(quick)))]
     if jobs > 1:
         import multiprocessing
         with multiprocessing.get_context("fork").Pool(jobs) as pool:
@@ -432,6 +458,9 @@ def main():
     ap.add_argument("--jobs", type=int, default=1, help="pairs rendered and located in parallel")
     ap.add_argument("--skip-calibration", action="store_true")
     ap.add_argument("--skip-detection", action="store_true")
+    ap.add_argument("--as-shipped", action="store_true",
+                    help="locate with the shipped defaults (the default world's workspace, the 73 mm job) instead "
+                         "of the box commissioned for these rigs and told each pair's pipe size")
     a = ap.parse_args()
     tools = dict(vision=a.vision or os.path.join(a.build, "app", "tdh-vision", "tdh-vision"),
                  calib=a.calib or os.path.join(a.build, "app", "tdh-calib", "tdh-calib"))
@@ -455,8 +484,10 @@ def main():
     print(f"# Independent test set: {'quick' if a.quick else 'full'} run on {rev.strip()} "
           f"(detector and solver last changed in {code.strip() or '?'})\n")
     if not a.skip_detection:
-        pairs, results, t_render = measure_detection(tools, work, a.quick, failures, a.jobs)
-        print("## Detection (`tdh-vision locate` with the true model)\n")
+        pairs, results, t_render = measure_detection(tools, work, a.quick, failures, a.jobs, a.as_shipped)
+        print("## Detection (`tdh-vision locate` with the true model" +
+              (", the shipped defaults)\n" if a.as_shipped else
+               ", commissioned for the rigs' workspace and told each pipe's size)\n"))
         print(detection_tables(results))
         lt = [r["time_s"] for r in results]
         print(f"\n{len(results)} pairs rendered in {t_render:.1f} s CPU; locate {np.mean(lt):.2f} s CPU a pair "
