@@ -35,7 +35,7 @@ struct PipeLocatorConfig {
   // 88.9, 114.3, 127.0 mm differ by 11-29 %) and name it, rather than miss
   // it; the 3-D diameter check decides what is the pipe.
   std::array<double, 2> size_search{0.8, 1.3};
-  double diameter_tolerance = 0.12;  // |measured / expected - 1| of the 3-D diameter check
+  double diameter_tolerance = 0.06;  // |measured / expected - 1| of the 3-D diameter check
   double max_width_ratio_gap = 0.05; // ...and at most this apart between the two images
   // Where a pipe can be seen, in the torso frame {1} (the cameras turn with
   // the torso): |x1|, forward z1 and height z0 = -y1. Bounds the expected band
