@@ -13,11 +13,11 @@ add_test(NAME independent.no_crash COMMAND /usr/bin/python3 ${independent_args} 
 set_tests_properties(independent.no_crash PROPERTIES LABELS independent TIMEOUT 900)
 
 # Every result within 15 mm of the truth or refused, no pipe on a frame
-# without one, no NaN from a solved model. DISABLED: it fails on main as of
-# 7d755f4: a pair whose right camera was turned 1 deg about its vertical axis
-# after the model was made (yaw; the epipolar rows still agree) gives a grab
-# point 238 mm off at confidence 0.83 instead of a refusal (the figures and
-# the command to reproduce: `measure.sh --quick`). Enable it when the
-# detector refuses or survives that case.
+# without one, no NaN from a solved model. It was disabled from 7d755f4 until
+# the 3-D diameter check was tightened to 6 %: a right camera turned 1 deg
+# about its vertical axis after the model was made (the epipolar rows still
+# agree) gave a grab point 238 mm off at confidence 0.83; it is now refused by
+# its diameter. The full set (`measure.sh`) still has one result over 15 mm,
+# a 60.3 mm pipe 22 mm off (tests/independent/README.md).
 add_test(NAME independent.must_hold COMMAND /usr/bin/python3 ${independent_args} --check all)
-set_tests_properties(independent.must_hold PROPERTIES LABELS independent TIMEOUT 900 DISABLED TRUE)
+set_tests_properties(independent.must_hold PROPERTIES LABELS independent TIMEOUT 900)
