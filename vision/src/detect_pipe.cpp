@@ -72,23 +72,37 @@ namespace {
 inline int find_pixel_var(const std::uint8_t* row, int from, int W, const std::uint8_t* thr, bool bright) {
   int x = from;
 #if defined(__SSE2__)
-  // Up to the next 16-pixel boundary one by one, then 16 at a time.
-  for (; x < W && (x & 15) != 0; ++x) {
-    if ((row[x] >= thr[x >> 3]) == bright) return x;
-  }
-  for (; x + 16 <= W; x += 16) {
-    const __m128i tv = _mm_unpacklo_epi64(_mm_set1_epi8(static_cast<char>(thr[x >> 3])),
-                                          _mm_set1_epi8(static_cast<char>(thr[(x >> 3) + 1])));
-    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x));
+  // Sixteen pixels (two threshold blocks) at a time from the block that
+  // holds `from`, the lanes before it masked off.
+  for (int base = x & ~7; base + 16 <= W; base += 16) {
+    const __m128i tv = _mm_unpacklo_epi64(_mm_set1_epi8(static_cast<char>(thr[base >> 3])),
+                                          _mm_set1_epi8(static_cast<char>(thr[(base >> 3) + 1])));
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + base));
     const unsigned at_least = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_max_epu8(v, tv), v)));
-    const unsigned hit = bright ? at_least : (~at_least & 0xFFFFu);
-    if (hit != 0) return x + __builtin_ctz(hit);
+    const unsigned hit = (bright ? at_least : (~at_least & 0xFFFFu)) & (0xFFFFu << (x - base));
+    if (hit != 0) return base + __builtin_ctz(hit);
+    x = base + 16;
   }
 #endif
   for (; x < W; ++x) {
     if ((row[x] >= thr[x >> 3]) == bright) return x;
   }
   return W;
+}
+
+// The sum of row[a .. b-1].
+inline int sum_bytes(const std::uint8_t* row, int a, int b) {
+  int sum = 0;
+  int k = a;
+#if defined(__SSE2__)
+  const __m128i zero = _mm_setzero_si128();
+  __m128i acc = zero;
+  for (; k + 16 <= b; k += 16)
+    acc = _mm_add_epi64(acc, _mm_sad_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + k)), zero));
+  sum = _mm_cvtsi128_si32(acc) + _mm_cvtsi128_si32(_mm_srli_si128(acc, 8));
+#endif
+  for (; k < b; ++k) sum += row[k];
+  return sum;
 }
 
 constexpr int kEdge = 2;  // edge window: kEdge px either side of the crossing
@@ -251,34 +265,74 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
   const int bc = (W + B - 1) / B, br = (H + B - 1) / B;
   out.block_cols = bc;
   out.block_rows = br;
-  static thread_local std::vector<std::uint16_t> sums;
+  static thread_local std::vector<int> sums;  // per block of the block row
   static thread_local std::vector<std::uint8_t> means;
-  sums.assign(static_cast<std::size_t>(W), 0);
+  sums.resize(static_cast<std::size_t>(bc));
   means.resize(static_cast<std::size_t>(bc) * br);
   for (int r = 0; r < br; ++r) {
     std::fill(sums.begin(), sums.end(), 0);
     int nrows = 0;
     for (int y = r * B; y < std::min(H, (r + 1) * B); y += 4, ++nrows) {
       const std::uint8_t* row = img.ptr<std::uint8_t>(y);
-      for (int x = 0; x < W; ++x) sums[static_cast<std::size_t>(x)] = static_cast<std::uint16_t>(sums[static_cast<std::size_t>(x)] + row[x]);
+      int x = 0;
+#if defined(__SSE2__)
+      // Sixteen pixels, two blocks, per step: the sum of absolute
+      // differences against zero is each half's sum.
+      const __m128i zero = _mm_setzero_si128();
+      for (; x + 16 <= W; x += 16) {
+        const __m128i sad = _mm_sad_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x)), zero);
+        sums[static_cast<std::size_t>(x >> 3)] += _mm_cvtsi128_si32(sad);
+        sums[static_cast<std::size_t>(x >> 3) + 1] += _mm_cvtsi128_si32(_mm_srli_si128(sad, 8));
+      }
+#endif
+      for (; x < W; ++x) sums[static_cast<std::size_t>(x >> 3)] += row[x];
     }
     for (int c = 0; c < bc; ++c) {
-      int sum = 0, n = 0;
-      for (int x = c * B; x < std::min(W, (c + 1) * B); ++x, ++n) sum += sums[static_cast<std::size_t>(x)];
-      means[static_cast<std::size_t>(r) * bc + c] = static_cast<std::uint8_t>(sum / std::max(1, n * nrows));
+      const int n = std::min(W, (c + 1) * B) - c * B;
+      means[static_cast<std::size_t>(r) * bc + c] = static_cast<std::uint8_t>(sums[static_cast<std::size_t>(c)] / std::max(1, n * nrows));
     }
   }
   out.threshold_map.resize(means.size());
   out.background_map.resize(means.size());
   const double share = std::clamp(cfg.threshold_share, 0.05, 0.95);
+  // The brightest and darkest mean within `reach` blocks either side, for
+  // every block of a row at three comparisons each (van Herk / Gil-Werman:
+  // running extremes forward and backward within segments of the window's
+  // length, the window's extreme the larger of one backward and one forward
+  // value). The row is padded with the neutral value at both ends, so a
+  // window cut by the border takes what lies inside.
+  const int win = 2 * reach + 1;
+  const int padded = ((bc + 2 * reach + win - 1) / win) * win;
+  static thread_local std::vector<std::uint8_t> pad_hi, pad_lo, fwd_hi, bwd_hi, fwd_lo, bwd_lo;
+  for (auto* v : {&pad_hi, &pad_lo, &fwd_hi, &bwd_hi, &fwd_lo, &bwd_lo}) v->resize(static_cast<std::size_t>(padded));
   for (int r = 0; r < br; ++r) {
     const std::uint8_t* m = means.data() + static_cast<std::size_t>(r) * bc;
-    for (int c = 0; c < bc; ++c) {
-      int hi = 0, lo = 255;
-      for (int k = std::max(0, c - reach); k <= std::min(bc - 1, c + reach); ++k) {
-        hi = std::max<int>(hi, m[k]);
-        lo = std::min<int>(lo, m[k]);
+    std::fill(pad_hi.begin(), pad_hi.end(), 0);
+    std::fill(pad_lo.begin(), pad_lo.end(), 255);
+    std::copy(m, m + bc, pad_hi.begin() + reach);
+    std::copy(m, m + bc, pad_lo.begin() + reach);
+    for (int s0 = 0; s0 < padded; s0 += win) {
+      const int e = s0 + win - 1;
+      fwd_hi[static_cast<std::size_t>(s0)] = pad_hi[static_cast<std::size_t>(s0)];
+      fwd_lo[static_cast<std::size_t>(s0)] = pad_lo[static_cast<std::size_t>(s0)];
+      for (int i = s0 + 1; i <= e; ++i) {
+        const auto u = static_cast<std::size_t>(i);
+        fwd_hi[u] = std::max(fwd_hi[u - 1], pad_hi[u]);
+        fwd_lo[u] = std::min(fwd_lo[u - 1], pad_lo[u]);
       }
+      bwd_hi[static_cast<std::size_t>(e)] = pad_hi[static_cast<std::size_t>(e)];
+      bwd_lo[static_cast<std::size_t>(e)] = pad_lo[static_cast<std::size_t>(e)];
+      for (int i = e - 1; i >= s0; --i) {
+        const auto u = static_cast<std::size_t>(i);
+        bwd_hi[u] = std::max(bwd_hi[u + 1], pad_hi[u]);
+        bwd_lo[u] = std::min(bwd_lo[u + 1], pad_lo[u]);
+      }
+    }
+    for (int c = 0; c < bc; ++c) {
+      // The window of block c is [c, c + win - 1] in the padded row.
+      const auto a = static_cast<std::size_t>(c), b = static_cast<std::size_t>(c + win - 1);
+      const int hi = std::max(bwd_hi[a], fwd_hi[b]);
+      const int lo = std::min(bwd_lo[a], fwd_lo[b]);
       const int drop = std::max(cfg.min_contrast_dn, static_cast<int>(std::min(share * (hi - lo), cfg.max_drop_share * hi)));
       const std::size_t i = static_cast<std::size_t>(r) * bc + c;
       out.threshold_map[i] = static_cast<std::uint8_t>(std::max(0, hi - drop));
@@ -349,9 +403,7 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
         // below the lit side of a light pipe, which then is cut off (the band
         // too narrow, its centre off); the run is widened over the pixels
         // below its own threshold, up to the deck on either side.
-        int sum = 0;
-        for (int k = a; k < b; ++k) sum += row[k];
-        const double level = static_cast<double>(sum) / (b - a);
+        const double level = static_cast<double>(sum_bytes(row, a, b)) / (b - a);
         const double bg = bgm[std::min(out.block_cols - 1, ((a + b) / 2) >> 3)];
         const double t_own = bg - std::max<double>(cfg.min_contrast_dn, cfg.threshold_share * (bg - level));
         const int limit = static_cast<int>(wmax);
@@ -378,9 +430,19 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       const bool left_ok = left_in && bg_l - in_l >= cfg.min_contrast_dn;
       const bool right_ok = right_in && bg_r - in_r >= cfg.min_contrast_dn;
       const float local_bg = bgm[std::min(out.block_cols - 1, ((a + b) / 2) >> 3)];
+      // Each outer edge located once, when first needed.
+      double el = NAN, er = NAN;
+      auto left_edge = [&] {
+        if (std::isnan(el)) el = left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l);
+        return el;
+      };
+      auto right_edge = [&] {
+        if (std::isnan(er)) er = right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r);
+        return er;
+      };
       auto push_edges = [&] {
-        if (left_ok) out.edges.push_back({Vec2(left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l), y), +1});
-        if (right_ok) out.edges.push_back({Vec2(right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r), y), -1});
+        if (left_ok) out.edges.push_back({Vec2(left_edge(), y), +1});
+        if (right_ok) out.edges.push_back({Vec2(right_edge(), y), -1});
       };
       // The run as one band: both edges against the deck, darker than it on
       // both sides across the band (not only at its edges), and of a width
@@ -388,11 +450,9 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       BandPoint whole;
       bool whole_fits = false;
       if (left_ok && right_ok && w - 2 <= wmax) {
-        int inner = 0;
-        for (int k = a + kEdge; k < b - kEdge; ++k) inner += row[k];
-        const double level = inner / static_cast<double>(b - a - 2 * kEdge);
-        const double el = left_edge_subpixel(row, a - kEdge, a + kEdge - 1, bg_l, in_l);
-        const double er = right_edge_subpixel(row, b - kEdge, b + kEdge - 1, bg_r, in_r);
+        const double level = sum_bytes(row, a + kEdge, b - kEdge) / static_cast<double>(b - a - 2 * kEdge);
+        left_edge();
+        right_edge();
         const double width = er - el;
         const double cx = 0.5 * (el + er);
         whole = {Vec2(cx, y), width, static_cast<float>(level / (0.5 * (bg_l + bg_r))), static_cast<float>(level), local_bg};
