@@ -66,29 +66,46 @@ double right_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, d
 
 namespace {
 
-// The first x in [from, W) whose pixel is at or above its block's threshold
-// (bright = true) or below it (bright = false); W when there is none. Sixteen
-// pixels per step with SSE2 where available: a row is mostly long runs of one kind.
-inline int find_pixel_var(const std::uint8_t* row, int from, int W, const std::uint8_t* thr, bool bright) {
-  int x = from;
+// A row's pixels below their block's threshold, one bit each (bit x of
+// word x / 64), sixteen pixels per step with SSE2; then the next dark or
+// bright pixel from any x is a bit scan. A deck's texture makes many short
+// runs per row, and each run asks for two or more of those.
+class DarkMask {
+ public:
+  void build(const std::uint8_t* row, int W, const std::uint8_t* thr) {
+    w_ = W;
+    words_.assign(static_cast<std::size_t>((W + 63) / 64), 0);
+    int x = 0;
 #if defined(__SSE2__)
-  // Sixteen pixels (two threshold blocks) at a time from the block that
-  // holds `from`, the lanes before it masked off.
-  for (int base = x & ~7; base + 16 <= W; base += 16) {
-    const __m128i tv = _mm_unpacklo_epi64(_mm_set1_epi8(static_cast<char>(thr[base >> 3])),
-                                          _mm_set1_epi8(static_cast<char>(thr[(base >> 3) + 1])));
-    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + base));
-    const unsigned at_least = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_max_epu8(v, tv), v)));
-    const unsigned hit = (bright ? at_least : (~at_least & 0xFFFFu)) & (0xFFFFu << (x - base));
-    if (hit != 0) return base + __builtin_ctz(hit);
-    x = base + 16;
-  }
+    for (; x + 16 <= W; x += 16) {
+      const __m128i tv = _mm_unpacklo_epi64(_mm_set1_epi8(static_cast<char>(thr[x >> 3])),
+                                            _mm_set1_epi8(static_cast<char>(thr[(x >> 3) + 1])));
+      const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x));
+      const auto at_least = static_cast<std::uint64_t>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_max_epu8(v, tv), v)));
+      words_[static_cast<std::size_t>(x >> 6)] |= (~at_least & 0xFFFFu) << (x & 63);
+    }
 #endif
-  for (; x < W; ++x) {
-    if ((row[x] >= thr[x >> 3]) == bright) return x;
+    for (; x < W; ++x) {
+      if (row[x] < thr[x >> 3]) words_[static_cast<std::size_t>(x >> 6)] |= std::uint64_t{1} << (x & 63);
+    }
   }
-  return W;
-}
+  // The first x in [from, W) that is dark (bright = false) or not (bright
+  // = true); W when there is none.
+  int next(int from, bool bright) const {
+    if (from >= w_) return w_;
+    std::size_t i = static_cast<std::size_t>(from >> 6);
+    std::uint64_t word = (bright ? ~words_[i] : words_[i]) & (~std::uint64_t{0} << (from & 63));
+    while (word == 0) {
+      if (++i == words_.size()) return w_;
+      word = bright ? ~words_[i] : words_[i];
+    }
+    return std::min(w_, static_cast<int>(i * 64) + __builtin_ctzll(word));
+  }
+
+ private:
+  int w_ = 0;
+  std::vector<std::uint64_t> words_;
+};
 
 // The sum of row[a .. b-1].
 inline int sum_bytes(const std::uint8_t* row, int a, int b) {
@@ -378,22 +395,24 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
     const std::size_t brow = static_cast<std::size_t>(y / BandScan::kBlock) * out.block_cols;
     const std::uint8_t* thr = out.threshold_map.data() + brow;
     const std::uint8_t* bgm = out.background_map.data() + brow;
+    static thread_local DarkMask dark;
+    dark.build(row, W, thr);
     int x = 0;
     int prev_b = 0;  // the end of the last run wide enough to be a band: a run widened leftwards stops there
     while (x < W) {
-      x = find_pixel_var(row, x, W, thr, false);
+      x = dark.next(x, false);
       if (x >= W) break;
       int a = x;  // first dark pixel
-      x = find_pixel_var(row, x, W, thr, true);
+      x = dark.next(x, true);
       // A few brighter pixels that are still well below the background (a
       // highlight, a rain streak) do not end the run.
       while (x < W) {
-        const int next = find_pixel_var(row, x, W, thr, false);
+        const int next = dark.next(x, false);
         if (next >= W || next - x > cfg.max_gap_px) break;
         bool dark_gap = true;
         for (int k = x; k < next; ++k) dark_gap = dark_gap && row[k] + cfg.min_contrast_dn <= bgm[k >> 3];
         if (!dark_gap) break;
-        x = find_pixel_var(row, next, W, thr, true);
+        x = dark.next(next, true);
       }
       int b = x;  // first bright pixel after the run
       if (cfg.own_level_threshold && b - a >= 2) {
