@@ -389,13 +389,13 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
   const int reach = static_cast<int>(std::ceil(wmax / BandScan::kBlock)) + 1;
   local_thresholds(img, reach, cfg, out);
   const int step = std::max(1, cfg.row_step);
+  static thread_local DarkMask dark;
   for (int y = 0; y < img.rows; y += step) {
     ++out.rows_scanned;
     const std::uint8_t* row = img.ptr<std::uint8_t>(y);
     const std::size_t brow = static_cast<std::size_t>(y / BandScan::kBlock) * out.block_cols;
     const std::uint8_t* thr = out.threshold_map.data() + brow;
     const std::uint8_t* bgm = out.background_map.data() + brow;
-    static thread_local DarkMask dark;
     dark.build(row, W, thr);
     int x = 0;
     int prev_b = 0;  // the end of the last run wide enough to be a band: a run widened leftwards stops there

@@ -13,7 +13,9 @@
 //   GET /api/log          the event log (info and above)
 //   GET /api/trends       the last hour: update rate, latency p99, epipolar residual, confidence
 //   GET /api/live         the newest frame's id and its overlays in pixels;
-//                         ?after=ID waits (1 s at most) for a frame newer than ID
+//                         ?after=ID waits (1 s at most) for a frame newer than ID;
+//                         &image=pair: multipart/form-data, the overlays ("overlay")
+//                         and that frame pair's JPEG ("image") in one answer
 //   GET /api/image?side=left|right|pair&frame=ID   JPEG (token when one is set);
 //                         pair: both in one image, left above right
 //   GET /api/imagelog     the image log's entries, newest first
