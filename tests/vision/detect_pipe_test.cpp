@@ -225,6 +225,31 @@ TEST(DetectPipe, BandsAreFoundAtEveryColumnOffsetOfTheSixteenPixelSkip) {
   }
 }
 
+TEST(DetectPipe, BandsInTheLastPartialChunkOfAnImageOfAnyWidthAreFound) {
+  // The block means and the row's dark mask take sixteen pixels at a time
+  // and the rest one by one: a width that is no multiple of 16 (or of the
+  // 8-pixel block) leaves a tail, and a band in or across it is still found
+  // exactly, with the same centre as anywhere else.
+  for (const int W : {637, 641, 650, 655}) {
+    WidthTable t({W, 480}, 16);
+    std::fill(t.min_px.begin(), t.min_px.end(), 20.0f);
+    std::fill(t.max_px.begin(), t.max_px.end(), 40.0f);
+    for (int start = W - 60; start < W - 32; start += 3) {
+      const double l = start + 0.3, r = start + 26.6;
+      cv::Mat img(480, W, CV_8UC1);
+      for (int x = 0; x < W; ++x) {
+        const double cov = std::clamp(std::min(x + 0.5, r) - std::max(x - 0.5, l), 0.0, 1.0);
+        img.col(x).setTo(cv::Scalar(std::round(160.0 * (1 - cov) + 35.0 * cov)));
+      }
+      const BandScan s = scan_dark_bands(img, t);
+      ASSERT_EQ(s.exposure, ExposureVerdict::ok) << W << " " << start;
+      ASSERT_EQ(s.points.size(), 240u) << W << " " << start;
+      EXPECT_NEAR(s.points[0].centre_px.x(), 0.5 * (l + r), 0.05) << W << " " << start;
+      EXPECT_NEAR(s.points[239].width_px, r - l, 0.08) << W << " " << start;
+    }
+  }
+}
+
 TEST(DetectPipe, OverexposedBlackAndFlatFramesAreJudgedBeforeScanning) {
   EXPECT_EQ(scan_dark_bands(cv::Mat(480, 640, CV_8UC1, cv::Scalar(255)), uniform(20, 40)).exposure,
             ExposureVerdict::overexposed);

@@ -205,7 +205,7 @@ def main():
               f"... the overlays of frame {ov['frame']} (newer than {have}) and its pair JPEG ({w}x{h}, {len(jpeg)} bytes)")
         status, headers, pair = get(WEB, f"/api/image?side=pair&frame={ov['frame']}&token={TOKEN}")
         check(status == 200 and pair == jpeg, "... the same JPEG as /api/image?side=pair of that frame")
-        status, _, _ = get(WEB, f"/api/live?image=pair&token=wrong")
+        status, _, _ = get(WEB, "/api/live?image=pair&token=wrong")
         check(status == 401, f"/api/live?image=pair without the token: {status}")
         status, _, _ = get(WEB, f"/api/live?image=left&token={TOKEN}")
         check(status == 400, f"/api/live?image=left: {status}")
