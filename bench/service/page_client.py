@@ -18,8 +18,8 @@ What one page does, as app.js does it:
 Each page keeps at most 6 keep-alive connections to the box, as Chromium
 does per host (a request waits for a free one), and sends Chromium's
 request headers. Responses are read whole; the JSON of /api/live (the
-multipart answer's "overlay" part) and /api/calibration is parsed (the client needs the frame id, its age and the
-error map's id), the rest is not.
+multipart answer's "overlay" part) and /api/calibration is parsed (the
+client needs the frame id, its age and the error map's id), the rest is not.
 
 Run: page_client.py --port P --pages 4. It runs until SIGTERM or SIGINT,
 then prints one JSON line to stdout: requests per path, errors, seconds run,
@@ -118,8 +118,8 @@ class Page:
         self.frames = 0
         self.map_id = None
 
-    def fetch(self, path, typed=False):
-        """The body (None on an error), with its content type when typed."""
+    def fetch(self, path):
+        """(body, content type); the body is None on an error."""
         key = path.split("?", 1)[0]
         if key == "/api/image":
             key += "?side=" + path.split("side=", 1)[1].split("&", 1)[0]
@@ -128,13 +128,12 @@ class Page:
         except (http.client.HTTPException, OSError):
             with self.lock:
                 self.errors += 1
-            return (None, "") if typed else None
+            return None, ""
         with self.lock:
             self.counts[key] = self.counts.get(key, 0) + 1
             if status != 200:
                 self.errors += 1
-        body = body if status == 200 else None
-        return (body, ctype) if typed else body
+        return (body if status == 200 else None), ctype
 
     def sleep_until(self, t):
         self.stop.wait(max(0.0, t - time.monotonic()))
@@ -144,7 +143,7 @@ class Page:
             p = path
             if path == "/api/calibration" and self.map_id is not None:
                 p += f"?map={self.map_id}"
-            body = self.fetch(p)
+            body, _ = self.fetch(p)
             if body and path == "/api/calibration":
                 try:
                     m = json.loads(body).get("error_map")
@@ -159,7 +158,7 @@ class Page:
         while not self.stop.is_set():
             t0 = time.monotonic()
             wake = t0 + 0.1
-            body, ctype = self.fetch("/api/live?image=pair&after=" + ("" if last is None else str(last)), typed=True)
+            body, ctype = self.fetch("/api/live?image=pair&after=" + ("" if last is None else str(last)))
             ov, jpeg = None, None
             if body:
                 try:
@@ -169,7 +168,7 @@ class Page:
                     ov = None
             if ov and ov.get("frame") is not None and ov["frame"] != last:
                 if jpeg is None:  # a newer frame without its image
-                    jpeg = self.fetch(f"/api/image?side=pair&frame={ov['frame']}")
+                    jpeg, _ = self.fetch(f"/api/image?side=pair&frame={ov['frame']}")
                 if jpeg:
                     # Drawn, then the second animation frame (60 Hz) after it.
                     now = time.monotonic()

@@ -217,9 +217,7 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
   if (bg <= 0.0) return false;
   const std::size_t before = out.size();
   auto level = [&](int x0, int x1) {  // mean over [x0, x1)
-    int sum = 0;
-    for (int x = x0; x < x1; ++x) sum += row[x];
-    return x1 > x0 ? static_cast<double>(sum) / (x1 - x0) : 0.0;
+    return x1 > x0 ? static_cast<double>(sum_bytes(row, x0, x1)) / (x1 - x0) : 0.0;
   };
   // Each boundary's edge once, by the area of its profile between the two
   // levels it separates: as the left edge of the part after it and as the

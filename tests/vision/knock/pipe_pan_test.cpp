@@ -3,9 +3,7 @@
 // depth. The disparity is off by f tan(pan), the triangulated depth by about
 // that share of the disparity, and with it the pipe's 3-D diameter, measured
 // from its band width at that depth: a confident grab point 10-25 cm off
-// unless the diameter check refuses it. These pairs are what a knocked
-// camera gives before the box's monitors (the gripper marker against its
-// forward kinematics) see it over frames.
+// unless the diameter check refuses it, from the first frame after the knock.
 #include "knock_fixture.hpp"
 
 #include "tdh/vision/pipe_locator.hpp"
@@ -22,6 +20,7 @@ using namespace knock_testing;
 struct Tally {
   int found = 0, wrong = 0, named = 0, total = 0;
   double worst_mm = 0.0;
+  double named_diameter_sum_m = 0.0;  // the measured diameters of those named
 };
 
 Tally locate_panned(double pan_deg, int poses, double diameter_tolerance = PipeLocatorConfig{}.diameter_tolerance) {
@@ -37,7 +36,10 @@ Tally locate_panned(double pan_deg, int poses, double diameter_tolerance = PipeL
     const sim::StereoPair p = r.render(s, static_cast<std::uint64_t>(i + 1));
     const PipeResult res = locator.locate(p.left, p.right, s.true_joints.theta1_rad, 0.0);
     ++t.total;
-    if (res.status == PipeStatus::wrong_diameter) ++t.named;
+    if (res.status == PipeStatus::wrong_diameter) {
+      ++t.named;
+      t.named_diameter_sum_m += res.diameter_m;
+    }
     if (!res.found()) continue;
     ++t.found;
     const double e = 1e3 * (res.grab_point_m - s.pipes[0].grab_point_m).norm();
@@ -45,8 +47,9 @@ Tally locate_panned(double pan_deg, int poses, double diameter_tolerance = PipeL
     if (e > 15.0) ++t.wrong;
   }
   std::printf("right camera panned %.1f deg, diameter tolerance %.2f: %d of %d found (worst %.1f mm, %d more than 15 mm off), "
-              "%d refused as a pipe of another diameter\n",
-              pan_deg, diameter_tolerance, t.found, t.total, t.worst_mm, t.wrong, t.named);
+              "%d refused as a pipe of another diameter (mean %.1f mm)\n",
+              pan_deg, diameter_tolerance, t.found, t.total, t.worst_mm, t.wrong, t.named,
+              t.named > 0 ? 1e3 * t.named_diameter_sum_m / t.named : 0.0);
   return t;
 }
 
@@ -56,11 +59,12 @@ TEST(PipePan, WithTheRigAsCalibratedThePipesAreFoundAtTheirTrueDiameter) {
   EXPECT_EQ(t.wrong, 0);
 }
 
-// A pan of 1.5 or 2 degrees moves the depth by 8-11 %: every such result is
-// refused by its 3-D diameter (more than diameter_tolerance, 6 %, off the
-// job's) and none is published. Measured: 0 of 30 found at each, 17-30
-// refused as a pipe of another diameter with the measured size in the
-// reason (the rest as pairs of other bands that fail the check). With the
+// A pan of 1.5 or 2 degrees either way: every such result is refused by its
+// 3-D diameter (more than diameter_tolerance, 6 %, off the job's) and none
+// is published. Measured: 0 of 30 found at each, 17-30 refused as a pipe of
+// another diameter with the measured size in the reason (83-87 mm on
+// average for the 73 mm pipe; the rest as pairs of other bands that fail
+// the check). With the
 // tolerance at 12 %, as it was, a 1.5 deg pan gives confident grab points
 // 10 cm and more off.
 TEST(PipePan, APanOfOneAndAHalfOrTwoDegreesIsRefusedByTheDiameterNeverAWrongGrabPoint) {

@@ -416,8 +416,8 @@ struct WebService::Impl {
         o.body = std::move(ov);
         return;
       }
-      o.content_type = "multipart/form-data; boundary=" + std::string(kBoundary);
       const std::string b(kBoundary);
+      o.content_type = "multipart/form-data; boundary=" + b;
       o.body.reserve(ov.size() + jpeg->size() + 300);
       o.body.append("--").append(b).append("\r\nContent-Disposition: form-data; name=\"overlay\"\r\n")
           .append("Content-Type: application/json\r\n\r\n").append(ov).append("\r\n--").append(b)
