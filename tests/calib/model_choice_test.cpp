@@ -11,8 +11,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -33,7 +35,12 @@ std::vector<CalibrationSample> samples_of(const std::vector<sim::SynthRow>& rows
 struct Case {
   ArmErrorShape shape;
   double size_m;
+  std::uint64_t seed = 0;  // 0: the scenario's
 };
+
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << sim::to_string(c.shape) << " " << c.size_m * 1000.0 << " mm, seed " << c.seed;
+}
 
 struct Outcome {
   vision::ModelChoice choice;
@@ -50,7 +57,7 @@ Outcome run(const Case& c) {
   w.validation.samples_per_area = 1000;
   w.sweep.holdout_samples = 0;
   sim::SynthOptions so;
-  so.seed = w.seed;
+  so.seed = c.seed != 0 ? c.seed : w.seed;
   const auto data = sim::synthesize(w, so);
   const auto calib = samples_of(data.calib);
   vision::ChoiceOptions co;
@@ -151,16 +158,20 @@ TEST(ModelChoice, AnArmTermRisingTowardsRetractionIsSetAside) {
 }
 
 // Without a survey: the chosen model within 3 % of the best candidate on the
-// true positions in every validation area (docs/accuracy/arm_error.md; the
-// reach shape at 1.024 of the best with the scenario's seed, 1.025-1.033
-// with three others).
+// true positions in every validation area, and never more than 2 % worse
+// than the refined model without an arm term (docs/accuracy/arm_error.md).
+// Seeds 2 and 18 of the twist kept the arm term at 1.9x the best candidate
+// while the held-out test was scored over 6 blocks (the SDLT's 5 % advantage
+// at 2.4 of its standard errors); over 10 blocks they choose the SDLT.
 class EveryShape : public ::testing::TestWithParam<Case> {};
 
 TEST_P(EveryShape, TheChosenModelIsWithinThreePercentOfTheBestCandidate) {
   const Outcome o = run(GetParam());
   const auto chosen = static_cast<std::size_t>(o.choice.chosen);
+  const auto no_term = static_cast<std::size_t>(CandidateKind::refined);
   for (std::size_t a = 0; a < o.areas.size(); ++a) {
     EXPECT_LE(o.mae[a][chosen], 1.03 * best_of(o.mae[a])) << o.areas[a] << ": " << o.choice.why;
+    EXPECT_LE(o.mae[a][chosen], 1.02 * o.mae[a][no_term]) << o.areas[a] << ": " << o.choice.why;
   }
 }
 
@@ -168,8 +179,13 @@ INSTANTIATE_TEST_SUITE_P(ArmErrors, EveryShape,
                          ::testing::Values(Case{ArmErrorShape::sag_retraction, 0.010},
                                            Case{ArmErrorShape::reach, 0.010}, Case{ArmErrorShape::quadratic_d2, 0.025},
                                            Case{ArmErrorShape::twist_theta3, 0.010},
+                                           Case{ArmErrorShape::twist_theta3, 0.010, 2},
+                                           Case{ArmErrorShape::twist_theta3, 0.010, 18},
                                            Case{ArmErrorShape::backlash_d2, 0.005}),
-                         [](const auto& info) { return std::string(sim::to_string(info.param.shape)); });
+                         [](const auto& info) {
+                           return std::string(sim::to_string(info.param.shape)) +
+                                  (info.param.seed != 0 ? "_seed" + std::to_string(info.param.seed) : "");
+                         });
 
 }  // namespace
 }  // namespace tdh::calib

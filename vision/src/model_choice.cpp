@@ -268,6 +268,18 @@ ModelChoice choose_model(std::span<const CalibrationSample> samples, ImageSize i
     return std::pair{m, se};
   };
 
+  out.paired_m.assign(kCandidateKinds, std::vector<double>(kCandidateKinds, kNaN));
+  out.paired_se_m = out.paired_m;
+  for (CandidateKind a : kinds) {
+    for (CandidateKind b : kinds) {
+      const auto& ea = out.candidates[static_cast<std::size_t>(a)];
+      const auto& eb = out.candidates[static_cast<std::size_t>(b)];
+      if (!ea.solved || !eb.solved || !std::isfinite(ea.cv_mae_ed_m) || !std::isfinite(eb.cv_mae_ed_m)) continue;
+      std::tie(out.paired_m[static_cast<std::size_t>(a)][static_cast<std::size_t>(b)],
+               out.paired_se_m[static_cast<std::size_t>(a)][static_cast<std::size_t>(b)]) = paired(a, b);
+    }
+  }
+
   // The choice: the physical model first (with the arm term when it is
   // measured), a candidate further down displacing the current choice only
   // when it is clearly better on the held-out blocks.

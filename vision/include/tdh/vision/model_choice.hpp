@@ -8,8 +8,8 @@
 // model cannot, and an arm term of the wrong shape makes it worse. Nothing
 // in the sweep measures the true positions, so the choice rests on the
 // evidence that is least tied to the fit:
-//   - held-out frames by contiguous blocks of the sweep (whole raster rows
-//     of d2), each block scored by the candidates fitted to the others: a
+//   - held-out frames by contiguous blocks of the sweep (a raster row of d2
+//     or most of one), each block scored by the candidates fitted to the others: a
 //     neighbouring frame cannot vouch for its neighbour, and an arm term of
 //     the wrong shape has to extrapolate into the block it did not see;
 //   - the arm term's conditioning: its standard error and its multiple
@@ -65,7 +65,13 @@ struct CandidateEvidence {
 };
 
 struct ChoiceOptions {
-  int blocks = 6;           // contiguous blocks of the sweep order
+  // Contiguous blocks of the sweep order (at most one per 50 samples). The
+  // paired comparison's standard error is bounded from below by the spread
+  // of the block means, which has blocks - 1 degrees of freedom: with 6 it
+  // was loose enough (seeds 2 and 18 of the twist in `tdh-calib study`) to
+  // hide a 5 % held-out advantage of the SDLT at 2.4 of its inflated
+  // standard errors, and the arm term was kept at 1.9x the best candidate.
+  int blocks = 10;
   RefineOptions refine;     // the refined candidates' options (the arm term's reference d2)
   bool try_arm_term = true; // the refined candidate with the arm term, when the samples carry d2
   // The arm term is set aside when the cameras could mimic it: multiple
@@ -97,6 +103,11 @@ struct ModelChoice {
   std::string why;     // the choice and its evidence in one sentence
   std::vector<CandidateEvidence> candidates;  // every candidate tried, in CandidateKind order
   std::vector<StereoModel> models;            // their fits to every sample (unsolved: default)
+  // Paired held-out differences between every two scored candidates, in
+  // CandidateKind order: paired_m[a][b] is the mean of (a - b) over the same
+  // held-out points, paired_se_m[a][b] its standard error (NaN unless both
+  // were scored).
+  std::vector<std::vector<double>> paired_m, paired_se_m;
 };
 
 // Fits every candidate to `samples` (in sweep order: the blocks are
