@@ -287,12 +287,14 @@ def sample_columns(opts):
 def measure_calibration(tools, work, quick, failures):
     opts = solve_options(tools)
     cols = sample_columns(opts)
-    plans = [("A", s) for s in calibset.SHAPES] + ([] if quick else [("B", "none"), ("B", "combined")])
-    if quick:
-        plans = [("A", "none"), ("A", "combined")]
+    full = [("A", s) for s in calibset.SHAPES] + [("B", "none"), ("B", "combined")]
+    # Each set has the seed of its place in the full run, so the short set's
+    # sets are the full set's own.
+    plans = [("A", "none"), ("A", "combined"), ("A", "backlash")] if quick else full
     rigs = {"A": rigmod.rig_vga(), "B": rigmod.rig_sxga()}
     rows_out = []
-    for ri, (rk, shape) in enumerate(plans):
+    for rk, shape in plans:
+        ri = full.index((rk, shape))
         R = rigs[rk]
         d = os.path.join(work, f"calib_{rk}_{shape}")
         os.makedirs(d, exist_ok=True)
@@ -368,8 +370,32 @@ def measure_calibration(tools, work, quick, failures):
             run_entry["proposed"] = _proposal(out + err)
             entry["runs"].append(run_entry)
         entry["eval"] = _eval_oracle(tools, d, paths["validation"])
+        _check_proposal(entry, failures)
         rows_out.append(entry)
     return opts, rows_out
+
+
+# The box's proposal (auto) against the best of the candidates it chooses
+# from (every method without a survey, the box's own arm term included), on
+# the true positions: the target is 1.03; beyond this bound the choice
+# is not a close call but a wrong one.
+PROPOSAL_MAX_OVER_BEST = 1.10
+
+
+def _check_proposal(entry, failures):
+    runs = {r["name"]: r for r in entry["runs"] if "errors" in r and not r.get("by_eval")}
+    auto = next((r for n, r in runs.items() if n.startswith("auto")), None)
+    cands = {n: r["errors"].mean() for n, r in runs.items()
+             if not n.startswith("auto") and "reference" not in n and not n.startswith("affine")}
+    if auto is None or not cands:
+        return
+    best_name = min(cands, key=cands.get)
+    ratio = auto["errors"].mean() / cands[best_name]
+    entry["proposal_over_best"] = (ratio, best_name)
+    if ratio > PROPOSAL_MAX_OVER_BEST:
+        failures.append(f"the box's proposal for {entry['rig'].split()[0]} {entry['shape']} is {ratio:.2f}x the best "
+                        f"candidate ({best_name}) on the true positions (bound {PROPOSAL_MAX_OVER_BEST}): "
+                        f"{auto.get('proposed') or '?'}")
 
 
 def _proposal(text):
@@ -433,6 +459,10 @@ def calibration_tables(opts, entries):
     else:
         text += ("\n\n`tdh-calib solve` proposes no model by itself (the method is an argument); the box "
                  "proposes one after an in-situ calibration (docs/operations.md), which is not run here.")
+    pob = [(e["rig"], e["shape"]) + e["proposal_over_best"] for e in entries if "proposal_over_best" in e]
+    if pob:
+        text += ("\n\nThe box's proposal (auto) over the best candidate it chose from, on the true positions:\n" +
+                 "\n".join(f"- {a} {b}: {r:.3f} (best: {n})" for a, b, r, n in pob))
     if arms:
         text += "\n\nArm terms estimated:\n" + "\n".join(f"- {a} {b} {c}: {d}" for a, b, c, d in arms)
     return text

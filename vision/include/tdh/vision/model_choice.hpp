@@ -90,8 +90,13 @@ struct ChoiceOptions {
   bool arm_sag_only = true;
   // A candidate displaces a preferred one only when its held-out error is
   // lower by more than this many standard errors of the paired difference
-  // and by at least this fraction.
-  double min_sigmas = 3.0;
+  // and by at least this fraction. The standard error is already the larger
+  // of the points' and the block means' (the conservative one); at 3 of them
+  // an independent rig's backlash (d2 and theta3 lagging their encoders)
+  // kept the refined model at 157 % of the oracle against the SDLT's 108 %,
+  // whose held-out error was 7.6 % lower at 2.6 standard errors. No shape of
+  // the simulator chooses differently at 2 (50 seeds each).
+  double min_sigmas = 2.0;
   double min_fraction = 0.03;
 };
 
