@@ -11,6 +11,7 @@
 
 #include "tdh/config/atomic_file.hpp"
 #include "tdh/config/yaml_reader.hpp"
+#include "tdh/service/service_config.hpp"
 #include "tdh/sim/pipes.hpp"
 #include "tdh/sim/stereo_renderer.hpp"
 #include "tdh/sim/world.hpp"
@@ -49,6 +50,8 @@ struct Options {
   bool png = false;  // lossless examples (JPEG by default: a fraction of the size in the repository)
   std::string dump;  // write every pose's pair here (NAME_I_left.pgm, NAME_I_right.pgm)
   bool each = false;  // one line per pose on stderr: the outcome, its reason, the contrast and the error
+  std::string config;  // the box's vision.yaml: its detect.pipe settings in place of the defaults
+  vision::PipeLocatorConfig pipe;  // the locator's settings (the job's diameter is each scenario's)
 };
 
 // What one condition is judged on; the targets apply to `eligible` poses:
@@ -200,7 +203,7 @@ Condition run_condition(const std::string& file, const Options& o, const fs::pat
       if (auto p = d->optional_child("pipe")) c.job_diameter_m = p->get_or<double>("diameter_m", c.job_diameter_m, {0.02, 0.5});
     }
   }
-  vision::PipeLocatorConfig cfg;
+  vision::PipeLocatorConfig cfg = o.pipe;
   cfg.pipe_diameter_m = c.job_diameter_m;
   const vision::PipeLocator locator(true_model(world), cfg);
   const sim::StereoRenderer renderer(world, render, world.seed);
@@ -330,7 +333,15 @@ std::string table(const std::vector<Condition>& cs) {
   return t.str();
 }
 
-int run_report(const Options& o) {
+int run_report(Options o) {
+  if (!o.config.empty()) {
+    try {
+      o.pipe = service::load_service_config(o.config).detect.pipe;
+    } catch (const std::exception& e) {
+      std::cerr << "tdh-vision detect-report: " << e.what() << "\n";
+      return app::kExitUsage;
+    }
+  }
   fs::path out_dir;
   if (!o.out.empty()) {
     out_dir = o.out;
@@ -436,6 +447,9 @@ const tdh::app::Subcommand reg{
       sub.add_option("--out", o->out, "write README.md and the example overlays here");
       sub.add_flag("--json", o->json, "print the figures as JSON instead of the table");
       sub.add_flag("--png", o->png, "write the examples as PNG (default JPEG)");
+      sub.add_option("--config", o->config,
+                     "the box's vision.yaml: judge its detect.pipe settings (the job's diameter stays each scenario's)")
+          ->check(CLI::ExistingFile);
       sub.add_option("--dump", o->dump, "write every pose's rendered pair as PGM files into this directory");
       sub.add_flag("--each", o->each, "one line per pose on stderr: outcome, reason, contrast, error");
       return [o] { return run_report(*o); };

@@ -3,8 +3,9 @@
 pairs each, as a user regenerating docs/detection would: the Markdown table
 has a row per condition, README.md and the example overlays are written,
 the pipe is found on a plain deck, a stand of another size is named with both
-diameters and never found, no clutter-only frame gives a pipe, and a bad
-scenario file is refused naming it.
+diameters and never found, no clutter-only frame gives a pipe, --config
+judges the box's own detect.pipe settings, and a bad scenario or config file
+is refused naming it.
 
 usage: detect_report_test.py TDH_VISION SOURCE_DIR
 """
@@ -58,6 +59,33 @@ def main():
         p = subprocess.run([VISION, "detect-report", "--pairs", "2", "--clutter", "0", "--scenario", field("plain_deck")],
                            capture_output=True, text=True, timeout=120)
         check(p.returncode == 0 and "| field/plain_deck | 2 |" in p.stdout, "the Markdown table on stdout")
+        # --config: the box's own detect.pipe settings. A workspace that the
+        # poses never present to (y0 beyond 3 m) finds nothing; the shipped
+        # file finds as the defaults do; a bad key is refused naming it.
+        shipped = os.path.join(SRC, "config", "vision.yaml")
+        far = os.path.join(d, "far.yaml")
+        with open(shipped) as f:
+            text_cfg = f.read()
+        with open(far, "w") as f:
+            f.write(text_cfg.replace("workspace_y0_m: [1.4, 2.1]", "workspace_y0_m: [3.0, 3.5]"))
+        runs = {}
+        for name, cfg in (("shipped", shipped), ("far", far)):
+            p = subprocess.run([VISION, "detect-report", "--pairs", "8", "--clutter", "0", "--json", "--config", cfg,
+                                "--scenario", field("plain_deck")], capture_output=True, text=True, timeout=300)
+            check(p.returncode == 0, "detect-report --config %s exits 0 (%s)" % (name, p.stderr.strip()[-200:]))
+            runs[name] = json.loads(p.stdout)[0] if p.returncode == 0 else {}
+        check(runs["shipped"].get("found") == plain.get("found"),
+              "--config with the shipped vision.yaml finds what the defaults find (%r, %r)"
+              % (runs["shipped"].get("found"), plain.get("found")))
+        check(runs["far"].get("found", 1) == 0 and plain.get("found", 0) > 0,
+              "--config with a workspace beyond 3 m finds no pipe (%r)" % runs["far"].get("found"))
+        badcfg = os.path.join(d, "badcfg.yaml")
+        with open(badcfg, "w") as f:
+            f.write(text_cfg.replace("row_step: 2 ", "row_stepp: 2 "))
+        p = subprocess.run([VISION, "detect-report", "--pairs", "1", "--config", badcfg, "--scenario",
+                            field("plain_deck")], capture_output=True, text=True, timeout=60)
+        check(p.returncode == 2 and badcfg in p.stderr and "row_stepp" in p.stderr,
+              "a bad --config exits 2 naming the file and the key (%s)" % p.stderr.strip()[-200:])
         bad = os.path.join(d, "bad.yaml")
         with open(bad, "w") as f:
             f.write("render:\n  deck: {texture: marble}\n")
