@@ -363,9 +363,26 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
   }
 }
 
-void PipeLocator::mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const {
+void PipeLocator::mark_open_ends(const BandScan& scan, const cv::Mat& img, const BandScan& thresholds,
+                                 std::vector<Line2>& lines) const {
   const double margin = 4.0 * std::max(1, cfg_.scan.row_step);
   const double w = model_.image.width, h = model_.image.height;
+  // Dark beyond the end: the band's centre line, followed 3 to 12 rows past
+  // its last point, stays below the scan's threshold in every row. Then the
+  // band does not end there: it runs on into something as dark (a stand
+  // it crosses or touches, whose dark run is too wide to be a band, or a
+  // shadow), and the row where it stops being read is not the pipe's end.
+  auto dark_beyond = [&](const BandPoint& p, double slope, double dir) {
+    int seen = 0, dark = 0;
+    for (int k = 3; k <= 12; k += 3) {
+      const double y = p.centre_px.y() + dir * k, x = p.centre_px.x() + dir * k * slope;
+      if (y < 0.0 || y > h - 1.0 || x < 1.0 || x > w - 2.0) continue;
+      ++seen;
+      const int xi = static_cast<int>(std::lround(x)), yi = static_cast<int>(std::lround(y));
+      if (img.ptr<std::uint8_t>(yi)[xi] < thresholds.threshold_at(xi, yi)) ++dark;
+    }
+    return seen >= 2 && dark == seen;
+  };
   for (Line2& line : lines) {
     const BandPoint* top = nullptr;
     const BandPoint* bottom = nullptr;
@@ -380,6 +397,8 @@ void PipeLocator::mark_open_ends(const BandScan& scan, std::vector<Line2>& lines
     };
     line.top_open = !top || top->centre_px.y() < margin || at_side(*top);
     line.bottom_open = !bottom || bottom->centre_px.y() > h - 1.0 - margin || at_side(*bottom);
+    line.top_soft = !line.top_open && dark_beyond(*top, line.b, -1.0);
+    line.bottom_soft = !line.bottom_open && dark_beyond(*bottom, line.b, 1.0);
   }
 }
 
@@ -510,11 +529,17 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       Vec2 r;
       return meet(F_ * l.homogeneous(), lr.a, lr.b, r) ? r.y() : 1e9;
     };
-    if (!ll.top_open && !lr.top_open && std::abs(end_gap(ll.y_min) - lr.y_min) > cfg_.end_tolerance_px) {
+    // An end that runs into something dark in one image only says nothing
+    // of where the other image's band ends (by parallax the two cameras see
+    // the pipe cross different things); two such ends, or two clear ones,
+    // must agree.
+    if (!ll.top_open && !lr.top_open && ll.top_soft == lr.top_soft &&
+        std::abs(end_gap(ll.y_min) - lr.y_min) > cfg_.end_tolerance_px) {
       out.why = "band ends differ between the images";
       return false;
     }
-    if (!ll.bottom_open && !lr.bottom_open && std::abs(end_gap(ll.y_max) - lr.y_max) > cfg_.end_tolerance_px) {
+    if (!ll.bottom_open && !lr.bottom_open && ll.bottom_soft == lr.bottom_soft &&
+        std::abs(end_gap(ll.y_max) - lr.y_max) > cfg_.end_tolerance_px) {
       out.why = "band ends differ between the images";
       return false;
     }
@@ -770,7 +795,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     ideal[s].reserve(scans[s].points.size());
     for (const BandPoint& p : scans[s].points) ideal[s].push_back(undistort_observed(model_, side, p.centre_px));
     fit_lines(ideal[s], lines[s], cfg_.max_lines_per_image, min_line_density);
-    mark_open_ends(scans[s], lines[s]);
+    mark_open_ends(scans[s], *imgs[s], scans[s], lines[s]);
     set_darkness(scans[s], lines[s]);
   }
   PipeResult result;
@@ -863,6 +888,26 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   // A band that makes a pipe of another size in the workspace with another
   // band counts too: a stand of the job's size beside a pipe of another
   // size pairs with the latter's band into a phantom of the job's size.
+  // A line that runs inside the band of another over most of its rows is a
+  // reading of the same dark run (the split reading of a whole one, or the
+  // other way round): one object, read twice.
+  auto same_run = [&](int s, int ai, int bi) {
+    if (ai < 0 || bi < 0) return false;
+    const Line2& a = lines[s][static_cast<std::size_t>(ai)];
+    const Line2& b = lines[s][static_cast<std::size_t>(bi)];
+    const double y0 = std::max(a.y_min, b.y_min), y1 = std::min(a.y_max, b.y_max);
+    if (!(y1 - y0 >= 0.5 * (a.y_max - a.y_min))) return false;
+    std::vector<float> w;
+    for (int i : b.inliers) w.push_back(scans[s].points[static_cast<std::size_t>(i)].width_px);
+    if (w.empty()) return false;
+    std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
+    const double half = 0.5 * w[w.size() / 2];
+    for (double f : {0.25, 0.5, 0.75}) {
+      const double y = y0 + f * (y1 - y0);
+      if (std::abs((a.a + a.b * y) - (b.a + b.b * y)) > half) return false;
+    }
+    return true;
+  };
   auto explained_twice = [&](const Candidate& c) {
     for (const Candidate& o : objects) {
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
@@ -873,6 +918,11 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     for (const Candidate& o : sized) {
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
       if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.other_size_ambiguity_m) return true;
+      // Parts of the two bands of a pipe of another size (their split
+      // readings) pair into a pipe narrower than it: the same object.
+      if (o.left_line != c.left_line && o.right_line != c.right_line && same_run(0, c.left_line, o.left_line) &&
+          same_run(1, c.right_line, o.right_line))
+        return true;
     }
     return false;
   };
@@ -909,7 +959,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
         std::vector<Line2> lb;
         // The hidden pipe beside this one band: one or two lines at most.
         fit_lines(ideal_b, lb, 2);
-        mark_open_ends(pseudo, lb);
+        mark_open_ends(pseudo, *imgs[bad], scans[bad], lb);
         for (const Line2& l2 : lb) {
           double step = 0.0;
           for (int i : l2.inliers) step += hidden_step[static_cast<std::size_t>(i)];

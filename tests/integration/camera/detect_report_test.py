@@ -59,6 +59,26 @@ def main():
         p = subprocess.run([VISION, "detect-report", "--pairs", "2", "--clutter", "0", "--scenario", field("plain_deck")],
                            capture_output=True, text=True, timeout=120)
         check(p.returncode == 0 and "| field/plain_deck | 2 |" in p.stdout, "the Markdown table on stdout")
+        # A band's end beyond which its centre stays dark (it runs into a
+        # stand or a shadow) is not taken for the pipe's end: with that rule
+        # the storm's found share rose from 64.7 % to 72.5 % (100 pairs). Its
+        # guards: a pipe of another size read in parts is one object (two
+        # 88.9 mm pipes became 73 mm ones without it), and two such ends
+        # must still agree (one sunny-afternoon pair was 18 mm off without).
+        p = subprocess.run([VISION, "detect-report", "--pairs", "100", "--clutter", "0", "--json", "--scenario",
+                            field("storm"), field("wrong_size"), field("sunny_afternoon")],
+                           capture_output=True, text=True, timeout=600)
+        check(p.returncode == 0, "detect-report on storm, wrong_size, sunny_afternoon exits 0")
+        rows = {r["name"]: r for r in json.loads(p.stdout)} if p.returncode == 0 else {}
+        storm = rows.get("field/storm", {})
+        check(storm.get("found_eligible", 0) >= 0.70 * storm.get("eligible", 1e9),
+              "storm: at least 70 %% of the eligible pipes found (%r of %r)"
+              % (storm.get("found_eligible"), storm.get("eligible")))
+        check(storm.get("wrong", 1) == 0 and rows.get("field/sunny_afternoon", {}).get("wrong", 1) == 0,
+              "storm and sunny afternoon: no result more than 15 mm off")
+        check(rows.get("field/wrong_size", {}).get("found", 1) == 0,
+              "100 poses of an 88.9 mm pipe with the job at 73 mm: never found (%r)"
+              % rows.get("field/wrong_size", {}).get("found"))
         # --config: the box's own detect.pipe settings. A workspace that the
         # poses never present to (y0 beyond 3 m) finds nothing; the shipped
         # file finds as the defaults do; a bad key is refused naming it.

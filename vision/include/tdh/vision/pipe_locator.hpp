@@ -168,6 +168,9 @@ class PipeLocator {
     // Whether the band runs out of the image at its top / bottom end (or
     // off a side border there); a closed end is the pipe's end or an occluder.
     bool top_open = true, bottom_open = true;
+    // A closed end beyond which the band's centre stays dark (it runs into
+    // something as dark): where it stops being read may not be its end.
+    bool top_soft = false, bottom_soft = false;
     // Median level across the band relative to the image's backdrop; 0 for
     // a band made from single edges (no level measured).
     float darkness = 0.0f;
@@ -186,7 +189,8 @@ class PipeLocator {
                           double plane_height_m, bool single_edges, double min_line_density) const;
   // Lines with fewer points than `min_density` of the scanned rows they span are dropped.
   void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines, int max_lines, double min_density = 0.0) const;
-  void mark_open_ends(const BandScan& scan, std::vector<Line2>& lines) const;
+  void mark_open_ends(const BandScan& scan, const cv::Mat& img, const BandScan& thresholds,
+                      std::vector<Line2>& lines) const;
   static void set_darkness(const BandScan& scan, std::vector<Line2>& lines);
   void edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
                         const cv::Mat& bad_img, std::vector<BandPoint>& out, std::vector<double>& hidden_step) const;
