@@ -120,6 +120,13 @@ ModelChoice choose_model(std::span<const CalibrationSample> samples, ImageSize i
       ev.reason = why;
       continue;
     }
+    if (k == CandidateKind::dlt || k == CandidateKind::sdlt) {
+      // The fit's own figures, as a linear model solved by name records them
+      // (the refinement records its own).
+      f->model.figures.samples = static_cast<long>(samples.size());
+      f->model.figures.inliers = f->model.figures.samples;
+      f->model.figures.rms_reproj_px = evaluate(f->model, samples).rms_reproj_px;
+    }
     out.models[static_cast<std::size_t>(k)] = f->model;
     if (k == CandidateKind::refined_arm) {
       ev.arm_per_m = f->model.arm_sag->drop_per_m;

@@ -7,6 +7,7 @@ usage: calib_cli_test.py TDH_CALIB SOURCE_DIR CASE
 """
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -280,6 +281,24 @@ def case_choice_and_reference(tmp):
         check(("  " + name + " ") in out, "every candidate's evidence is printed: " + name)
     text = open(model).read()
     check("choice:\n  candidate: " in text and "reason: \"" in text, "the model file names the choice and why")
+
+    # A twist of the gripper arm: the evidence chooses a linear model, whose
+    # file and summary carry its own fit's figures (they were 0 samples'
+    # worth: "0 inliers, reprojection RMS 0.000 px").
+    tw = os.path.join(tmp, "twist")
+    os.makedirs(tw)
+    tdata = synth(tw, "--arm-error", "twist_theta3", "--arm-error-size", "0.01")
+    model = os.path.join(tw, "auto.yaml")
+    rc, out, err = run("solve", "--samples", os.path.join(tdata, "calib.csv"), "--method", "auto", "--out", model)
+    check(rc == 0, "solve --method auto on the twist exits 0 (%s)" % err.strip())
+    chosen = re.search(r"^chosen (\w+):", out, re.M)
+    check(chosen is not None and chosen.group(1) in ("dlt", "sdlt"), "the twist chooses a linear model: %r" % out[-300:])
+    if chosen:
+        check((chosen.group(1) + " (chosen by --method auto) model from 800 samples (800 inliers)") in out,
+              "the summary names the chosen method and its samples: " + out.strip().splitlines()[-1])
+    fig = re.search(r"figures:\n  samples: (\d+)\n  rms_reproj_px: ([0-9.e+-]+)\n  inliers: (\d+)", open(model).read())
+    check(fig is not None and int(fig.group(1)) == 800 and int(fig.group(3)) == 800 and 0.05 < float(fig.group(2)) < 5,
+          "the model file records the linear fit's figures: %r" % ((fig.groups() if fig else None),))
 
     # With the survey: the polynomial, and the accuracy at the reference points.
     model = os.path.join(tmp, "ref.yaml")
