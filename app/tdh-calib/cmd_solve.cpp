@@ -70,8 +70,9 @@ int run_solve(const Options& o) {
   for (const auto& w : notes.warnings) std::cerr << "tdh-calib solve: warning: " << w << "\n";
   const auto& f = model.figures;
   // The method solved (with --method auto, the one chosen).
-  std::cout << std::fixed << std::setprecision(3) << "wrote " << o.out << ": " << tdh::vision::to_string(model.method)
-            << (req.choose ? " (chosen by --method auto)" : "") << " model from "
+  std::cout << std::fixed << std::setprecision(3) << "wrote " << o.out << ": "
+            << (req.choose ? notes.model.choice + " (chosen by --method auto)" : std::string(tdh::vision::to_string(model.method)))
+            << " model from "
             << f.samples << " samples (" << f.inliers << " inliers), reprojection RMS " << f.rms_reproj_px << " px";
   if (f.holdout_samples > 0) {
     std::cout << std::setprecision(2) << "; holdout " << f.holdout_samples << " points: mean error "

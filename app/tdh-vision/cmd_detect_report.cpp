@@ -454,7 +454,7 @@ const tdh::app::Subcommand reg{
                      "the box's vision.yaml: judge its detect.pipe settings (the job's diameter stays each scenario's)")
           ->check(CLI::ExistingFile);
       sub.add_option("--dump", o->dump, "write every pose's rendered pair as PGM files into this directory");
-      sub.add_flag("--each", o->each, "one line per pose on stderr: outcome, reason, contrast, error");
+      sub.add_flag("--each", o->each, "one line per pose on stderr: outcome, reason, contrast, error, the true grab point in both images");
       return [o] { return run_report(*o); };
     }};
 

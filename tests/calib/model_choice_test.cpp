@@ -162,7 +162,7 @@ TEST(ModelChoice, AnArmTermRisingTowardsRetractionIsSetAside) {
 // than the refined model without an arm term (docs/accuracy/arm_error.md).
 // Seeds 2 and 18 of the twist kept the arm term at 1.9x the best candidate
 // while the held-out test was scored over 6 blocks (the SDLT's 5 % advantage
-// at 2.4 of its standard errors); over 10 blocks they choose the SDLT.
+// at 2.4-2.6 of its standard errors); over 10 blocks they choose the SDLT.
 class EveryShape : public ::testing::TestWithParam<Case> {};
 
 TEST_P(EveryShape, TheChosenModelIsWithinThreePercentOfTheBestCandidate) {

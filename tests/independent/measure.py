@@ -387,6 +387,11 @@ def _check_proposal(entry, failures):
     auto = next((r for n, r in runs.items() if n.startswith("auto")), None)
     cands = {n: r["errors"].mean() for n, r in runs.items()
              if not n.startswith("auto") and "reference" not in n and not n.startswith("affine")}
+    asked = next((r for r in entry["runs"] if r["name"].startswith("auto")), None)
+    if asked is not None and auto is None:
+        failures.append(f"the box's proposal for {entry['rig'].split()[0]} {entry['shape']} was not measured: "
+                        f"exit {asked['rc']} {(asked.get('read_error') or asked['err'].strip())[-200:]}")
+        return
     if auto is None or not cands:
         return
     best_name = min(cands, key=cands.get)

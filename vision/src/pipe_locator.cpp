@@ -918,10 +918,10 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     for (const Candidate& o : sized) {
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
       if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.other_size_ambiguity_m) return true;
-      // Parts of the two bands of a pipe of another size (their split
+      // Parts of the two bands of a wider pipe of another size (their split
       // readings) pair into a pipe narrower than it: the same object.
-      if (o.left_line != c.left_line && o.right_line != c.right_line && same_run(0, c.left_line, o.left_line) &&
-          same_run(1, c.right_line, o.right_line))
+      if (o.diameter_m > c.diameter_m && o.left_line != c.left_line && o.right_line != c.right_line &&
+          same_run(0, c.left_line, o.left_line) && same_run(1, c.right_line, o.right_line))
         return true;
     }
     return false;

@@ -11,7 +11,7 @@ Conventions (DESIGN.md 4): {1} = torso frame, 0T1(t1) = [[c,0,-s],[s,0,c],[0,-1,
  gripper at {0}: x0 = a3 cos(t3), y0 = d2 - a3 sin(t3), z0 = 0 (theta1 = 0), rotated by theta1.
 Pixels: origin at the centre of the top-left pixel, x right, y down.
 """
-import numpy as np, json, os, sys, argparse
+import numpy as np, json, os, sys, argparse, zlib
 from paths import WORK, CALIB  # noqa: F401
 
 # ---------------------------------------------------------------- robot / tool
@@ -226,7 +226,8 @@ def write_csv(path, rows):
 def make_calib(shape, pattern, seed, noise_px):
     rng = np.random.default_rng(1000 + seed)              # same sweep for every shape of a seed
     d2, t3 = PATTERNS[pattern](rng)
-    rng_n = np.random.default_rng(hash((shape, pattern, seed)) % (2 ** 32))
+    # A stable seed per set (Python's string hash changes from run to run).
+    rng_n = np.random.default_rng(zlib.crc32(f"{shape}/{pattern}/{seed}".encode()))
     d2t, t3t, a3t = true_joint_geometry(shape, d2, t3)
     rows = []; stats = []
     for i in range(len(d2)):

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Solve every candidate with tdh-calib-y for each (pattern, shape, seed), eval against the validation set."""
+"""Solve every candidate with tdh-calib (TDH_CALIB) for each (pattern, shape, seed), eval against the validation set."""
 import subprocess, json, os, sys, re, itertools
 from paths import WORK, CALIB  # noqa: F401
 from concurrent.futures import ThreadPoolExecutor

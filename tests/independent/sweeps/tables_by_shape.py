@@ -17,6 +17,11 @@ for shape in order:
     out.append('|---|---|---|---|---|---|---|---|---|---|---|')
     for (pat, seed), d in sorted(by[shape].items()):
         orc = json.load(open(f'{WORK}/data/val_s{seed}_oracle.json'))['oracle_mae_ed_m']
+        missing = [m for m in table.CANDS + ['auto'] if 'eval' not in d.get(m, {})]
+        if missing:  # a solve or eval that failed: named, not measured
+            out.append(f'| {pat} | {seed} | {orc*1e3:.2f} | failed: {", ".join(missing)} |')
+            flags.append(f'- `{shape}` / {pat} / seed {seed}: no figures for {", ".join(missing)} (see the solve logs)')
+            continue
         rat = {m: d[m]['eval']['mae_ed_m'] / orc for m in table.CANDS + ['auto']}
         best = min(rat[m] for m in table.CANDS); bm = min(table.CANDS, key=lambda m: rat[m])
         ab = rat['auto'] / best; an = rat['auto'] / rat['refined_nosag']

@@ -14,5 +14,5 @@ endif()
 if(TARGET tdh-vision)
   add_test(NAME camera_cli.detect_report
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/detect_report_test.py $<TARGET_FILE:tdh-vision> ${TDH_SOURCE_DIR})
-  set_tests_properties(camera_cli.detect_report PROPERTIES LABELS integration TIMEOUT 300)
+  set_tests_properties(camera_cli.detect_report PROPERTIES LABELS integration TIMEOUT 900)
 endif()

@@ -65,6 +65,8 @@ def main():
         # guards: a pipe of another size read in parts is one object (two
         # 88.9 mm pipes became 73 mm ones without it), and two such ends
         # must still agree (one sunny-afternoon pair was 18 mm off without).
+        # The storm bound is a regression gate: 37 of 51 eligible found now,
+        # 36 is the least that passes.
         p = subprocess.run([VISION, "detect-report", "--pairs", "100", "--clutter", "0", "--json", "--scenario",
                             field("storm"), field("wrong_size"), field("sunny_afternoon")],
                            capture_output=True, text=True, timeout=600)

@@ -69,7 +69,7 @@ struct ChoiceOptions {
   // paired comparison's standard error is bounded from below by the spread
   // of the block means, which has blocks - 1 degrees of freedom: with 6 it
   // was loose enough (seeds 2 and 18 of the twist in `tdh-calib study`) to
-  // hide a 5 % held-out advantage of the SDLT at 2.4 of its inflated
+  // hide a 5 % held-out advantage of the SDLT at 2.4-2.6 of its inflated
   // standard errors, and the arm term was kept at 1.9x the best candidate.
   int blocks = 10;
   RefineOptions refine;     // the refined candidates' options (the arm term's reference d2)
