@@ -712,15 +712,16 @@ can:
     - name: vision_model
       id: 0x194
       direction: tx
-      dlc: 6
+      dlc: 8
       period_ms: 500
-      send_on_change: [camera_model, arm_model]
-      description: Which camera and arm models are active (the calibration's choice), the arm model's uncertainty and the accuracy at the surveyed reference points. The reference step itself (CALIB_REFERENCE, holding reference_pose) needs Modbus.
+      send_on_change: [camera_model, arm_model, reference_pose_recorded]
+      description: Which camera and arm models are active (the calibration's choice), the arm model's uncertainty, the accuracy at the surveyed reference points, and during CALIB_REFERENCE the pose recorded last (the answer to plc_reference).
       signals:
         - {name: camera_model, start_bit: 0, length: 8}
         - {name: arm_model, start_bit: 8, length: 8}
         - {name: arm_model_uncertainty, start_bit: 16, length: 16}
         - {name: reference_accuracy, start_bit: 32, length: 16}
+        - {name: reference_pose_recorded, start_bit: 48, length: 16}
     - name: vision_heartbeat
       id: 0x701
       direction: tx
@@ -760,6 +761,20 @@ can:
       description: Gripper plane height h0 (0.5 mm steps); send on change.
       signals:
         - {name: gripper_height, start_bit: 0, length: 16, scale: 0.0005, unit: m}
+    - name: plc_job
+      id: 0x130
+      direction: rx
+      dlc: 2
+      description: The job's pipe diameter (0.1 mm steps), as holding pipe_diameter (the same range and refusals); send on job change.
+      signals:
+        - {name: pipe_diameter, start_bit: 0, length: 16, scale: 0.0001, unit: m}
+    - name: plc_reference
+      id: 0x131
+      direction: rx
+      dlc: 2
+      description: "During CALIB_REFERENCE: the taught pose at which the LED tool is held still, as holding reference_pose (0 while moving); send on change."
+      signals:
+        - {name: reference_pose, start_bit: 0, length: 16}
     - name: plc_heartbeat
       id: 0x702
       direction: rx

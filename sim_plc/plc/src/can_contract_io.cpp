@@ -157,6 +157,7 @@ CanPayload CanPlcFrames::encode(const CanFrameDef& f, const PlcOutputs& out) {
     else if (s.name == names::encoder_counter) v = static_cast<double>(out.encoder_counter % 65536u);
     else if (s.name == names::gripper_height) v = out.gripper_height_m;
     else if (s.name == names::pipe_diameter && std::isfinite(out.pipe_diameter_m)) v = out.pipe_diameter_m;
+    else if (s.name == names::reference_pose) v = out.reference_pose;
     else if (e.initial) v = *e.initial;  // an entry the PLC does not know: its documented initial value
     const std::uint64_t raw = v ? tdh::plc::encode_signal(s, *v).raw : s.invalid_raw.value_or(0);
     tdh::plc::insert_raw(s, raw, p.data);
@@ -171,6 +172,12 @@ void CanPlcFrames::due(double t_s, const PlcOutputs& out, std::vector<PlcFrame>*
   have_last_t_ = true;
   last_t_s_ = t_s;
   for (Slot& s : slots_) {
+    // No job's pipe size yet: its frame is not sent (the box refuses the
+    // invalid code), as the Modbus side writes pipe_diameter only once known.
+    const bool unknown = std::any_of(s.def->signals.begin(), s.def->signals.end(), [&](const auto& sg) {
+      return sg.name == names::pipe_diameter && !std::isfinite(out.pipe_diameter_m);
+    });
+    if (unknown) continue;
     const CanPayload p = encode(*s.def, out);
     const double period = s.def->period_s;
     bool send = false;

@@ -379,9 +379,13 @@ TEST(CanBridgeVm, CansendFramesUpdateTheRegisterImage) {
   ASSERT_EQ(sh("cansend vcan0 110#8813A00F3CF60900"), 0);
   // Command CALIB_START (1), sequence 5, parameter -2.
   ASSERT_EQ(sh("cansend vcan0 100#010500FEFFFFFF"), 0);
+  // The job's pipe size, 88.9 mm (889), and the reference step's pose 3.
+  ASSERT_EQ(sh("cansend vcan0 130#7903"), 0);
+  ASSERT_EQ(sh("cansend vcan0 131#0300"), 0);
   const auto end = Clock::now() + 2s;
   while (Clock::now() < end && (image.holding()->get(plc::names::encoder_counter).code != 9 ||
-                                image.holding()->get(plc::names::command_seq).code != 5)) {
+                                image.holding()->get(plc::names::command_seq).code != 5 ||
+                                image.holding()->get(plc::names::reference_pose).code != 3)) {
     std::this_thread::sleep_for(10ms);
   }
   auto h = image.holding();
@@ -392,6 +396,8 @@ TEST(CanBridgeVm, CansendFramesUpdateTheRegisterImage) {
   EXPECT_EQ(h->get(plc::names::command).code, 1u);
   EXPECT_EQ(h->get(plc::names::command_seq).code, 5u);
   EXPECT_NEAR(h->get(plc::names::command_param).value, -2.0, 1e-9);
+  EXPECT_NEAR(h->get(plc::names::pipe_diameter).value, 0.0889, 1e-9);
+  EXPECT_EQ(h->get(plc::names::reference_pose).code, 3u);
   // The receive time is the kernel's, on the image's steady clock: in the recent past.
   const std::int64_t t = h->entry_time_ns(*image.map().id(plc::names::encoder_counter));
   EXPECT_GT(t, 0);
@@ -405,10 +411,10 @@ TEST(CanBridgeVm, CansendFramesUpdateTheRegisterImage) {
   std::this_thread::sleep_for(300ms);
   EXPECT_EQ(image.holding()->get(plc::names::encoder_counter).code, 9u);
   const CanBridgeStats& s = runner.stop().stats();
-  EXPECT_EQ(s.rx_accepted, 2u);
+  EXPECT_EQ(s.rx_accepted, 4u);
   EXPECT_EQ(s.rx_refused, 1u);
   EXPECT_NE(s.last_refusal.find("encoder_theta1"), std::string::npos) << s.last_refusal;
-  EXPECT_EQ(listener_calls.load(), 2);
+  EXPECT_EQ(listener_calls.load(), 4);
   // 0x7FF is filtered out in the kernel (receive filters on the map's rx IDs).
   EXPECT_EQ(s.rx_ignored, 0u);
 }

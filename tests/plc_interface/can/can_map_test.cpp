@@ -33,9 +33,10 @@ TEST(CanMap, ProductMapLoads) {
   EXPECT_EQ(can->find_id(0x180, false)->name, "vision_result_grab");
   EXPECT_EQ(can->find_id(0x180, true), nullptr);
   EXPECT_EQ(can->bitrate(), 500000u);
-  // Vision -> PLC: results, status and heartbeat; PLC -> vision: encoder, command, heartbeat.
+  // Vision -> PLC: results, status and heartbeat; PLC -> vision: encoder, command, heartbeat, the gripper
+  // plane, the job's pipe size and the reference step's pose.
   for (const char* name : {"vision_result_grab", "vision_result_joints", "vision_status", "vision_heartbeat",
-                           "plc_encoder", "plc_command", "plc_heartbeat"}) {
+                           "plc_encoder", "plc_command", "plc_heartbeat", "plc_setup", "plc_job", "plc_reference"}) {
     EXPECT_NE(can->find(name), nullptr) << name;
   }
 }

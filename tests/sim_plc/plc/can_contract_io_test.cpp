@@ -11,6 +11,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -262,6 +264,51 @@ TEST(CanPlcFrames, PeriodicFramesAtTheMapPeriodOthersOnChangeAndRefreshed) {
   // On change: at the start, at the change (0.3 s) and 0.5 s after the change.
   EXPECT_EQ(sent["plc_command"], 3);
   EXPECT_EQ(sent["plc_setup"], 2);  // start, refresh at 0.5 s
+  EXPECT_EQ(sent["plc_reference"], 2);  // reference_pose 0: start, refresh
+  EXPECT_EQ(sent.count("plc_job"), 0u);  // no job's pipe size yet: the box would refuse its invalid code
+}
+
+// The job's pipe size and the reference step's pose over CAN, as the
+// holding registers pipe_diameter and reference_pose take them over Modbus:
+// a PLC on CAN alone can change the job and run CALIB_REFERENCE.
+TEST(CanPlcFrames, JobAndReferenceFramesCarryThePipeSizeAndThePose) {
+  auto map = tdh::plc::load_register_map(kMap);
+  auto can = tdh::plc::load_can_map(kMap, map);
+  ASSERT_NE(can->find("plc_job"), nullptr);
+  ASSERT_NE(can->find("plc_reference"), nullptr);
+  EXPECT_EQ(can->find("plc_job")->id, 0x130u);
+  EXPECT_EQ(can->find("plc_reference")->id, 0x131u);
+  PlcOutputs out;
+  out.pipe_diameter_m = 0.0889;
+  out.reference_pose = 3;
+  const auto& job = *can->find("plc_job");
+  const auto& ref = *can->find("plc_reference");
+  EXPECT_EQ(hex(CanPlcFrames::encode(job, out)), "7903");  // 889 x 0.1 mm, little-endian
+  EXPECT_EQ(hex(CanPlcFrames::encode(ref, out)), "0300");
+  tdh::plc::RegisterImage box(map);
+  ASSERT_TRUE(tdh::plc::write_frame(job, CanPlcFrames::encode(job, out), box, 1000).ok());
+  ASSERT_TRUE(tdh::plc::write_frame(ref, CanPlcFrames::encode(ref, out), box, 1000).ok());
+  EXPECT_NEAR(box.holding()->get(names::pipe_diameter).value, 0.0889, 1e-9);
+  EXPECT_EQ(box.holding()->get(names::reference_pose).code, 3u);
+  // Outside the holding register's range (0.05-0.14 m; poses 0-1000): the
+  // frame is refused, naming the entry, and the value stays.
+  const tdh::plc::WriteResult big = tdh::plc::write_frame(job, CanPayload{2, {0xD0, 0x07}}, box, 2000);  // 0.2 m
+  EXPECT_FALSE(big.ok());
+  ASSERT_NE(big.entry, nullptr);
+  EXPECT_EQ(big.entry->name, "pipe_diameter");
+  EXPECT_FALSE(tdh::plc::write_frame(ref, CanPayload{2, {0xE9, 0x03}}, box, 2000).ok());  // pose 1001
+  EXPECT_NEAR(box.holding()->get(names::pipe_diameter).value, 0.0889, 1e-9);
+  EXPECT_EQ(box.holding()->get(names::reference_pose).code, 3u);
+  // Sent once the PLC knows the job's size, and again when it changes.
+  CanPlcFrames tx(can);
+  std::vector<PlcFrame> frames;
+  out.pipe_diameter_m = std::nan("");
+  tx.due(1.0, out, &frames);
+  EXPECT_TRUE(std::none_of(frames.begin(), frames.end(), [](const PlcFrame& f) { return f.def->name == "plc_job"; }));
+  out.pipe_diameter_m = 0.0730;
+  frames.clear();
+  tx.due(1.01, out, &frames);
+  EXPECT_TRUE(std::any_of(frames.begin(), frames.end(), [](const PlcFrame& f) { return f.def->name == "plc_job"; }));
 }
 
 }  // namespace
