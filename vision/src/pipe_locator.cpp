@@ -881,13 +881,6 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     if (!near_one) stands.push_back(g);
   }
   result.stands_m = stands;
-  // Vertical bands pair with anything along the near-horizontal epipolar
-  // lines: a band that makes a pipe of the right diameter with two different
-  // bands of the other image is explained twice, and its pairing in the
-  // workspace may be the phantom. Such a candidate is refused.
-  // A band that makes a pipe of another size in the workspace with another
-  // band counts too: a stand of the job's size beside a pipe of another
-  // size pairs with the latter's band into a phantom of the job's size.
   // A line that runs inside the band of another over most of its rows is a
   // reading of the same dark run (the split reading of a whole one, or the
   // other way round): one object, read twice.
@@ -908,6 +901,13 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     }
     return true;
   };
+  // Vertical bands pair with anything along the near-horizontal epipolar
+  // lines: a band that makes a pipe of the right diameter with two different
+  // bands of the other image is explained twice, and its pairing in the
+  // workspace may be the phantom. Such a candidate is refused.
+  // A band that makes a pipe of another size in the workspace with another
+  // band counts too: a stand of the job's size beside a pipe of another
+  // size pairs with the latter's band into a phantom of the job's size.
   auto explained_twice = [&](const Candidate& c) {
     for (const Candidate& o : objects) {
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
