@@ -169,8 +169,12 @@ def main():
     i_last = rows.index(last_up)
     t_last_good = float(last_up["t_s"])
     # On CAN the result counter may stall (stale_scans) before the frames age
-    # out, so the stop is looked for from the last fresh result on.
-    i_fresh = max(i for i in range(1, len(rows)) if rows[i]["result_counter"] != rows[i - 1]["result_counter"])
+    # out, so the stop is looked for from the last fresh result on: the last
+    # change of the counter while the link was up (once the set-point frame
+    # ages out the counter reads its invalid code, a change that is no result,
+    # and on a loaded machine that can come after the stop).
+    i_fresh = max(i for i in range(1, len(rows)) if rows[i]["result_counter"] != rows[i - 1]["result_counter"]
+                  and rows[i]["link_ok"] == "1" and rows[i - 1]["link_ok"] == "1")
     stops = [r for r in rows[min(i_fresh, i_last):] if "safety_stop" in r["events"]]
     if not stops:
         fail("no safety stop after the link died")
