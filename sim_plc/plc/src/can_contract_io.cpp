@@ -178,6 +178,11 @@ void CanPlcFrames::due(double t_s, const PlcOutputs& out, std::vector<PlcFrame>*
       return sg.name == names::pipe_diameter && !std::isfinite(out.pipe_diameter_m);
     });
     if (unknown) continue;
+    // The pose frame belongs to the reference step: not sent before the PLC
+    // first holds the tool at a pose (then on change, 0 included).
+    const bool pose = std::any_of(s.def->signals.begin(), s.def->signals.end(),
+                                  [](const auto& sg) { return sg.name == names::reference_pose; });
+    if (pose && !s.started && out.reference_pose == 0) continue;
     const CanPayload p = encode(*s.def, out);
     const double period = s.def->period_s;
     bool send = false;

@@ -264,7 +264,7 @@ TEST(CanPlcFrames, PeriodicFramesAtTheMapPeriodOthersOnChangeAndRefreshed) {
   // On change: at the start, at the change (0.3 s) and 0.5 s after the change.
   EXPECT_EQ(sent["plc_command"], 3);
   EXPECT_EQ(sent["plc_setup"], 2);  // start, refresh at 0.5 s
-  EXPECT_EQ(sent["plc_reference"], 2);  // reference_pose 0: start, refresh
+  EXPECT_EQ(sent.count("plc_reference"), 0u);  // no reference step: no pose frame
   EXPECT_EQ(sent.count("plc_job"), 0u);  // no job's pipe size yet: the box would refuse its invalid code
 }
 
@@ -306,9 +306,21 @@ TEST(CanPlcFrames, JobAndReferenceFramesCarryThePipeSizeAndThePose) {
   tx.due(1.0, out, &frames);
   EXPECT_TRUE(std::none_of(frames.begin(), frames.end(), [](const PlcFrame& f) { return f.def->name == "plc_job"; }));
   out.pipe_diameter_m = 0.0730;
+  out.reference_pose = 0;
   frames.clear();
   tx.due(1.01, out, &frames);
   EXPECT_TRUE(std::any_of(frames.begin(), frames.end(), [](const PlcFrame& f) { return f.def->name == "plc_job"; }));
+  // The pose frame from the first pose on, and its 0 when the tool moves on.
+  auto pose_sent = [&](double t) {
+    frames.clear();
+    tx.due(t, out, &frames);
+    return std::any_of(frames.begin(), frames.end(), [](const PlcFrame& f) { return f.def->name == "plc_reference"; });
+  };
+  EXPECT_FALSE(pose_sent(1.02));
+  out.reference_pose = 1;
+  EXPECT_TRUE(pose_sent(1.03));
+  out.reference_pose = 0;
+  EXPECT_TRUE(pose_sent(1.04));
 }
 
 }  // namespace
