@@ -712,16 +712,24 @@ can:
     - name: vision_model
       id: 0x194
       direction: tx
-      dlc: 8
+      dlc: 6
       period_ms: 500
-      send_on_change: [camera_model, arm_model, reference_pose_recorded]
-      description: Which camera and arm models are active (the calibration's choice), the arm model's uncertainty, the accuracy at the surveyed reference points, and during CALIB_REFERENCE the pose recorded last (the answer to plc_reference).
+      send_on_change: [camera_model, arm_model]
+      description: Which camera and arm models are active (the calibration's choice), the arm model's uncertainty and the accuracy at the surveyed reference points.
       signals:
         - {name: camera_model, start_bit: 0, length: 8}
         - {name: arm_model, start_bit: 8, length: 8}
         - {name: arm_model_uncertainty, start_bit: 16, length: 16}
         - {name: reference_accuracy, start_bit: 32, length: 16}
-        - {name: reference_pose_recorded, start_bit: 48, length: 16}
+    - name: vision_reference
+      id: 0x195
+      direction: tx
+      dlc: 2
+      period_ms: 500
+      send_on_change: [reference_pose_recorded]
+      description: "During CALIB_REFERENCE: the taught pose the box recorded last (the answer to plc_reference: move on once it equals the pose sent); invalid before a reference step."
+      signals:
+        - {name: reference_pose_recorded, start_bit: 0, length: 16}
     - name: vision_heartbeat
       id: 0x701
       direction: tx

@@ -189,13 +189,15 @@ TEST(CanCodec, ImageQualityFrameCarriesContrastExposureAndThePipeSize) {
   EXPECT_NEAR(d.signals[3].value, 0.0889, 1e-9);
 }
 
-// 0x194: the models in use and, during CALIB_REFERENCE, the pose recorded
-// last: the answer a PLC on CAN waits for before it moves on.
-TEST(CanCodec, ModelFrameCarriesTheModelsAndTheReferencePoseRecorded) {
+// 0x194: the models in use; 0x195: during CALIB_REFERENCE, the pose
+// recorded last, the answer a PLC on CAN waits for before it moves on.
+TEST(CanCodec, ModelAndReferenceFramesCarryTheModelsAndThePoseRecorded) {
   RegisterImage image(test::product_registers());
-  const auto& f = *product_can_map()->find("vision_model");
-  EXPECT_EQ(f.id, 0x194u);
-  EXPECT_EQ(f.direction, CanDirection::tx);
+  const auto& m = *product_can_map()->find("vision_model");
+  const auto& r = *product_can_map()->find("vision_reference");
+  EXPECT_EQ(m.id, 0x194u);
+  EXPECT_EQ(r.id, 0x195u);
+  EXPECT_EQ(r.direction, CanDirection::tx);
   image.update_input([](InputUpdate& u) {
     u.set(names::camera_model, 3);  // REFINED
     u.set(names::arm_model, 2);     // SURVEYED
@@ -203,11 +205,15 @@ TEST(CanCodec, ModelFrameCarriesTheModelsAndTheReferencePoseRecorded) {
     u.set(names::reference_accuracy, 0.00086);
     u.set(names::reference_pose_recorded, 5);
   });
-  const CanPayload p = encode_frame(f, *image.input());
-  EXPECT_EQ(p.dlc, 8);
-  // 3, 2; 97 and 86 at 0.01 mm; pose 5.
-  const std::array<std::uint8_t, 8> expect{3, 2, 97, 0, 86, 0, 5, 0};
-  EXPECT_EQ(p.data, expect);
+  const CanPayload pm = encode_frame(m, *image.input());
+  EXPECT_EQ(pm.dlc, 6);
+  // 3, 2; 97 and 86 at 0.01 mm.
+  const std::array<std::uint8_t, 8> expect_m{3, 2, 97, 0, 86, 0, 0, 0};
+  EXPECT_EQ(pm.data, expect_m);
+  const CanPayload pr = encode_frame(r, *image.input());
+  EXPECT_EQ(pr.dlc, 2);
+  EXPECT_EQ(pr.data[0], 5);
+  EXPECT_EQ(pr.data[1], 0);
 }
 
 TEST(CanCodec, RxFrameWritesTheHoldingBlockThroughItsValidation) {
