@@ -375,8 +375,8 @@ def measure_calibration(tools, work, quick, failures):
     return opts, rows_out
 
 
-# The box's proposal (auto) against the best of the candidates it chooses
-# from (every method without a survey, the box's own arm term included), on
+# The box's proposal (auto) against the best of every method solved without
+# a survey (the box's candidates and the arm term at the sweep's own d2), on
 # the true positions: the target is 1.03; beyond this bound the choice
 # is not a close call but a wrong one.
 PROPOSAL_MAX_OVER_BEST = 1.10
@@ -466,7 +466,7 @@ def calibration_tables(opts, entries):
                  "proposes one after an in-situ calibration (docs/operations.md), which is not run here.")
     pob = [(e["rig"], e["shape"]) + e["proposal_over_best"] for e in entries if "proposal_over_best" in e]
     if pob:
-        text += ("\n\nThe box's proposal (auto) over the best candidate it chose from, on the true positions:\n" +
+        text += ("\n\nThe box's proposal (auto) over the best method solved without a survey, on the true positions:\n" +
                  "\n".join(f"- {a} {b}: {r:.3f} (best: {n})" for a, b, r, n in pob))
     if arms:
         text += "\n\nArm terms estimated:\n" + "\n".join(f"- {a} {b} {c}: {d}" for a, b, c, d in arms)

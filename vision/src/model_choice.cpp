@@ -300,7 +300,8 @@ ModelChoice choose_model(std::span<const CalibrationSample> samples, ImageSize i
       best = k;
       continue;
     }
-    const auto [d, se] = paired(k, *best);
+    const auto ki = static_cast<std::size_t>(k), bi = static_cast<std::size_t>(*best);
+    const double d = out.paired_m[ki][bi], se = out.paired_se_m[ki][bi];
     const double ref = out.candidates[static_cast<std::size_t>(*best)].cv_mae_ed_m;
     if (-d > opt.min_sigmas * se && -d > opt.min_fraction * ref) best = k;
   }
@@ -335,7 +336,10 @@ ModelChoice choose_model(std::span<const CalibrationSample> samples, ImageSize i
   for (CandidateKind k : kinds) {
     auto& ev = out.candidates[static_cast<std::size_t>(k)];
     if (!ev.solved) continue;
-    if (std::isfinite(ev.cv_mae_ed_m)) std::tie(ev.cv_diff_m, ev.cv_diff_se_m) = paired(k, *best);
+    if (std::isfinite(ev.cv_mae_ed_m)) {
+      ev.cv_diff_m = out.paired_m[static_cast<std::size_t>(k)][static_cast<std::size_t>(*best)];
+      ev.cv_diff_se_m = out.paired_se_m[static_cast<std::size_t>(k)][static_cast<std::size_t>(*best)];
+    }
     const auto e = triangulate_samples(out.models[static_cast<std::size_t>(k)], samples);
     double sum = 0.0;
     long cnt = 0;

@@ -141,8 +141,9 @@ CanPlcFrames::CanPlcFrames(std::shared_ptr<const tdh::plc::CanMap> can) : can_(s
   }
 }
 
-CanPayload CanPlcFrames::encode(const CanFrameDef& f, const PlcOutputs& out) {
+CanPayload CanPlcFrames::encode(const CanFrameDef& f, const PlcOutputs& out, bool* complete) {
   CanPayload p;
+  if (complete) *complete = true;
   p.dlc = f.dlc;
   for (const auto& s : f.signals) {
     const Entry& e = *s.register_entry;
@@ -159,6 +160,7 @@ CanPayload CanPlcFrames::encode(const CanFrameDef& f, const PlcOutputs& out) {
     else if (s.name == names::pipe_diameter && std::isfinite(out.pipe_diameter_m)) v = out.pipe_diameter_m;
     else if (s.name == names::reference_pose) v = out.reference_pose;
     else if (e.initial) v = *e.initial;  // an entry the PLC does not know: its documented initial value
+    if (!v && complete) *complete = false;
     const std::uint64_t raw = v ? tdh::plc::encode_signal(s, *v).raw : s.invalid_raw.value_or(0);
     tdh::plc::insert_raw(s, raw, p.data);
   }
@@ -172,18 +174,17 @@ void CanPlcFrames::due(double t_s, const PlcOutputs& out, std::vector<PlcFrame>*
   have_last_t_ = true;
   last_t_s_ = t_s;
   for (Slot& s : slots_) {
-    // No job's pipe size yet: its frame is not sent (the box refuses the
-    // invalid code), as the Modbus side writes pipe_diameter only once known.
-    const bool unknown = std::any_of(s.def->signals.begin(), s.def->signals.end(), [&](const auto& sg) {
-      return sg.name == names::pipe_diameter && !std::isfinite(out.pipe_diameter_m);
-    });
-    if (unknown) continue;
+    // A frame with a value the PLC does not have yet (no job's pipe size) is
+    // not sent: the box would refuse its invalid code. The Modbus side
+    // likewise writes pipe_diameter only once known.
+    bool complete = true;
+    const CanPayload p = encode(*s.def, out, &complete);
+    if (!complete) continue;
     // The pose frame belongs to the reference step: not sent before the PLC
     // first holds the tool at a pose (then on change, 0 included).
     const bool pose = std::any_of(s.def->signals.begin(), s.def->signals.end(),
                                   [](const auto& sg) { return sg.name == names::reference_pose; });
     if (pose && !s.started && out.reference_pose == 0) continue;
-    const CanPayload p = encode(*s.def, out);
     const double period = s.def->period_s;
     bool send = false;
     if (period > 0.0) {

@@ -2,7 +2,8 @@
 # The sweeps set (README.md here): generate every sweep pattern, arm error and
 # seed, solve each with tdh-calib (dlt, sdlt, refined with and without the arm
 # term, auto) and print the tables of each candidate's error on the true
-# positions over the oracle's. About 15 minutes on two cores.
+# positions over the oracle's. 7-18 minutes on two cores (two runs, the
+# second on a quieter machine).
 #   tests/independent/sweeps/measure.sh [--calib BIN] [--work DIR]
 set -eu
 HERE=$(cd "$(dirname "$0")" && pwd)

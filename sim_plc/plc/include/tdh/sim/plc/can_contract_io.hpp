@@ -90,10 +90,13 @@ class CanPlcFrames {
   explicit CanPlcFrames(std::shared_ptr<const tdh::plc::CanMap> can);
 
   // The frame's payload from the PLC's outputs: heartbeat, encoder feedback
-  // with its sample counter, command word + sequence, gripper plane height.
+  // with its sample counter, command word + sequence, gripper plane height,
+  // the job's pipe size and the reference step's pose.
   // A value the contract cannot carry (NaN, out of range) gets the invalid
   // code, which the box refuses, as a Modbus write out of range gets exception 03.
-  static tdh::plc::CanPayload encode(const tdh::plc::CanFrameDef& f, const PlcOutputs& out);
+  // *complete (if given) is false when a signal has no value the PLC knows
+  // (sent as its invalid code, which the box refuses).
+  static tdh::plc::CanPayload encode(const tdh::plc::CanFrameDef& f, const PlcOutputs& out, bool* complete = nullptr);
 
   // The frames due at t_s, encoded (appended to *frames): frames with a
   // period in the map at that period, the others when their payload changed
