@@ -174,6 +174,10 @@ def main():
                          "(0: not)")
     ap.add_argument("--client", default=os.path.join(HERE, "page_client.py"),
                     help="the page client program (another page's script, e.g. an older one's, to compare)")
+    ap.add_argument("--program", choices=("tripout", "idle"), default="tripout",
+                    help="the soft PLC's program: tripout (the scene changes as the robot works, and the loop's own "
+                         "CPU with it) or idle (the robot holds still over the pipe: the same work every frame, so "
+                         "that a phase's difference is the pages')")
     ap.add_argument("--port", type=int, default=15480)
     a = ap.parse_args()
     # Stopped from outside (SIGTERM, or SIGINT in a background job, where it
@@ -181,7 +185,7 @@ def main():
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     signal.signal(signal.SIGINT, signal.default_int_handler)
     chromium = a.pages == "chromium"
-    loop = Loop(a.port, a.port + 1, pipes=100000)
+    loop = Loop(a.port, a.port + 1, pipes=100000, program=a.program)
     url = f"http://127.0.0.1:{a.port + 1}/"
     browsers = []
     clients = Clients(a.port + 1, a.browsers, a.nice, a.client)
@@ -272,7 +276,7 @@ def main():
         who = (f"chromium at nice {a.nice} on the same machine" if chromium else
                f"page_client.py at nice {a.nice} on the same machine, {statistics.median(client_cpu):.2f} % of a core "
                f"(median of the busy phases)")
-        print(f"{a.cycles} cycles of quiet / busy phases, {a.windows} x 10 s windows measured per phase, "
+        print(f"{a.program}: {a.cycles} cycles of quiet / busy phases, {a.windows} x 10 s windows measured per phase, "
               f"{a.browsers} pages in the busy phases ({who})")
         print("| | service CPU, % of a core (median of phases) | its loop thread | its web threads | frame-ready to "
               "snapshot p99, us (median of windows) | p50, us | capture to snapshot p99, ms | web connections open, max |")

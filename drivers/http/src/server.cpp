@@ -486,7 +486,7 @@ HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::
       default: break;
     }
     spdlog::debug("http: {}:{} {} {} -> {} ({} bytes)", req.remote_addr, req.remote_port, req.method, req.path,
-                  res.status, res.body.size());
+                  res.status, res.body.empty() ? res.content_length_ : res.body.size());
   });
 }
 
@@ -506,7 +506,35 @@ void HttpServer::get(const std::string& path, HttpHandler handler) {
     h(r, o);
     rs.status = o.status;
     for (const auto& [k, v] : o.headers) rs.set_header(k, v);
-    rs.set_content(std::move(o.body), o.content_type.c_str());
+    if (o.shared.empty()) {
+      rs.set_content(std::move(o.body), o.content_type.c_str());
+      return;
+    }
+    auto parts = std::make_shared<std::vector<std::shared_ptr<const std::string>>>();
+    parts->reserve(o.shared.size() + 1);
+    std::size_t length = o.body.size();
+    if (!o.body.empty()) parts->push_back(std::make_shared<const std::string>(std::move(o.body)));
+    for (auto& p : o.shared) {
+      if (!p || p->empty()) continue;
+      length += p->size();
+      parts->push_back(std::move(p));
+    }
+    // Written from the parts themselves: httplib asks for the bytes from
+    // `offset` on, in as many calls as the socket takes.
+    rs.set_content_provider(length, o.content_type, [parts](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+      for (const auto& p : *parts) {
+        if (offset >= p->size()) {
+          offset -= p->size();
+          continue;
+        }
+        const std::size_t n = std::min(length, p->size() - offset);
+        if (!sink.write(p->data() + offset, n)) return false;
+        length -= n;
+        offset = 0;
+        if (length == 0) break;
+      }
+      return true;
+    });
   });
 }
 

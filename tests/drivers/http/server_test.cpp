@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <memory>
 #include <string>
 #include <thread>
 #include <vector>
@@ -111,6 +112,19 @@ class HttpServerTest : public ::testing::Test {
     server_ = std::make_unique<HttpServer>(c);
     server_->get("/hello", [](const HttpRequest& r, HttpResponse& o) { o.body = "hi " + r.param("who"); });
     server_->get("/big", [](const HttpRequest&, HttpResponse& o) { o.body.assign(16 << 20, 'x'); });
+    // A body sent from shared buffers (as a frame's JPEG is): the answer
+    // keeps them alive after the handler has returned.
+    server_->get("/parts", [](const HttpRequest&, HttpResponse& o) {
+      std::string big(100000, 'j');
+      for (std::size_t i = 0; i < big.size(); i += 997) big[i] = static_cast<char>('a' + (i / 997) % 26);
+      o.content_type = "image/jpeg";
+      o.body = "head-";
+      o.shared = {std::make_shared<const std::string>(std::move(big)), nullptr,
+                  std::make_shared<const std::string>("-tail")};
+    });
+    server_->get("/bigshared", [](const HttpRequest&, HttpResponse& o) {
+      o.shared = {std::make_shared<const std::string>(16 << 20, 's')};
+    });
     server_->start();
     port_ = server_->port();
     ASSERT_GT(port_, 0);
@@ -268,6 +282,43 @@ TEST_F(HttpServerTest, ClientThatDoesNotReadIsDroppedAndOthersAreServed) {
   const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
   EXPECT_EQ(server_->counters().slow_client.load(), 1u);
   EXPECT_LT(dt, 3.0);
+  EXPECT_EQ(settled([&] { return server_->counters().active.load(); }, 0), 0);
+}
+
+std::string parts_body() {
+  std::string big(100000, 'j');
+  for (std::size_t i = 0; i < big.size(); i += 997) big[i] = static_cast<char>('a' + (i / 997) % 26);
+  return "head-" + big + "-tail";
+}
+
+TEST_F(HttpServerTest, SharedPartsAreSentWholeInOrderWithTheirLength) {
+  Conn c(port_);
+  ASSERT_TRUE(c.ok());
+  for (int i = 0; i < 2; ++i) {  // twice on one keep-alive connection
+    c.send("GET /parts HTTP/1.1\r\nHost: x\r\n\r\n");
+    const std::string r = c.read_response(2.0);
+    ASSERT_EQ(status_line(r), "HTTP/1.1 200 OK");
+    const std::string want = parts_body();
+    EXPECT_NE(r.find("Content-Length: " + std::to_string(want.size()) + "\r\n"), std::string::npos);
+    EXPECT_NE(r.find("Content-Type: image/jpeg"), std::string::npos);
+    const auto he = r.find("\r\n\r\n");
+    ASSERT_NE(he, std::string::npos);
+    EXPECT_TRUE(r.compare(he + 4, std::string::npos, want) == 0) << "body of " << r.size() - he - 4 << " bytes differs";
+  }
+  c.send("HEAD /parts HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  const std::string h = c.read_all(1.0);
+  EXPECT_EQ(status_line(h), "HTTP/1.1 200 OK");
+  EXPECT_EQ(h.size(), h.find("\r\n\r\n") + 4) << "a HEAD answer has no body";
+}
+
+TEST_F(HttpServerTest, ClientThatDoesNotReadASharedBodyIsDropped) {
+  Conn slow(port_, 4096);
+  slow.send("GET /bigshared HTTP/1.1\r\nHost: x\r\n\r\n");
+  const auto t0 = Clock::now();
+  while (server_->counters().slow_client.load() == 0 && Clock::now() - t0 < std::chrono::seconds(5))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(server_->counters().slow_client.load(), 1u);
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 3.0);
   EXPECT_EQ(settled([&] { return server_->counters().active.load(); }, 0), 0);
 }
 

@@ -23,6 +23,7 @@
 #include "web_feed.hpp"
 
 #include <fmt/format.h>
+#include <malloc.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -480,7 +481,22 @@ class Runner {
 
 }  // namespace
 
+// The loop's working set is allocated again every frame (band points,
+// candidates, the frame pair) and the web threads' answers beside it. With
+// glibc's defaults the freed top of a heap goes back to the kernel and large
+// blocks are mmap'ed and unmapped, so the next frame takes its memory back
+// in page faults, and an unmap interrupts the other core to flush its TLB.
+// With four pages open that was about 450 page faults a second, 40 with
+// these settings (perf stat, 8 s). Blocks under 4 MB come from the heap, and
+// up to 32 MB of free heap top stays mapped: the box's resident size settles
+// at its peak working set instead (the soak's RSS figures).
+void keep_heap_mapped() {
+  ::mallopt(M_MMAP_THRESHOLD, 4 << 20);
+  ::mallopt(M_TRIM_THRESHOLD, 32 << 20);
+}
+
 int run_service(const RunOptions& options, const std::atomic<bool>& stop) {
+  keep_heap_mapped();
   ServiceConfig cfg = load_service_config(options.config_file);
   configure_logging(cfg.logging.level);
   Runner r(options, std::move(cfg));

@@ -417,12 +417,16 @@ struct WebService::Impl {
         return;
       }
       const std::string b(kBoundary);
+      static const auto kEnd = std::make_shared<const std::string>("\r\n--" + b + "--\r\n");
       o.content_type = "multipart/form-data; boundary=" + b;
-      o.body.reserve(ov.size() + jpeg->size() + 300);
+      o.body.reserve(ov.size() + 300);
       o.body.append("--").append(b).append("\r\nContent-Disposition: form-data; name=\"overlay\"\r\n")
           .append("Content-Type: application/json\r\n\r\n").append(ov).append("\r\n--").append(b)
           .append("\r\nContent-Disposition: form-data; name=\"image\"; filename=\"pair.jpg\"\r\n")
-          .append("Content-Type: image/jpeg\r\n\r\n").append(*jpeg).append("\r\n--").append(b).append("--\r\n");
+          .append("Content-Type: image/jpeg\r\n\r\n");
+      // The JPEG itself is sent from the frame's entry, which the answer
+      // keeps alive: no copy of it per page.
+      o.shared = {std::shared_ptr<const std::string>(e, jpeg), kEnd};
     });
     server.get("/api/image", [this](const HttpRequest& r, HttpResponse& o) {
       if (!authorised(r)) return unauthorised(o);
@@ -470,7 +474,7 @@ struct WebService::Impl {
       o.content_type = "image/jpeg";
       o.headers["Cache-Control"] = "no-store";
       o.headers["X-Capture-Age"] = std::to_string(now_s() - f.capture_time_s);
-      o.body = *jpeg;
+      o.shared = {std::shared_ptr<const std::string>(e, jpeg)};
     });
     json_route("/api/imagelog", [this](const HttpRequest&) {
       json j{{"enabled", image_log != nullptr}};

@@ -20,6 +20,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace tdh::config {
 class YamlReader;
@@ -71,6 +72,9 @@ struct HttpResponse {
   int status = 200;
   std::string content_type = "text/plain; charset=utf-8";
   std::string body;
+  // Sent after `body`, in order, without a copy: a large body shared by
+  // many answers (a frame's JPEG) costs no allocation and no copy per answer.
+  std::vector<std::shared_ptr<const std::string>> shared;
   std::map<std::string, std::string> headers;
 };
 
