@@ -1,6 +1,7 @@
 #include "tdh/vision/detect_pipe.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 
@@ -314,49 +315,83 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
   // every block of a row at three comparisons each (van Herk / Gil-Werman:
   // running extremes forward and backward within segments of the window's
   // length, the window's extreme the larger of one backward and one forward
-  // value). The row is padded with the neutral value at both ends, so a
-  // window cut by the border takes what lies inside.
+  // value). The rows are padded with the neutral value at both ends, so a
+  // window cut by the border takes what lies inside. Every block row at
+  // once: the arrays hold one column of block means after another, so each
+  // step of the running extremes is one vector operation over the block
+  // rows, not a chain of dependent scalar ones along a row.
   const int win = 2 * reach + 1;
   const int padded = ((bc + 2 * reach + win - 1) / win) * win;
+  const auto R = static_cast<std::size_t>(br);
   static thread_local std::vector<std::uint8_t> pad_hi, pad_lo, fwd_hi, bwd_hi, fwd_lo, bwd_lo;
-  for (auto* v : {&pad_hi, &pad_lo, &fwd_hi, &bwd_hi, &fwd_lo, &bwd_lo}) v->resize(static_cast<std::size_t>(padded));
+  for (auto* v : {&pad_hi, &pad_lo, &fwd_hi, &bwd_hi, &fwd_lo, &bwd_lo}) v->resize(static_cast<std::size_t>(padded) * R);
+  std::fill(pad_hi.begin(), pad_hi.end(), 0);
+  std::fill(pad_lo.begin(), pad_lo.end(), 255);
   for (int r = 0; r < br; ++r) {
     const std::uint8_t* m = means.data() + static_cast<std::size_t>(r) * bc;
-    std::fill(pad_hi.begin(), pad_hi.end(), 0);
-    std::fill(pad_lo.begin(), pad_lo.end(), 255);
-    std::copy(m, m + bc, pad_hi.begin() + reach);
-    std::copy(m, m + bc, pad_lo.begin() + reach);
-    for (int s0 = 0; s0 < padded; s0 += win) {
-      const int e = s0 + win - 1;
-      fwd_hi[static_cast<std::size_t>(s0)] = pad_hi[static_cast<std::size_t>(s0)];
-      fwd_lo[static_cast<std::size_t>(s0)] = pad_lo[static_cast<std::size_t>(s0)];
-      for (int i = s0 + 1; i <= e; ++i) {
-        const auto u = static_cast<std::size_t>(i);
-        fwd_hi[u] = std::max(fwd_hi[u - 1], pad_hi[u]);
-        fwd_lo[u] = std::min(fwd_lo[u - 1], pad_lo[u]);
-      }
-      bwd_hi[static_cast<std::size_t>(e)] = pad_hi[static_cast<std::size_t>(e)];
-      bwd_lo[static_cast<std::size_t>(e)] = pad_lo[static_cast<std::size_t>(e)];
-      for (int i = e - 1; i >= s0; --i) {
-        const auto u = static_cast<std::size_t>(i);
-        bwd_hi[u] = std::max(bwd_hi[u + 1], pad_hi[u]);
-        bwd_lo[u] = std::min(bwd_lo[u + 1], pad_lo[u]);
-      }
-    }
     for (int c = 0; c < bc; ++c) {
-      // The window of block c is [c, c + win - 1] in the padded row.
-      const auto a = static_cast<std::size_t>(c), b = static_cast<std::size_t>(c + win - 1);
-      const int hi = std::max(bwd_hi[a], fwd_hi[b]);
-      const int lo = std::min(bwd_lo[a], fwd_lo[b]);
-      const int drop = std::max(cfg.min_contrast_dn, static_cast<int>(std::min(share * (hi - lo), cfg.max_drop_share * hi)));
-      const std::size_t i = static_cast<std::size_t>(r) * bc + c;
-      out.threshold_map[i] = static_cast<std::uint8_t>(std::max(0, hi - drop));
-      out.background_map[i] = static_cast<std::uint8_t>(hi);
+      const std::size_t u = static_cast<std::size_t>(c + reach) * R + static_cast<std::size_t>(r);
+      pad_hi[u] = m[c];
+      pad_lo[u] = m[c];
     }
   }
-  std::vector<std::uint8_t> t = out.threshold_map;
-  std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
-  out.threshold_dn = t.empty() ? 0 : t[t.size() / 2];
+  {
+    std::uint8_t* const ph = pad_hi.data();
+    std::uint8_t* const pl = pad_lo.data();
+    std::uint8_t* const fh = fwd_hi.data();
+    std::uint8_t* const fl = fwd_lo.data();
+    std::uint8_t* const bh = bwd_hi.data();
+    std::uint8_t* const bl = bwd_lo.data();
+    for (int s0 = 0; s0 < padded; s0 += win) {
+      const int e = s0 + win - 1;
+      const std::size_t a0 = static_cast<std::size_t>(s0) * R, e0 = static_cast<std::size_t>(e) * R;
+      std::copy(ph + a0, ph + a0 + R, fh + a0);
+      std::copy(pl + a0, pl + a0 + R, fl + a0);
+      for (int i = s0 + 1; i <= e; ++i) {
+        const std::size_t u = static_cast<std::size_t>(i) * R;
+        for (std::size_t r = 0; r < R; ++r) {
+          fh[u + r] = std::max(fh[u - R + r], ph[u + r]);
+          fl[u + r] = std::min(fl[u - R + r], pl[u + r]);
+        }
+      }
+      std::copy(ph + e0, ph + e0 + R, bh + e0);
+      std::copy(pl + e0, pl + e0 + R, bl + e0);
+      for (int i = e - 1; i >= s0; --i) {
+        const std::size_t u = static_cast<std::size_t>(i) * R;
+        for (std::size_t r = 0; r < R; ++r) {
+          bh[u + r] = std::max(bh[u + R + r], ph[u + r]);
+          bl[u + r] = std::min(bl[u + R + r], pl[u + r]);
+        }
+      }
+    }
+  }
+  // Each threshold counted once more for the image's median threshold.
+  std::array<int, 256> counts{};
+  for (int c = 0; c < bc; ++c) {
+    // The window of block c is [c, c + win - 1] in the padded row.
+    const std::size_t a = static_cast<std::size_t>(c) * R, b = static_cast<std::size_t>(c + win - 1) * R;
+    for (std::size_t r = 0; r < R; ++r) {
+      const int hi = std::max(bwd_hi[a + r], fwd_hi[b + r]);
+      const int lo = std::min(bwd_lo[a + r], fwd_lo[b + r]);
+      const int drop = std::max(cfg.min_contrast_dn, static_cast<int>(std::min(share * (hi - lo), cfg.max_drop_share * hi)));
+      const std::size_t i = r * static_cast<std::size_t>(bc) + static_cast<std::size_t>(c);
+      const auto t = static_cast<std::uint8_t>(std::max(0, hi - drop));
+      out.threshold_map[i] = t;
+      out.background_map[i] = static_cast<std::uint8_t>(hi);
+      ++counts[t];
+    }
+  }
+  // The median: the value at position n/2 of the sorted thresholds.
+  out.threshold_dn = 0;
+  const std::size_t half = out.threshold_map.size() / 2;
+  std::size_t seen = 0;
+  for (int v = 0; v < 256 && !out.threshold_map.empty(); ++v) {
+    seen += static_cast<std::size_t>(counts[static_cast<std::size_t>(v)]);
+    if (seen > half) {
+      out.threshold_dn = v;
+      break;
+    }
+  }
 }
 
 }  // namespace

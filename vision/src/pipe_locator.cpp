@@ -642,12 +642,11 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       along[side].push_back(s);
     }
   }
-  if (!coarse) out.taper_per_m = taper(ratios, along);
   double ratio_sum = 0.0;
   double side_ratio[2] = {0.0, 0.0};
   bool size_ok = true;
   for (int side = 0; side < 2; ++side) {
-    auto& r = ratios[side];
+    std::vector<double> r = ratios[side];  // reordered here; the taper needs them in order
     if (r.size() < 5) {
       out.why = "too few width samples";
       return false;
@@ -687,8 +686,11 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   const Vec3 p0 = torso_to_base(theta1_rad, out.axis1.point);
   const PlaneIntersection hit = intersect_plane_z(p0, out.axis_dir0, plane_height_m, {0.05, 1e-6});
   out.plane = hit.status;
+  // The taper, only for a pipe that may be the result: its Theil-Sen
+  // estimate takes the median of every pair's slope (some 30,000 pairs).
   if (!hit.ok()) {
     out.axis_point0 = p0;
+    if (!coarse) out.taper_per_m = taper(ratios, along);
     return true;
   }
   out.grab_point_m = hit.point;
@@ -710,8 +712,10 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   const Vec3& g = hit.point;
   out.why = "grab point outside the workspace";
   const double slack = coarse ? 0.05 : 0.0;
-  return g.x() >= cfg_.workspace_x0_m[0] - slack && g.x() <= cfg_.workspace_x0_m[1] + slack &&
-         g.y() >= cfg_.workspace_y0_m[0] - slack && g.y() <= cfg_.workspace_y0_m[1] + slack;
+  const bool inside = g.x() >= cfg_.workspace_x0_m[0] - slack && g.x() <= cfg_.workspace_x0_m[1] + slack &&
+                      g.y() >= cfg_.workspace_y0_m[0] - slack && g.y() <= cfg_.workspace_y0_m[1] + slack;
+  if (inside && !coarse) out.taper_per_m = taper(ratios, along);
+  return inside;
 }
 
 PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, double theta1_rad,
