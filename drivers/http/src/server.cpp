@@ -512,26 +512,30 @@ void HttpServer::get(const std::string& path, HttpHandler handler) {
     }
     auto parts = std::make_shared<std::vector<std::shared_ptr<const std::string>>>();
     parts->reserve(o.shared.size() + 1);
-    std::size_t length = o.body.size();
+    std::size_t total = o.body.size();
     if (!o.body.empty()) parts->push_back(std::make_shared<const std::string>(std::move(o.body)));
     for (auto& p : o.shared) {
       if (!p || p->empty()) continue;
-      length += p->size();
+      total += p->size();
       parts->push_back(std::move(p));
     }
-    // Written from the parts themselves: httplib asks for the bytes from
+    if (total == 0) {
+      rs.set_content(std::string(), o.content_type.c_str());
+      return;
+    }
+    // Written from the parts themselves: httplib asks for `want` bytes from
     // `offset` on, in as many calls as the socket takes.
-    rs.set_content_provider(length, o.content_type, [parts](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+    rs.set_content_provider(total, o.content_type, [parts](std::size_t offset, std::size_t want, httplib::DataSink& sink) {
       for (const auto& p : *parts) {
         if (offset >= p->size()) {
           offset -= p->size();
           continue;
         }
-        const std::size_t n = std::min(length, p->size() - offset);
+        const std::size_t n = std::min(want, p->size() - offset);
         if (!sink.write(p->data() + offset, n)) return false;
-        length -= n;
+        want -= n;
         offset = 0;
-        if (length == 0) break;
+        if (want == 0) break;
       }
       return true;
     });

@@ -122,6 +122,9 @@ class HttpServerTest : public ::testing::Test {
       o.shared = {std::make_shared<const std::string>(std::move(big)), nullptr,
                   std::make_shared<const std::string>("-tail")};
     });
+    server_->get("/emptyshared", [](const HttpRequest&, HttpResponse& o) {
+      o.shared = {std::make_shared<const std::string>(), nullptr};
+    });
     server_->get("/bigshared", [](const HttpRequest&, HttpResponse& o) {
       o.shared = {std::make_shared<const std::string>(16 << 20, 's')};
     });
@@ -305,6 +308,10 @@ TEST_F(HttpServerTest, SharedPartsAreSentWholeInOrderWithTheirLength) {
     ASSERT_NE(he, std::string::npos);
     EXPECT_TRUE(r.compare(he + 4, std::string::npos, want) == 0) << "body of " << r.size() - he - 4 << " bytes differs";
   }
+  c.send("GET /emptyshared HTTP/1.1\r\nHost: x\r\n\r\n");
+  const std::string e = c.read_response(2.0);
+  EXPECT_EQ(status_line(e), "HTTP/1.1 200 OK");
+  EXPECT_NE(e.find("Content-Length: 0\r\n"), std::string::npos) << e;
   c.send("HEAD /parts HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
   const std::string h = c.read_all(1.0);
   EXPECT_EQ(status_line(h), "HTTP/1.1 200 OK");
