@@ -449,6 +449,18 @@ SourceStatus GigeSource::open_camera(Camera& c) {
   }
   const gint payload = arv_camera_get_payload(k, &err);
   if (err != nullptr) return fail("cannot read its payload size (" + take(err) + ")");
+  if (ARV_IS_GV_STREAM(stream.get())) {
+    // The stream socket's receive buffer: aravis' default is one image's
+    // payload, which holds less than one image once each packet's kernel
+    // overhead is counted. A stream thread kept from its core for a moment
+    // (a loaded box) then loses the rest of the image: with 3 busy threads
+    // on 2 cores, 3 of 15 runs of 20 pairs lost more than one image in four.
+    // Four images' worth, which the kernel caps at net.core.rmem_max
+    // (docs/operations.md: raise it to 8 MiB).
+    const gint64 want = std::min<gint64>(4 * static_cast<gint64>(payload), G_MAXINT);
+    g_object_set(stream.get(), "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
+                 static_cast<gint>(want), nullptr);
+  }
   for (int i = 0; i < cfg_.stream_buffers; ++i) arv_stream_push_buffer(stream.get(), arv_buffer_new_allocate(payload));
   arv_camera_start_acquisition(k, &err);
   if (err != nullptr) return fail("refuses AcquisitionStart (" + take(err) + ")");

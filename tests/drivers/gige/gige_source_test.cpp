@@ -148,13 +148,29 @@ TEST(GigeSource, OpensBothByAddressSetsThemAndPairsTheirImages) {
     last_id = f.frame_id;
   }
   EXPECT_EQ(pairs, 20);
-  const GigeStats s = src.stats();
+  GigeStats s = src.stats();
   EXPECT_GE(s.triggers, 20u);
   // Loopback drops a stream packet now and then on a loaded machine: 3
   // incomplete images beside 20 pairs in the AddressSanitizer build with
-  // other tests running. Each was dropped and counted, never paired (every
-  // pair above is whole); more than one in four would be the driver's.
-  EXPECT_LE(s.left.incomplete + s.right.incomplete, s.triggers / 4);
+  // other tests running, and up to 8 with three busy threads beside the
+  // fake cameras' on two cores. Each was dropped and counted, never paired
+  // (every pair above is whole). More than one in four in these 20 pairs
+  // and again in the next 20 would be the driver's: a starved fake camera
+  // recovers when the load moves on, a driver that loses packets does not.
+  if (s.left.incomplete + s.right.incomplete > s.triggers / 4) {
+    const GigeStats before = s;
+    int more = 0;
+    const auto until = std::chrono::steady_clock::now() + 5s;
+    while (more < 20 && std::chrono::steady_clock::now() < until) {
+      if (src.read(f, 200ms) == ReadStatus::ok) ++more;
+    }
+    s = src.stats();
+    EXPECT_EQ(more, 20);
+    EXPECT_LE((s.left.incomplete + s.right.incomplete) - (before.left.incomplete + before.right.incomplete),
+              (s.triggers - before.triggers) / 4)
+        << "the first 20 pairs had " << before.left.incomplete + before.right.incomplete << " incomplete images in "
+        << before.triggers << " triggers";
+  }
   EXPECT_EQ(s.left.losses + s.right.losses, 0u);
   src.stop();
 }
