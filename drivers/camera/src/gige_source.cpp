@@ -451,10 +451,11 @@ SourceStatus GigeSource::open_camera(Camera& c) {
   if (err != nullptr) return fail("cannot read its payload size (" + take(err) + ")");
   if (ARV_IS_GV_STREAM(stream.get())) {
     // The stream socket's receive buffer: aravis' default is one image's
-    // payload, which holds less than one image once each packet's kernel
-    // overhead is counted. A stream thread kept from its core for a moment
-    // (a loaded box) then loses the rest of the image: with 3 busy threads
-    // on 2 cores, 3 of 15 runs of 20 pairs lost more than one image in four.
+    // payload, and the kernel also counts each packet's buffer overhead
+    // against it, so a stream thread kept from its core for a moment (a
+    // loaded box) loses the rest of the image. With 3 busy threads on 2
+    // cores, 3 of 15 runs of 20 pairs lost more than one image in four; with
+    // this buffer, 2 of 30.
     // Four images' worth, which the kernel caps at net.core.rmem_max
     // (docs/operations.md: raise it to 8 MiB).
     const gint64 want = std::min<gint64>(4 * static_cast<gint64>(payload), G_MAXINT);
