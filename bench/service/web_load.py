@@ -176,8 +176,8 @@ def main():
                     help="the page client program (another page's script, e.g. an older one's, to compare)")
     ap.add_argument("--program", choices=("tripout", "idle"), default="tripout",
                     help="the soft PLC's program: tripout (the scene changes as the robot works, and the loop's own "
-                         "CPU with it) or idle (the robot holds still over the pipe: the same work every frame, so "
-                         "that a phase's difference is the pages')")
+                         "CPU with it) or idle (the robot holds still at its start pose, where the box sees no pipe: "
+                         "the same work every frame, so that a phase's difference is the pages')")
     ap.add_argument("--port", type=int, default=15480)
     a = ap.parse_args()
     # Stopped from outside (SIGTERM, or SIGINT in a background job, where it
