@@ -687,7 +687,8 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   const PlaneIntersection hit = intersect_plane_z(p0, out.axis_dir0, plane_height_m, {0.05, 1e-6});
   out.plane = hit.status;
   // The taper, only for a pipe that may be the result: its Theil-Sen
-  // estimate takes the median of every pair's slope (some 30,000 pairs).
+  // estimate takes the median of every pair's slope (up to some 32,000 pairs
+  // for 128 points an image).
   if (!hit.ok()) {
     out.axis_point0 = p0;
     if (!coarse) out.taper_per_m = taper(ratios, along);
