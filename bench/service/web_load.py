@@ -174,10 +174,11 @@ def main():
                          "(0: not)")
     ap.add_argument("--client", default=os.path.join(HERE, "page_client.py"),
                     help="the page client program (another page's script, e.g. an older one's, to compare)")
-    ap.add_argument("--program", choices=("tripout", "idle"), default="tripout",
+    ap.add_argument("--program", choices=("tripout", "still", "idle"), default="tripout",
                     help="the soft PLC's program: tripout (the scene changes as the robot works, and the loop's own "
-                         "CPU with it) or idle (the robot holds still at its start pose, where the box sees no pipe: "
-                         "the same work every frame, so that a phase's difference is the pages')")
+                         "CPU with it), still (the robot holds still at its start pose with a pipe hanging in view, "
+                         "found in every frame: the same work every frame, so that a phase's difference is the "
+                         "pages') or idle (still, but no pipe: smaller overlays than with a pipe found)")
     ap.add_argument("--port", type=int, default=15480)
     a = ap.parse_args()
     # Stopped from outside (SIGTERM, or SIGINT in a background job, where it
@@ -185,7 +186,10 @@ def main():
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     signal.signal(signal.SIGINT, signal.default_int_handler)
     chromium = a.pages == "chromium"
-    loop = Loop(a.port, a.port + 1, pipes=100000, program=a.program)
+    if a.program == "still":
+        loop = Loop(a.port, a.port + 1, program="idle", plc_args=["--hang-pipe"])
+    else:
+        loop = Loop(a.port, a.port + 1, pipes=100000, program=a.program)
     url = f"http://127.0.0.1:{a.port + 1}/"
     browsers = []
     clients = Clients(a.port + 1, a.browsers, a.nice, a.client)

@@ -8,7 +8,7 @@
 //              [--truth-log FILE.csv|.jsonl] [--pipes N] [--jog T1_DEG,D2_M,T3_DEG]
 //              [--camera-shm NAME [--fps N]]
 //              [--camera gige [--gige-left ADDR] [--gige-right ADDR] [--gige-serials L,R]]
-//              [--confirm-cameras] [--pipe-diameter M] [--pipe-diameter-at S:M ...]
+//              [--confirm-cameras] [--pipe-diameter M] [--pipe-diameter-at S:M ...] [--hang-pipe]
 //
 // --camera-shm renders the world at each camera tick into the shared-memory
 // ring NAME (sim_plc/feed CameraFeed), which the vision box reads as its
@@ -24,7 +24,10 @@
 // --pipe-diameter M writes the job's pipe size (holding pipe_diameter, metres)
 // once connected, --pipe-diameter-at S:M a new size S seconds after start, as
 // a PLC does when the job changes; a size the box refuses is logged with its
-// exception (03 outside the contract's range).
+// exception (03 outside the contract's range). --hang-pipe (idle, jog): the
+// elevator presents a pipe at the start and holds it there, as when an
+// operator aims and focuses the cameras on a hanging pipe (the trip-out
+// presents its own pipes).
 //
 // Exit codes: 0 ok (program finished, or --duration elapsed without a failure);
 // 1 the vision box is unreachable at start or the link stayed lost for
@@ -107,6 +110,7 @@ struct Options {
   bool confirm_cameras = false;  // send CONFIRM_CAMERAS once the box reports CAMERA_PAIR_CHANGED
   std::optional<double> pipe_diameter_m;        // written from the start
   std::vector<std::string> pipe_diameter_at;    // "S:M": a new size S s after start
+  bool hang_pipe = false;  // idle / jog: a pipe hangs in the elevator from the start
 };
 
 // Faults commanded while the soft PLC runs, for the fault-storm soak
@@ -310,6 +314,11 @@ int run(const Options& o) {
       return kExitBadInput;
     }
   }
+  if (o.hang_pipe && o.program != "idle" && o.program != "jog") {
+    spdlog::error("--hang-pipe: only for the idle and jog programs, not {} (the trip-out presents its own pipes)",
+                  o.program);
+    return kExitBadInput;
+  }
   std::unique_ptr<TruthLog> truth;
   if (!o.truth_log.empty()) {
     try {
@@ -403,6 +412,7 @@ int run(const Options& o) {
 
   const double t0 = monotonic_now_s();
   SoftPlc plc(world, pipes, spec, std::move(program), start, seed, t0);
+  if (o.hang_pipe) plc.plant().present_next_pipe(t0);
   WorldTimeline timeline;
 #ifdef TDH_SIMPLC_CAMERA_FEED
   // Declared after the timeline it reads, so it stops before the timeline goes.
@@ -692,6 +702,9 @@ int main(int argc, char** argv) {
   app.add_flag("--confirm-cameras", o.confirm_cameras,
                "Send CONFIRM_CAMERAS once when the vision box reports CAMERA_PAIR_CHANGED (the operator's word "
                "that the replaced cameras sit as the old ones did)");
+  app.add_flag("--hang-pipe", o.hang_pipe,
+               "idle, jog: a pipe hangs in the elevator from the start and stays (to aim the cameras at, or a still "
+               "scene with a pipe to find); the trip-out presents its own pipes");
   app.add_option("--pipe-diameter", o.pipe_diameter_m,
                  "Write the job's pipe size M (metres; holding pipe_diameter) once connected, e.g. 0.0889")
       ->check(CLI::PositiveNumber);

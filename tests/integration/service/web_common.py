@@ -17,7 +17,7 @@ MAP = os.path.join(ROOT, "config", "register_map.yaml")
 
 
 class Loop:
-    def __init__(self, port, web_port, token="", pipes=40, web=None, program="tripout"):
+    def __init__(self, port, web_port, token="", pipes=40, web=None, program="tripout", plc_args=()):
         self.port, self.web_port = port, web_port
         self.work = tempfile.mkdtemp(prefix=f"tdh-web-{port}-")
         r = subprocess.run([TDH_CALIB, "synth", "--scenario", os.path.join(ROOT, "config", "scenarios", "default.yaml"),
@@ -46,7 +46,8 @@ class Loop:
         self.plc = subprocess.Popen([TDH_SIMPLC, "--vision", f"tcp://127.0.0.1:{port}", "--camera-shm", shm,
                                      "--register-map", MAP, "--scenario",
                                      os.path.join(ROOT, "config", "scenarios", "default.yaml"),
-                                     "--program", program, *(["--pipes", str(pipes)] if program == "tripout" else [])],
+                                     "--program", program, *(["--pipes", str(pipes)] if program == "tripout" else []),
+                                     *plc_args],
                                     stdout=self.plc_log, stderr=subprocess.STDOUT)
 
     def close(self):

@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Bad input to tdh-simplc gives a clear error and exit code, never a hang:
 an invalid scenario (exit 2, names the file and key), a malformed --vision URL
-(exit 2, also can: without an interface), and an unreachable vision box (exit 1
+(exit 2, also can: without an interface), --hang-pipe beside the trip-out
+(exit 2), and an unreachable vision box (exit 1
 within the connect timeout, on Modbus TCP and on a CAN interface that is not there)."""
 import argparse
 import os
@@ -61,6 +62,12 @@ def main():
     rc, out, _ = run([a.simplc, "--scenario", "config/scenarios/default.yaml", "--program", "dance"], 10)
     if rc != 2:
         fail("unknown program: rc %d, output:\n%s" % (rc, out))
+
+    # --hang-pipe is for the still programs: the trip-out presents its own pipes.
+    rc, out, _ = run([a.simplc, "--scenario", "config/scenarios/default.yaml", "--program", "tripout", "--hang-pipe",
+                      "--vision", "tcp://127.0.0.1:%d" % a.port], 10)
+    if rc != 2 or "--hang-pipe" not in out or "tripout" not in out:
+        fail("--hang-pipe with the trip-out: rc %d, output:\n%s" % (rc, out))
     print("PASS")
 
 
