@@ -2,11 +2,15 @@
 // of the simulator's arm error (thesis 6.1.5), and the model the evidence
 // chose without a survey.
 //   tdh-calib study --scenario config/scenarios/default.yaml [--out docs/accuracy/arm_error.md]
+//                   [--shape S ...] [--seed N] [--json FILE] [--blocks N] [--mirror]
 // For each shape the scenario's world gets that arm error, the sweep and the
 // validation areas are generated in memory (same seed), every candidate is
 // fitted to the sweep, and its mean Euclidean error on the true positions of
 // each validation area is set against the oracle's (the true rig on the same
-// pixels). Prints the table; --out writes it as Markdown.
+// pixels). Prints the table; --out writes it as Markdown. --mirror gives
+// every shape its opposite sign (a backlash's play on the other side, a drop
+// that is a rise), which the scenarios cannot (their sizes are >= 0): the
+// sweep's evidence against the same error mirrored.
 #include "calib_common.hpp"
 #include "subcommand.hpp"
 
@@ -37,6 +41,7 @@ struct Options {
   int validation_samples = 1500;
   std::vector<std::string> shapes;
   std::optional<std::uint64_t> seed;
+  bool mirror = false;
 };
 
 std::vector<CalibrationSample> samples_of(const std::vector<tdh::sim::SynthRow>& rows) {
@@ -90,14 +95,16 @@ int run_study(const Options& o) {
      << "**bold** is the candidate the evidence chose (`tdh-calib solve --method auto`); below each table, its error over the "
      << "best candidate's, and the model corrected by the 8 surveyed reference poses (4 LEDs each, the "
      << "scenario's survey noise) against the oracle and against the refined model without an arm term.\n\n";
+  if (o.mirror) md << "**Mirrored** (`--mirror`): every shape with the opposite sign.\n\n";
   for (const auto& c : kCases) {
     if (!o.shapes.empty()) {
       const std::string name = c.size_m == 0.0 ? "none" : tdh::sim::to_string(c.shape);
       if (std::find(o.shapes.begin(), o.shapes.end(), name) == o.shapes.end()) continue;
     }
     tdh::sim::World w = tdh::sim::load_world(o.scenario);
-    w.robot.arm_error = {c.shape, c.size_m};
-    w.noise.arm_sag = c.size_m > 0.0;
+    const double size_m = o.mirror ? -c.size_m : c.size_m;
+    w.robot.arm_error = {c.shape, size_m};
+    w.noise.arm_sag = size_m != 0.0;
     w.validation.samples_per_area = o.validation_samples;
     w.sweep.holdout_samples = 0;
     tdh::sim::SynthOptions so;
@@ -195,6 +202,7 @@ int run_study(const Options& o) {
       nlohmann::ordered_json jc;
       jc["shape"] = c.size_m == 0.0 ? "none" : tdh::sim::to_string(c.shape);
       jc["what"] = c.what;
+      jc["mirrored"] = o.mirror;
       jc["seed"] = so.seed;
       jc["chosen"] = tdh::vision::to_string(choice.chosen);
       jc["why"] = choice.why;
@@ -238,6 +246,8 @@ const tdh::app::Subcommand reg{
       sub.add_option("--seed", o->seed, "random seed (default: the scenario's)");
       sub.add_option("--json", o->json, "JSON file to write: every candidate's evidence and error, per shape");
       sub.add_option("--blocks", o->blocks, "blocks of the sweep for the held-out test")->check(CLI::Range(2, 50));
+      sub.add_flag("--mirror", o->mirror,
+                   "every shape with the opposite sign (the backlash's play on the other side, a drop that is a rise)");
       return [o] { return run_study(*o); };
     }};
 
