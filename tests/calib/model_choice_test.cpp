@@ -157,6 +157,28 @@ TEST(ModelChoice, AnArmTermRisingTowardsRetractionIsSetAside) {
   EXPECT_EQ(o.choice.chosen, CandidateKind::refined) << o.choice.why;
 }
 
+// What the sweep cannot decide (docs/accuracy/arm_error.md): the sweep's d2
+// rows are reached in one direction, so a backlash in d2 is one shift of all
+// its LEDs, which every candidate takes up alike. Its side leaves the
+// held-out evidence as it was, and decides which candidate is nearest the
+// truth. Seed 43 is the one farthest over 1.03 of 50 (1.057). If an evidence
+// ever tells the two sides apart, this test says the documented limit is gone.
+TEST(ModelChoice, TheBacklashSideLeavesTheEvidenceAndDecidesTheBest) {
+  const Outcome plus = run({ArmErrorShape::backlash_d2, 0.005, 43});
+  const Outcome minus = run({ArmErrorShape::backlash_d2, -0.005, 43});
+  const auto dlt = static_cast<std::size_t>(CandidateKind::dlt);
+  const auto sdlt = static_cast<std::size_t>(CandidateKind::sdlt);
+  const auto refined = static_cast<std::size_t>(CandidateKind::refined);
+  EXPECT_NEAR(plus.choice.paired_m[dlt][refined], minus.choice.paired_m[dlt][refined], 1e-6);
+  EXPECT_NEAR(plus.choice.paired_m[sdlt][refined], minus.choice.paired_m[sdlt][refined], 1e-6);
+  EXPECT_GT(plus.choice.paired_m[dlt][refined], 0.0);  // the refined model lowest on the held-out blocks
+  EXPECT_EQ(plus.choice.chosen, minus.choice.chosen);
+  for (std::size_t a = 0; a < plus.areas.size(); ++a) {
+    EXPECT_LT(plus.mae[a][dlt], plus.mae[a][refined]) << plus.areas[a];
+    EXPECT_LT(minus.mae[a][refined], minus.mae[a][dlt]) << minus.areas[a];
+  }
+}
+
 // Without a survey: the chosen model within 3 % of the best candidate on the
 // true positions in every validation area, and never more than 2 % worse
 // than the refined model without an arm term (docs/accuracy/arm_error.md).

@@ -369,6 +369,34 @@ def case_choice_and_reference(tmp):
     refused(write(os.path.join(tmp, "typo.csv"), "\n".join(typo) + "\n"), "line 7", "disagrees with the images")
 
 
+def case_study(tmp):
+    # Every candidate against the truth for one shape, and the same shape
+    # mirrored (docs/accuracy/arm_error.md, "What the sweep cannot decide").
+    out_json = os.path.join(tmp, "reach.json")
+    rc, out, err = run("study", "--scenario", SCENARIO, "--shape", "reach", "--validation-samples", "300",
+                       "--json", out_json)
+    check(rc == 0, "study exits 0 (%s)" % err.strip())
+    reach = json.load(open(out_json))
+    check(len(reach) == 1 and reach[0]["shape"] == "reach" and reach[0]["mirrored"] is False,
+          "study --shape reach: one case, not mirrored")
+    check(reach[0]["chosen"] == "refined" and reach[0]["worst_over_best"] <= 1.03,
+          "the reach chooses the refined model within 1.03 of the best (%s, %.3f)"
+          % (reach[0]["chosen"], reach[0]["worst_over_best"]))
+    mirrored_json = os.path.join(tmp, "mirrored.json")
+    rc, out, err = run("study", "--scenario", SCENARIO, "--shape", "reach", "--validation-samples", "300",
+                       "--json", mirrored_json, "--mirror")
+    check(rc == 0 and "**Mirrored**" in out, "study --mirror exits 0 and says so in its table")
+    m = json.load(open(mirrored_json))[0]
+    arm = [c for c in m["candidates"] if c["kind"] == "refined_arm"][0]
+    # The mirrored reach (zero error retracted, the arm highest extended) gives
+    # a term of the sag's sign that passes every test of the sweep; its zero at
+    # full extension puts the arm's error there into the cameras' height.
+    check(m["mirrored"] is True and arm["arm_per_m_mm"] > 0 and m["chosen"] == "refined_arm",
+          "mirrored: a positive term, kept (%s, %.2f mm/m)" % (m["chosen"], arm["arm_per_m_mm"]))
+    check(m["worst_over_best"] > 1.3, "mirrored: the kept term is far from the best candidate (%.3f), which only a "
+          "survey can show" % m["worst_over_best"])
+
+
 def main():
     tmp = tempfile.mkdtemp(prefix="tdh_calib_cli_")
     try:
