@@ -268,11 +268,12 @@ Condition run_condition(const std::string& file, const Options& o, const fs::pat
     }
     if (o.each) {
       // Where the true grab point is in both images, to find the pipe in a dumped pair.
-      std::fprintf(stderr, "%s pose %d: %s, contrast %.0f DN, error %s, diameter %s, grab point at (%.0f, %.0f) left, "
-                   "(%.0f, %.0f) right: %s\n", c.name.c_str(), i,
+      std::fprintf(stderr, "%s pose %d: %s, contrast %.0f DN, error %s, diameter %s, confidence %s, grab point at "
+                   "(%.0f, %.0f) left, (%.0f, %.0f) right: %s\n", c.name.c_str(), i,
                    res.found() ? "found" : vision::to_string(res.status), contrast,
                    res.found() ? fmt("%.2f mm", 1e3 * (res.grab_point_m - pipe.grab_point_m).norm()).c_str() : "-",
-                   res.diameter_m > 0.0 ? fmt("%.1f mm", 1e3 * res.diameter_m).c_str() : "-", l->x(), l->y(), r->x(),
+                   res.diameter_m > 0.0 ? fmt("%.1f mm", 1e3 * res.diameter_m).c_str() : "-",
+                   res.confidence > 0.0 ? fmt("%.3f", res.confidence).c_str() : "-", l->x(), l->y(), r->x(),
                    r->y(), res.reason.c_str());
     }
     const bool want = !out_dir.empty() && ((res.found() && examples_found < (o.examples + 1) / 2) ||

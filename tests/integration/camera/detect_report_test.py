@@ -11,6 +11,7 @@ usage: detect_report_test.py TDH_VISION SOURCE_DIR
 """
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -56,9 +57,17 @@ def main():
         pics = [f for f in os.listdir(d) if f.endswith(".jpg")]
         check(len(pics) >= 3 and all(p in text for p in pics), "example overlays written and linked (%d)" % len(pics))
         # The table itself, without --json.
-        p = subprocess.run([VISION, "detect-report", "--pairs", "2", "--clutter", "0", "--scenario", field("plain_deck")],
-                           capture_output=True, text=True, timeout=120)
+        p = subprocess.run([VISION, "detect-report", "--pairs", "2", "--clutter", "0", "--each", "--scenario",
+                            field("plain_deck")], capture_output=True, text=True, timeout=120)
         check(p.returncode == 0 and "| field/plain_deck | 2 |" in p.stdout, "the Markdown table on stdout")
+        # --each: a line per pose on stderr, what a technician needs to find a
+        # miss or a wrong result in a --dump'ed pair.
+        each = [l for l in p.stderr.splitlines() if l.startswith("field/plain_deck pose ")]
+        check(len(each) == 2 and all(re.search(r"pose \d+: found, contrast -?\d+ DN, error [0-9.]+ mm, diameter "
+                                               r"[0-9.]+ mm, confidence 0\.\d{3}, grab point at \(\d+, \d+\) left, "
+                                               r"\(\d+, \d+\) right", l) for l in each),
+              "--each: one line per pose with outcome, contrast, error, diameter, confidence and where the pipe is "
+              "(%r)" % each)
         # A band's end beyond which its centre stays dark (it runs into a
         # stand or a shadow) is not taken for the pipe's end: with that rule
         # the storm's found share rose from 64.7 % to 72.5 % (100 pairs). Its
