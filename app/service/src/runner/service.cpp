@@ -488,8 +488,8 @@ class Runner {
 // in page faults, and an unmap interrupts the other core to flush its TLB.
 // With four pages open that was about 450 page faults a second, 40 with
 // these settings (perf stat, 8 s). Blocks under 4 MB come from the heap, and
-// up to 32 MB of free heap top stays mapped: the box's resident size settles
-// at its peak working set instead (the soak's RSS figures).
+// up to 32 MB of free heap top stays mapped: the box's resident size then
+// stays at its peak working set instead of shrinking between frames.
 void keep_heap_mapped() {
   ::mallopt(M_MMAP_THRESHOLD, 4 << 20);
   ::mallopt(M_TRIM_THRESHOLD, 32 << 20);
