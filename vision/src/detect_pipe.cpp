@@ -124,6 +124,7 @@ inline int sum_bytes(const std::uint8_t* row, int a, int b) {
 }
 
 constexpr int kEdge = 2;  // edge window: kEdge px either side of the crossing
+constexpr int kWidenPasses = 2;  // widenings of a run over its own threshold (scan_dark_bands)
 
 // D(x) = row[x] + row[x+1] + row[x+2] - row[x-3] - row[x-2] - row[x-1] for x
 // in [x_lo, x_hi] into D[x - x_lo] (room for 8 more), and in hot[k] a bit
@@ -454,16 +455,46 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
         // stand darker than the pipe beside it pulls the block threshold
         // below the lit side of a light pipe, which then is cut off (the band
         // too narrow, its centre off); the run is widened over the pixels
-        // below its own threshold, up to the deck on either side.
-        const double level = static_cast<double>(sum_bytes(row, a, b)) / (b - a);
+        // below its own threshold, up to the deck on either side. Twice: the
+        // first widening takes in the lighter, lit side of a shaded pipe,
+        // whose level then moves the threshold to where its edge is.
+        // Brighter pixels are crossed as in the run itself (a specular stripe
+        // or a rain streak: at most max_gap_px, darker than the deck by the
+        // floor), but only onto the level on their near side: a step there
+        // is another object, a stand seen just past the pipe's edge.
         const double bg = bgm[std::min(out.block_cols - 1, ((a + b) / 2) >> 3)];
-        const double t_own = bg - std::max<double>(cfg.min_contrast_dn, cfg.threshold_share * (bg - level));
         const int limit = static_cast<int>(wmax);
-        int ga = a, gb = b;
-        while (ga > prev_b && a - ga < limit && row[ga - 1] < t_own) --ga;
-        while (gb < W && gb - b < limit && row[gb] < t_own) ++gb;
-        a = ga;
-        b = gb;
+        const int a0 = a, b0 = b;
+        auto mean3 = [&](int from, int dir) {  // row[from], and the next two towards dir
+          int sum = 0, n = 0;
+          for (int xx = from; n < 3 && xx >= 0 && xx < W; xx += dir, ++n) sum += row[xx];
+          return n ? static_cast<double>(sum) / n : 0.0;
+        };
+        auto deck_like = [&](int k) { return row[k] + cfg.min_contrast_dn > bgm[k >> 3]; };
+        for (int pass = 0; pass < kWidenPasses; ++pass) {
+          const double level = static_cast<double>(sum_bytes(row, a, b)) / (b - a);
+          const double t_own = bg - std::max<double>(cfg.min_contrast_dn, cfg.threshold_share * (bg - level));
+          int ga = a, gb = b;  // the widened run [ga, gb)
+          for (int k = a - 1; k > prev_b && a0 - k <= limit && ga - k <= cfg.max_gap_px + 1; --k) {
+            if (row[k] >= t_own) {
+              if (deck_like(k)) break;
+              continue;
+            }
+            if (ga - k > 1 && std::abs(mean3(k, -1) - mean3(ga, +1)) >= cfg.min_internal_step_dn) break;
+            ga = k;
+          }
+          for (int k = b; k < W && k - b0 < limit && k - gb < cfg.max_gap_px + 1; ++k) {
+            if (row[k] >= t_own) {
+              if (deck_like(k)) break;
+              continue;
+            }
+            if (k > gb && std::abs(mean3(k, +1) - mean3(gb - 1, -1)) >= cfg.min_internal_step_dn) break;
+            gb = k + 1;
+          }
+          if (ga == a && gb == b) break;
+          a = ga;
+          b = gb;
+        }
         x = std::max(x, b);
       }
       const int w = b - a;

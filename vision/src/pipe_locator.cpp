@@ -737,7 +737,12 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
   const PipeResult r = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, cfg_.scan, true);
   const bool no_pipe = r.status == PipeStatus::no_band || r.status == PipeStatus::no_stereo_match;
   // No pipe: a light one beside darker clutter? (PipeLocatorConfig::light_pass_drop_share)
-  if ((no_pipe || r.status == PipeStatus::low_confidence) && cfg_.light_pass_drop_share < 1.0) {
+  // Also after a pipe of another size: a light pipe's band split at its
+  // shading reads narrower, a pipe of some 84 % of the job's diameter, where
+  // the light pass reads it whole. The size is still named when the light
+  // pass finds no pipe of the job's.
+  if ((no_pipe || r.status == PipeStatus::low_confidence || r.status == PipeStatus::wrong_diameter) &&
+      cfg_.light_pass_drop_share < 1.0) {
     BandScanConfig light = cfg_.scan;
     light.max_drop_share = std::min(light.max_drop_share, cfg_.light_pass_drop_share);
     PipeResult l = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, light, false);

@@ -36,7 +36,11 @@ struct PipeLocatorConfig {
   // it; the 3-D diameter check decides what is the pipe.
   std::array<double, 2> size_search{0.8, 1.3};
   double diameter_tolerance = 0.06;  // |measured / expected - 1| of the 3-D diameter check
-  double max_width_ratio_gap = 0.05; // ...and at most this apart between the two images
+  // ...and at most this apart between the two images. Correct results are
+  // within 0.010 in 99 % of 2,200 field poses; the wrong ones (5-40 mm off:
+  // a band that takes in part of a stand beside it in one image) mostly
+  // beyond 0.02.
+  double max_width_ratio_gap = 0.02;
   // Where a pipe can be seen, in the torso frame {1} (the cameras turn with
   // the torso): |x1|, forward z1 and height z0 = -y1. Bounds the expected band
   // widths and the stereo points.
