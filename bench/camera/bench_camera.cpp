@@ -167,6 +167,25 @@ void BM_PipeDetectionAnd3dLinePerPair(benchmark::State& st) {
 }
 BENCHMARK(BM_PipeDetectionAnd3dLinePerPair)->Unit(benchmark::kMicrosecond);
 
+// The band scan of one image alone (the default world's left image), with
+// band widths of 15-45 px anywhere: the first stage of every pipe detection,
+// and the one that reads every pixel.
+void BM_BandScanPerImage(benchmark::State& st) {
+  const sim::StereoPair& p = pipe_pair();
+  vision::WidthTable widths(world().rig.image, 16);
+  std::fill(widths.min_px.begin(), widths.min_px.end(), 15.0f);
+  std::fill(widths.max_px.begin(), widths.max_px.end(), 45.0f);
+  const vision::BandScanConfig cfg;
+  vision::BandScan scan;
+  vision::scan_dark_bands(p.left, widths, cfg, scan);
+  st.counters["points"] = static_cast<double>(scan.points.size());
+  for (auto _ : st) {
+    vision::scan_dark_bands(p.left, widths, cfg, scan);
+    benchmark::DoNotOptimize(scan.points.data());
+  }
+}
+BENCHMARK(BM_BandScanPerImage)->Unit(benchmark::kMicrosecond);
+
 // A pair with clutter only: the cost of saying "no pipe".
 void BM_PipeDetectionNoPipePerPair(benchmark::State& st) {
   sim::WorldState s;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace tdh::vision {
 namespace {
@@ -210,6 +211,56 @@ TEST(DetectPipe, AHighlightDownTheBandDoesNotCutItInTwo) {
   ASSERT_EQ(s.points.size(), 240u);
   EXPECT_NEAR(s.points[0].centre_px.x(), 314.1, 0.05);
   EXPECT_NEAR(s.points[0].width_px, 27.4, 0.1);
+}
+
+// An image whose every row is `row` (columns from x0) on a deck of `deck`.
+cv::Mat rows_of(int x0, const std::vector<int>& row, int deck) {
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(deck));
+  for (std::size_t i = 0; i < row.size(); ++i) img.col(x0 + static_cast<int>(i)).setTo(cv::Scalar(row[i]));
+  return img;
+}
+
+TEST(DetectPipe, AStripeOnTheLitSideOfAShadedPipeDoesNotCutThatSideOff) {
+  // A light pipe (a rainy storm: 125 DN deck) lit from the left: 28 px from
+  // x = 104 to 131, 59-76 DN on its lit half with a 2 px specular stripe at
+  // 84 DN, shading to 34 DN at its dark limb; a dark stand (20 DN) 8 px to
+  // its right pulls the block threshold down to the dark limb. Its own level
+  // from the dark limb alone stops the run at the stripe, 17 px wide; taken
+  // again once the lit side is in, with the stripe crossed, it puts the
+  // edges at the pipe's.
+  const std::vector<int> pipe = {76, 66, 62, 65, 59, 68, 73, 67, 73, 84, 84, 69, 65, 61,
+                                 61, 58, 50, 58, 56, 52, 50, 47, 47, 38, 36, 37, 34, 40};
+  cv::Mat img = rows_of(104, pipe, 125);
+  img.colRange(140, 200).setTo(cv::Scalar(20));  // the stand, too wide to be a pipe
+  const BandScan s = scan_dark_bands(img, uniform(20, 36));
+  ASSERT_EQ(s.points.size(), 240u);
+  EXPECT_NEAR(s.points[0].centre_px.x(), 118.0, 0.6);
+  EXPECT_NEAR(s.points[0].width_px, 28.0, 1.0);
+}
+
+TEST(DetectPipe, AStandSeenJustPastThePipesEdgeIsNotTakenIn) {
+  // A drill pipe (143 DN deck) from x = 391 to 431, 47-70 DN, darkest at its
+  // right limb (40 DN), a dark stand (20 DN) 9 px to its left; past its right
+  // edge a lighter stand behind it shows for 10 px: 3 px at 91-93 DN, then
+  // 61-81 DN. Those last are below the run's own threshold once the pipe's
+  // lit middle is in, but a step of some 35 DN separates them from the limb:
+  // another object, left out of the band.
+  const std::vector<int> pipe = {47, 53, 56, 59, 60, 57, 61, 64, 65, 67, 68, 65, 68, 69,
+                                 70, 70, 70, 69, 72, 72, 69, 73, 64, 65, 66, 65, 66, 65,
+                                 61, 68, 59, 62, 59, 54, 53, 55, 51, 49, 45, 40, 40};
+  const std::vector<int> stand = {91, 93, 91, 80, 80, 77, 68, 61, 81, 81};
+  std::vector<int> row = pipe;
+  row.insert(row.end(), stand.begin(), stand.end());
+  cv::Mat img = rows_of(391, row, 143);
+  img.colRange(320, 382).setTo(cv::Scalar(20));  // too wide to be a pipe
+  img.colRange(462, 530).setTo(cv::Scalar(20));  // a second one, which keeps the block threshold low there
+  const BandScan s = scan_dark_bands(img, uniform(30, 50));
+  ASSERT_EQ(s.points.size(), 240u);
+  // One band between the pipe's edges (390.5 and 431.5), read whole: no run
+  // through the stand, whose far edge (441) would be a run's outer edge.
+  EXPECT_NEAR(s.points[0].centre_px.x(), 411.0, 0.2);
+  EXPECT_NEAR(s.points[0].width_px, 41.0, 0.3);
+  for (const EdgePoint& e : s.edges) EXPECT_GT(std::abs(e.edge_px.x() - 441.0), 5.0);
 }
 
 TEST(DetectPipe, BandsAreFoundAtEveryColumnOffsetOfTheSixteenPixelSkip) {

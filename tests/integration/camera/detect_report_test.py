@@ -74,19 +74,27 @@ def main():
         # guards: a pipe of another size read in parts is one object (two
         # 88.9 mm pipes became 73 mm ones without it), and two such ends
         # must still agree (one sunny-afternoon pair was 18 mm off without).
-        # The storm bound is a regression gate: 37 of 51 eligible found now,
-        # 36 is the least that passes.
+        # A run widened twice over its own threshold, across a specular
+        # stripe (the band's lit side is not cut off), took the storm from
+        # 37 to 49 of 51; the light pass after a pipe of another size (a light
+        # pipe's band split at its shading reads some 84 % of the job's
+        # diameter) took level_70 from 76 to 79 of 82. The bounds are
+        # regression gates: 46 of 51 and 78 of 82 are the least that pass.
         p = subprocess.run([VISION, "detect-report", "--pairs", "100", "--clutter", "0", "--json", "--scenario",
-                            field("storm"), field("wrong_size"), field("sunny_afternoon")],
+                            field("storm"), field("wrong_size"), field("sunny_afternoon"), field("level_70")],
                            capture_output=True, text=True, timeout=600)
-        check(p.returncode == 0, "detect-report on storm, wrong_size, sunny_afternoon exits 0")
+        check(p.returncode == 0, "detect-report on storm, wrong_size, sunny_afternoon, level_70 exits 0")
         rows = {r["name"]: r for r in json.loads(p.stdout)} if p.returncode == 0 else {}
         storm = rows.get("field/storm", {})
-        check(storm.get("found_eligible", 0) >= 0.70 * storm.get("eligible", 1e9),
-              "storm: at least 70 %% of the eligible pipes found (%r of %r)"
+        check(storm.get("found_eligible", 0) >= 0.90 * storm.get("eligible", 1e9),
+              "storm: at least 90 %% of the eligible pipes found (%r of %r)"
               % (storm.get("found_eligible"), storm.get("eligible")))
-        check(storm.get("wrong", 1) == 0 and rows.get("field/sunny_afternoon", {}).get("wrong", 1) == 0,
-              "storm and sunny afternoon: no result more than 15 mm off")
+        light = rows.get("field/level_70", {})
+        check(light.get("found_eligible", 0) >= 0.95 * light.get("eligible", 1e9),
+              "level_70: at least 95 %% of the eligible pipes found (%r of %r)"
+              % (light.get("found_eligible"), light.get("eligible")))
+        check(all(rows.get("field/" + n, {}).get("wrong", 1) == 0 for n in ("storm", "sunny_afternoon", "level_70")),
+              "storm, sunny afternoon and level_70: no result more than 15 mm off")
         check(rows.get("field/wrong_size", {}).get("found", 1) == 0,
               "100 poses of an 88.9 mm pipe with the job at 73 mm: never found (%r)"
               % rows.get("field/wrong_size", {}).get("found"))
