@@ -58,6 +58,7 @@ detect:
     diameter_tolerance: 0.06   # |3-D diameter / diameter_m - 1| accepted (a correct rig: 1-2 %;
                                #   a camera panned 1.5-2 deg since the calibration: 14-19 %)
     max_width_ratio_gap: 0.02  # ...and the two images' widths at most this share apart
+    max_width_spread: 0.03     # ...and steady along the axis (median deviation of the width ratios)
     lateral_m: 0.9             # where a pipe can be seen, torso frame {1}: |x1|,
     forward_m: [1.2, 2.3]      #   forward z1
     height_m: [-1.6, 1.4]      #   and height z0

@@ -119,7 +119,8 @@ TEST(ServiceConfig, EverySectionOfTheShippedFileIsRead) {
 TEST(ServiceConfig, DetectSectionsReachTheLocators) {
   const ServiceConfig c = parse(R"(
 detect:
-  pipe: {diameter_m: 0.089, workspace_x0_m: [-0.3, 0.3], max_tilt_deg: 10, min_contrast_dn: 20, light_pass_drop_share: 0.2}
+  pipe: {diameter_m: 0.089, workspace_x0_m: [-0.3, 0.3], max_tilt_deg: 10, min_contrast_dn: 20, light_pass_drop_share: 0.2,
+         max_width_spread: 0.04}
   leds: {threshold_dn: 180, max_dy_px: 4}
 calibration: {led_heights_m: [0.1, 0.2, 0.3]}
 health: {on_degraded: warn, processing_budget_s: 0.05}
@@ -129,6 +130,7 @@ health: {on_degraded: warn, processing_budget_s: 0.05}
   EXPECT_NEAR(c.detect.pipe.max_tilt_rad, 10.0 * M_PI / 180.0, 1e-12);
   EXPECT_EQ(c.detect.pipe.scan.min_contrast_dn, 20);
   EXPECT_DOUBLE_EQ(c.detect.pipe.light_pass_drop_share, 0.2);
+  EXPECT_DOUBLE_EQ(c.detect.pipe.max_width_spread, 0.04);
   EXPECT_EQ(c.detect.leds.threshold_dn, 180);
   EXPECT_DOUBLE_EQ(c.detect.led_match.max_dy_px, 4.0);
   EXPECT_EQ(c.detect.led_match.expected_leds, 3);
@@ -137,6 +139,8 @@ health: {on_degraded: warn, processing_budget_s: 0.05}
             std::string::npos);
   EXPECT_NE(error_of("health: {on_degraded: ignore}\n").find("health.on_degraded"), std::string::npos);
   EXPECT_NE(error_of("detect: {pipe: {light_pass_drop_share: 0}}\n").find("detect.pipe.light_pass_drop_share"),
+            std::string::npos);
+  EXPECT_NE(error_of("detect: {pipe: {max_width_spread: -0.01}}\n").find("detect.pipe.max_width_spread"),
             std::string::npos);
 }
 

@@ -665,6 +665,23 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     out.why = "the images measure different diameters";
     return false;
   }
+  // A cylinder's band keeps the width its depth predicts all along it: the
+  // median absolute deviation of the width ratios, in each image. A line
+  // fitted across parts of the band read differently (a patch read narrow, a
+  // stand read with it) spreads them, and its slope is off (19-235 mm off
+  // in the field scenarios). Not in the coarse pass: too few samples there.
+  if (size_ok && !coarse) {
+    for (int side = 0; side < 2; ++side) {
+      std::vector<double> dev;
+      dev.reserve(ratios[side].size());
+      for (double q : ratios[side]) dev.push_back(std::abs(q - side_ratio[side]));
+      std::nth_element(dev.begin(), dev.begin() + static_cast<long>(dev.size() / 2), dev.end());
+      if (dev[dev.size() / 2] > cfg_.max_width_spread) {
+        out.why = "the band's width is unsteady along the axis";
+        return false;
+      }
+    }
+  }
   // A stand of another size (the same diameter in both images, to within
   // the tolerance of each): not the pipe of this job, but worth naming when
   // it crosses the plane where pipes are presented.

@@ -29,7 +29,7 @@ void pair_key(const config::YamlReader& r, const char* key, std::array<double, 2
 // detect.pipe: what a pipe is on this rig (its diameter, where it can be
 // and where it is presented) and the band detector's thresholds.
 void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c) {
-  r.reject_unknown_keys({"diameter_m", "width_tolerance", "diameter_tolerance", "max_width_ratio_gap", "lateral_m",
+  r.reject_unknown_keys({"diameter_m", "width_tolerance", "diameter_tolerance", "max_width_ratio_gap", "max_width_spread", "lateral_m",
                          "forward_m", "height_m", "workspace_x0_m", "workspace_y0_m", "max_tilt_deg", "min_3d_points",
                          "min_confidence", "ambiguity_m", "row_step", "min_contrast_dn", "threshold_share",
                          "max_gap_px", "min_internal_step_dn", "light_pass_drop_share"});
@@ -37,6 +37,7 @@ void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c
   c.width_tolerance = r.get_or("width_tolerance", c.width_tolerance, {0.01, 0.9});
   c.diameter_tolerance = r.get_or("diameter_tolerance", c.diameter_tolerance, {0.01, 0.9});
   c.max_width_ratio_gap = r.get_or("max_width_ratio_gap", c.max_width_ratio_gap, {0.0, 0.9});
+  c.max_width_spread = r.get_or("max_width_spread", c.max_width_spread, {0.0, 0.9});
   c.lateral_m = r.get_or("lateral_m", c.lateral_m, {0.05, 10.0});
   pair_key(r, "forward_m", c.forward_m);
   pair_key(r, "height_m", c.height_m);

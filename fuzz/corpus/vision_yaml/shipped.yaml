@@ -57,6 +57,7 @@ detect:
     width_tolerance: 0.15      # band width window around the model's prediction
     diameter_tolerance: 0.12   # |3-D diameter / diameter_m - 1| accepted
     max_width_ratio_gap: 0.02  # ...and the two images' widths at most this share apart
+    max_width_spread: 0.03     # ...and steady along the axis (median deviation of the width ratios)
     lateral_m: 0.9             # where a pipe can be seen, torso frame {1}: |x1|,
     forward_m: [1.2, 2.3]      #   forward z1
     height_m: [-1.6, 1.4]      #   and height z0

@@ -80,10 +80,13 @@ def main():
         # pipe's band split at its shading reads some 84 % of the job's
         # diameter) took level_70 from 76 to 79 of 82. The bounds are
         # regression gates: 46 of 51 and 78 of 82 are the least that pass.
+        # A worn pipe's patches read apart made a line 19 mm off (pose 19)
+        # until the band's width had to be steady along the axis.
         p = subprocess.run([VISION, "detect-report", "--pairs", "100", "--clutter", "0", "--json", "--scenario",
-                            field("storm"), field("wrong_size"), field("sunny_afternoon"), field("level_70")],
+                            field("storm"), field("wrong_size"), field("sunny_afternoon"), field("level_70"),
+                            field("worn_pipe")],
                            capture_output=True, text=True, timeout=600)
-        check(p.returncode == 0, "detect-report on storm, wrong_size, sunny_afternoon, level_70 exits 0")
+        check(p.returncode == 0, "detect-report on storm, wrong_size, sunny_afternoon, level_70, worn_pipe exits 0")
         rows = {r["name"]: r for r in json.loads(p.stdout)} if p.returncode == 0 else {}
         storm = rows.get("field/storm", {})
         check(storm.get("found_eligible", 0) >= 0.90 * storm.get("eligible", 1e9),
@@ -93,8 +96,10 @@ def main():
         check(light.get("found_eligible", 0) >= 0.95 * light.get("eligible", 1e9),
               "level_70: at least 95 %% of the eligible pipes found (%r of %r)"
               % (light.get("found_eligible"), light.get("eligible")))
-        check(all(rows.get("field/" + n, {}).get("wrong", 1) == 0 for n in ("storm", "sunny_afternoon", "level_70")),
-              "storm, sunny afternoon and level_70: no result more than 15 mm off")
+        check(all(rows.get("field/" + n, {}).get("wrong", 1) == 0
+                  for n in ("storm", "sunny_afternoon", "level_70", "worn_pipe")),
+              "storm, sunny afternoon, level_70 and worn_pipe: no result more than 15 mm off (%r)"
+              % {n: rows.get("field/" + n, {}).get("wrong") for n in ("storm", "sunny_afternoon", "level_70", "worn_pipe")})
         check(rows.get("field/wrong_size", {}).get("found", 1) == 0,
               "100 poses of an 88.9 mm pipe with the job at 73 mm: never found (%r)"
               % rows.get("field/wrong_size", {}).get("found"))

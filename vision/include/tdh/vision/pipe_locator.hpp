@@ -41,6 +41,11 @@ struct PipeLocatorConfig {
   // a band that takes in part of a stand beside it in one image) mostly
   // beyond 0.02.
   double max_width_ratio_gap = 0.02;
+  // ...and steady along the axis in each image: the median absolute
+  // deviation of the width ratios (measured / predicted at the fitted depth)
+  // at most this. Correct results: 0.013 at the 99th percentile of 8,600
+  // field poses, 0.043 at most; the wrong ones it refuses were 0.03-0.36.
+  double max_width_spread = 0.03;
   // Where a pipe can be seen, in the torso frame {1} (the cameras turn with
   // the torso): |x1|, forward z1 and height z0 = -y1. Bounds the expected band
   // widths and the stereo points.
