@@ -806,7 +806,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   PipeResult whole = locate_scans(reading, imgs, theta1_rad, plane_height_m, false, cfg_.min_whole_line_density);
   if (whole.status == PipeStatus::found) return whole;
   for (int s = 0; s < 2; ++s) select_reading(scans[s], BandReading::split, reading[s]);
-  PipeResult split = locate_scans(reading, imgs, theta1_rad, plane_height_m, single_edges, 0.0);
+  PipeResult split = locate_scans(reading, imgs, theta1_rad, plane_height_m, single_edges, cfg_.min_split_line_density);
   if (split.status == PipeStatus::found || (split.status == PipeStatus::wrong_diameter && whole.status != PipeStatus::wrong_diameter))
     return split;
   return whole;

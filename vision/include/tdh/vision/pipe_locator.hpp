@@ -77,9 +77,14 @@ struct PipeLocatorConfig {
   // In the whole reading of runs read two ways (BandReading), a centre line
   // must have a point on at least this share of the scanned rows it spans:
   // sparse lines there were the parts of a mud-patched stand read whole in
-  // a few rows, and one made a phantom pipe 100 mm from the true one. Not in
-  // the split reading: rain and night break a pipe's band into short runs.
+  // a few rows, and one made a phantom pipe 100 mm from the true one.
   double min_whole_line_density = 0.3;
+  // ...and in the split reading at least this share: lower, as rain and night
+  // break a pipe's band into short runs (0.3 lost storm and rainy-night
+  // pipes), but a line read on fewer rows than this was the parts of a pipe
+  // merged with the stand behind it, its slope off (one 25 mm off in the
+  // specular scenario; no pipe lost over 8,030 field poses).
+  double min_split_line_density = 0.2;
   double min_hidden_step_dn = 7.0;   // a single-edge band's hidden edge: mean step from pipe to clutter
   double end_tolerance_px = 14.0;    // a band's closed end seen at rows this far apart in the two images: not one pipe
   // One pipe is equally dark in both images (the cameras see the same side
