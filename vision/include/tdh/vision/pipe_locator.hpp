@@ -37,9 +37,9 @@ struct PipeLocatorConfig {
   std::array<double, 2> size_search{0.8, 1.3};
   double diameter_tolerance = 0.06;  // |measured / expected - 1| of the 3-D diameter check
   // ...and at most this apart between the two images. Correct results are
-  // within 0.010 in 99 % of 2,200 field poses; the wrong ones (5-40 mm off:
-  // a band that takes in part of a stand beside it in one image) mostly
-  // beyond 0.02.
+  // within 0.010 in 99 % of 2,200 field poses (0.045 at most); 7 of the 19
+  // results 5-40 mm off there were beyond 0.02 (a band that takes in part of
+  // a stand beside it in one image only).
   double max_width_ratio_gap = 0.02;
   // ...and steady along the axis in each image: the median absolute
   // deviation of the width ratios (measured / predicted at the fitted depth)
