@@ -29,10 +29,11 @@ void pair_key(const config::YamlReader& r, const char* key, std::array<double, 2
 // detect.pipe: what a pipe is on this rig (its diameter, where it can be
 // and where it is presented) and the band detector's thresholds.
 void parse_detect_pipe(const config::YamlReader& r, vision::PipeLocatorConfig& c) {
-  r.reject_unknown_keys({"diameter_m", "width_tolerance", "diameter_tolerance", "max_width_ratio_gap", "max_width_spread", "lateral_m",
-                         "forward_m", "height_m", "workspace_x0_m", "workspace_y0_m", "max_tilt_deg", "min_3d_points",
-                         "min_confidence", "ambiguity_m", "row_step", "min_contrast_dn", "threshold_share",
-                         "max_gap_px", "min_internal_step_dn", "light_pass_drop_share"});
+  r.reject_unknown_keys({"diameter_m", "width_tolerance", "diameter_tolerance", "max_width_ratio_gap",
+                         "max_width_spread", "lateral_m", "forward_m", "height_m", "workspace_x0_m", "workspace_y0_m",
+                         "max_tilt_deg", "min_3d_points", "min_confidence", "ambiguity_m", "row_step",
+                         "min_contrast_dn", "threshold_share", "max_gap_px", "min_internal_step_dn",
+                         "light_pass_drop_share"});
   c.pipe_diameter_m = r.get_or("diameter_m", c.pipe_diameter_m, {0.01, 0.6});
   c.width_tolerance = r.get_or("width_tolerance", c.width_tolerance, {0.01, 0.9});
   c.diameter_tolerance = r.get_or("diameter_tolerance", c.diameter_tolerance, {0.01, 0.9});
