@@ -225,9 +225,9 @@ TEST(DetectPipe, AStripeOnTheLitSideOfAShadedPipeDoesNotCutThatSideOff) {
   // x = 104 to 131, 59-76 DN on its lit half with a 2 px specular stripe at
   // 84 DN, shading to 34 DN at its dark limb; a dark stand (20 DN) 8 px to
   // its right pulls the block threshold down to the dark limb. Its own level
-  // from the dark limb alone stops the run at the stripe, 17 px wide; taken
-  // again once the lit side is in, with the stripe crossed, it puts the
-  // edges at the pipe's.
+  // from the dark limb alone stopped the run at the stripe, too narrow to be
+  // a band (no point at all); taken again once the lit side is in, with the
+  // stripe crossed, it puts the edges at the pipe's.
   const std::vector<int> pipe = {76, 66, 62, 65, 59, 68, 73, 67, 73, 84, 84, 69, 65, 61,
                                  61, 58, 50, 58, 56, 52, 50, 47, 47, 38, 36, 37, 34, 40};
   cv::Mat img = rows_of(104, pipe, 125);
