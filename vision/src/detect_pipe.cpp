@@ -475,17 +475,25 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
           const double level = static_cast<double>(sum_bytes(row, a, b)) / (b - a);
           const double t_own = bg - std::max<double>(cfg.min_contrast_dn, cfg.threshold_share * (bg - level));
           int ga = a, gb = b;  // the widened run [ga, gb)
-          for (int k = a - 1; k > prev_b && a0 - k <= limit && ga - k <= cfg.max_gap_px + 1; --k) {
+          const int lo = std::max(prev_b + 1, a0 - limit);  // the leftmost pixel the run may take
+          for (int k = a - 1; k >= lo && ga - k <= cfg.max_gap_px + 1; --k) {
             if (row[k] >= t_own) {
-              if (deck_like(k)) break;
+              // Only a pixel below the threshold within the gap's reach lets
+              // the run cross: without one, stop without looking further.
+              int darkest = 255;
+              for (int j = k - 1; j >= std::max(lo, ga - cfg.max_gap_px - 1); --j) darkest = std::min<int>(darkest, row[j]);
+              if (darkest >= t_own || deck_like(k)) break;
               continue;
             }
             if (ga - k > 1 && std::abs(mean3(k, -1) - mean3(ga, +1)) >= cfg.min_internal_step_dn) break;
             ga = k;
           }
-          for (int k = b; k < W && k - b0 < limit && k - gb < cfg.max_gap_px + 1; ++k) {
+          const int hi = std::min(W, b0 + limit);  // one past the rightmost pixel the run may take
+          for (int k = b; k < hi && k - gb < cfg.max_gap_px + 1; ++k) {
             if (row[k] >= t_own) {
-              if (deck_like(k)) break;
+              int darkest = 255;
+              for (int j = k + 1; j < std::min(hi, gb + cfg.max_gap_px + 1); ++j) darkest = std::min<int>(darkest, row[j]);
+              if (darkest >= t_own || deck_like(k)) break;
               continue;
             }
             if (k > gb && std::abs(mean3(k, +1) - mean3(gb - 1, -1)) >= cfg.min_internal_step_dn) break;
