@@ -465,6 +465,8 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
         const double bg = bgm[std::min(out.block_cols - 1, ((a + b) / 2) >> 3)];
         const int limit = static_cast<int>(wmax);
         const int a0 = a, b0 = b;
+        const int lo = std::max(prev_b + 1, a0 - limit);  // the leftmost pixel the run may take
+        const int hi = std::min(W, b0 + limit);           // one past the rightmost pixel the run may take
         auto mean3 = [&](int from, int dir) {  // row[from], and the next two towards dir
           int sum = 0, n = 0;
           for (int xx = from; n < 3 && xx >= 0 && xx < W; xx += dir, ++n) sum += row[xx];
@@ -475,7 +477,6 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
           const double level = static_cast<double>(sum_bytes(row, a, b)) / (b - a);
           const double t_own = bg - std::max<double>(cfg.min_contrast_dn, cfg.threshold_share * (bg - level));
           int ga = a, gb = b;  // the widened run [ga, gb)
-          const int lo = std::max(prev_b + 1, a0 - limit);  // the leftmost pixel the run may take
           for (int k = a - 1; k >= lo && ga - k <= cfg.max_gap_px + 1; --k) {
             if (row[k] >= t_own) {
               // Only a pixel below the threshold within the gap's reach lets
@@ -488,7 +489,6 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
             if (ga - k > 1 && std::abs(mean3(k, -1) - mean3(ga, +1)) >= cfg.min_internal_step_dn) break;
             ga = k;
           }
-          const int hi = std::min(W, b0 + limit);  // one past the rightmost pixel the run may take
           for (int k = b; k < hi && k - gb < cfg.max_gap_px + 1; ++k) {
             if (row[k] >= t_own) {
               int darkest = 255;
