@@ -87,7 +87,10 @@ TEST(RegisterImage, ConcurrentHoldingWritersAreEachOneSwapAndReadersSeeWholeWrit
   const auto g0 = img.holding()->generation();
   constexpr int kWrites = 5000;
   std::atomic<int> done{0};
+  std::atomic<bool> reading{false};  // the writers start once the reader reads: on a busy machine
+                                     // they could otherwise finish before its first read
   auto writer = [&](double theta1) {
+    while (!reading) std::this_thread::yield();
     for (int i = 0; i < kWrites; ++i) {
       // theta1 names the writer, the counter is 1 for one and 2 for the other.
       RegisterImage::NamedValue vals[] = {{names::encoder_theta1, theta1},
@@ -100,6 +103,7 @@ TEST(RegisterImage, ConcurrentHoldingWritersAreEachOneSwapAndReadersSeeWholeWrit
   std::uint64_t last = 0, reads = 0, backwards = 0, mixed = 0;
   while (done < 2) {
     const auto s = img.holding();
+    reading = true;
     if (s->generation() < last) ++backwards;
     last = s->generation();
     const double t1 = s->get(names::encoder_theta1).value, c = s->get(names::encoder_counter).value;
