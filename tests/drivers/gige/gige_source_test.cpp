@@ -233,20 +233,23 @@ TEST(GigeSource, ImagesFurtherApartThanTheMaxSkewAreDroppedAndCounted) {
 TEST(GigeSource, LostPacketsDropTheImageAndNeverMakeAWrongPair) {
   auto left = fake("127.0.0.1", "CAM-L");
   auto right = fake("127.0.0.2", "CAM-R");
-  // About 210 packets an image at 1500 bytes: a third of the right images
-  // miss one.
-  right->set_lost_packet_ratio(0.002);
+  // About 210 packets an image at 1500 bytes: two thirds of the right images
+  // miss one. (A loaded 2-core machine can also drop a burst on the loopback
+  // socket, into both cameras alike: once 8 of each in 30 pairs, when a third
+  // of the right images were damaged on purpose. Two thirds keep the right
+  // camera's count well clear of that.)
+  right->set_lost_packet_ratio(0.005);
   GigeSourceConfig cfg = config();
   cfg.lost_after = 2000ms;  // a run of incomplete images is not a lost camera here
   GigeSource src(cfg);
   ASSERT_TRUE(src.open().ok);
   ASSERT_TRUE(src.start().ok);
-  const int pairs = read_until(src, 30, 8s, [](const StereoFrame& f) {
+  const int pairs = read_until(src, 20, 8s, [](const StereoFrame& f) {
     if (!(f.left_ok && f.right_ok)) return false;
     expect_one_instant(f, 10'000'000);
     return true;
   });
-  EXPECT_EQ(pairs, 30);
+  EXPECT_EQ(pairs, 20);
   const GigeStats s = src.stats();
   // The right camera's dropped packets show as its incomplete images. (The
   // left one's count is not asserted zero: a loaded 2-core machine can drop
