@@ -277,6 +277,50 @@ bool PipeLocator::triangulate_ideal(const Vec2& l, const Vec2& r, Vec3& p1) cons
   return true;
 }
 
+bool PipeLocator::seen_in_other(int good, const Vec2& g, double w, double depth_scale, Vec2& out, double* w_other) const {
+  if (!(w > 0.0)) return false;
+  const Mat34& P = good == 0 ? P_left_ : P_right_;
+  const Mat34& Q = good == 0 ? P_right_ : P_left_;
+  const Vec3& c = good == 0 ? centre_left_ : centre_right_;
+  // The ray of g: P (c + s d) is proportional to (g, 1) for every s.
+  const Eigen::Matrix3d M = P.leftCols<3>();
+  const Eigen::FullPivLU<Eigen::Matrix3d> lu(M);
+  if (!lu.isInvertible()) return false;
+  Vec3 d = lu.solve(g.homogeneous()).normalized();
+  if (d.z() < 0.0) d = -d;  // forward, into the scene ({1}: z ahead of the torso)
+  auto image_of = [](const Mat34& A, const Vec3& x, Vec2& px) {
+    const Eigen::Vector3d h = A * x.homogeneous();
+    if (std::abs(h.z()) < 1e-12) return false;
+    px = h.hnormalized();
+    return true;
+  };
+  // The width of the pipe at 1 m along the ray; a band's width falls as
+  // one over its distance.
+  const Vec3 p1 = c + d;
+  const Vec3 s = Vec3::UnitY().cross(d).normalized();
+  const double r = 0.5 * cfg_.pipe_diameter_m;
+  Vec2 a, b;
+  if (!image_of(P, p1 + r * s, a) || !image_of(P, p1 - r * s, b)) return false;
+  const double dist = (a - b).norm() / w * depth_scale;
+  const Vec3 x = c + dist * d;
+  if (!image_of(Q, x, out)) return false;
+  if (w_other != nullptr) {
+    // The same pipe's width in the other image: its diameter across that
+    // camera's line of sight.
+    const Vec3& c2 = good == 0 ? centre_right_ : centre_left_;
+    const Vec3 s2 = Vec3::UnitY().cross(x - c2).normalized();
+    Vec2 a2, b2;
+    if (!image_of(Q, x + r * s2, a2) || !image_of(Q, x - r * s2, b2)) return false;
+    Vec2 a1, b1;
+    const Vec3 s1 = Vec3::UnitY().cross(x - c).normalized();
+    if (!image_of(P, x + r * s1, a1) || !image_of(P, x - r * s1, b1)) return false;
+    // As a ratio to this image's width at the same point (w itself carries
+    // the measurement's noise).
+    *w_other = w * (a2 - b2).norm() / std::max(1e-9, (a1 - b1).norm());
+  }
+  return true;
+}
+
 bool PipeLocator::in_region(const Vec3& p1) const {
   return std::abs(p1.x()) <= cfg_.lateral_m && p1.z() >= cfg_.forward_m[0] && p1.z() <= cfg_.forward_m[1] &&
          -p1.y() >= cfg_.height_m[0] && -p1.y() <= cfg_.height_m[1];
@@ -427,15 +471,11 @@ void PipeLocator::set_darkness(const BandScan& scan, std::vector<Line2>& lines) 
   }
 }
 
-void PipeLocator::edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
-                                   const cv::Mat& bad_img, std::vector<BandPoint>& out,
-                                   std::vector<double>& hidden_step) const {
-  out.clear();
-  hidden_step.clear();
-  // Band width along the good line, w = w0 + w1 y (it changes with depth down the image).
+bool PipeLocator::width_along(const BandScan& scan, const Line2& line, double& w0, double& w1) {
+  // Band width along the line, w = w0 + w1 y (it changes with depth down the image).
   double sy = 0, sw = 0, syy = 0, syw = 0;
   for (int i : line.inliers) {
-    const BandPoint& p = good.points[static_cast<std::size_t>(i)];
+    const BandPoint& p = scan.points[static_cast<std::size_t>(i)];
     sy += p.centre_px.y();
     sw += p.width_px;
     syy += p.centre_px.y() * p.centre_px.y();
@@ -443,19 +483,30 @@ void PipeLocator::edge_band_points(const BandScan& good, const Line2& line, cons
   }
   const double n = static_cast<double>(line.inliers.size());
   const double den = n * syy - sy * sy;
-  if (n < 2 || std::abs(den) < 1e-9) return;
-  const double w1 = (n * syw - sy * sw) / den;
-  const double w0 = (sw - w1 * sy) / n;
+  if (n < 2 || std::abs(den) < 1e-9) return false;
+  w1 = (n * syw - sy * sw) / den;
+  w0 = (sw - w1 * sy) / n;
+  return true;
+}
+
+void PipeLocator::edge_band_points(const Line2& line, const std::vector<EdgePoint>& edges, const cv::Mat& bad_img,
+                                   double w0, double w1, const double (&gain)[2], std::vector<BandPoint>& out,
+                                   std::vector<double>& hidden_step) const {
+  out.clear();
+  hidden_step.clear();
   const double margin = 20.0;
   for (const EdgePoint& e : edges) {
     const double y = e.edge_px.y();
     if (y < line.y_min - margin || y > line.y_max + margin) continue;
-    const double w = w0 + w1 * y;
-    // The hidden edge: clutter level just outside it minus the pipe's just inside.
+    const double f = line.y_max > line.y_min ? std::clamp((y - line.y_min) / (line.y_max - line.y_min), 0.0, 1.0) : 0.5;
+    const double w = (w0 + w1 * y) * (gain[0] + f * (gain[1] - gain[0]));
+    // The hidden edge: clutter level just outside it minus the pipe's just
+    // inside; NaN where it lies beyond the image's border: nothing to see there.
     const int xh = static_cast<int>(std::lround(e.edge_px.x() + e.dark_side * w));
-    double step = 0.0;
+    double step = NAN;
     if (xh - 5 >= 0 && xh + 5 < bad_img.cols) {
       const std::uint8_t* row = bad_img.ptr<std::uint8_t>(static_cast<int>(y));
+      step = 0.0;
       for (int k = 2; k <= 4; ++k) step += (row[xh + e.dark_side * k] - row[xh - e.dark_side * k]) / 3.0;
     }
     out.push_back({Vec2(e.edge_px.x() + 0.5 * e.dark_side * w, y), w, 0.0f});
@@ -966,9 +1017,42 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   // as a step from the darker pipe to the lighter clutter on average (else
   // the edge may be the clutter's own, and the pair a phantom), the axis must
   // be pipe-dark in both images, and the pair goes through the same checks.
-  // Not when a pipe of another size stands in the workspace: beside it the
-  // single edges made phantoms of the job's size from parts of its band.
-  if (found.empty() && single_edges && sized.empty()) {
+  // Nothing is built beside the band of a pipe of another size in the
+  // workspace, in either image: from the single edges of that band (its
+  // parts, read separately) the fallback made phantoms of the job's size.
+  // Elsewhere in the image such a pipe says nothing: a pipe of the job's
+  // size cut by the border is found beside a stand of another size.
+  auto median_width = [&](const BandScan& scan, const Line2& l) {
+    std::vector<float> w;
+    w.reserve(l.inliers.size());
+    for (int i : l.inliers) w.push_back(scan.points[static_cast<std::size_t>(i)].width_px);
+    if (w.empty()) return 0.0;
+    std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
+    return static_cast<double>(w[w.size() / 2]);
+  };
+  // Whether two centre lines of one image come within their half widths
+  // (and a few pixels) of each other on their common rows.
+  auto beside = [](const Line2& p, double wp, const Line2& q, double wq) {
+    const double y0 = std::max(p.y_min, q.y_min), y1 = std::min(p.y_max, q.y_max);
+    if (!(y1 >= y0)) return false;
+    const double reach = 0.5 * (wp + wq) + 4.0;
+    for (double f : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+      const double y = y0 + f * (y1 - y0);
+      if (std::abs((p.a + p.b * y) - (q.a + q.b * y)) <= reach) return true;
+    }
+    return false;
+  };
+  auto beside_other_size = [&](int s, const BandScan& scan, const Line2& l) {
+    const double wl = median_width(scan, l);
+    for (const Candidate& o : sized) {
+      const int oi = s == 0 ? o.left_line : o.right_line;
+      if (oi < 0) continue;
+      const Line2& lo = lines[s][static_cast<std::size_t>(oi)];
+      if (beside(l, wl, lo, median_width(scans[s], lo))) return true;
+    }
+    return false;
+  };
+  if (found.empty() && single_edges) {
     for (int good = 0; good < 2; ++good) {
       const int bad = 1 - good;
       const CameraSide bad_side = bad == 0 ? CameraSide::left : CameraSide::right;
@@ -977,20 +1061,125 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
         auto uses = [&](const Candidate& o) { return (good == 0 ? o.left_line : o.right_line) == static_cast<int>(gi); };
         const bool taken = std::any_of(objects.begin(), objects.end(), uses) || std::any_of(sized.begin(), sized.end(), uses);
         if (taken) continue;  // explained by a pipe (of this size or another) with a band of the other image
+        if (beside_other_size(good, scans[good], lg)) continue;
+        // Where the other image can see this pipe: the width gives its depth
+        // (thesis 4.2.1), the depth its place in the other image, to within
+        // twice the width's tolerance (near_end .. far_end at the line's top
+        // and bottom rows); and the model gives its width there (gain: equal
+        // widths only for parallel optical axes and a pipe square to them).
+        double w0 = 0.0, w1 = 0.0;
+        if (!width_along(scans[good], lg, w0, w1)) continue;
+        Vec2 near_end[2], far_end[2], mid[2];
+        double gain[2] = {1.0, 1.0};
+        bool predicted = true;
+        for (int e = 0; e < 2 && predicted; ++e) {
+          const double y = e == 0 ? lg.y_min : lg.y_max;
+          const Vec2 g(lg.a + lg.b * y, y);
+          const double w = w0 + w1 * y;
+          const double t = 2.0 * cfg_.width_tolerance;
+          double w_other = 0.0;
+          predicted = seen_in_other(good, g, w, 1.0 - t, near_end[e], nullptr) &&
+                      seen_in_other(good, g, w, 1.0 + t, far_end[e], nullptr) &&
+                      seen_in_other(good, g, w, 1.0, mid[e], &w_other);
+          if (predicted) gain[e] = w_other / w;
+        }
+        // A pipe cut by the border of the other image: on most of the rows
+        // where its one edge shows in that window, its hidden edge lies
+        // beyond the border. Then only the window is read, with the model's
+        // widths, and with the band points where the pipe comes fully into
+        // view; without the window the edges of every stand along the rows
+        // compete with the pipe's one edge for the two lines fitted, and the
+        // pipe lost (2 poses in 100 of nearly every field condition).
+        // Otherwise every edge along the rows is read with the good image's
+        // widths: the window there let phantoms of faint pipes through.
         BandScan pseudo;
         std::vector<double> hidden_step;
-        edge_band_points(scans[good], lg, scans[bad].edges, *imgs[bad], pseudo.points, hidden_step);
         std::vector<Vec2> ideal_b;
-        ideal_b.reserve(pseudo.points.size());
-        for (const BandPoint& p : pseudo.points) ideal_b.push_back(undistort_observed(model_, bad_side, p.centre_px));
+        bool cut_by_border = false;
+        auto in_window = [&](const Vec2& q, double& f) {
+          f = lg.y_max > lg.y_min ? std::clamp((q.y() - lg.y_min) / (lg.y_max - lg.y_min), 0.0, 1.0) : 0.5;
+          const double xn = near_end[0].x() + f * (near_end[1].x() - near_end[0].x());
+          const double xf = far_end[0].x() + f * (far_end[1].x() - far_end[0].x());
+          return q.x() >= std::min(xn, xf) - 4.0 && q.x() <= std::max(xn, xf) + 4.0;
+        };
+        // The one-edge points in the window; true when the pipe is cut by the border.
+        auto read_window = [&](const double (&g)[2]) {
+          edge_band_points(lg, scans[bad].edges, *imgs[bad], w0, w1, g, pseudo.points, hidden_step);
+          ideal_b.clear();
+          std::size_t kept = 0, beyond = 0;
+          for (std::size_t i = 0; i < pseudo.points.size(); ++i) {
+            const Vec2 q = undistort_observed(model_, bad_side, pseudo.points[i].centre_px);
+            double f = 0.0;
+            if (!in_window(q, f)) continue;
+            pseudo.points[kept] = pseudo.points[i];
+            hidden_step[kept] = hidden_step[i];
+            beyond += std::isnan(hidden_step[i]) ? 1 : 0;
+            ++kept;
+            ideal_b.push_back(q);
+          }
+          pseudo.points.resize(kept);
+          hidden_step.resize(kept);
+          return 2 * beyond >= kept && 2 * static_cast<int>(beyond) >= cfg_.min_line_points;
+        };
+        if (predicted && read_window(gain)) {
+          cut_by_border = true;
+          std::vector<std::size_t> bands;
+          std::vector<double> scale;  // measured over predicted width, of the band points
+          for (std::size_t i = 0; i < scans[bad].points.size(); ++i) {
+            const BandPoint& p = scans[bad].points[i];
+            double f = 0.0;
+            if (!in_window(ideal[bad][i], f)) continue;
+            const double w = (w0 + w1 * p.centre_px.y()) * (gain[0] + f * (gain[1] - gain[0]));
+            if (std::abs(p.width_px - w) > cfg_.width_tolerance * w + 1.0) continue;
+            bands.push_back(i);
+            scale.push_back(p.width_px / w);
+          }
+          // Where the band shows whole, its width says how far the model's
+          // prediction is off; the one-edge points are moved by half of it.
+          if (scale.size() >= 5) {
+            std::nth_element(scale.begin(), scale.begin() + static_cast<long>(scale.size() / 2), scale.end());
+            const double k = scale[scale.size() / 2];
+            const double scaled[2] = {gain[0] * k, gain[1] * k};
+            (void)read_window(scaled);
+          }
+          for (std::size_t i : bands) {
+            pseudo.points.push_back(scans[bad].points[i]);
+            hidden_step.push_back(INFINITY);  // both edges seen: no hidden one
+            ideal_b.push_back(ideal[bad][i]);
+          }
+        }
+        if (!cut_by_border) {
+          const double same[2] = {1.0, 1.0};  // parallel optical axes: equal depth, equal width
+          edge_band_points(lg, scans[bad].edges, *imgs[bad], w0, w1, same, pseudo.points, hidden_step);
+          ideal_b.clear();
+          ideal_b.reserve(pseudo.points.size());
+          for (const BandPoint& p : pseudo.points) ideal_b.push_back(undistort_observed(model_, bad_side, p.centre_px));
+          for (double& h : hidden_step) h = std::isnan(h) ? 0.0 : h;  // no step seen beyond the border
+        }
         std::vector<Line2> lb;
         // The hidden pipe beside this one band: one or two lines at most.
         fit_lines(ideal_b, lb, 2);
         mark_open_ends(pseudo, *imgs[bad], scans[bad], lb);
         for (const Line2& l2 : lb) {
+          if (beside_other_size(bad, pseudo, l2)) continue;
+          // The mean step over the rows where the hidden edge is in the
+          // image; a line whose hidden edge lies beyond the border on most
+          // of its rows is a pipe cut by the border, which hides that edge
+          // (beyond the border is NaN for a pipe cut by it, else no step).
           double step = 0.0;
-          for (int i : l2.inliers) step += hidden_step[static_cast<std::size_t>(i)];
-          if (step < cfg_.min_hidden_step_dn * static_cast<double>(l2.inliers.size())) {
+          std::size_t seen = 0, single = 0;
+          for (int i : l2.inliers) {
+            const double h = hidden_step[static_cast<std::size_t>(i)];
+            if (std::isinf(h)) continue;  // a band point
+            ++single;
+            if (std::isnan(h)) continue;  // beyond the border
+            step += h;
+            ++seen;
+          }
+          // Mostly band points: a band the pairs above have had already.
+          if (4 * single < l2.inliers.size()) continue;
+          if (4 * seen < single) step = cfg_.min_hidden_step_dn * static_cast<double>(seen);
+          if (step < cfg_.min_hidden_step_dn * static_cast<double>(seen)) {
             if (rejected.find("hidden edge") == std::string::npos) {
               rejected += std::string(rejected.empty() ? "" : ", ") + "no hidden edge behind a single-edge band";
             }

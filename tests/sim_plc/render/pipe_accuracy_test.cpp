@@ -126,6 +126,53 @@ TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndTh
   EXPECT_LT(worst, 0.03);
 }
 
+// A pipe whose grab point is at the border of one image: there the band is
+// cut on most rows and only its inner edge shows, until the pipe comes fully
+// into view further down. Its other image's band, its width there and the
+// depth that width gives say where to look for that one edge (the poses of
+// the workspace above whose grab point lies within 12 px of a side border).
+TEST_F(PipeAccuracy, APipeCutByTheBorderOfOneImageIsFoundFromItsOneEdge) {
+  StereoRenderer r(world, {}, 11);
+  const std::vector<ClutterPipe> clutter = default_world_clutter();
+  std::vector<WorkspacePose> cut;
+  for (const WorkspacePose& p : workspace_poses(world, 4000, 2027)) {
+    const Vec3 g1 = vision::base_to_torso(p.theta1_rad, p.pipe.grab_point_m);
+    const auto l = vision::project(world.rig.left, g1);
+    const auto rr = vision::project(world.rig.right, g1);
+    const double w = world.rig.image.width;
+    if (l->x() > w - 12.0 || rr->x() < 12.0 || l->x() < 12.0 || rr->x() > w - 12.0) cut.push_back(p);
+    if (cut.size() == 48) break;
+  }
+  ASSERT_EQ(cut.size(), 48u);
+  int found = 0, wrong = 0;
+  double sum = 0.0, worst = 0.0;
+  for (std::size_t i = 0; i < cut.size(); ++i) {
+    WorldState s;
+    s.true_joints.theta1_rad = cut[i].theta1_rad;
+    s.pipes.push_back(cut[i].pipe);
+    s.racked = clutter;
+    const StereoPair img = r.render(s, i);
+    const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
+    if (!res.found()) {
+      EXPECT_FALSE(res.reason.empty());
+      std::printf("cut pose %zu not found: %s\n", i, res.reason.c_str());
+      continue;
+    }
+    const double e = (res.grab_point_m - cut[i].pipe.grab_point_m).norm();
+    ++found;
+    sum += e;
+    worst = std::max(worst, e);
+    wrong += e > 0.015;
+  }
+  std::printf("pipes cut by a border: %d of %zu found, mean %.2f mm, max %.2f mm\n", found, cut.size(),
+              found ? 1e3 * sum / found : 0.0, 1e3 * worst);
+  // Measured 46 of 48, mean 0.52 mm, max 1.08 mm; 39 of 48 when every
+  // edge along the rows competed with the pipe's one edge.
+  EXPECT_GE(found, 44);
+  EXPECT_EQ(wrong, 0);
+  EXPECT_LT(worst, 0.005);
+}
+
 // Light pipes on a plain deck at 150 DN, among the default world's stands,
 // located with the true model: how many of `n` poses are found, their mean
 // error, and how many results are more than 15 mm off.

@@ -206,14 +206,28 @@ class PipeLocator {
   void mark_open_ends(const BandScan& scan, const cv::Mat& img, const BandScan& thresholds,
                       std::vector<Line2>& lines) const;
   static void set_darkness(const BandScan& scan, std::vector<Line2>& lines);
-  void edge_band_points(const BandScan& good, const Line2& line, const std::vector<EdgePoint>& edges,
-                        const cv::Mat& bad_img, std::vector<BandPoint>& out, std::vector<double>& hidden_step) const;
+  // A band's width along its centre line, w0 + w1 y (observed rows); false
+  // with fewer than two points.
+  static bool width_along(const BandScan& scan, const Line2& line, double& w0, double& w1);
+  // The single-edge fallback's pseudo band points in the other image: each
+  // edge moved by half the width the good line has at its row, times the
+  // gain from the good image's width to the other's (linear from the good
+  // line's top to its bottom).
+  void edge_band_points(const Line2& line, const std::vector<EdgePoint>& edges, const cv::Mat& bad_img, double w0,
+                        double w1, const double (&gain)[2], std::vector<BandPoint>& out,
+                        std::vector<double>& hidden_step) const;
   bool dark_along_axis(const cv::Mat& left, const cv::Mat& right, const BandScan& scan_left, const BandScan& scan_right,
                        const LineFit& axis1) const;
   bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
                 const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, int per_image,
                 Candidate& out) const;
   bool triangulate_ideal(const Vec2& l, const Vec2& r, Vec3& p1) const;
+  // Where the other image sees the centre of a pipe of the job's diameter
+  // that image `good` sees at ideal pixel g, w px wide: its depth from the
+  // width (times depth_scale), then the other camera's projection (ideal
+  // pixels).
+  // With w_other, also the width it has there.
+  bool seen_in_other(int good, const Vec2& g, double w, double depth_scale, Vec2& out, double* w_other) const;
   double expected_row_width(const Vec3& p1, const Vec3& axis1, double slope, int side) const;
   bool in_region(const Vec3& p1) const;
 
