@@ -802,7 +802,7 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     return refuse(PipeStatus::bad_image, why);
   }
 
-  const PipeResult r = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, cfg_.scan, true);
+  const PipeResult r = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, cfg_.scan, EdgeFallback::all);
   const bool no_pipe = r.status == PipeStatus::no_band || r.status == PipeStatus::no_stereo_match;
   // No pipe: a light one beside darker clutter? (PipeLocatorConfig::light_pass_drop_share)
   // Also after a pipe of another size: a light pipe's band split at its
@@ -813,14 +813,14 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
       cfg_.light_pass_drop_share < 1.0) {
     BandScanConfig light = cfg_.scan;
     light.max_drop_share = std::min(light.max_drop_share, cfg_.light_pass_drop_share);
-    PipeResult l = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, light, false);
+    PipeResult l = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, light, EdgeFallback::border_only);
     if (l.status == PipeStatus::found) return l;
   }
   // No pipe of the job's size: is one of another size there? A second scan
   // with the band widths of the neighbouring sizes, only on frames without
   // the pipe, so that a stand of another size is named, not missed.
   if (no_pipe) {
-    PipeResult other = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, true, cfg_.scan, true);
+    PipeResult other = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, true, cfg_.scan, EdgeFallback::all);
     if (other.status == PipeStatus::wrong_diameter) return other;
   }
   return r;
@@ -828,7 +828,7 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
 
 PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad,
                                   double plane_height_m, bool size_search, const BandScanConfig& scan,
-                                  bool single_edges) const {
+                                  EdgeFallback single_edges) const {
   BandScan scans[2];
   const char* names[2] = {"left", "right"};
   const cv::Mat* imgs[2] = {&left_gray, &right_gray};
@@ -854,7 +854,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   if (scans[0].whole_points + scans[1].whole_points == 0) return locate_scans(scans, imgs, theta1_rad, plane_height_m, single_edges, 0.0);
   BandScan reading[2];
   for (int s = 0; s < 2; ++s) select_reading(scans[s], BandReading::whole, reading[s]);
-  PipeResult whole = locate_scans(reading, imgs, theta1_rad, plane_height_m, false, cfg_.min_whole_line_density);
+  PipeResult whole = locate_scans(reading, imgs, theta1_rad, plane_height_m, EdgeFallback::none, cfg_.min_whole_line_density);
   if (whole.status == PipeStatus::found) return whole;
   for (int s = 0; s < 2; ++s) select_reading(scans[s], BandReading::split, reading[s]);
   PipeResult split = locate_scans(reading, imgs, theta1_rad, plane_height_m, single_edges, cfg_.min_split_line_density);
@@ -864,7 +864,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
 }
 
 PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* const (&imgs)[2], double theta1_rad,
-                                     double plane_height_m, bool single_edges, double min_line_density) const {
+                                     double plane_height_m, EdgeFallback single_edges, double min_line_density) const {
   const char* names[2] = {"left", "right"};
   std::vector<Vec2> ideal[2];
   std::vector<Line2> lines[2];
@@ -1052,7 +1052,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     }
     return false;
   };
-  if (found.empty() && single_edges) {
+  if (found.empty() && single_edges != EdgeFallback::none) {
     for (int good = 0; good < 2; ++good) {
       const int bad = 1 - good;
       const CameraSide bad_side = bad == 0 ? CameraSide::left : CameraSide::right;
@@ -1148,6 +1148,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
             ideal_b.push_back(ideal[bad][i]);
           }
         }
+        if (!cut_by_border && single_edges == EdgeFallback::border_only) continue;
         if (!cut_by_border) {
           const double same[2] = {1.0, 1.0};  // parallel optical axes: equal depth, equal width
           edge_band_points(lg, scans[bad].edges, *imgs[bad], w0, w1, same, pseudo.points, hidden_step);

@@ -192,15 +192,19 @@ class PipeLocator {
     std::vector<int> inliers;  // indices into the image's points
   };
   struct Candidate;
+  // Which bands the single-edge fallback may read: none; only a pipe cut by
+  // the border of one image (the light pass, otherwise band pairs only); or
+  // every band with one edge in view.
+  enum class EdgeFallback { none, border_only, all };
 
   PipeResult locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad, double plane_height_m,
-                       bool size_search, const BandScanConfig& scan, bool single_edges) const;
+                       bool size_search, const BandScanConfig& scan, EdgeFallback single_edges) const;
   // The stereo stage on one reading of both images' band scans; with
-  // `single_edges`, the single-edge fallback when no band pair is a pipe;
+  // `single_edges` not none, the single-edge fallback when no band pair is a pipe;
   // centre lines with points on fewer than `min_line_density` of their rows
   // are no bands.
   PipeResult locate_scans(const BandScan (&scans)[2], const cv::Mat* const (&imgs)[2], double theta1_rad,
-                          double plane_height_m, bool single_edges, double min_line_density) const;
+                          double plane_height_m, EdgeFallback single_edges, double min_line_density) const;
   // Lines with fewer points than `min_density` of the scanned rows they span are dropped.
   void fit_lines(const std::vector<Vec2>& ideal, std::vector<Line2>& lines, int max_lines, double min_density = 0.0) const;
   void mark_open_ends(const BandScan& scan, const cv::Mat& img, const BandScan& thresholds,
