@@ -27,8 +27,14 @@ set_tests_properties(fieldbus_loop_rtu PROPERTIES LABELS integration TIMEOUT 150
 # all). An earlier build with a renderer twice as slow passed 2 of 3: the third
 # stalled with the torso stopped and results invalid, host scheduling under
 # emulation rather than the product (on the host the loop runs at 30 Hz). So
-# the loop gets a second attempt inside the same VM, and says so in the log
-# ("ATTEMPT 1 of 2 FAILED"); a loop that does not work fails both.
+# the loop gets more attempts inside the same VM, and says so in the log
+# ("ATTEMPT 1 of 3 FAILED"); a loop that does not work fails all three. A
+# full test run once failed two attempts alike (the second pipe's approach
+# never settled, 143-154 PLC scan overruns) while a solver study and the
+# independent set ran beside the VM; alone, or beside two busy loops, the
+# same build passed, and on the host at the VM's 2 frames/s its set-point
+# error while following was that of the build before (mean 14.2 against
+# 13.8 mm, 3 of 3 racked).
 # -DTDH_VM_CLOSED_LOOP=OFF leaves it out (and the VM at 1 vCPU, 512 MB).
 option(TDH_VM_CLOSED_LOOP "Run the CAN closed loop inside the SocketCAN test VM" ON)
 if(TDH_VM_CLOSED_LOOP)
@@ -36,7 +42,7 @@ if(TDH_VM_CLOSED_LOOP)
              "TDH_SIMPLC=$<TARGET_FILE:tdh-simplc>" "TDH_CALIB=$<TARGET_FILE:tdh-calib>")
   list(JOIN vm_env " " vm_env)
   set(vm_loop_args --fieldbus can --can-iface vcan0 --port 15350 --pipes 3 --min-grabs 2 --tripout-timeout 80
-      --attempts 2 --out /tmp/fieldbus_loop_can -- --fps 2 --start-timeout 60
+      --attempts 3 --out /tmp/fieldbus_loop_can -- --fps 2 --start-timeout 60
       --scenario-set plc.link.stale_scans=200 --scenario-set plc.link.heartbeat_timeout_s=1.0
       --scenario-set plc.tripout.settle_scans=50 --scenario-set pipes.sway_amplitude_m=0.01
       --service-set health.camera_timeout_s=3.0 --service-set health.encoder_max_age_s=1.0
