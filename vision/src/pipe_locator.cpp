@@ -206,6 +206,16 @@ PipeLocator::PipeLocator(const StereoModel& model, PipeLocatorConfig cfg)
   F_ = fundamental_matrix(model_);
   centre_left_ = camera_centre(P_left_);
   centre_right_ = camera_centre(P_right_);
+  for (int side = 0; side < 2; ++side) {
+    double worst = 0.0;
+    for (double y = -100.0; y <= model_.image.height + 100.0; y += 16.0) {
+      for (double x = -100.0; x <= model_.image.width + 100.0; x += 16.0) {
+        const Vec2 o(x, y);
+        worst = std::max(worst, (undistort_observed(model_, side == 0 ? CameraSide::left : CameraSide::right, o) - o).norm());
+      }
+    }
+    max_distortion_px_[side] = worst + 1.0;
+  }
   // Expected band width over each image: the pipe's diameter projected from a
   // grid over the plausible region, binned by where it lands.
   const double r = 0.5 * cfg_.pipe_diameter_m;
@@ -491,7 +501,8 @@ bool PipeLocator::width_along(const BandScan& scan, const Line2& line, double& w
 
 void PipeLocator::edge_band_points(const Line2& line, const std::vector<EdgePoint>& edges, const cv::Mat& bad_img,
                                    double w0, double w1, const double (&gain)[2], std::vector<BandPoint>& out,
-                                   std::vector<double>& hidden_step) const {
+                                   std::vector<double>& hidden_step,
+                                   const std::function<bool(const Vec2&)>* keep) const {
   out.clear();
   hidden_step.clear();
   const double margin = 20.0;
@@ -500,6 +511,8 @@ void PipeLocator::edge_band_points(const Line2& line, const std::vector<EdgePoin
     if (y < line.y_min - margin || y > line.y_max + margin) continue;
     const double f = line.y_max > line.y_min ? std::clamp((y - line.y_min) / (line.y_max - line.y_min), 0.0, 1.0) : 0.5;
     const double w = (w0 + w1 * y) * (gain[0] + f * (gain[1] - gain[0]));
+    const Vec2 centre(e.edge_px.x() + 0.5 * e.dark_side * w, y);
+    if (keep != nullptr && !(*keep)(centre)) continue;
     // The hidden edge: clutter level just outside it minus the pipe's just
     // inside; NaN where it lies beyond the image's border: nothing to see there.
     const int xh = static_cast<int>(std::lround(e.edge_px.x() + e.dark_side * w));
@@ -509,7 +522,7 @@ void PipeLocator::edge_band_points(const Line2& line, const std::vector<EdgePoin
       step = 0.0;
       for (int k = 2; k <= 4; ++k) step += (row[xh + e.dark_side * k] - row[xh - e.dark_side * k]) / 3.0;
     }
-    out.push_back({Vec2(e.edge_px.x() + 0.5 * e.dark_side * w, y), w, 0.0f});
+    out.push_back({centre, w, 0.0f});
     hidden_step.push_back(step);
   }
 }
@@ -1096,21 +1109,49 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
         std::vector<double> hidden_step;
         std::vector<Vec2> ideal_b;
         bool cut_by_border = false;
-        auto in_window = [&](const Vec2& q, double& f) {
-          f = lg.y_max > lg.y_min ? std::clamp((q.y() - lg.y_min) / (lg.y_max - lg.y_min), 0.0, 1.0) : 0.5;
-          const double xn = near_end[0].x() + f * (near_end[1].x() - near_end[0].x());
-          const double xf = far_end[0].x() + f * (far_end[1].x() - far_end[0].x());
-          return q.x() >= std::min(xn, xf) - 4.0 && q.x() <= std::max(xn, xf) + 4.0;
+        // Whether q is inside the window (widened by `more` px, and by as many
+        // rows as the window's ends move over that).
+        auto in_window = [&](const Vec2& q, double& f, double more) {
+          const double span = lg.y_max - lg.y_min;
+          auto edge_at = [&](double yy, double& lo, double& hi) {
+            const double ff = span > 0.0 ? std::clamp((yy - lg.y_min) / span, 0.0, 1.0) : 0.5;
+            const double xn = near_end[0].x() + ff * (near_end[1].x() - near_end[0].x());
+            const double xf = far_end[0].x() + ff * (far_end[1].x() - far_end[0].x());
+            lo = std::min(xn, xf);
+            hi = std::max(xn, xf);
+            return ff;
+          };
+          double lo = 0.0, hi = 0.0;
+          f = edge_at(q.y(), lo, hi);
+          if (more > 0.0) {
+            for (double dy : {-more, more}) {
+              double l2 = 0.0, h2 = 0.0;
+              (void)edge_at(q.y() + dy, l2, h2);
+              lo = std::min(lo, l2);
+              hi = std::max(hi, h2);
+            }
+          }
+          return q.x() >= lo - 4.0 - more && q.x() <= hi + 4.0 + more;
         };
         // The one-edge points in the window; true when the pipe is cut by the border.
         auto read_window = [&](const double (&g)[2]) {
-          edge_band_points(lg, scans[bad].edges, *imgs[bad], w0, w1, g, pseudo.points, hidden_step);
+          // Most edges lie far from the window: told by the observed pixel,
+          // before their hidden edge is read or they are undistorted.
+          const double slack = max_distortion_px_[bad];
+          const std::function<bool(const Vec2&)> near = [&](const Vec2& o) {
+            const bool sampled = o.x() > -100.0 && o.x() < model_.image.width + 100.0 && o.y() > -100.0 &&
+                                 o.y() < model_.image.height + 100.0;
+            double f = 0.0;
+            return !sampled || in_window(o, f, slack);
+          };
+          edge_band_points(lg, scans[bad].edges, *imgs[bad], w0, w1, g, pseudo.points, hidden_step, &near);
           ideal_b.clear();
           std::size_t kept = 0, beyond = 0;
           for (std::size_t i = 0; i < pseudo.points.size(); ++i) {
-            const Vec2 q = undistort_observed(model_, bad_side, pseudo.points[i].centre_px);
+            const Vec2& o = pseudo.points[i].centre_px;
             double f = 0.0;
-            if (!in_window(q, f)) continue;
+            const Vec2 q = undistort_observed(model_, bad_side, o);
+            if (!in_window(q, f, 0.0)) continue;
             pseudo.points[kept] = pseudo.points[i];
             hidden_step[kept] = hidden_step[i];
             beyond += std::isnan(hidden_step[i]) ? 1 : 0;
@@ -1128,7 +1169,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
           for (std::size_t i = 0; i < scans[bad].points.size(); ++i) {
             const BandPoint& p = scans[bad].points[i];
             double f = 0.0;
-            if (!in_window(ideal[bad][i], f)) continue;
+            if (!in_window(ideal[bad][i], f, 0.0)) continue;
             const double w = (w0 + w1 * p.centre_px.y()) * (gain[0] + f * (gain[1] - gain[0]));
             if (std::abs(p.width_px - w) > cfg_.width_tolerance * w + 1.0) continue;
             bands.push_back(i);

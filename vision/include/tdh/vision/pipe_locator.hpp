@@ -22,6 +22,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -217,9 +218,11 @@ class PipeLocator {
   // edge moved by half the width the good line has at its row, times the
   // gain from the good image's width to the other's (linear from the good
   // line's top to its bottom).
+  // With `keep`, only the points whose (observed) centre it keeps.
   void edge_band_points(const Line2& line, const std::vector<EdgePoint>& edges, const cv::Mat& bad_img, double w0,
                         double w1, const double (&gain)[2], std::vector<BandPoint>& out,
-                        std::vector<double>& hidden_step) const;
+                        std::vector<double>& hidden_step,
+                        const std::function<bool(const Vec2&)>* keep = nullptr) const;
   bool dark_along_axis(const cv::Mat& left, const cv::Mat& right, const BandScan& scan_left, const BandScan& scan_right,
                        const LineFit& axis1) const;
   bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
@@ -240,6 +243,10 @@ class PipeLocator {
   Mat34 P_left_, P_right_;
   Eigen::Matrix3d F_;
   Vec3 centre_left_, centre_right_;
+  // Per camera, the largest distance between an observed pixel and its ideal
+  // one over the image and 100 px around it (+1 px): a cheap test on the
+  // observed pixel that can only pass points the ideal one would.
+  double max_distortion_px_[2] = {0.0, 0.0};
   WidthTable widths_left_;
   WidthTable widths_right_;
   WidthTable wide_left_;   // the size search's (PipeLocatorConfig::size_search)
