@@ -178,6 +178,16 @@ struct PipeLocator::Candidate {
 
 namespace {
 
+// The median width of a centre line's band points; 0 without points.
+double median_width(const BandScan& scan, const std::vector<int>& inliers) {
+  std::vector<float> w;
+  w.reserve(inliers.size());
+  for (int i : inliers) w.push_back(scan.points[static_cast<std::size_t>(i)].width_px);
+  if (w.empty()) return 0.0;
+  std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
+  return static_cast<double>(w[w.size() / 2]);
+}
+
 // The band's two edges on the rows of a centre line's points: centre -+ half
 // the measured width, in row order, every few rows.
 PipeResult::Edges band_edges_of(const BandScan& scan, const std::vector<int>& inliers) {
@@ -206,6 +216,11 @@ PipeLocator::PipeLocator(const StereoModel& model, PipeLocatorConfig cfg)
   F_ = fundamental_matrix(model_);
   centre_left_ = camera_centre(P_left_);
   centre_right_ = camera_centre(P_right_);
+  for (int side = 0; side < 2; ++side) {
+    const Eigen::FullPivLU<Eigen::Matrix3d> lu((side == 0 ? P_left_ : P_right_).leftCols<3>());
+    ray_ok_[side] = lu.isInvertible();
+    if (ray_ok_[side]) ray_of_pixel_[side] = lu.inverse();
+  }
   for (int side = 0; side < 2; ++side) {
     double worst = 0.0;
     for (double y = -100.0; y <= model_.image.height + 100.0; y += 16.0) {
@@ -293,10 +308,8 @@ bool PipeLocator::seen_in_other(int good, const Vec2& g, double w, double depth_
   const Mat34& Q = good == 0 ? P_right_ : P_left_;
   const Vec3& c = good == 0 ? centre_left_ : centre_right_;
   // The ray of g: P (c + s d) is proportional to (g, 1) for every s.
-  const Eigen::Matrix3d M = P.leftCols<3>();
-  const Eigen::FullPivLU<Eigen::Matrix3d> lu(M);
-  if (!lu.isInvertible()) return false;
-  Vec3 d = lu.solve(g.homogeneous()).normalized();
+  if (!ray_ok_[good]) return false;
+  Vec3 d = (ray_of_pixel_[good] * g.homogeneous()).normalized();
   if (d.z() < 0.0) d = -d;  // forward, into the scene ({1}: z ahead of the torso)
   auto image_of = [](const Mat34& A, const Vec3& x, Vec2& px) {
     const Eigen::Vector3d h = A * x.homogeneous();
@@ -981,11 +994,8 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     const Line2& b = lines[s][static_cast<std::size_t>(bi)];
     const double y0 = std::max(a.y_min, b.y_min), y1 = std::min(a.y_max, b.y_max);
     if (!(y1 - y0 >= 0.5 * (a.y_max - a.y_min))) return false;
-    std::vector<float> w;
-    for (int i : b.inliers) w.push_back(scans[s].points[static_cast<std::size_t>(i)].width_px);
-    if (w.empty()) return false;
-    std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
-    const double half = 0.5 * w[w.size() / 2];
+    if (b.inliers.empty()) return false;
+    const double half = 0.5 * median_width(scans[s], b.inliers);
     for (double f : {0.25, 0.5, 0.75}) {
       const double y = y0 + f * (y1 - y0);
       if (std::abs((a.a + a.b * y) - (b.a + b.b * y)) > half) return false;
@@ -1035,14 +1045,6 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   // parts, read separately) the fallback made phantoms of the job's size.
   // Elsewhere in the image such a pipe says nothing: a pipe of the job's
   // size cut by the border is found beside a stand of another size.
-  auto median_width = [&](const BandScan& scan, const Line2& l) {
-    std::vector<float> w;
-    w.reserve(l.inliers.size());
-    for (int i : l.inliers) w.push_back(scan.points[static_cast<std::size_t>(i)].width_px);
-    if (w.empty()) return 0.0;
-    std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
-    return static_cast<double>(w[w.size() / 2]);
-  };
   // Whether two centre lines of one image come within their half widths
   // (and a few pixels) of each other on their common rows.
   auto beside = [](const Line2& p, double wp, const Line2& q, double wq) {
@@ -1056,12 +1058,12 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     return false;
   };
   auto beside_other_size = [&](int s, const BandScan& scan, const Line2& l) {
-    const double wl = median_width(scan, l);
+    const double wl = median_width(scan, l.inliers);
     for (const Candidate& o : sized) {
       const int oi = s == 0 ? o.left_line : o.right_line;
       if (oi < 0) continue;
       const Line2& lo = lines[s][static_cast<std::size_t>(oi)];
-      if (beside(l, wl, lo, median_width(scans[s], lo))) return true;
+      if (beside(l, wl, lo, median_width(scans[s], lo.inliers))) return true;
     }
     return false;
   };
@@ -1082,7 +1084,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
         // widths only for parallel optical axes and a pipe square to them).
         double w0 = 0.0, w1 = 0.0;
         if (!width_along(scans[good], lg, w0, w1)) continue;
-        Vec2 near_end[2], far_end[2], mid[2];
+        Vec2 near_end[2], far_end[2];
         double gain[2] = {1.0, 1.0};
         bool predicted = true;
         for (int e = 0; e < 2 && predicted; ++e) {
@@ -1091,9 +1093,10 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
           const double w = w0 + w1 * y;
           const double t = 2.0 * cfg_.width_tolerance;
           double w_other = 0.0;
+          Vec2 centre;
           predicted = seen_in_other(good, g, w, 1.0 - t, near_end[e], nullptr) &&
                       seen_in_other(good, g, w, 1.0 + t, far_end[e], nullptr) &&
-                      seen_in_other(good, g, w, 1.0, mid[e], &w_other);
+                      seen_in_other(good, g, w, 1.0, centre, &w_other);
           if (predicted) gain[e] = w_other / w;
         }
         // A pipe cut by the border of the other image: on most of the rows

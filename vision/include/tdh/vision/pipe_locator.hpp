@@ -243,6 +243,10 @@ class PipeLocator {
   Mat34 P_left_, P_right_;
   Eigen::Matrix3d F_;
   Vec3 centre_left_, centre_right_;
+  // Per camera, the inverse of P's left 3x3: a pixel's ray direction (when
+  // ray_ok_, P being a camera's).
+  Eigen::Matrix3d ray_of_pixel_[2];
+  bool ray_ok_[2] = {false, false};
   // Per camera, the largest distance between an observed pixel and its ideal
   // one over the image and 100 px around it (+1 px): a cheap test on the
   // observed pixel that can only pass points the ideal one would.
