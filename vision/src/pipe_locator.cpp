@@ -72,6 +72,34 @@ bool fit_x_of_y(const std::vector<Vec2>& pts, const std::vector<int>& idx, doubl
   return true;
 }
 
+// The part of the residuals from x = a + b y that is not point noise: the
+// rms of the residuals over that of their row-to-row differences (over
+// sqrt 2), which independent noise makes equal. One straight band: about
+// 0, however noisy; two bands in line but offset, read as one: their
+// offsets and slopes against the compromise line, a pixel and more.
+double structured_residual(const std::vector<Vec2>& pts, const std::vector<int>& idx, double a, double b) {
+  const std::size_t n = idx.size();
+  if (n < 8) return 0.0;
+  std::vector<std::pair<double, double>> r;  // (y, residual)
+  r.reserve(n);
+  for (int i : idx) {
+    const Vec2& p = pts[static_cast<std::size_t>(i)];
+    r.emplace_back(p.y(), p.x() - (a + b * p.y()));
+  }
+  std::sort(r.begin(), r.end());
+  double mean = 0.0;
+  for (const auto& q : r) mean += q.second;
+  mean /= static_cast<double>(n);
+  double var = 0.0, diff = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    var += (r[k].second - mean) * (r[k].second - mean);
+    if (k > 0) diff += (r[k].second - r[k - 1].second) * (r[k].second - r[k - 1].second);
+  }
+  var /= static_cast<double>(n);
+  const double noise = diff / (2.0 * static_cast<double>(n - 1));
+  return std::sqrt(std::max(0.0, var - noise));
+}
+
 // Where the image line l (homogeneous) meets x = a + b y.
 bool meet(const Eigen::Vector3d& l, double a, double b, Vec2& out) {
   const double den = l(0) * b + l(1);
@@ -414,6 +442,7 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
     Line2 line;
     line.a = a;
     line.b = b;
+    line.bend_px = structured_residual(pts, inl, a, b);
     line.inliers = inl;
     line.y_min = 1e9;
     line.y_max = -1e9;
@@ -939,6 +968,17 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     Candidate c;
     c.left_line = li;
     c.right_line = ri;
+    // A pipe's band is straight: a line whose points bend away from it in
+    // parts is two objects in line with each other read as one (a pipe and
+    // the stand it crosses or merges with), and the pipe's axis from it is
+    // a compromise between the two (14-40 mm off in the field scenarios).
+    const bool bent = ll.bend_px > cfg_.max_line_bend * median_width(sl, ll.inliers) ||
+                      lr.bend_px > cfg_.max_line_bend * median_width(sr, lr.inliers);
+    if (bent) {
+      c.why = "a band is not straight (two objects in line)";
+      if (rejected.find(c.why) == std::string::npos) rejected += std::string(rejected.empty() ? "" : ", ") + c.why;
+      return;
+    }
     // The coarse pass, with its tolerances widened for its few points, only
     // turns away pairs that are clearly not one pipe; a pipe it finds in the
     // (widened) workspace is decided by the fine pass. A pipe outside keeps

@@ -5,6 +5,7 @@
 #include "render_fixtures.hpp"
 
 #include "tdh/sim/pipes.hpp"
+#include "tdh/sim/world.hpp"
 #include "tdh/vision/pipe_locator.hpp"
 
 #include <gtest/gtest.h>
@@ -274,6 +275,68 @@ TEST_F(PipeAccuracy, APipeOfAnotherSizeIsNamedAndNeverMadeIntoOneOfTheJobsSize) 
   std::printf("another size: %d of %d named, %d found\n", named, n, found);
   EXPECT_EQ(found, 0);
   EXPECT_GE(named, 50);
+}
+
+// Results more than 15 mm off over the first `n` poses of a field scenario
+// (config/scenarios/field), drawn as detect-report draws them at pose seed
+// 0, and how many were found.
+struct FieldFigures {
+  int found = 0, wrong = 0;
+};
+FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfig& cfg, int n) {
+  const std::string file = std::string(TDH_SOURCE_DIR) + "/config/scenarios/field/" + name + ".yaml";
+  const World w = load_world(file);
+  const StereoRenderer r(w, load_render_options(file), w.seed);
+  const vision::PipeLocator locator(true_model(w), cfg);
+  std::vector<ClutterPipe> clutter = load_pipes(file).clutter.racked;
+  for (const ClutterPipe& p : default_racked_pipes()) clutter.push_back(p);
+  const std::vector<WorkspacePose> poses = workspace_poses(w, n, 0);
+  FieldFigures f;
+  StereoPair img;
+  for (int i = 0; i < n; ++i) {
+    WorldState s;
+    s.true_joints.theta1_rad = poses[i].theta1_rad;
+    s.pipes.push_back(poses[i].pipe);
+    s.pipes.back().id = static_cast<std::uint32_t>(i + 1);
+    s.racked = clutter;
+    r.render(s, static_cast<std::uint64_t>(i), img);
+    const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
+    if (!res.found()) continue;
+    ++f.found;
+    const double e = (res.grab_point_m - poses[i].pipe.grab_point_m).norm();
+    if (e > 0.015) {
+      ++f.wrong;
+      std::printf("%s pose %d: %.1f mm off, confidence %.2f\n", name.c_str(), i, e * 1e3, res.confidence);
+    }
+  }
+  return f;
+}
+
+TEST_F(PipeAccuracy, APipeInLineWithAStandItCrossesIsNeverReadAsOneBandWithIt) {
+  // A dim pipe whose band, in one image, runs on into a stand it crosses or
+  // merges with at a small angle: one centre line fitted through both is a
+  // compromise, and the pipe from it 15-40 mm off with a confidence of 0.75
+  // to 0.9. The line's points bend away from it in parts (Line2::bend_px),
+  // which one straight band never does; such a line is no band (issue 14).
+  // Over these 200 poses, 3 results were more than 15 mm off without the
+  // check (poses 19 of both, 98 of planks); with it, none is, and as many
+  // pipes are found: the split reading finds them instead.
+  vision::PipeLocatorConfig cfg;
+  vision::PipeLocatorConfig off;
+  off.max_line_bend = 1e9;
+  FieldFigures with{}, without{};
+  for (const char* name : {"plain_deck", "planks"}) {
+    const FieldFigures a = field_poses(name, cfg, 100), b = field_poses(name, off, 100);
+    std::printf("%s: %d found, %d more than 15 mm off; without the bend check %d found, %d more than 15 mm off\n", name,
+                a.found, a.wrong, b.found, b.wrong);
+    with.found += a.found;
+    with.wrong += a.wrong;
+    without.found += b.found;
+    without.wrong += b.wrong;
+  }
+  EXPECT_EQ(with.wrong, 0);
+  EXPECT_GE(without.wrong, 2) << "the poses no longer hold a pipe in line with a stand";
+  EXPECT_GE(with.found, without.found - without.wrong - 2);
 }
 
 TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {

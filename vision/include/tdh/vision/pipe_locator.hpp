@@ -75,6 +75,10 @@ struct PipeLocatorConfig {
   double line_inlier_px = 1.2;       // 2-D RANSAC inlier distance
   double max_image_slope = 0.6;      // |dx/dy| of a centre line
   double min_line_span_px = 80.0;    // rows covered by a centre line
+  // A centre line whose points' residuals hold more than this share of the
+  // band's width that is not point noise (Line2::bend_px; 1.2 mm at a 73 mm
+  // pipe) is two objects in line read as one, never a pipe.
+  double max_line_bend = 0.016;
   // In the whole reading of runs read two ways (BandReading), a centre line
   // must have a point on at least this share of the scanned rows it spans:
   // sparse lines there were the parts of a mud-patched stand read whole in
@@ -190,6 +194,9 @@ class PipeLocator {
     // a band made from single edges (no level measured).
     float darkness = 0.0f;
     float contrast_dn = 0.0f;  // median background beside the band minus its level
+    // The rms of the points' residuals that is not point noise (px): about
+    // 0 for one straight band, a pixel and more for two bands read as one.
+    double bend_px = 0.0;
     std::vector<int> inliers;  // indices into the image's points
   };
   struct Candidate;
