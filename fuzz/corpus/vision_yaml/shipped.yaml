@@ -65,7 +65,7 @@ detect:
     workspace_y0_m: [1.4, 2.1]
     max_tilt_deg: 20.0535      # axis from the vertical (0.35 rad)
     min_3d_points: 60
-    min_confidence: 0.7        # below: no grab point
+    min_confidence: 0.6        # below: no grab point
     ambiguity_m: 0.05          # two pipes further apart than this: ambiguous, refused
     row_step: 2                # band scan: every row_step-th row
     min_contrast_dn: 12        # background minus band level: the floor, about six times the noise

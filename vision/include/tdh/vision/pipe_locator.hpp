@@ -104,7 +104,11 @@ struct PipeLocatorConfig {
   // twice, and the result refused (a stand of the job's size beside the
   // other size's pipe made phantoms 37 and 175 mm off).
   double other_size_ambiguity_m = 0.02;
-  double min_confidence = 0.7;       // below: reported as low_confidence, never as a grab point
+  // Below: reported as low_confidence, never as a grab point. Over 8,016
+  // field poses (four pose seeds), none of the 77 results of 0.6-0.7 was
+  // more than 15 mm off once bent lines are no bands (max_line_bend), and
+  // the independent set's four were within 6.7 mm; of 0.5-0.6, 3 of 45 were.
+  double min_confidence = 0.6;
   double rival_support = 0.2;        // ...when the weaker has at least this share of the stronger's points
 };
 
