@@ -72,28 +72,38 @@ bool fit_x_of_y(const std::vector<Vec2>& pts, const std::vector<int>& idx, doubl
   return true;
 }
 
-// The part of the residuals from x = a + b y that is not point noise: the
-// rms of the residuals over that of their row-to-row differences (over
-// sqrt 2), which independent noise makes equal. One straight band: about
-// 0, however noisy; two bands in line but offset, read as one: their
-// offsets and slopes against the compromise line, a pixel and more.
+// The part of the residuals from x = a + b y that is not point noise (px):
+// the square root of their variance less half the mean square of their
+// row-to-row differences, which is that variance when the residuals are
+// independent noise. One straight band: about 0, however noisy; two bands
+// in line but offset, read as one: their offsets and slopes against the
+// compromise line, half a pixel and more.
 double structured_residual(const std::vector<Vec2>& pts, const std::vector<int>& idx, double a, double b) {
   const std::size_t n = idx.size();
   if (n < 8) return 0.0;
-  std::vector<std::pair<double, double>> r;  // (y, residual)
-  r.reserve(n);
-  for (int i : idx) {
-    const Vec2& p = pts[static_cast<std::size_t>(i)];
-    r.emplace_back(p.y(), p.x() - (a + b * p.y()));
+  auto y_of = [&](std::size_t k) { return pts[static_cast<std::size_t>(idx[k])].y(); };
+  auto res_of = [&](std::size_t k) {
+    const Vec2& p = pts[static_cast<std::size_t>(idx[k])];
+    return p.x() - (a + b * p.y());
+  };
+  // The scan gives its points row by row: in index order, the rows rise.
+  bool in_rows = true;
+  for (std::size_t k = 1; k < n && in_rows; ++k) in_rows = y_of(k) >= y_of(k - 1);
+  std::vector<std::size_t> order;
+  if (!in_rows) {
+    order.resize(n);
+    for (std::size_t k = 0; k < n; ++k) order[k] = k;
+    std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) { return y_of(i) < y_of(j); });
   }
-  std::sort(r.begin(), r.end());
   double mean = 0.0;
-  for (const auto& q : r) mean += q.second;
+  for (std::size_t k = 0; k < n; ++k) mean += res_of(k);
   mean /= static_cast<double>(n);
-  double var = 0.0, diff = 0.0;
+  double var = 0.0, diff = 0.0, prev = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
-    var += (r[k].second - mean) * (r[k].second - mean);
-    if (k > 0) diff += (r[k].second - r[k - 1].second) * (r[k].second - r[k - 1].second);
+    const double r = res_of(in_rows ? k : order[k]);
+    var += (r - mean) * (r - mean);
+    if (k > 0) diff += (r - prev) * (r - prev);
+    prev = r;
   }
   var /= static_cast<double>(n);
   const double noise = diff / (2.0 * static_cast<double>(n - 1));
@@ -928,6 +938,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     ideal[s].reserve(scans[s].points.size());
     for (const BandPoint& p : scans[s].points) ideal[s].push_back(undistort_observed(model_, side, p.centre_px));
     fit_lines(ideal[s], lines[s], cfg_.max_lines_per_image, min_line_density);
+    for (Line2& l : lines[s]) l.width_px = median_width(scans[s], l.inliers);
     mark_open_ends(scans[s], *imgs[s], scans[s], lines[s]);
     set_darkness(scans[s], lines[s]);
   }
@@ -972,8 +983,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     // parts is two objects in line with each other read as one (a pipe and
     // the stand it crosses or merges with), and the pipe's axis from it is
     // a compromise between the two (14-40 mm off in the field scenarios).
-    const bool bent = ll.bend_px > cfg_.max_line_bend * median_width(sl, ll.inliers) ||
-                      lr.bend_px > cfg_.max_line_bend * median_width(sr, lr.inliers);
+    const bool bent = ll.bend_px > cfg_.max_line_bend * ll.width_px || lr.bend_px > cfg_.max_line_bend * lr.width_px;
     if (bent) {
       c.why = "a band is not straight (two objects in line)";
       if (rejected.find(c.why) == std::string::npos) rejected += std::string(rejected.empty() ? "" : ", ") + c.why;
@@ -1035,7 +1045,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     const double y0 = std::max(a.y_min, b.y_min), y1 = std::min(a.y_max, b.y_max);
     if (!(y1 - y0 >= 0.5 * (a.y_max - a.y_min))) return false;
     if (b.inliers.empty()) return false;
-    const double half = 0.5 * median_width(scans[s], b.inliers);
+    const double half = 0.5 * b.width_px;
     for (double f : {0.25, 0.5, 0.75}) {
       const double y = y0 + f * (y1 - y0);
       if (std::abs((a.a + a.b * y) - (b.a + b.b * y)) > half) return false;
@@ -1097,13 +1107,12 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     }
     return false;
   };
-  auto beside_other_size = [&](int s, const BandScan& scan, const Line2& l) {
-    const double wl = median_width(scan, l.inliers);
+  auto beside_other_size = [&](int s, const Line2& l) {
     for (const Candidate& o : sized) {
       const int oi = s == 0 ? o.left_line : o.right_line;
       if (oi < 0) continue;
       const Line2& lo = lines[s][static_cast<std::size_t>(oi)];
-      if (beside(l, wl, lo, median_width(scans[s], lo.inliers))) return true;
+      if (beside(l, l.width_px, lo, lo.width_px)) return true;
     }
     return false;
   };
@@ -1116,7 +1125,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
         auto uses = [&](const Candidate& o) { return (good == 0 ? o.left_line : o.right_line) == static_cast<int>(gi); };
         const bool taken = std::any_of(objects.begin(), objects.end(), uses) || std::any_of(sized.begin(), sized.end(), uses);
         if (taken) continue;  // explained by a pipe (of this size or another) with a band of the other image
-        if (beside_other_size(good, scans[good], lg)) continue;
+        if (beside_other_size(good, lg)) continue;
         // Where the other image can see this pipe: the width gives its depth
         // (thesis 4.2.1), the depth its place in the other image, to within
         // twice the width's tolerance (near_end .. far_end at the line's top
@@ -1244,9 +1253,10 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
         std::vector<Line2> lb;
         // The hidden pipe beside this one band: one or two lines at most.
         fit_lines(ideal_b, lb, 2);
+        for (Line2& l2 : lb) l2.width_px = median_width(pseudo, l2.inliers);
         mark_open_ends(pseudo, *imgs[bad], scans[bad], lb);
         for (const Line2& l2 : lb) {
-          if (beside_other_size(bad, pseudo, l2)) continue;
+          if (beside_other_size(bad, l2)) continue;
           // The mean step over the rows where the hidden edge is in the
           // image; a line whose hidden edge lies beyond the border on most
           // of its rows is a pipe cut by the border, which hides that edge

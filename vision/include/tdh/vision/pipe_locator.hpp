@@ -201,6 +201,7 @@ class PipeLocator {
     // The rms of the points' residuals that is not point noise (px): about
     // 0 for one straight band, a pixel and more for two bands read as one.
     double bend_px = 0.0;
+    double width_px = 0.0;  // the median width of its points' bands
     std::vector<int> inliers;  // indices into the image's points
   };
   struct Candidate;
