@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <string_view>
 #include <tuple>
 
 namespace tdh::vision {
@@ -195,6 +196,10 @@ double taper(const std::vector<double> (&ratios)[2], const std::vector<double> (
 }
 
 }  // namespace
+
+// Two refusals of a band pair that the single-edge fallback must not undo.
+constexpr const char* kOtherDiameter = "diameter differs from the pipe's";
+constexpr const char* kDiametersDiffer = "the images measure different diameters";
 
 struct PipeLocator::Candidate {
   LineFit axis1;
@@ -778,7 +783,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   // clutter behind it in one image is wider there, and its centre off.
   const bool same_in_both = std::abs(side_ratio[0] - side_ratio[1]) <= (coarse ? 1.5 : 1.0) * cfg_.max_width_ratio_gap;
   if (size_ok && !same_in_both) {
-    out.why = "the images measure different diameters";
+    out.why = kDiametersDiffer;
     return false;
   }
   // A cylinder's band keeps the width its depth predicts all along it: the
@@ -802,7 +807,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   // the tolerance of each): not the pipe of this job, but worth naming when
   // it crosses the plane where pipes are presented.
   if (!size_ok) {
-    out.why = "diameter differs from the pipe's";
+    out.why = kOtherDiameter;
     const bool one_size = std::abs(side_ratio[0] - side_ratio[1]) <= cfg_.diameter_tolerance * std::max(side_ratio[0], side_ratio[1]);
     if (!one_size) return false;
     const Vec3 d0 = torso_dir_to_base(theta1_rad, axis);
@@ -974,6 +979,8 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   std::string rejected;
   std::vector<Candidate> objects;  // every band pair that is a pipe in view, for the uniqueness check
   std::vector<Candidate> sized;    // ...and every one that is a pipe of another size in the workspace
+  // Why each band pair was refused (left line, right line), for the fallback.
+  std::vector<std::vector<const char*>> pair_why(lines[0].size(), std::vector<const char*>(lines[1].size(), ""));
   auto consider_with = [&](const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& sl,
                            const BandScan& sr, const Line2& ll, const Line2& lr, int li, int ri, bool from_edges) {
     Candidate c;
@@ -1001,6 +1008,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
       c.right_line = ri;
       ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kFinePoints, c);
     }
+    if (!from_edges && li >= 0 && ri >= 0) pair_why[static_cast<std::size_t>(li)][static_cast<std::size_t>(ri)] = c.why;
     if (c.consistent && !from_edges) objects.push_back(c);
     if (ok && from_edges && !dark_along_axis(*imgs[0], *imgs[1], scans[0], scans[1], c.axis1)) {
       ok = false;
@@ -1038,10 +1046,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   // A line that runs inside the band of another over most of its rows is a
   // reading of the same dark run (the split reading of a whole one, or the
   // other way round): one object, read twice.
-  auto same_run = [&](int s, int ai, int bi) {
-    if (ai < 0 || bi < 0) return false;
-    const Line2& a = lines[s][static_cast<std::size_t>(ai)];
-    const Line2& b = lines[s][static_cast<std::size_t>(bi)];
+  auto same_lines = [](const Line2& a, const Line2& b) {
     const double y0 = std::max(a.y_min, b.y_min), y1 = std::min(a.y_max, b.y_max);
     if (!(y1 - y0 >= 0.5 * (a.y_max - a.y_min))) return false;
     if (b.inliers.empty()) return false;
@@ -1051,6 +1056,9 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
       if (std::abs((a.a + a.b * y) - (b.a + b.b * y)) > half) return false;
     }
     return true;
+  };
+  auto same_run = [&](int s, int ai, int bi) {
+    return ai >= 0 && bi >= 0 && same_lines(lines[s][static_cast<std::size_t>(ai)], lines[s][static_cast<std::size_t>(bi)]);
   };
   // Vertical bands pair with anything along the near-horizontal epipolar
   // lines: a band that makes a pipe of the right diameter with two different
@@ -1257,6 +1265,16 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
         mark_open_ends(pseudo, *imgs[bad], scans[bad], lb);
         for (const Line2& l2 : lb) {
           if (beside_other_size(bad, l2)) continue;
+          // One edge of a band this image shows whole, whose pair with the
+          // good band measured another diameter: read from one edge, its
+          // width is the model's and the mismatch is hidden (a blurred band
+          // made a pipe 40 mm off that way).
+          bool judged = false;
+          for (std::size_t bi = 0; bi < lines[bad].size() && !judged; ++bi) {
+            const std::string_view why = good == 0 ? pair_why[gi][bi] : pair_why[bi][gi];
+            judged = (why == kOtherDiameter || why == kDiametersDiffer) && same_lines(l2, lines[bad][bi]);
+          }
+          if (judged) continue;
           // The mean step over the rows where the hidden edge is in the
           // image; a line whose hidden edge lies beyond the border on most
           // of its rows is a pipe cut by the border, which hides that edge

@@ -339,6 +339,22 @@ TEST_F(PipeAccuracy, APipeInLineWithAStandItCrossesIsNeverReadAsOneBandWithIt) {
   EXPECT_GE(with.found, without.found - without.wrong - 2);
 }
 
+TEST_F(PipeAccuracy, ABlurredBandThatMeasuresAnotherDiameterIsNotReadAgainFromOneEdge) {
+  // Horizontal motion blur widens the bands unequally: a band pair of the
+  // pipe measured 75.7 mm in one image and 74.0 in the other, and was
+  // refused. The single-edge fallback then read the same band from its one
+  // edge, with the model's width, which hides the mismatch: pose 82 was
+  // found 40.5 mm off with a confidence of 0.90. A band the image shows
+  // whole, whose pair with the good band measured another diameter, is no
+  // longer read from one edge (issue 14). Here 85 found, one of them 40.5
+  // mm off, became 82 found, none; over four pose seeds' 8,016 eligible
+  // field poses the change lost 2 results (2.5 and 3.9 mm off before).
+  const FieldFigures f = field_poses("motion_blur", vision::PipeLocatorConfig{}, 100);
+  std::printf("motion_blur: %d found, %d more than 15 mm off\n", f.found, f.wrong);
+  EXPECT_EQ(f.wrong, 0);
+  EXPECT_GE(f.found, 78);
+}
+
 TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {
   StereoRenderer r(world, {}, 12);
   std::mt19937 rng(7);
