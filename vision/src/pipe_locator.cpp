@@ -990,7 +990,9 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     // parts is two objects in line with each other read as one (a pipe and
     // the stand it crosses or merges with), and the pipe's axis from it is
     // a compromise between the two (14-40 mm off in the field scenarios).
-    const bool bent = ll.bend_px > cfg_.max_line_bend * ll.width_px || lr.bend_px > cfg_.max_line_bend * lr.width_px;
+    const double px_cap = cfg_.max_line_bend_px * std::max(1.0, model_.image.width / 640.0);
+    const bool bent = ll.bend_px > std::min(px_cap, cfg_.max_line_bend * ll.width_px) ||
+                      lr.bend_px > std::min(px_cap, cfg_.max_line_bend * lr.width_px);
     if (bent) {
       c.why = "a band is not straight (two objects in line)";
       if (rejected.find(c.why) == std::string::npos) rejected += std::string(rejected.empty() ? "" : ", ") + c.why;

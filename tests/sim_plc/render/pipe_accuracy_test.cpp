@@ -287,8 +287,11 @@ FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfi
   const std::string file = std::string(TDH_SOURCE_DIR) + "/config/scenarios/field/" + name + ".yaml";
   const World w = load_world(file);
   const StereoRenderer r(w, load_render_options(file), w.seed);
-  const vision::PipeLocator locator(true_model(w), cfg);
-  std::vector<ClutterPipe> clutter = load_pipes(file).clutter.racked;
+  const PipesScenario pipes = load_pipes(file);
+  vision::PipeLocatorConfig job = cfg;
+  job.pipe_diameter_m = pipes.pipe.diameter_m;  // the scenario's pipe is the job's
+  const vision::PipeLocator locator(true_model(w), job);
+  std::vector<ClutterPipe> clutter = pipes.clutter.racked;
   for (const ClutterPipe& p : default_racked_pipes()) clutter.push_back(p);
   const std::vector<WorkspacePose> poses = workspace_poses(w, n, 0);
   FieldFigures f;
@@ -298,6 +301,7 @@ FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfi
     s.true_joints.theta1_rad = poses[i].theta1_rad;
     s.pipes.push_back(poses[i].pipe);
     s.pipes.back().id = static_cast<std::uint32_t>(i + 1);
+    s.pipes.back().segment.diameter_m = pipes.pipe.diameter_m;
     s.racked = clutter;
     r.render(s, static_cast<std::uint64_t>(i), img);
     const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
@@ -318,14 +322,17 @@ TEST_F(PipeAccuracy, APipeInLineWithAStandItCrossesIsNeverReadAsOneBandWithIt) {
   // compromise, and the pipe from it 15-40 mm off with a confidence of 0.75
   // to 0.9. The line's points bend away from it in parts (Line2::bend_px),
   // which one straight band never does; such a line is no band (issue 14).
-  // Over these 200 poses, 3 results were more than 15 mm off without the
-  // check (poses 19 of both, 98 of planks); with it, none is, and as many
-  // pipes are found: the split reading finds them instead.
+  // Over these 300 poses, 4 results were more than 15 mm off without the
+  // check (poses 19 of plain_deck and planks, 98 of planks, 80 of the drill
+  // pipe: 0.62 px of bend, 1.4 % of its width, which the pixel cap
+  // catches); with it, none is, and as many pipes are found: the split
+  // reading finds them instead.
   vision::PipeLocatorConfig cfg;
   vision::PipeLocatorConfig off;
   off.max_line_bend = 1e9;
+  off.max_line_bend_px = 1e9;
   FieldFigures with{}, without{};
-  for (const char* name : {"plain_deck", "planks"}) {
+  for (const char* name : {"plain_deck", "planks", "drill_pipe_114"}) {
     const FieldFigures a = field_poses(name, cfg, 100), b = field_poses(name, off, 100);
     std::printf("%s: %d found, %d more than 15 mm off; without the bend check %d found, %d more than 15 mm off\n", name,
                 a.found, a.wrong, b.found, b.wrong);

@@ -77,8 +77,12 @@ struct PipeLocatorConfig {
   double min_line_span_px = 80.0;    // rows covered by a centre line
   // A centre line whose points' residuals hold more than this share of the
   // band's width that is not point noise (Line2::bend_px; 1.2 mm at a 73 mm
-  // pipe) is two objects in line read as one, never a pipe.
+  // pipe), or more than max_line_bend_px per 640 px of image width, is two
+  // objects in line read as one, never a pipe. The offset between the two
+  // does not grow with the pipe: without the pixel cap a drill pipe's band
+  // (45 px wide) bent by 0.62 px gave a pipe 26 mm off.
   double max_line_bend = 0.016;
+  double max_line_bend_px = 0.5;
   // In the whole reading of runs read two ways (BandReading), a centre line
   // must have a point on at least this share of the scanned rows it spans:
   // sparse lines there were the parts of a mud-patched stand read whole in
