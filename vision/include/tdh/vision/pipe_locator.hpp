@@ -203,7 +203,8 @@ class PipeLocator {
     float darkness = 0.0f;
     float contrast_dn = 0.0f;  // median background beside the band minus its level
     // The rms of the points' residuals that is not point noise (px): about
-    // 0 for one straight band, a pixel and more for two bands read as one.
+    // 0 for one straight band, half a pixel and more for two bands in line
+    // read as one (PipeLocatorConfig::max_line_bend).
     double bend_px = 0.0;
     double width_px = 0.0;  // the median width of its points' bands
     std::vector<int> inliers;  // indices into the image's points
