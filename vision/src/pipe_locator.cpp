@@ -989,7 +989,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     // A pipe's band is straight: a line whose points bend away from it in
     // parts is two objects in line with each other read as one (a pipe and
     // the stand it crosses or merges with), and the pipe's axis from it is
-    // a compromise between the two (14-40 mm off in the field scenarios).
+    // a compromise between the two (up to 34 mm off in the field scenarios).
     const double px_cap = cfg_.max_line_bend_px * std::max(1.0, model_.image.width / 640.0);
     const bool bent = ll.bend_px > std::min(px_cap, cfg_.max_line_bend * ll.width_px) ||
                       lr.bend_px > std::min(px_cap, cfg_.max_line_bend * lr.width_px);

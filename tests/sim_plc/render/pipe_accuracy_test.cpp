@@ -319,8 +319,8 @@ FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfi
 TEST_F(PipeAccuracy, APipeInLineWithAStandItCrossesIsNeverReadAsOneBandWithIt) {
   // A dim pipe whose band, in one image, runs on into a stand it crosses or
   // merges with at a small angle: one centre line fitted through both is a
-  // compromise, and the pipe from it 15-40 mm off with a confidence of 0.75
-  // to 0.9. The line's points bend away from it in parts (Line2::bend_px),
+  // compromise, and the pipe from it 15-26 mm off with a confidence of 0.74
+  // to 0.88. The line's points bend away from it in parts (Line2::bend_px),
   // which one straight band never does; such a line is no band (issue 14).
   // Over these 300 poses, 4 results were more than 15 mm off without the
   // check (poses 19 of plain_deck and planks, 98 of planks, 80 of the drill
