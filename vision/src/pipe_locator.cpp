@@ -993,17 +993,13 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     const double px_cap = cfg_.max_line_bend_px * std::max(1.0, model_.image.width / 640.0);
     const bool bent = ll.bend_px > std::min(px_cap, cfg_.max_line_bend * ll.width_px) ||
                       lr.bend_px > std::min(px_cap, cfg_.max_line_bend * lr.width_px);
-    if (bent) {
-      c.why = "a band is not straight (two objects in line)";
-      if (rejected.find(c.why) == std::string::npos) rejected += std::string(rejected.empty() ? "" : ", ") + c.why;
-      return;
-    }
+    if (bent) c.why = "a band is not straight (two objects in line)";
     // The coarse pass, with its tolerances widened for its few points, only
     // turns away pairs that are clearly not one pipe; a pipe it finds in the
     // (widened) workspace is decided by the fine pass. A pipe outside keeps
     // the coarse result: the uniqueness check below needs only its rough
     // place, and the wider tolerances make that check refuse more, not less.
-    bool ok = evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kCoarsePoints, c);
+    bool ok = !bent && evaluate(il, ir, sl, sr, ll, lr, theta1_rad, plane_height_m, kCoarsePoints, c);
     if (ok) {
       c = Candidate{};
       c.left_line = li;
