@@ -111,6 +111,47 @@ double structured_residual(const std::vector<Vec2>& pts, const std::vector<int>&
   return std::sqrt(std::max(0.0, var - noise));
 }
 
+// A few inliers past a stretch of rows without any, at either end of a
+// line: points that lie on the line's extension by chance (a plank seam's
+// dash, a grating bar's knot of the band's width), not the band. One such
+// point past the pipe's end makes the band end there. Each end leaves out
+// a group of fewer than kFew inliers that more than kGapRows scanned rows
+// without one separate from the rest, then looks again. `order` gets idx's
+// positions sorted by row; returned: the positions in `order` of the
+// core's first and last inlier.
+std::pair<std::size_t, std::size_t> core_of(const std::vector<Vec2>& pts, const std::vector<int>& idx, int row_step,
+                                            std::vector<std::size_t>& order) {
+  constexpr std::size_t kFew = 4;
+  constexpr int kGapRows = 10;
+  const std::size_t n = idx.size();
+  order.resize(n);
+  for (std::size_t k = 0; k < n; ++k) order[k] = k;
+  auto y_of = [&](std::size_t k) { return pts[static_cast<std::size_t>(idx[order[k]])].y(); };
+  std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) {
+    return pts[static_cast<std::size_t>(idx[i])].y() < pts[static_cast<std::size_t>(idx[j])].y();
+  });
+  const double gap = static_cast<double>(kGapRows) * row_step;
+  std::size_t first = 0, last = n;  // the core: order[first .. last - 1]
+  for (bool again = true; again && last - first >= 2 * kFew;) {
+    again = false;
+    for (std::size_t k = first + 1; k < first + kFew && k < last; ++k) {
+      if (y_of(k) - y_of(k - 1) > gap) {
+        first = k;
+        again = true;
+        break;
+      }
+    }
+    for (std::size_t k = last - 1; k + kFew > last && k > first; --k) {
+      if (y_of(k) - y_of(k - 1) > gap) {
+        last = k;
+        again = true;
+        break;
+      }
+    }
+  }
+  return {first, last - 1};
+}
+
 // Where the image line l (homogeneous) meets x = a + b y.
 bool meet(const Eigen::Vector3d& l, double a, double b, Vec2& out) {
   const double den = l(0) * b + l(1);
@@ -410,6 +451,7 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
   std::vector<int> inl;
   std::vector<int> free_idx;
   std::vector<float> fx, fy;  // the free points, contiguous for the inlier count
+  std::vector<std::size_t> order;
   for (int k = 0; k < max_lines; ++k) {
     free_idx.clear();
     fx.clear();
@@ -466,6 +508,13 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
       line.y_min = std::min(line.y_min, pts[static_cast<std::size_t>(i)].y());
       line.y_max = std::max(line.y_max, pts[static_cast<std::size_t>(i)].y());
     }
+    if (!inl.empty()) {
+      const auto [top, bottom] = core_of(pts, inl, std::max(1, cfg_.scan.row_step), order);
+      line.core_top.point = inl[order[top]];
+      line.core_bottom.point = inl[order[bottom]];
+      line.core_top.y = pts[static_cast<std::size_t>(line.core_top.point)].y();
+      line.core_bottom.y = pts[static_cast<std::size_t>(line.core_bottom.point)].y();
+    }
     const double rows = (line.y_max - line.y_min) / std::max(1, cfg_.scan.row_step) + 1.0;
     if (static_cast<int>(inl.size()) >= cfg_.min_line_points && std::abs(b) <= cfg_.max_image_slope &&
         line.y_max - line.y_min >= cfg_.min_line_span_px && static_cast<double>(inl.size()) >= min_density * rows) {
@@ -510,6 +559,17 @@ void PipeLocator::mark_open_ends(const BandScan& scan, const cv::Mat& img, const
     line.bottom_open = !bottom || bottom->centre_px.y() > h - 1.0 - margin || at_side(*bottom);
     line.top_soft = !line.top_open && dark_beyond(*top, line.b, -1.0);
     line.bottom_soft = !line.bottom_open && dark_beyond(*bottom, line.b, 1.0);
+    for (auto [end, outer, dir] : {std::tuple{&line.core_top, top, -1.0}, std::tuple{&line.core_bottom, bottom, 1.0}}) {
+      if (end->point < 0) continue;
+      const BandPoint& p = scan.points[static_cast<std::size_t>(end->point)];
+      if (&p == outer) {
+        end->open = dir < 0.0 ? line.top_open : line.bottom_open;
+        end->soft = dir < 0.0 ? line.top_soft : line.bottom_soft;
+        continue;
+      }
+      end->open = (dir < 0.0 ? p.centre_px.y() < margin : p.centre_px.y() > h - 1.0 - margin) || at_side(p);
+      end->soft = !end->open && dark_beyond(p, line.b, dir);
+    }
   }
 }
 
@@ -654,13 +714,17 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     // of where the other image's band ends (by parallax the two cameras see
     // the pipe cross different things); two such ends, or two clear ones,
     // must agree.
-    if (!ll.top_open && !lr.top_open && ll.top_soft == lr.top_soft &&
-        std::abs(end_gap(ll.y_min) - lr.y_min) > cfg_.end_tolerance_px) {
-      out.why = "band ends differ between the images";
-      return false;
-    }
-    if (!ll.bottom_open && !lr.bottom_open && ll.bottom_soft == lr.bottom_soft &&
-        std::abs(end_gap(ll.y_max) - lr.y_max) > cfg_.end_tolerance_px) {
+    auto differ = [&](bool open_l, bool open_r, bool soft_l, bool soft_r, double y_l, double y_r) {
+      return !open_l && !open_r && soft_l == soft_r && std::abs(end_gap(y_l) - y_r) > cfg_.end_tolerance_px;
+    };
+    // ...as the outermost inliers or as the cores (a stray point past one
+    // image's end does not part a pipe from itself).
+    const bool top_differs = differ(ll.top_open, lr.top_open, ll.top_soft, lr.top_soft, ll.y_min, lr.y_min) &&
+                             differ(ll.core_top.open, lr.core_top.open, ll.core_top.soft, lr.core_top.soft, ll.core_top.y, lr.core_top.y);
+    const bool bottom_differs =
+        differ(ll.bottom_open, lr.bottom_open, ll.bottom_soft, lr.bottom_soft, ll.y_max, lr.y_max) &&
+        differ(ll.core_bottom.open, lr.core_bottom.open, ll.core_bottom.soft, lr.core_bottom.soft, ll.core_bottom.y, lr.core_bottom.y);
+    if (top_differs || bottom_differs) {
       out.why = "band ends differ between the images";
       return false;
     }

@@ -362,6 +362,54 @@ TEST_F(PipeAccuracy, ABlurredBandThatMeasuresAnotherDiameterIsNotReadAgainFromOn
   EXPECT_GE(f.found, 78);
 }
 
+TEST_F(PipeAccuracy, ADarkDashOnTheLineBeyondThePipesEndInOneImageDoesNotPartThePipeFromItself) {
+  // A pipe whose lower end hangs in view, and in the left image only, some
+  // 60 rows below that end and on its centre line, a dark dash of the band's
+  // width (a plank seam's dash, a grating bar's knot): one point of the
+  // band's line, which then ended 60 rows lower than the right image's. The
+  // pair was refused as "band ends differ between the images" (an
+  // independent renderer's planked deck, issue 14). The band's end is now
+  // also judged without a few inliers past rows without any.
+  StereoRenderer r(world, {}, 21);
+  WorldState s;
+  PipeState pipe = pipe_ahead(0.0, 0.10, 1.75, 0.0, 0.0);
+  pipe.segment.bottom_m = pipe.grab_point_m - 0.35 * pipe.segment.axis_dir;  // the pin end 35 cm below the plane
+  s.pipes.push_back(pipe);
+  s.racked = default_world_clutter();
+  StereoPair img = r.render(s, 0);
+  const vision::PipeResult clean = locator.locate(img.left, img.right, 0.0, 0.0);
+  ASSERT_TRUE(clean.found()) << clean.reason;
+  const double clean_error = (clean.grab_point_m - pipe.grab_point_m).norm();
+  // The band's lowest measured row in the left image, its centre and width
+  // there, and the centre line's slope from its edges.
+  const auto& e = clean.band_edges[0];
+  ASSERT_GE(e.first.size(), 20u);
+  std::size_t lo = 0, hi = 0;
+  for (std::size_t k = 0; k < e.first.size(); ++k) {
+    if (e.first[k].y() > e.first[lo].y()) lo = k;
+    if (e.first[k].y() < e.first[hi].y()) hi = k;
+  }
+  auto centre = [&](std::size_t k) { return 0.5 * (e.first[k].x() + e.second[k].x()); };
+  const double slope = (centre(lo) - centre(hi)) / (e.first[lo].y() - e.first[hi].y());
+  const double width = e.second[lo].x() - e.first[lo].x();
+  const auto end = vision::project(world.rig.left, vision::base_to_torso(0.0, pipe.segment.bottom_m));
+  ASSERT_TRUE(end && end->y() > e.first[lo].y() - 8.0 && end->y() < 400.0) << "the pin end is not in view";
+  const int y_dash = static_cast<int>(std::lround(end->y())) + 60;
+  const double x_dash = centre(lo) + slope * (y_dash - e.first[lo].y());
+  const int level = img.left.at<std::uint8_t>(static_cast<int>(e.first[lo].y()), static_cast<int>(std::lround(centre(lo))));
+  for (int y = y_dash; y < y_dash + 4; ++y) {
+    for (int x = static_cast<int>(std::lround(x_dash - 0.5 * width)); x < static_cast<int>(std::lround(x_dash + 0.5 * width)); ++x)
+      img.left.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(level);
+  }
+  const vision::PipeResult dashed = locator.locate(img.left, img.right, 0.0, 0.0);
+  ASSERT_TRUE(dashed.found()) << dashed.reason;
+  const double dashed_error = (dashed.grab_point_m - pipe.grab_point_m).norm();
+  std::printf("pin end at row %.0f, dash at row %d (x %.1f, %.1f px wide): %.2f mm off, %.2f mm without the dash\n",
+              end->y(), y_dash, x_dash, width, dashed_error * 1e3, clean_error * 1e3);
+  EXPECT_LT(dashed_error, 0.005);
+  EXPECT_LT(std::abs(dashed_error - clean_error), 0.001);
+}
+
 TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {
   StereoRenderer r(world, {}, 12);
   std::mt19937 rng(7);

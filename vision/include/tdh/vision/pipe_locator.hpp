@@ -198,6 +198,16 @@ class PipeLocator {
     // A closed end beyond which the band's centre stays dark (it runs into
     // something as dark): where it stops being read may not be its end.
     bool top_soft = false, bottom_soft = false;
+    // The band's ends without a few stray inliers past rows without any (a
+    // plank seam's dash on the line's extension: core_of in the .cpp), and the
+    // same two flags for them. The two images' ends must agree as these
+    // or as the outermost inliers.
+    struct End {
+      int point = -1;  // index into the image's points
+      double y = 0.0;  // ideal pixels
+      bool open = true, soft = false;
+    };
+    End core_top, core_bottom;
     // Median level across the band relative to the image's backdrop; 0 for
     // a band made from single edges (no level measured).
     float darkness = 0.0f;
