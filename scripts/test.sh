@@ -69,10 +69,16 @@ asan_reports=$PWD/build/asan/reports
 rm -rf "$asan_reports"
 mkdir -p "$asan_reports"
 asan_status=0
+# The arm-error sweeps of the model choice run each solver on every arm
+# shape and seed: the release run above checks their figures, and five of
+# their thirteen instances (the model choice and the survey, with and
+# without each kind of arm term) take every path of that code. The other
+# eight add about 180 CPU-seconds under the sanitizers and no path.
+asan_skip='^ArmErrors/EveryShape(Surveyed)?\.[A-Za-z]+/(twist_theta3_seed[0-9]+|quadratic_d2|reach|sag_retraction)'
 ASAN_OPTIONS="detect_leaks=1 log_path=$asan_reports/asan" \
   LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp print_suppressions=0" \
   UBSAN_OPTIONS="print_stacktrace=1 halt_on_error=1 log_path=$asan_reports/ubsan" \
-  ctest --test-dir build/asan -L 'unit|service' --output-on-failure -j "$jobs" --timeout 600 || asan_status=1
+  ctest --test-dir build/asan -L 'unit|service' -E "$asan_skip" --output-on-failure -j "$jobs" --timeout 600 || asan_status=1
 if compgen -G "$asan_reports/*" >/dev/null; then
   echo "test.sh: AddressSanitizer / UndefinedBehaviorSanitizer reports:" >&2
   cat "$asan_reports"/* >&2
