@@ -51,20 +51,6 @@ float WidthTable::overall_max() const {
   return m;
 }
 
-double left_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
-  const double inv = 1.0 / (bg - dark);
-  double covered = 0.0;
-  for (int x = x0; x <= x1; ++x) covered += std::clamp((bg - row[x]) * inv, 0.0, 1.0);
-  return x1 + 0.5 - covered;
-}
-
-double right_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
-  const double inv = 1.0 / (bg - dark);
-  double covered = 0.0;
-  for (int x = x0; x <= x1; ++x) covered += std::clamp((bg - row[x]) * inv, 0.0, 1.0);
-  return x0 - 0.5 + covered;
-}
-
 namespace {
 
 // A row's pixels below their block's threshold, one bit each (bit x of
@@ -117,6 +103,10 @@ inline int sum_bytes(const std::uint8_t* row, int a, int b) {
   __m128i acc = zero;
   for (; k + 16 <= b; k += 16)
     acc = _mm_add_epi64(acc, _mm_sad_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + k)), zero));
+  if (k + 8 <= b) {  // most runs are narrower than 16 px, or leave 8 or more of them
+    acc = _mm_add_epi64(acc, _mm_sad_epu8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row + k)), zero));
+    k += 8;
+  }
   sum = _mm_cvtsi128_si32(acc) + _mm_cvtsi128_si32(_mm_srli_si128(acc, 8));
 #endif
   for (; k < b; ++k) sum += row[k];
@@ -269,6 +259,19 @@ BandScan scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const Ban
 
 namespace {
 
+// d[r] = max(a[r], b[r]) (or min) for r < n, sixteen at a time with SSE2.
+inline void extreme_of(std::uint8_t* d, const std::uint8_t* a, const std::uint8_t* b, std::size_t n, bool max) {
+  std::size_t r = 0;
+#if defined(__SSE2__)
+  for (; r + 16 <= n; r += 16) {
+    const __m128i va = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + r));
+    const __m128i vb = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + r));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(d + r), max ? _mm_max_epu8(va, vb) : _mm_min_epu8(va, vb));
+  }
+#endif
+  for (; r < n; ++r) d[r] = max ? std::max(a[r], b[r]) : std::min(a[r], b[r]);
+}
+
 // The local thresholds: 8x8 block means (from every fourth row: plenty for a
 // mean, a quarter of the reads), then per block row the brightest and the
 // darkest mean within `reach` blocks either side: the background a band here
@@ -350,31 +353,35 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
       std::copy(pl + a0, pl + a0 + R, fl + a0);
       for (int i = s0 + 1; i <= e; ++i) {
         const std::size_t u = static_cast<std::size_t>(i) * R;
-        for (std::size_t r = 0; r < R; ++r) {
-          fh[u + r] = std::max(fh[u - R + r], ph[u + r]);
-          fl[u + r] = std::min(fl[u - R + r], pl[u + r]);
-        }
+        extreme_of(fh + u, fh + u - R, ph + u, R, true);
+        extreme_of(fl + u, fl + u - R, pl + u, R, false);
       }
       std::copy(ph + e0, ph + e0 + R, bh + e0);
       std::copy(pl + e0, pl + e0 + R, bl + e0);
       for (int i = e - 1; i >= s0; --i) {
         const std::size_t u = static_cast<std::size_t>(i) * R;
-        for (std::size_t r = 0; r < R; ++r) {
-          bh[u + r] = std::max(bh[u + R + r], ph[u + r]);
-          bl[u + r] = std::min(bl[u + R + r], pl[u + r]);
-        }
+        extreme_of(bh + u, bh + u + R, ph + u, R, true);
+        extreme_of(bl + u, bl + u + R, pl + u, R, false);
       }
     }
   }
-  // Each threshold counted once more for the image's median threshold.
+  // Each threshold counted once more for the image's median threshold. The
+  // two drops of every level (the share of the range, the cap below the
+  // background) tabulated once: 4,800 blocks of a 640x480 image take them.
   std::array<int, 256> counts{};
+  std::array<double, 256> of_range, of_level;
+  for (int v = 0; v < 256; ++v) {
+    of_range[static_cast<std::size_t>(v)] = share * v;
+    of_level[static_cast<std::size_t>(v)] = cfg.max_drop_share * v;
+  }
   for (int c = 0; c < bc; ++c) {
     // The window of block c is [c, c + win - 1] in the padded row.
     const std::size_t a = static_cast<std::size_t>(c) * R, b = static_cast<std::size_t>(c + win - 1) * R;
     for (std::size_t r = 0; r < R; ++r) {
       const int hi = std::max(bwd_hi[a + r], fwd_hi[b + r]);
       const int lo = std::min(bwd_lo[a + r], fwd_lo[b + r]);
-      const int drop = std::max(cfg.min_contrast_dn, static_cast<int>(std::min(share * (hi - lo), cfg.max_drop_share * hi)));
+      const int drop = std::max(cfg.min_contrast_dn, static_cast<int>(std::min(of_range[static_cast<std::size_t>(hi - lo)],
+                                                                                of_level[static_cast<std::size_t>(hi)])));
       const std::size_t i = r * static_cast<std::size_t>(bc) + static_cast<std::size_t>(c);
       const auto t = static_cast<std::uint8_t>(std::max(0, hi - drop));
       out.threshold_map[i] = t;

@@ -127,9 +127,14 @@ std::pair<std::size_t, std::size_t> core_of(const std::vector<Vec2>& pts, const 
   order.resize(n);
   for (std::size_t k = 0; k < n; ++k) order[k] = k;
   auto y_of = [&](std::size_t k) { return pts[static_cast<std::size_t>(idx[order[k]])].y(); };
-  std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) {
-    return pts[static_cast<std::size_t>(idx[i])].y() < pts[static_cast<std::size_t>(idx[j])].y();
-  });
+  // The scan gives its points row by row: mostly in order already.
+  bool in_rows = true;
+  for (std::size_t k = 1; k < n && in_rows; ++k) in_rows = y_of(k) >= y_of(k - 1);
+  if (!in_rows) {
+    std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) {
+      return pts[static_cast<std::size_t>(idx[i])].y() < pts[static_cast<std::size_t>(idx[j])].y();
+    });
+  }
   const double gap = static_cast<double>(kGapRows) * row_step;
   std::size_t first = 0, last = n;  // the core: order[first .. last - 1]
   for (bool again = true; again && last - first >= 2 * kFew;) {

@@ -147,8 +147,19 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
 // Sub-pixel edge of a dark run by the area of its edge profile: over a window
 // [x0, x1] the covered fraction of each pixel is (bg - v) / (bg - dark), and
 // the summed coverage is the distance from the edge to the window's end. Exact
-// for a box-filtered step, insensitive to where the threshold sits.
-double left_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark);
-double right_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark);
+// for a box-filtered step, insensitive to where the threshold sits. Inline:
+// the band scan asks for two or more per dark run.
+inline double edge_coverage(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
+  const double inv = 1.0 / (bg - dark);
+  double covered = 0.0;
+  for (int x = x0; x <= x1; ++x) covered += std::clamp((bg - row[x]) * inv, 0.0, 1.0);
+  return covered;
+}
+inline double left_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
+  return x1 + 0.5 - edge_coverage(row, x0, x1, bg, dark);
+}
+inline double right_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
+  return x0 - 0.5 + edge_coverage(row, x0, x1, bg, dark);
+}
 
 }  // namespace tdh::vision
