@@ -691,7 +691,8 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   // Quick rejections first: the two bands equally dark, and the line pair's
   // middle point a point of the region.
   if (ll.darkness > 0.0f && lr.darkness > 0.0f &&
-      std::max(ll.darkness, lr.darkness) > cfg_.max_darkness_ratio * std::min(ll.darkness, lr.darkness)) {
+      std::max(ll.darkness, lr.darkness) + cfg_.darkness_floor >
+          cfg_.max_darkness_ratio * (std::min(ll.darkness, lr.darkness) + cfg_.darkness_floor)) {
     out.why = "bands of different darkness";
     return false;
   }

@@ -410,6 +410,26 @@ TEST_F(PipeAccuracy, ADarkDashOnTheLineBeyondThePipesEndInOneImageDoesNotPartThe
   EXPECT_LT(std::abs(dashed_error - clean_error), 0.001);
 }
 
+TEST_F(PipeAccuracy, AtNightAPipeWhoseTwoBandsDifferInDarknessAsDimBandsDoIsFound) {
+  // At night the two images' bands of one pipe measured 0.19 and 0.13 of
+  // the deck beside them (1.46, over the 1.4 allowed): a level added to the
+  // band and the deck alike (flare, black level, the ambient light of each
+  // view) moves a dim band's ratio far more than a light one's. They are
+  // now compared with PipeLocatorConfig::darkness_floor added to both
+  // (issue 14). Over four pose seeds the night condition went from 328 to
+  // 339 of its 339 eligible poses, 0.3-0.5 mm off, with none more than
+  // 15 mm off and no false pipe on the clutter frames. Here: 95 found
+  // against 92 as plain ratios (poses 16, 20 and 95).
+  vision::PipeLocatorConfig cfg;
+  vision::PipeLocatorConfig off;
+  off.darkness_floor = 0.0;
+  const FieldFigures with = field_poses("night", cfg, 100), without = field_poses("night", off, 100);
+  std::printf("night: %d found, %d more than 15 mm off; compared as plain ratios %d found, %d more than 15 mm off\n",
+              with.found, with.wrong, without.found, without.wrong);
+  EXPECT_EQ(with.wrong, 0);
+  EXPECT_GE(with.found, without.found + 2);
+}
+
 TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {
   StereoRenderer r(world, {}, 12);
   std::mt19937 rng(7);

@@ -99,6 +99,14 @@ struct PipeLocatorConfig {
   // One pipe is equally dark in both images (the cameras see the same side
   // of it): band levels differing by more than this factor are two objects.
   double max_darkness_ratio = 1.4;
+  // ...compared as (darkness + this): a level added to the band and the deck
+  // alike (a floodlight's flare, a sensor's black level, ambient light that
+  // differs between the two views of a dim band) moves a dark band's ratio
+  // far more than a light one's. At night, with 0.19 against 0.13 (1.46),
+  // 11 of 339 eligible field poses' pipes were refused; as 0.29 against 0.23
+  // (1.26) they are found, 0.3-0.5 mm off. A pipe beside a stand half as dark
+  // (0.3 against 0.15) still differs (1.6).
+  double darkness_floor = 0.1;
   int ransac_iterations = 64;
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
   int min_3d_points = 60;
