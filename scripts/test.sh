@@ -70,10 +70,11 @@ rm -rf "$asan_reports"
 mkdir -p "$asan_reports"
 asan_status=0
 # The arm-error sweeps of the model choice run each solver on every arm
-# shape and seed: the release run above checks their figures, and five of
-# their thirteen instances (the model choice and the survey, with and
-# without each kind of arm term) take every path of that code. The other
-# eight add about 180 CPU-seconds under the sanitizers and no path.
+# shape and seed: the release run above checks their figures. Five of their
+# thirteen instances stay: both tests on a twist and on a backlash, and the
+# survey without an arm error. The other eight (three more shapes, two
+# more seeds) run the same code on other data, for about 180 CPU-seconds
+# under the sanitizers.
 asan_skip='^ArmErrors/EveryShape(Surveyed)?\.[A-Za-z]+/(twist_theta3_seed[0-9]+|quadratic_d2|reach|sag_retraction)'
 ASAN_OPTIONS="detect_leaks=1 log_path=$asan_reports/asan" \
   LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp print_suppressions=0" \

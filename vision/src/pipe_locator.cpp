@@ -73,35 +73,38 @@ bool fit_x_of_y(const std::vector<Vec2>& pts, const std::vector<int>& idx, doubl
   return true;
 }
 
+// The positions of idx sorted by their points' rows. The scan gives its
+// points row by row, so they mostly are in order already.
+void row_order(const std::vector<Vec2>& pts, const std::vector<int>& idx, std::vector<std::size_t>& order) {
+  const std::size_t n = idx.size();
+  order.resize(n);
+  for (std::size_t k = 0; k < n; ++k) order[k] = k;
+  auto y_at = [&](std::size_t k) { return pts[static_cast<std::size_t>(idx[k])].y(); };
+  bool in_rows = true;
+  for (std::size_t k = 1; k < n && in_rows; ++k) in_rows = y_at(k) >= y_at(k - 1);
+  if (!in_rows) std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) { return y_at(i) < y_at(j); });
+}
+
 // The part of the residuals from x = a + b y that is not point noise (px):
 // the square root of their variance less half the mean square of their
 // row-to-row differences, which is that variance when the residuals are
 // independent noise. One straight band: about 0, however noisy; two bands
 // in line but offset, read as one: their offsets and slopes against the
-// compromise line, half a pixel and more.
-double structured_residual(const std::vector<Vec2>& pts, const std::vector<int>& idx, double a, double b) {
+// compromise line, half a pixel and more. `order`: row_order of idx.
+double structured_residual(const std::vector<Vec2>& pts, const std::vector<int>& idx, const std::vector<std::size_t>& order,
+                           double a, double b) {
   const std::size_t n = idx.size();
   if (n < 8) return 0.0;
-  auto y_of = [&](std::size_t k) { return pts[static_cast<std::size_t>(idx[k])].y(); };
   auto res_of = [&](std::size_t k) {
     const Vec2& p = pts[static_cast<std::size_t>(idx[k])];
     return p.x() - (a + b * p.y());
   };
-  // The scan gives its points row by row: in index order, the rows rise.
-  bool in_rows = true;
-  for (std::size_t k = 1; k < n && in_rows; ++k) in_rows = y_of(k) >= y_of(k - 1);
-  std::vector<std::size_t> order;
-  if (!in_rows) {
-    order.resize(n);
-    for (std::size_t k = 0; k < n; ++k) order[k] = k;
-    std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) { return y_of(i) < y_of(j); });
-  }
   double mean = 0.0;
   for (std::size_t k = 0; k < n; ++k) mean += res_of(k);
   mean /= static_cast<double>(n);
   double var = 0.0, diff = 0.0, prev = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
-    const double r = res_of(in_rows ? k : order[k]);
+    const double r = res_of(order[k]);
     var += (r - mean) * (r - mean);
     if (k > 0) diff += (r - prev) * (r - prev);
     prev = r;
@@ -116,25 +119,15 @@ double structured_residual(const std::vector<Vec2>& pts, const std::vector<int>&
 // dash, a grating bar's knot of the band's width), not the band. One such
 // point past the pipe's end makes the band end there. Each end leaves out
 // a group of fewer than kFew inliers that more than kGapRows scanned rows
-// without one separate from the rest, then looks again. `order` gets idx's
-// positions sorted by row; returned: the positions in `order` of the
-// core's first and last inlier.
-std::pair<std::size_t, std::size_t> core_of(const std::vector<Vec2>& pts, const std::vector<int>& idx, int row_step,
-                                            std::vector<std::size_t>& order) {
+// without one separate from the rest, then looks again. `order`: row_order
+// of idx; returned: the positions in `order` of the core's first and last
+// inlier.
+std::pair<std::size_t, std::size_t> core_of(const std::vector<Vec2>& pts, const std::vector<int>& idx,
+                                            const std::vector<std::size_t>& order, int row_step) {
   constexpr std::size_t kFew = 4;
   constexpr int kGapRows = 10;
   const std::size_t n = idx.size();
-  order.resize(n);
-  for (std::size_t k = 0; k < n; ++k) order[k] = k;
   auto y_of = [&](std::size_t k) { return pts[static_cast<std::size_t>(idx[order[k]])].y(); };
-  // The scan gives its points row by row: mostly in order already.
-  bool in_rows = true;
-  for (std::size_t k = 1; k < n && in_rows; ++k) in_rows = y_of(k) >= y_of(k - 1);
-  if (!in_rows) {
-    std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) {
-      return pts[static_cast<std::size_t>(idx[i])].y() < pts[static_cast<std::size_t>(idx[j])].y();
-    });
-  }
   const double gap = static_cast<double>(kGapRows) * row_step;
   std::size_t first = 0, last = n;  // the core: order[first .. last - 1]
   for (bool again = true; again && last - first >= 2 * kFew;) {
@@ -504,7 +497,8 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
     Line2 line;
     line.a = a;
     line.b = b;
-    line.bend_px = structured_residual(pts, inl, a, b);
+    row_order(pts, inl, order);
+    line.bend_px = structured_residual(pts, inl, order, a, b);
     line.inliers = inl;
     line.y_min = 1e9;
     line.y_max = -1e9;
@@ -514,7 +508,7 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
       line.y_max = std::max(line.y_max, pts[static_cast<std::size_t>(i)].y());
     }
     if (!inl.empty()) {
-      const auto [top, bottom] = core_of(pts, inl, std::max(1, cfg_.scan.row_step), order);
+      const auto [top, bottom] = core_of(pts, inl, order, std::max(1, cfg_.scan.row_step));
       line.core_top.point = inl[order[top]];
       line.core_bottom.point = inl[order[bottom]];
       line.core_top.y = pts[static_cast<std::size_t>(line.core_top.point)].y();

@@ -216,8 +216,9 @@ class PipeLocator {
       bool open = true, soft = false;
     };
     End core_top, core_bottom;
-    // Median level across the band relative to the image's backdrop; 0 for
-    // a band made from single edges (no level measured).
+    // Median level across the band relative to the brightest block within
+    // reach of it (the deck around it; set_darkness); 0 for a band made from
+    // single edges (no level measured).
     float darkness = 0.0f;
     float contrast_dn = 0.0f;  // median background beside the band minus its level
     // The rms of the points' residuals that is not point noise (px): about
