@@ -421,7 +421,10 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
   out.stats = stats;
   out.exposure = judge_exposure(stats, cfg.exposure);
   out.backdrop_dn = stats.p98;
-  if (out.exposure != ExposureVerdict::ok) return;
+  // An overexposed frame is scanned: a dark pipe on a deck clipped white is
+  // plainer than ever (PipeLocator::locate gives the exposure as the reason
+  // when it finds no pipe).
+  if (out.exposure != ExposureVerdict::ok && out.exposure != ExposureVerdict::overexposed) return;
   const int W = img.cols;
   const double wmin = widths.overall_min();
   const double wmax = widths.overall_max();

@@ -936,7 +936,24 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
     return refuse(PipeStatus::bad_image, why);
   }
 
-  const PipeResult r = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, cfg_.scan, EdgeFallback::all);
+  // An overexposed frame (ExposureLimits::max_saturated) is still searched:
+  // a sunlit deck clipped white leaves a dark pipe plainer than ever, and the
+  // band, diameter and stereo checks hold there as anywhere. Without a pipe
+  // (no band, no band pair) the exposure is the reason given, the search's
+  // after it; a pipe of another size or too weakly supported stays named.
+  int overexposed = -1;  // the first image judged overexposed, if any
+  PipeResult r = search(left.gray, right.gray, theta1_rad, plane_height_m, overexposed);
+  if (overexposed >= 0 && (r.status == PipeStatus::no_band || r.status == PipeStatus::no_stereo_match)) {
+    r.reason = std::string(overexposed == 0 ? "left" : "right") + " camera: " + to_string(ExposureVerdict::overexposed) +
+               " (" + r.reason + ")";
+    r.status = PipeStatus::overexposed;
+  }
+  return r;
+}
+
+PipeResult PipeLocator::search(const cv::Mat& left, const cv::Mat& right, double theta1_rad, double plane_height_m,
+                               int& overexposed) const {
+  const PipeResult r = locate_in(left, right, theta1_rad, plane_height_m, false, cfg_.scan, EdgeFallback::all, overexposed);
   const bool no_pipe = r.status == PipeStatus::no_band || r.status == PipeStatus::no_stereo_match;
   // No pipe: a light one beside darker clutter? (PipeLocatorConfig::light_pass_drop_share)
   // Also after a pipe of another size: a light pipe's band split at its
@@ -947,14 +964,14 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
       cfg_.light_pass_drop_share < 1.0) {
     BandScanConfig light = cfg_.scan;
     light.max_drop_share = std::min(light.max_drop_share, cfg_.light_pass_drop_share);
-    PipeResult l = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, false, light, EdgeFallback::border_only);
+    PipeResult l = locate_in(left, right, theta1_rad, plane_height_m, false, light, EdgeFallback::border_only, overexposed);
     if (l.status == PipeStatus::found) return l;
   }
   // No pipe of the job's size: is one of another size there? A second scan
   // with the band widths of the neighbouring sizes, only on frames without
   // the pipe, so that a stand of another size is named, not missed.
   if (no_pipe) {
-    PipeResult other = locate_in(left.gray, right.gray, theta1_rad, plane_height_m, true, cfg_.scan, EdgeFallback::all);
+    PipeResult other = locate_in(left, right, theta1_rad, plane_height_m, true, cfg_.scan, EdgeFallback::all, overexposed);
     if (other.status == PipeStatus::wrong_diameter) return other;
   }
   return r;
@@ -962,7 +979,7 @@ PipeResult PipeLocator::locate(const cv::Mat& left_in, const cv::Mat& right_in, 
 
 PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad,
                                   double plane_height_m, bool size_search, const BandScanConfig& scan,
-                                  EdgeFallback single_edges) const {
+                                  EdgeFallback single_edges, int& overexposed) const {
   BandScan scans[2];
   const char* names[2] = {"left", "right"};
   const cv::Mat* imgs[2] = {&left_gray, &right_gray};
@@ -970,7 +987,8 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   for (int s = 0; s < 2; ++s) {
     scan_dark_bands(*imgs[s], *tables[s], scan, scans[s]);
     const ExposureVerdict v = scans[s].exposure;
-    if (v != ExposureVerdict::ok) {
+    if (v == ExposureVerdict::overexposed && overexposed < 0) overexposed = s;
+    if (v != ExposureVerdict::ok && v != ExposureVerdict::overexposed) {
       const PipeStatus st = v == ExposureVerdict::overexposed ? PipeStatus::overexposed
                             : v == ExposureVerdict::too_dark  ? PipeStatus::camera_black
                                                               : PipeStatus::no_contrast;

@@ -282,6 +282,7 @@ TEST_F(PipeAccuracy, APipeOfAnotherSizeIsNamedAndNeverMadeIntoOneOfTheJobsSize) 
 // 0, and how many were found.
 struct FieldFigures {
   int found = 0, wrong = 0;
+  int overexposed = 0, overexposed_found = 0;  // frames with an image judged overexposed, and pipes found there
 };
 FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfig& cfg, int n) {
   const std::string file = std::string(TDH_SOURCE_DIR) + "/config/scenarios/field/" + name + ".yaml";
@@ -305,8 +306,12 @@ FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfi
     s.racked = clutter;
     r.render(s, static_cast<std::uint64_t>(i), img);
     const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
+    const bool over = vision::judge_exposure(vision::exposure_stats(img.left), {}) == vision::ExposureVerdict::overexposed ||
+                      vision::judge_exposure(vision::exposure_stats(img.right), {}) == vision::ExposureVerdict::overexposed;
+    f.overexposed += over ? 1 : 0;
     if (!res.found()) continue;
     ++f.found;
+    f.overexposed_found += over ? 1 : 0;
     const double e = (res.grab_point_m - poses[i].pipe.grab_point_m).norm();
     if (e > 0.015) {
       ++f.wrong;
@@ -428,6 +433,24 @@ TEST_F(PipeAccuracy, AtNightAPipeWhoseTwoBandsDifferInDarknessAsDimBandsDoIsFoun
               with.found, with.wrong, without.found, without.wrong);
   EXPECT_EQ(with.wrong, 0);
   EXPECT_GE(with.found, without.found + 2);
+}
+
+TEST_F(PipeAccuracy, AnOverexposedFrameIsStillSearchedForThePipe) {
+  // Noon sun on a light deck clips it white: more than 30 % of the samples
+  // saturated, the `overexposed` verdict, which used to refuse the frame
+  // outright. The dark pipe is plainer than ever there, and an independent
+  // renderer's over-exposed pair (contrast 196 DN) was refused so. Such
+  // frames are now searched, and the exposure is the reason only when no
+  // pipe is found (issue 14). Here: 37 of the scenario's first 40 poses
+  // found, each frame with an image overexposed, none more than 15 mm off
+  // (before: none found).
+  const FieldFigures f = field_poses("overexposed", {}, 40);
+  std::printf("overexposed: %d of 40 found (%d of the %d overexposed frames), %d more than 15 mm off\n", f.found,
+              f.overexposed_found, f.overexposed, f.wrong);
+  EXPECT_GE(f.overexposed, 20) << "the scenario must clip most frames";
+  EXPECT_GE(f.overexposed_found, f.overexposed - 3);
+  EXPECT_GE(f.found, 36);
+  EXPECT_EQ(f.wrong, 0);
 }
 
 TEST_F(PipeAccuracy, TwoHundredClutterFramesWithoutAPipeFindNothing) {

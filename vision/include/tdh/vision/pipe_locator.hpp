@@ -234,8 +234,12 @@ class PipeLocator {
   // every band with one edge in view.
   enum class EdgeFallback { none, border_only, all };
 
+  // The passes of locate() on grey images; `overexposed`: set to the first
+  // image judged overexposed (0 left, 1 right), left as it is otherwise.
+  PipeResult search(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad, double plane_height_m,
+                    int& overexposed) const;
   PipeResult locate_in(const cv::Mat& left_gray, const cv::Mat& right_gray, double theta1_rad, double plane_height_m,
-                       bool size_search, const BandScanConfig& scan, EdgeFallback single_edges) const;
+                       bool size_search, const BandScanConfig& scan, EdgeFallback single_edges, int& overexposed) const;
   // The stereo stage on one reading of both images' band scans; with
   // `single_edges` not none, the single-edge fallback when no band pair is a pipe;
   // centre lines with points on fewer than `min_line_density` of their rows
