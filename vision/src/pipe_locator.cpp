@@ -710,12 +710,12 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       Vec2 r;
       return meet(F_ * l.homogeneous(), lr.a, lr.b, r) ? r.y() : 1e9;
     };
-    // An end that runs into something dark in one image only says nothing
-    // of where the other image's band ends (by parallax the two cameras see
-    // the pipe cross different things); two such ends, or two clear ones,
-    // must agree.
+    // An end that runs into something dark says nothing of where the pipe
+    // ends: by parallax the two cameras see it run into different things, or
+    // into one at different rows (an 88.9 mm pipe before a stand racked
+    // behind it, issue 14). Only two clear ends must agree.
     auto differ = [&](bool open_l, bool open_r, bool soft_l, bool soft_r, double y_l, double y_r) {
-      return !open_l && !open_r && soft_l == soft_r && std::abs(end_gap(y_l) - y_r) > cfg_.end_tolerance_px;
+      return !open_l && !open_r && !soft_l && !soft_r && std::abs(end_gap(y_l) - y_r) > cfg_.end_tolerance_px;
     };
     // ...as the outermost inliers or as the cores (a stray point past one
     // image's end does not part a pipe from itself).

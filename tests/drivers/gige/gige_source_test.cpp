@@ -584,7 +584,13 @@ TEST(GigeAutoExposure, FromTooDarkAndTooBrightTheLevelsConvergeAndThePipeIsFound
     ASSERT_GE(r.seconds, 0.0) << "never on target";
     EXPECT_GT(r.changes, 0);
     EXPECT_NEAR(r.level_dn, AutoExposureConfig{}.target_level_dn, AutoExposureConfig{}.tolerance_dn);
-    EXPECT_FALSE(r.found_at_start);
+    // Too dark, the pipe is lost in the noise floor; too bright, the deck
+    // clips white and the dark pipe is still found there (an overexposed
+    // frame is searched, issue 14): what matters is that it is found at the
+    // end, at the target level.
+    if (start_us < 7000.0) {
+      EXPECT_FALSE(r.found_at_start);
+    }
     EXPECT_TRUE(r.found_at_end);
     EXPECT_LT(r.grab_error_m, 0.01);
   }

@@ -415,6 +415,57 @@ TEST_F(PipeAccuracy, ADarkDashOnTheLineBeyondThePipesEndInOneImageDoesNotPartThe
   EXPECT_LT(std::abs(dashed_error - clean_error), 0.001);
 }
 
+TEST_F(PipeAccuracy, APipeRunningIntoSomethingDarkAtDifferentRowsInTheTwoImagesIsFound) {
+  // A pipe whose upper part lies, in each image, over something as dark as
+  // itself and wider (a stand racked right behind it, a shadow): its band
+  // stops being read where it runs into that, and by parallax the two
+  // cameras see it run in at different rows. Both ends are then "soft" (the
+  // band's line stays dark beyond them) and say nothing of where the pipe
+  // ends; they were compared all the same, and an independent renderer's
+  // 88.9 mm pipe in front of a stand was refused as "band ends differ
+  // between the images" (issue 14). Here the dark region is painted over
+  // the band's upper part, three band widths wide, down to row 150 in the
+  // left image and row 210 in the right one.
+  StereoRenderer r(world, {}, 22);
+  WorldState s;
+  const PipeState pipe = pipe_ahead(0.0, 0.10, 1.75, 0.0, 0.0);
+  s.pipes.push_back(pipe);
+  s.racked = default_world_clutter();
+  StereoPair img = r.render(s, 0);
+  const vision::PipeResult clean = locator.locate(img.left, img.right, 0.0, 0.0);
+  ASSERT_TRUE(clean.found()) << clean.reason;
+  for (int side = 0; side < 2; ++side) {
+    cv::Mat& im = side == 0 ? img.left : img.right;
+    const auto& e = clean.band_edges[static_cast<std::size_t>(side)];
+    ASSERT_GE(e.first.size(), 20u);
+    // The band's centre line from its measured edges (least squares x(y)).
+    double sy = 0, sx = 0, syy = 0, sxy = 0, sw = 0;
+    for (std::size_t k = 0; k < e.first.size(); ++k) {
+      const double y = e.first[k].y(), x = 0.5 * (e.first[k].x() + e.second[k].x());
+      sy += y;
+      sx += x;
+      syy += y * y;
+      sxy += x * y;
+      sw += e.second[k].x() - e.first[k].x();
+    }
+    const double n = static_cast<double>(e.first.size());
+    const double b = (n * sxy - sx * sy) / (n * syy - sy * sy), a = (sx - b * sy) / n, width = sw / n;
+    const int level = im.at<std::uint8_t>(300, static_cast<int>(std::lround(a + b * 300.0)));
+    const int last_row = side == 0 ? 150 : 210;
+    for (int y = 0; y <= last_row; ++y) {
+      const double c = a + b * y;
+      for (int x = std::max(0, static_cast<int>(c - 1.5 * width)); x <= std::min(im.cols - 1, static_cast<int>(c + 1.5 * width)); ++x)
+        im.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(level);
+    }
+  }
+  const vision::PipeResult res = locator.locate(img.left, img.right, 0.0, 0.0);
+  ASSERT_TRUE(res.found()) << res.reason;
+  const double error = (res.grab_point_m - pipe.grab_point_m).norm();
+  std::printf("dark over the band's top to rows 150 and 210: %.2f mm off, %.2f mm without\n", error * 1e3,
+              (clean.grab_point_m - pipe.grab_point_m).norm() * 1e3);
+  EXPECT_LT(error, 0.003);
+}
+
 TEST_F(PipeAccuracy, AtNightAPipeWhoseTwoBandsDifferInDarknessAsDimBandsDoIsFound) {
   // At night the two images' bands of one pipe measured 0.19 and 0.13 of
   // the deck beside them (1.46, over the 1.4 allowed): a level added to the
