@@ -254,6 +254,7 @@ struct PipeLocator::Candidate {
   const char* why = "";  // the check a rejected candidate failed
   bool consistent = false;  // the pair is one pipe of the expected diameter in view (maybe outside the workspace)
   bool other_size = false;  // one straight vertical pipe of another diameter, crossing the plane in the workspace
+  bool dim_pair = false;    // its two bands as dark as each other only with darkness_floor added to both
   int left_line = -1, right_line = -1;
   std::array<PipeResult::Edges, 2> edges;  // of a candidate that passed (PipeResult::band_edges)
 };
@@ -690,6 +691,8 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     out.why = "bands of different darkness";
     return false;
   }
+  out.dim_pair = ll.darkness > 0.0f && lr.darkness > 0.0f &&
+                 std::max(ll.darkness, lr.darkness) > cfg_.max_darkness_ratio * std::min(ll.darkness, lr.darkness);
   {
     const double ym = 0.5 * (ll.y_min + ll.y_max);
     const Vec2 l(ll.a + ll.b * ym, ym);
@@ -988,10 +991,8 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
     scan_dark_bands(*imgs[s], *tables[s], scan, scans[s]);
     const ExposureVerdict v = scans[s].exposure;
     if (v == ExposureVerdict::overexposed && overexposed < 0) overexposed = s;
-    if (v != ExposureVerdict::ok && v != ExposureVerdict::overexposed) {
-      const PipeStatus st = v == ExposureVerdict::overexposed ? PipeStatus::overexposed
-                            : v == ExposureVerdict::too_dark  ? PipeStatus::camera_black
-                                                              : PipeStatus::no_contrast;
+    if (v != ExposureVerdict::ok && v != ExposureVerdict::overexposed) {  // black, or nothing to see
+      const PipeStatus st = v == ExposureVerdict::too_dark ? PipeStatus::camera_black : PipeStatus::no_contrast;
       PipeResult r = refuse(st, std::string(names[s]) + " camera: " + to_string(v));
       for (int k = 0; k <= s; ++k) r.exposure[k] = exposure_state(scans[k].stats);
       return r;
@@ -1153,8 +1154,13 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
       if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m) return true;
     }
     // Two sizes from one band: the two pairings lie along that band's rays,
-    // a few centimetres apart (a pipe's variants of one band, a few mm).
+    // a few centimetres apart (a pipe's variants of one band, a few mm). A
+    // pairing whose bands are as dark only with the darkness floor added
+    // does not count against the pipe: the floor lets dim bands pair, and
+    // with it a pipe's band paired with a part of itself read apart (64-65 mm
+    // of a 73 mm pipe) took 3 of the default world's 500 poses (issue 14).
     for (const Candidate& o : sized) {
+      if (o.dim_pair) continue;
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
       if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.other_size_ambiguity_m) return true;
       // Parts of the two bands of a wider pipe of another size (their split

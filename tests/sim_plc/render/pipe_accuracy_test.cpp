@@ -121,9 +121,13 @@ TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndTh
   // none wrong: in one image the pipe covers a stand as dark as itself
   // (the default world's 73 mm stands at x0 = -0.62 and -0.71 m, and the
   // 114 mm one at 0.64 m) so closely that neither of its edges shows, or it
-  // leaves the image after too few rows.
-  EXPECT_GE(found, 475);
-  EXPECT_LT(mean, 0.01);
+  // leaves the image after too few rows. Issue 14 holds the default world
+  // to these figures: the darkness floor (PipeLocatorConfig::darkness_floor)
+  // had made it 484, poses 357, 390 and 397 named as pipes of 64-65 mm,
+  // until pairings that are as dark only with the floor stopped counting
+  // against the pipe.
+  EXPECT_GE(found, 487);
+  EXPECT_LT(mean, 0.0006);
   EXPECT_LT(worst, 0.03);
 }
 
