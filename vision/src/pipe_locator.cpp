@@ -1160,9 +1160,8 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     // with it a pipe's band paired with a part of itself read apart (64-65 mm
     // of a 73 mm pipe) took 3 of the default world's 500 poses (issue 14).
     for (const Candidate& o : sized) {
-      if (o.dim_pair) continue;
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
-      if (shares && (o.axis_point0 - c.axis_point0).norm() > cfg_.other_size_ambiguity_m) return true;
+      if (shares && !o.dim_pair && (o.axis_point0 - c.axis_point0).norm() > cfg_.other_size_ambiguity_m) return true;
       // Parts of the two bands of a wider pipe of another size (their split
       // readings) pair into a pipe narrower than it: the same object.
       if (o.diameter_m > c.diameter_m && o.left_line != c.left_line && o.right_line != c.right_line &&
