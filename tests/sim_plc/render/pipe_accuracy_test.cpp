@@ -496,7 +496,7 @@ TEST_F(PipeAccuracy, AnOverexposedFrameIsStillSearchedForThePipe) {
   // outright. The dark pipe is plainer than ever there, and an independent
   // renderer's over-exposed pair (contrast 196 DN) was refused so. Such
   // frames are now searched, and the exposure is the reason only when no
-  // pipe is found (issue 14). Here: 37 of the scenario's first 40 poses
+  // pipe is found (issue 14). Here: 38 of the scenario's first 40 poses
   // found, each frame with an image overexposed, none more than 15 mm off
   // (before: none found).
   const FieldFigures f = field_poses("overexposed", {}, 40);
