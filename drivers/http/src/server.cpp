@@ -445,6 +445,7 @@ struct HttpServer::Impl : public httplib::Server {
   }
   std::thread thread_;
   int port_ = 0;
+  int listen_fd_ = -1;  // the listening socket, as the socket options saw it
 };
 
 HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::make_unique<Impl>(*this)) {
@@ -457,9 +458,10 @@ HttpServer::HttpServer(HttpServerConfig cfg) : cfg_(std::move(cfg)), impl_(std::
   s.set_payload_max_length(64 * 1024);
   // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let
   // a second box process share the port silently.
-  s.set_socket_options([](socket_t sock) {
+  s.set_socket_options([&s](socket_t sock) {
     const int one = 1;
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    s.listen_fd_ = sock;
   });
   s.set_pre_routing_handler([](const httplib::Request& req, httplib::Response& res) {
     if (req.method == "GET" || req.method == "HEAD") return httplib::Server::HandlerResponse::Unhandled;
@@ -553,6 +555,16 @@ void HttpServer::start() {
                                std::strerror(errno));
     s.port_ = cfg_.port;
   }
+  // httplib listens with a backlog of 5 (CPPHTTPLIB_LISTEN_BACKLOG, compiled
+  // into Debian's library). A burst of more connections than that (browser
+  // tabs, a scraper, the web test's 40 at once) waited in SYN retries (1 s,
+  // then 3 s) instead of being served or refused at once, and meanwhile the
+  // silent ones' header timeouts freed slots, so clients beyond max_clients
+  // were served late rather than refused. Listening again on the bound
+  // socket sets the backlog.
+  const int backlog = std::min(SOMAXCONN, 4 * cfg_.max_clients + 16);
+  if (s.listen_fd_ < 0 || ::listen(s.listen_fd_, backlog) != 0)
+    spdlog::warn("web: the listen backlog stays httplib's 5: {}", s.listen_fd_ < 0 ? "no socket" : std::strerror(errno));
   // The accepting thread keeps the process' priority: it only accepts and
   // writes the 503s, and a niced one let the listen backlog fill on a busy
   // box, so that clients beyond max_clients waited in SYN retries instead of
@@ -581,5 +593,13 @@ void HttpServer::stop() {
 }
 
 int HttpServer::port() const { return impl_->port_; }
+
+int HttpServer::listen_backlog() const {
+  // For a listening socket Linux reports the accept queue's limit in tcpi_sacked.
+  tcp_info info{};
+  socklen_t len = sizeof info;
+  if (impl_->listen_fd_ < 0 || ::getsockopt(impl_->listen_fd_, IPPROTO_TCP, TCP_INFO, &info, &len) != 0) return -1;
+  return static_cast<int>(info.tcpi_sacked);
+}
 
 }  // namespace tdh::drivers::http

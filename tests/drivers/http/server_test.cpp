@@ -272,6 +272,27 @@ TEST_F(HttpServerTest, ConnectionsBeyondTheLimitGet503AtOnce) {
   EXPECT_EQ(status_line(later.read_all(2.0)), "HTTP/1.1 200 OK");
 }
 
+TEST_F(HttpServerTest, ABurstOfConnectionsIsQueuedByTheKernelNotDroppedIntoSynRetries) {
+  // httplib listens with a backlog of 5: a burst of more connections than
+  // that waited in SYN retries (1 s, 3 s), and the web test's 40 at once saw
+  // 3 of its 8 extra connections refused instead of 8 (the silent ones'
+  // header timeouts freed slots meanwhile). The server listens again with
+  // room for four times max_clients; the kernel's own figure is read back.
+  EXPECT_EQ(server_->listen_backlog(), 4 * 3 + 16);
+  // ...and 30 connections made at once are all connected and answered (503
+  // beyond the 3 slots) within two seconds, less than a second SYN retry
+  // and the 0.5 s header timeout that would free a slot.
+  const auto t0 = Clock::now();
+  std::vector<std::unique_ptr<Conn>> burst;
+  for (int i = 0; i < 30; ++i) burst.push_back(std::make_unique<Conn>(port_));
+  int refused = 0;
+  for (auto& c : burst) {
+    const double left = 2.0 - std::chrono::duration<double>(Clock::now() - t0).count();
+    if (left > 0.0 && status_line(c->read_all(std::min(left, 0.05))) == "HTTP/1.1 503 Service Unavailable") ++refused;
+  }
+  EXPECT_GE(refused, 27 - 2);  // all but the 3 served (two more may have found a slot freed meanwhile)
+}
+
 TEST_F(HttpServerTest, ClientThatDoesNotReadIsDroppedAndOthersAreServed) {
   Conn slow(port_, 4096);
   slow.send("GET /big HTTP/1.1\r\nHost: x\r\n\r\n");

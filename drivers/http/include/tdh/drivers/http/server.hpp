@@ -108,6 +108,9 @@ class HttpServer {
   void start();
   void stop();  // closes the listener, waits for the connections to end (at most ~0.2 s each)
   int port() const;  // the bound port (useful with port 0)
+  // The listening socket's accept queue limit as the kernel holds it
+  // (4 * max_clients + 16, at most SOMAXCONN); -1 before start().
+  int listen_backlog() const;
   const HttpServerConfig& config() const { return cfg_; }
   const HttpCounters& counters() const { return counters_; }
   HttpCounters& counters() { return counters_; }
