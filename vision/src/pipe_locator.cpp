@@ -685,14 +685,14 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   };
   // Quick rejections first: the two bands equally dark, and the line pair's
   // middle point a point of the region.
-  if (ll.darkness > 0.0f && lr.darkness > 0.0f &&
-      std::max(ll.darkness, lr.darkness) + cfg_.darkness_floor >
-          cfg_.max_darkness_ratio * (std::min(ll.darkness, lr.darkness) + cfg_.darkness_floor)) {
-    out.why = "bands of different darkness";
-    return false;
+  if (ll.darkness > 0.0f && lr.darkness > 0.0f) {
+    const double hi = std::max(ll.darkness, lr.darkness), lo = std::min(ll.darkness, lr.darkness);
+    if (hi + cfg_.darkness_floor > cfg_.max_darkness_ratio * (lo + cfg_.darkness_floor)) {
+      out.why = "bands of different darkness";
+      return false;
+    }
+    out.dim_pair = hi > cfg_.max_darkness_ratio * lo;  // as dark only with the floor
   }
-  out.dim_pair = ll.darkness > 0.0f && lr.darkness > 0.0f &&
-                 std::max(ll.darkness, lr.darkness) > cfg_.max_darkness_ratio * std::min(ll.darkness, lr.darkness);
   {
     const double ym = 0.5 * (ll.y_min + ll.y_max);
     const Vec2 l(ll.a + ll.b * ym, ym);

@@ -105,7 +105,8 @@ struct PipeLocatorConfig {
   // far more than a light one's. At night, with 0.19 against 0.13 (1.46),
   // 11 of 339 eligible field poses' pipes were refused; as 0.29 against 0.23
   // (1.26) they are found, 0.3-0.5 mm off. A pipe beside a stand half as dark
-  // (0.3 against 0.15) still differs (1.6).
+  // (0.3 against 0.15) still differs (1.6). A pairing of another size that is
+  // as dark only with the floor does not remove a pipe it shares a band with.
   double darkness_floor = 0.1;
   int ransac_iterations = 64;
   double inlier_3d_m = 0.006;        // 3-D RANSAC inlier distance
