@@ -140,6 +140,56 @@ TEST(DetectPipe, ALightPipeWhoseShadingFallsSteeplyIsReadWholeAndSplit) {
   EXPECT_EQ(one.points.size(), plain.points.size());
 }
 
+TEST(DetectPipe, ADeferredSplitReadingCompletesToTheScanThatSplitsAtOnce) {
+  // Three runs a row: a plain band (read whole only), a light pipe whose
+  // shading falls steeply (read whole and split), and a pipe before a wider
+  // stand (too wide to be a band: split only). Deferred, the scan holds the
+  // whole reading; completed, it is the scan that split every run at once,
+  // point for point, edge for edge, in the same order.
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(150));
+  paint(img, 100.3, 124.3, 35.0);
+  for (int x = 300; x < 324; ++x) {
+    const int level = x < 316 ? 80 : 80 - 6 * (x - 315) - (x == 323 ? 2 : 0);
+    img.col(x).setTo(cv::Scalar(level));
+  }
+  paint(img, 474.3, 515.7, 45.0);
+  paint(img, 480.3, 507.7, 25.0);
+  const WidthTable widths = uniform(16, 30);
+  const BandScanConfig cfg;
+  const BandScan direct = scan_dark_bands(img, widths, cfg);
+  ASSERT_EQ(direct.whole_points, 240);
+  ASSERT_GT(direct.split_points, 0);
+  BandScan deferred;
+  scan_dark_bands(img, widths, cfg, deferred, /*defer_splits=*/true);
+  EXPECT_EQ(deferred.deferred.size(), 480u);  // the plain band's and the light pipe's runs
+  BandScan whole;
+  select_reading(direct, BandReading::whole, whole);
+  ASSERT_EQ(deferred.points.size(), whole.points.size());
+  for (std::size_t i = 0; i < whole.points.size(); ++i) EXPECT_EQ(deferred.points[i].centre_px, whole.points[i].centre_px) << i;
+  EXPECT_TRUE(any_deferred_split(img, widths, cfg, deferred));
+  complete_splits(img, widths, cfg, deferred);
+  EXPECT_TRUE(deferred.deferred.empty());
+  EXPECT_EQ(deferred.whole_points, direct.whole_points);
+  EXPECT_EQ(deferred.split_points, direct.split_points);
+  ASSERT_EQ(deferred.points.size(), direct.points.size());
+  for (std::size_t i = 0; i < direct.points.size(); ++i) {
+    EXPECT_EQ(deferred.points[i].centre_px, direct.points[i].centre_px) << i;
+    EXPECT_EQ(deferred.points[i].width_px, direct.points[i].width_px) << i;
+    EXPECT_EQ(deferred.points[i].reading, direct.points[i].reading) << i;
+    EXPECT_EQ(deferred.points[i].local_bg_dn, direct.points[i].local_bg_dn) << i;
+  }
+  ASSERT_EQ(deferred.edges.size(), direct.edges.size());
+  for (std::size_t i = 0; i < direct.edges.size(); ++i) {
+    EXPECT_EQ(deferred.edges[i].edge_px, direct.edges[i].edge_px) << i;
+    EXPECT_EQ(deferred.edges[i].dark_side, direct.edges[i].dark_side) << i;
+  }
+  // A plain band alone has no split reading to find.
+  BandScan plain;
+  scan_dark_bands(band(300.3, 324.3), widths, cfg, plain, true);
+  EXPECT_EQ(plain.deferred.size(), 240u);
+  EXPECT_FALSE(any_deferred_split(band(300.3, 324.3), widths, cfg, plain));
+}
+
 TEST(DetectPipe, StepsBelowTheThresholdDoNotSplitARun) {
   // 25 against 31 DN: a change the shading of one object could make. The
   // run stays whole; too wide for a band, it leaves its two edges.

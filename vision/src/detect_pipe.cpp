@@ -307,9 +307,12 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
 #endif
       for (; x < W; ++x) sums[static_cast<std::size_t>(x >> 3)] += row[x];
     }
+    // A full block of two sampled rows sums 16 pixels: a shift, not a
+    // division, for all but the last block of a row and the last block row.
     for (int c = 0; c < bc; ++c) {
-      const int n = std::min(W, (c + 1) * B) - c * B;
-      means[static_cast<std::size_t>(r) * bc + c] = static_cast<std::uint8_t>(sums[static_cast<std::size_t>(c)] / std::max(1, n * nrows));
+      const int n = (std::min(W, (c + 1) * B) - c * B) * nrows;
+      const int sum = sums[static_cast<std::size_t>(c)];
+      means[static_cast<std::size_t>(r) * bc + c] = static_cast<std::uint8_t>(n == 16 ? sum >> 4 : sum / std::max(1, n));
     }
   }
   out.threshold_map.resize(means.size());
@@ -368,11 +371,12 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
   // Each threshold counted once more for the image's median threshold. The
   // two drops of every level (the share of the range, the cap below the
   // background) tabulated once: 4,800 blocks of a 640x480 image take them.
-  std::array<int, 256> counts{};
-  std::array<double, 256> of_range, of_level;
+  // Truncation keeps order, so the truncated smaller drop is the smaller of
+  // the truncated drops: integer tables.
+  std::array<int, 256> of_range, of_level;
   for (int v = 0; v < 256; ++v) {
-    of_range[static_cast<std::size_t>(v)] = share * v;
-    of_level[static_cast<std::size_t>(v)] = cfg.max_drop_share * v;
+    of_range[static_cast<std::size_t>(v)] = static_cast<int>(share * v);
+    of_level[static_cast<std::size_t>(v)] = static_cast<int>(cfg.max_drop_share * v);
   }
   for (int c = 0; c < bc; ++c) {
     // The window of block c is [c, c + win - 1] in the padded row.
@@ -380,15 +384,23 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
     for (std::size_t r = 0; r < R; ++r) {
       const int hi = std::max(bwd_hi[a + r], fwd_hi[b + r]);
       const int lo = std::min(bwd_lo[a + r], fwd_lo[b + r]);
-      const int drop = std::max(cfg.min_contrast_dn, static_cast<int>(std::min(of_range[static_cast<std::size_t>(hi - lo)],
-                                                                                of_level[static_cast<std::size_t>(hi)])));
+      const int drop = std::max(cfg.min_contrast_dn, std::min(of_range[static_cast<std::size_t>(hi - lo)], of_level[static_cast<std::size_t>(hi)]));
       const std::size_t i = r * static_cast<std::size_t>(bc) + static_cast<std::size_t>(c);
-      const auto t = static_cast<std::uint8_t>(std::max(0, hi - drop));
-      out.threshold_map[i] = t;
+      out.threshold_map[i] = static_cast<std::uint8_t>(std::max(0, hi - drop));
       out.background_map[i] = static_cast<std::uint8_t>(hi);
-      ++counts[t];
     }
   }
+  // Four histograms summed after, as in exposure_stats: neighbouring blocks
+  // mostly share a threshold.
+  std::array<std::array<int, 256>, 4> part{};
+  const std::size_t nmap = out.threshold_map.size();
+  std::size_t k = 0;
+  for (; k + 4 <= nmap; k += 4) {
+    for (std::size_t j = 0; j < 4; ++j) ++part[j][out.threshold_map[k + j]];
+  }
+  for (; k < nmap; ++k) ++part[0][out.threshold_map[k]];
+  std::array<int, 256> counts{};
+  for (int v = 0; v < 256; ++v) counts[static_cast<std::size_t>(v)] = part[0][v] + part[1][v] + part[2][v] + part[3][v];
   // The median: the value at position n/2 of the sorted thresholds.
   out.threshold_dn = 0;
   const std::size_t half = out.threshold_map.size() / 2;
@@ -404,9 +416,11 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
 
 }  // namespace
 
-void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out) {
+void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out, bool defer_splits) {
   out.points.clear();
   out.edges.clear();
+  out.deferred.clear();
+  out.deferred_points.clear();
   out.rows_scanned = 0;
   out.whole_points = out.split_points = 0;
   out.threshold_dn = 0;
@@ -568,6 +582,11 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       // pipe locator. A run wider than three of the widest bands is a
       // horizontal structure (the monkey board): not split, a pipe before it
       // shows above and below.
+      if (defer_splits && whole_fits && w <= 3.0 * wmax) {
+        out.deferred.push_back({y, a, b, left_ok, right_ok, bg_l, bg_r, el, er, local_bg, out.points.size(), out.edges.size()});
+        out.points.push_back(whole);
+        continue;
+      }
       const std::size_t before = out.points.size();
       const bool split = w <= 3.0 * wmax && split_dark_run(row, W, y, a, b, left_ok, right_ok, bg_l, bg_r, widths, cfg, out.points);
       for (std::size_t k = before; k < out.points.size(); ++k) {
@@ -585,6 +604,64 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
       if (split || !whole_fits) push_edges();
     }
   }
+}
+
+namespace {
+
+bool resolve(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg, BandScan& scan, BandScan::DeferredRun& d) {
+  if (d.split < 0) {
+    d.first = scan.deferred_points.size();
+    split_dark_run(img.ptr<std::uint8_t>(d.y), img.cols, d.y, d.a, d.b, d.left_ok, d.right_ok, d.bg_l, d.bg_r, widths, cfg,
+                   scan.deferred_points);
+    d.split = static_cast<int>(scan.deferred_points.size() - d.first);
+  }
+  return d.split > 0;
+}
+
+}  // namespace
+
+bool any_deferred_split(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg, BandScan& scan) {
+  for (BandScan::DeferredRun& d : scan.deferred) {
+    if (resolve(img, widths, cfg, scan, d)) return true;
+  }
+  return false;
+}
+
+void complete_splits(const cv::Mat& img, const WidthTable& widths, const BandScanConfig& cfg, BandScan& scan) {
+  if (scan.deferred.empty()) return;
+  static thread_local std::vector<BandPoint> points;
+  static thread_local std::vector<EdgePoint> edges;
+  points.clear();
+  edges.clear();
+  std::size_t pi = 0, ei = 0;
+  for (BandScan::DeferredRun& d : scan.deferred) {
+    resolve(img, widths, cfg, scan, d);
+    points.insert(points.end(), scan.points.begin() + static_cast<long>(pi), scan.points.begin() + static_cast<long>(d.point_at));
+    edges.insert(edges.end(), scan.edges.begin() + static_cast<long>(ei), scan.edges.begin() + static_cast<long>(d.edge_at));
+    pi = d.point_at;
+    ei = d.edge_at;
+    BandPoint whole = scan.points[pi++];
+    if (d.split > 0) {  // as scan_dark_bands without deferring: the parts, then the whole, then the run's edges
+      for (int k = 0; k < d.split; ++k) {
+        BandPoint p = scan.deferred_points[d.first + static_cast<std::size_t>(k)];
+        p.local_bg_dn = d.local_bg;
+        p.reading = BandReading::split;
+        points.push_back(p);
+      }
+      whole.reading = BandReading::whole;
+      ++scan.whole_points;
+      scan.split_points += d.split;
+      if (d.left_ok) edges.push_back({Vec2(d.edge_l, d.y), +1});
+      if (d.right_ok) edges.push_back({Vec2(d.edge_r, d.y), -1});
+    }
+    points.push_back(whole);
+  }
+  points.insert(points.end(), scan.points.begin() + static_cast<long>(pi), scan.points.end());
+  edges.insert(edges.end(), scan.edges.begin() + static_cast<long>(ei), scan.edges.end());
+  scan.points.swap(points);
+  scan.edges.swap(edges);
+  scan.deferred.clear();
+  scan.deferred_points.clear();
 }
 
 void select_reading(const BandScan& scan, BandReading reading, BandScan& out) {

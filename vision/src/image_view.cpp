@@ -73,15 +73,25 @@ MonoImage to_mono8(const cv::Mat& image, const ImageSize& expected) {
 }
 
 ExposureStats exposure_stats(const cv::Mat& img) {
-  std::array<int, 256> hist{};
+  // Four histograms, one per sample of a group of four, summed after: on a
+  // deck of one grey the samples fall into few bins, and one histogram would
+  // make each increment wait for the one before.
+  std::array<std::array<int, 256>, 4> part{};
   int n = 0;
   for (int y = 0; y < img.rows; y += 4) {
     const std::uint8_t* row = img.ptr<std::uint8_t>(y);
-    for (int x = 0; x < img.cols; x += 4) {
-      ++hist[row[x]];
-      ++n;
+    int x = 0;
+    for (; x + 12 < img.cols; x += 16) {
+      ++part[0][row[x]];
+      ++part[1][row[x + 4]];
+      ++part[2][row[x + 8]];
+      ++part[3][row[x + 12]];
     }
+    for (; x < img.cols; x += 4) ++part[0][row[x]];
+    n += (img.cols + 3) / 4;
   }
+  std::array<int, 256> hist{};
+  for (int v = 0; v < 256; ++v) hist[v] = part[0][v] + part[1][v] + part[2][v] + part[3][v];
   ExposureStats s;
   if (n == 0) return s;
   auto percentile = [&](double q) {

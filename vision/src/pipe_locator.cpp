@@ -988,7 +988,7 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   const cv::Mat* imgs[2] = {&left_gray, &right_gray};
   const WidthTable* tables[2] = {size_search ? &wide_left_ : &widths_left_, size_search ? &wide_right_ : &widths_right_};
   for (int s = 0; s < 2; ++s) {
-    scan_dark_bands(*imgs[s], *tables[s], scan, scans[s]);
+    scan_dark_bands(*imgs[s], *tables[s], scan, scans[s], /*defer_splits=*/true);
     const ExposureVerdict v = scans[s].exposure;
     if (v == ExposureVerdict::overexposed && overexposed < 0) overexposed = s;
     if (v != ExposureVerdict::ok && v != ExposureVerdict::overexposed) {  // black, or nothing to see
@@ -1004,12 +1004,22 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   // single-edge fallback after it. The fallback never runs on the whole
   // reading: a band read whole over a seam is no band pair, and its edge
   // would stand in for the pipe the split reading finds.
-  if (scans[0].whole_points + scans[1].whole_points == 0) return locate_scans(scans, imgs, theta1_rad, plane_height_m, single_edges, 0.0);
-  BandScan reading[2];
-  for (int s = 0; s < 2; ++s) select_reading(scans[s], BandReading::whole, reading[s]);
-  PipeResult whole = locate_scans(reading, imgs, theta1_rad, plane_height_m, EdgeFallback::none, cfg_.min_whole_line_density);
+  // The scans defer the split reading of runs read whole
+  // (BandScan::deferred): as they stand they are the whole reading, and the
+  // splits are taken only when that gives no pipe.
+  const bool two_ways = any_deferred_split(*imgs[0], *tables[0], scan, scans[0]) ||
+                        any_deferred_split(*imgs[1], *tables[1], scan, scans[1]);
+  if (!two_ways) {
+    for (int s = 0; s < 2; ++s) complete_splits(*imgs[s], *tables[s], scan, scans[s]);
+    return locate_scans(scans, imgs, theta1_rad, plane_height_m, single_edges, 0.0);
+  }
+  PipeResult whole = locate_scans(scans, imgs, theta1_rad, plane_height_m, EdgeFallback::none, cfg_.min_whole_line_density);
   if (whole.status == PipeStatus::found) return whole;
-  for (int s = 0; s < 2; ++s) select_reading(scans[s], BandReading::split, reading[s]);
+  BandScan reading[2];
+  for (int s = 0; s < 2; ++s) {
+    complete_splits(*imgs[s], *tables[s], scan, scans[s]);
+    select_reading(scans[s], BandReading::split, reading[s]);
+  }
   PipeResult split = locate_scans(reading, imgs, theta1_rad, plane_height_m, single_edges, cfg_.min_split_line_density);
   if (split.status == PipeStatus::found || (split.status == PipeStatus::wrong_diameter && whole.status != PipeStatus::wrong_diameter))
     return split;

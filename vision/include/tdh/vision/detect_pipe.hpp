@@ -126,6 +126,23 @@ struct BandScan {
   std::vector<BandPoint> points;  // every band of a plausible width, row by row (both readings)
   std::vector<EdgePoint> edges;   // the good edges of dark runs that are not bands
   int whole_points = 0, split_points = 0;  // points of runs read two ways (BandReading)
+  // Runs read whole whose split reading is not taken yet (scan_dark_bands
+  // with defer_splits): their whole points are in `points` (as `both`), their
+  // split points and edges are not. The pipe locator tries the whole reading
+  // first, and most frames give the pipe there: splitting every run that is
+  // already a band cost 13 % of a default-world pair. resolve_deferred and
+  // complete_splits take the rest when it is needed.
+  struct DeferredRun {
+    int y = 0, a = 0, b = 0;
+    bool left_ok = false, right_ok = false;
+    double bg_l = 0.0, bg_r = 0.0, edge_l = 0.0, edge_r = 0.0;
+    float local_bg = 0.0f;
+    std::size_t point_at = 0, edge_at = 0;  // where its whole point is, and where its edges go
+    int split = -1;                         // -1: not tried yet; else its split points' count
+    std::size_t first = 0;                  // ...from here in deferred_points
+  };
+  std::vector<DeferredRun> deferred;
+  std::vector<BandPoint> deferred_points;
 };
 
 // The scan with the points of one reading: those of `reading` and those
@@ -134,7 +151,16 @@ void select_reading(const BandScan& scan, BandReading reading, BandScan& out);
 
 // Reusable output storage keeps a detection loop free of allocations.
 BandScan scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg = {});
-void scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out);
+void scan_dark_bands(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg, BandScan& out,
+                     bool defer_splits = false);
+
+// For a scan with deferred splits (same image, widths and configuration):
+// whether any run read whole also has a split reading, trying the runs in
+// order until one has (so that a frame read two ways is known early); and
+// the whole scan, every split taken, as scan_dark_bands without deferring
+// gives it (points, edges and counts, in the same order).
+bool any_deferred_split(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg, BandScan& scan);
+void complete_splits(const cv::Mat& mono8, const WidthTable& widths, const BandScanConfig& cfg, BandScan& scan);
 
 // The bands inside one dark run [a, b) of a row that is not itself a band:
 // the parts between its internal steps (and its outer edges when they have
