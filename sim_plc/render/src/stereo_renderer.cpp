@@ -590,7 +590,7 @@ StereoRenderer::StereoRenderer(const World& world, RenderOptions options, unsign
 
 bool RenderOptions::field_effects() const {
   return deck.enabled || finish.level_to_deck > 0.0 || finish.specular_dn > 0.0 || finish.tool_joint_length_m > 0.0 ||
-         finish.patches > 0 || light.gradient != 0.0 || light.shadow_factor < 1.0 || light.night ||
+         finish.patches > 0 || light.gradient != 0.0 || light.shadow_factor < 1.0 || light.sun_shadow_factor < 1.0 || light.night ||
          light.exposure_amplitude > 0.0 || rain.streaks > 0;
 }
 
@@ -602,10 +602,57 @@ inline double stripe(double d, double half_width, double fp) {
 inline double frac(double v) { return v - std::floor(v); }
 }  // namespace
 
-void StereoRenderer::paint_deck(const CameraCache& cache, double theta1_rad, cv::Mat& img) const {
+namespace {
+
+// A caster's cast shadow on the deck plane z0 = h as linear forms in the deck
+// point P = (x0, y0, h): the signed distance across it between the sun's ray
+// from P and the caster's axis (|across| < r: in the shadow), the place
+// along the axis nearest that ray (0 .. len), and the distance up the ray to
+// it (> 0: the caster is between P and the sun; it widens the penumbra).
+struct ShadowForm {
+  double across[3], along[3], up[3];  // f(P) = f[0] x0 + f[1] y0 + f[2]
+  double len, r;
+};
+
+}  // namespace
+
+void StereoRenderer::paint_deck(const CameraCache& cache, double theta1_rad, const std::vector<Caster>& casters,
+                                cv::Mat& img) const {
   const DeckOptions& d = options_.deck;
   const vision::ImageSize& size = world_.rig.image;
   const double c = std::cos(theta1_rad), s = std::sin(theta1_rad);
+  const LightOptions& lo = options_.light;
+  std::vector<ShadowForm> forms;
+  if (lo.sun_shadow_factor < 1.0) {
+    const double el = lo.sun_elevation_deg * M_PI / 180.0, az = lo.sun_azimuth_deg * M_PI / 180.0;
+    const Vec3 sun(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));  // towards the sun
+    for (const Caster& k : casters) {
+      // The sun's ray P + t sun and the axis a + u dir, nearest each other at
+      // u = (b e - c dd) / den, t = (a e - b dd) / den with w = a - P, b = dir.sun,
+      // dd = dir.w, e = sun.w (unit vectors: a = c = 1): linear in P.
+      const double b = k.d.dot(sun), den = 1.0 - b * b;
+      if (den < 1e-9) continue;  // along the sun's rays: a point of shadow
+      const Vec3 n = sun.cross(k.d).normalized();
+      ShadowForm f;
+      f.len = k.len;
+      f.r = k.r;
+      // across = n . (P - a); u = (b (sun . (a - P)) - dir . (a - P)) / den; t = (sun . (a - P) - b dir . (a - P)) / den.
+      const Vec3 u_grad = (k.d - b * sun) / den;   // du/dP
+      const Vec3 t_grad = (b * k.d - sun) / den;   // dt/dP
+      const Vec3 at_deck(0.0, 0.0, d.height_m);
+      f.across[0] = n.x();
+      f.across[1] = n.y();
+      f.across[2] = n.dot(at_deck - k.a);
+      f.along[0] = u_grad.x();
+      f.along[1] = u_grad.y();
+      f.along[2] = u_grad.dot(at_deck - k.a);
+      f.up[0] = t_grad.x();
+      f.up[1] = t_grad.y();
+      f.up[2] = t_grad.dot(at_deck - k.a);
+      forms.push_back(f);
+    }
+  }
+  const double penumbra_per_m = lo.sun_diameter_deg * M_PI / 180.0;
   for (int y = 0; y < size.height; ++y) {
     std::uint8_t* row = img.ptr<std::uint8_t>(y);
     for (int x = 0; x < size.width; ++x) {
@@ -637,6 +684,20 @@ void StereoRenderer::paint_deck(const CameraCache& cache, double theta1_rad, cv:
         const double v = pl.x() == 0.0 ? x0 : y0;
         const double cov = stripe(v - pl.y(), 0.5 * pl.z(), fp);
         if (cov > 0.0) level = level * (1.0 - cov) + d.paint_level * cov;
+      }
+      if (!forms.empty()) {
+        double shade = 0.0;  // the darkest cast shadow here, 0 .. 1 (overlapping ones do not add)
+        for (const ShadowForm& f : forms) {
+          const double across = f.across[0] * x0 + f.across[1] * y0 + f.across[2];
+          if (std::abs(across) > 4.0 * f.r + 0.05) continue;  // far outside (wider than any penumbra here)
+          const double up = f.up[0] * x0 + f.up[1] * y0 + f.up[2];
+          if (up <= 0.0) continue;
+          const double along = f.along[0] * x0 + f.along[1] * y0 + f.along[2];
+          const double blur = std::max(fp, penumbra_per_m * up);
+          const double cov = stripe(across, f.r, blur) * stripe(along - 0.5 * f.len, 0.5 * f.len, blur);
+          shade = std::max(shade, cov);
+        }
+        level *= 1.0 - (1.0 - lo.sun_shadow_factor) * shade;
       }
       row[x] = to_dn(d.level_dn * level * cache.gain[i]);
     }
@@ -717,7 +778,28 @@ void StereoRenderer::render_one(const vision::PinholeCamera& cam, const CameraCa
   }
   const double th1 = state.true_joints.theta1_rad;
   if (options_.deck.enabled) {
-    paint_deck(cache, th1, img);
+    // Sun shadows: every pipe and bar above the deck casts one. The part of
+    // an axis below the deck plane casts none (a stand meets the deck there).
+    std::vector<Caster> casters;
+    if (options_.light.sun_shadow_factor < 1.0) {
+      const double h = options_.deck.height_m;
+      auto cast = [&](const Vec3& p, const Vec3& q, double r) {
+        Vec3 a = p, b = q;
+        if (a.z() < h && b.z() < h) return;
+        if (a.z() < h) a = a + (h - a.z()) / (b.z() - a.z()) * (b - a);
+        if (b.z() < h) b = b + (h - b.z()) / (a.z() - b.z()) * (a - b);
+        const double len = (b - a).norm();
+        if (len > 1e-6) casters.push_back({a, (b - a) / len, len, r});
+      };
+      for (const ClutterPipe& k : state.racked) cast(k.segment.bottom_m, k.segment.top_m(), 0.5 * k.segment.diameter_m);
+      for (const PipeState& p : state.pipes) {
+        if (p.visible) cast(p.segment.bottom_m, p.segment.top_m(), 0.5 * p.segment.diameter_m);
+      }
+      if (options_.draw_rig_clutter) {
+        for (const Bar& b : rig_clutter_) cast(b.a_m, b.b_m, b.half_width_m);
+      }
+    }
+    paint_deck(cache, th1, casters, img);
   } else {
     cache.background.copyTo(img);
   }
@@ -882,7 +964,7 @@ RenderOptions load_render_options(const std::string& scenario_file) {
     k.patch_level = f->get_or<double>("patch_level", k.patch_level, {0.1, 10.0});
   }
   if (auto l = r->optional_child("light")) {
-    l->reject_unknown_keys({"gradient", "shadow", "night", "exposure"});
+    l->reject_unknown_keys({"gradient", "shadow", "sun", "night", "exposure"});
     LightOptions& k = o.light;
     k.gradient = l->get_or<double>("gradient", k.gradient, {-0.9, 0.9});
     if (auto s = l->optional_child("shadow")) {
@@ -891,6 +973,13 @@ RenderOptions load_render_options(const std::string& scenario_file) {
       k.shadow_width_m = s->get_or<double>("width_m", k.shadow_width_m, {0.01, 5.0});
       k.shadow_angle_deg = s->get_or<double>("angle_deg", k.shadow_angle_deg, {-90.0, 90.0});
       k.shadow_offset_m = s->get_or<double>("offset_m", k.shadow_offset_m, {-10.0, 10.0});
+    }
+    if (auto u = l->optional_child("sun")) {
+      u->reject_unknown_keys({"shadow_factor", "elevation_deg", "azimuth_deg", "diameter_deg"});
+      k.sun_shadow_factor = u->get_or<double>("shadow_factor", 0.5, {0.0, 1.0});
+      k.sun_elevation_deg = u->get_or<double>("elevation_deg", k.sun_elevation_deg, {5.0, 90.0});
+      k.sun_azimuth_deg = u->get_or<double>("azimuth_deg", k.sun_azimuth_deg, {-360.0, 360.0});
+      k.sun_diameter_deg = u->get_or<double>("diameter_deg", k.sun_diameter_deg, {0.0, 5.0});
     }
     if (auto n = l->optional_child("night")) {
       n->reject_unknown_keys({"base", "hot_spot_gain", "hot_spot", "radius"});

@@ -182,13 +182,62 @@ TEST(StereoRenderer, TheFieldLookSetsThePipesLevelAgainstTheDeckAndTheLight) {
   EXPECT_FALSE(RenderOptions{}.field_effects());
 }
 
+// A vertical pipe meets the deck (1.5 m below the gripper plane) at
+// (0, 1.75); with the sun 45 degrees up, behind the cameras and to their
+// right (azimuth -45 degrees), its shadow runs from that foot away from the
+// sun, along (-1, 1) / sqrt 2, one pipe wide and as long as the pipe stands
+// above the deck (a 4 m pipe from 3 m below the gripper plane: 2.5 m).
+TEST(StereoRenderer, TheSunCastsEachPipesShadowOnTheDeckAwayFromTheSun) {
+  const World w = default_world();
+  RenderOptions o;
+  o.noise_sigma_dn = 0.0;
+  o.vignetting = 0.0;
+  o.draw_rig_clutter = false;
+  o.deck.enabled = true;
+  o.deck.level_dn = 160.0;
+  WorldState s;
+  s.pipes.push_back(testing::hanging_pipe(0.0, 1.75, 0.0, 0.0));
+  s.pipes[0].segment.length_m = 4.0;
+  const StereoPair lit = StereoRenderer(w, o, 1).render(s, 1);
+  o.light.sun_shadow_factor = 0.4;
+  o.light.sun_elevation_deg = 45.0;
+  o.light.sun_azimuth_deg = -45.0;
+  const StereoPair shaded = StereoRenderer(w, o, 1).render(s, 1);
+  const Vec3 foot(0.0, 1.75, -1.5), along = Vec3(-1.0, 1.0, 0.0).normalized(), across = Vec3(1.0, 1.0, 0.0).normalized();
+  auto px = [&](const Vec3& p0) {
+    const auto c = vision::project(w.rig.left, vision::base_to_torso(0.0, p0));
+    EXPECT_TRUE(c);
+    return c ? cv::Point(static_cast<int>(std::lround(c->x())), static_cast<int>(std::lround(c->y()))) : cv::Point(-1, -1);
+  };
+  auto at = [](const cv::Mat& m, cv::Point p) { return static_cast<double>(m.at<std::uint8_t>(p)); };
+  const cv::Rect image(0, 0, 640, 480);
+  // On the shadow's axis: the light left in it.
+  for (double k : {1.0, 1.5, 2.2}) {
+    const cv::Point p = px(foot + k * along);
+    ASSERT_TRUE(image.contains(p)) << k << ": " << p;
+    EXPECT_NEAR(at(shaded.left, p), 0.4 * at(lit.left, p), 1.5) << "shadow " << k << " m from the foot";
+  }
+  // Beside it (three radii either side) and past the pipe's top: lit as
+  // without the sun.
+  const Vec3 lit_points[] = {foot + 1.5 * along + 0.11 * across, foot + 1.5 * along - 0.11 * across, foot + 2.8 * along};
+  for (const Vec3& q : lit_points) {
+    const cv::Point p = px(q);
+    ASSERT_TRUE(image.contains(p)) << q.transpose();
+    EXPECT_EQ(at(shaded.left, p), at(lit.left, p)) << q.transpose();
+  }
+  // The pipe itself is drawn over its shadow as before.
+  const cv::Point g = px(Vec3(0.0, 1.75, 0.0));
+  EXPECT_EQ(at(shaded.left, g), at(lit.left, g));
+  EXPECT_TRUE(o.field_effects());
+}
+
 TEST(StereoRenderer, TheRenderSectionIsReadAndABadKeyNamesTheFileAndKey) {
   const std::string file = ::testing::TempDir() + "/render_section.yaml";
   {
     std::ofstream f(file);
     f << "render:\n  noise_sigma_dn: 4.0\n  deck: {texture: planks, level_dn: 140}\n"
          "  pipe_finish: {level_to_deck: 0.45, tool_joint: {height_m: 0.3}}\n"
-         "  light: {night: {base: 0.3}}\n  rain: {streaks: 50}\n";
+         "  light: {night: {base: 0.3}, sun: {elevation_deg: 30, azimuth_deg: -70}}\n  rain: {streaks: 50}\n";
   }
   const RenderOptions o = load_render_options(file);
   EXPECT_EQ(o.noise_sigma_dn, 4.0);
@@ -199,6 +248,9 @@ TEST(StereoRenderer, TheRenderSectionIsReadAndABadKeyNamesTheFileAndKey) {
   EXPECT_EQ(o.finish.tool_joint_length_m, 0.3);
   EXPECT_TRUE(o.light.night);
   EXPECT_EQ(o.light.night_base, 0.3);
+  EXPECT_EQ(o.light.sun_shadow_factor, 0.5);  // a sun section's default
+  EXPECT_EQ(o.light.sun_elevation_deg, 30.0);
+  EXPECT_EQ(o.light.sun_azimuth_deg, -70.0);
   EXPECT_EQ(o.rain.streaks, 50);
   {
     std::ofstream f(file);

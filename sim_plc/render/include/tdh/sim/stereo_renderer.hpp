@@ -84,6 +84,14 @@ struct LightOptions {
   double hot_spot_gain = 1.25;   // light at the hot spot's centre
   Vec2 hot_spot{0.45, 0.40};     // its centre, as fractions of the image width and height
   double hot_spot_radius = 0.35; // its 1/e radius, as a fraction of the image width
+  // The sun's cast shadows on the deck: every pipe, stand and bar above it
+  // throws a dark strip away from the sun, its edges sharp at the caster and
+  // blurred with the distance from it (the sun's disc). They cross the bands
+  // of other pipes and meet the pipe where it reaches the deck.
+  double sun_shadow_factor = 1.0;   // light left in a cast shadow; 1: no sun shadows
+  double sun_elevation_deg = 40.0;  // above the deck
+  double sun_azimuth_deg = 0.0;     // towards the sun in {0}, from +x0 towards +y0 (the cameras look along +y0)
+  double sun_diameter_deg = 0.53;   // the sun's disc: the penumbra's growth with the distance from the caster
   double exposure_amplitude = 0.0;  // auto-exposure: gain 1 + a sin(2 pi t / period), per camera phase
   double exposure_period_s = 5.0;
   double frame_rate_hz = 30.0;   // frame id -> time, for the exposure swing
@@ -158,7 +166,13 @@ class StereoRenderer {
  private:
   void render_one(const vision::PinholeCamera& cam, const CameraCache& cache, const WorldState& state,
                   std::uint64_t noise_key, std::uint64_t frame_id, int camera, cv::Mat& img) const;
-  void paint_deck(const CameraCache& cache, double theta1_rad, cv::Mat& img) const;
+  // A shadow caster above the deck, in {0}: its axis from a (at or above
+  // the deck) along the unit direction d for len metres, radius r.
+  struct Caster {
+    Vec3 a, d;
+    double len, r;
+  };
+  void paint_deck(const CameraCache& cache, double theta1_rad, const std::vector<Caster>& casters, cv::Mat& img) const;
   void apply_light(const CameraCache& cache, double theta1_rad, std::uint64_t frame_id, int camera, cv::Mat& img) const;
   void add_rain(std::uint64_t key, cv::Mat& img) const;
 
