@@ -13,7 +13,9 @@ printed as Markdown tables.
 
 --check exits 1 unless what must hold on any honest detector and solver
 holds: no tool crashes on any input, every pipe result is within 15 mm of the
-truth or refused, no pipe is reported on a frame without one, and every
+truth or refused, no pipe is reported on a frame without one nor a grab
+point on a frame where the right answer is a refusal (two pipes, a pipe
+lighter than the deck: scenes.py's `expect`), and every
 solved model triangulates the validation points (no NaN). The stricter
 targets (found %, errors against the oracle) are printed, never asserted.
 """
@@ -106,6 +108,9 @@ def _detect_one(args):
             if p.truth["pipe"]:
                 res["err_mm"] = float(np.linalg.norm(g - np.array(p.truth["grab"])) * 1000)
             res["grab"] = g.tolist()
+            if p.truth["pipe"] and p.truth.get("other_grabs"):
+                res["err_nearest_mm"] = min(float(np.linalg.norm(g - np.array(q)) * 1000)
+                                            for q in [p.truth["grab"]] + p.truth["other_grabs"])
     return res, line, t_render
 
 
@@ -169,6 +174,12 @@ def measure_detection(tools, work, quick, failures, jobs=1, as_shipped=False):
         t = r["truth"]
         if not r["found"]:
             continue
+        if t.get("expect") == "refusal":
+            # a frame where the right answer is a refusal (two pipes, a pipe lighter than the deck)
+            failures.append(f"grab point where a refusal is right ({t['why']}): {r['key']} ({r['condition']}) at "
+                            f"{np.round(r['grab'], 4).tolist()}, {_off(r):.1f} mm from the nearest pipe's grab "
+                            f"point, confidence {r['confidence']}\n    {r['cmd']}")
+            continue
         if not t["pipe"]:
             failures.append(f"pipe reported on a frame without one: {r['key']} ({r['condition']}) at "
                             f"{np.round(r['grab'], 4).tolist()}, confidence {r['confidence']}\n    {r['cmd']}")
@@ -180,10 +191,23 @@ def measure_detection(tools, work, quick, failures, jobs=1, as_shipped=False):
     return pairs, results, t_render
 
 
+def _off(r):
+    """How far a grab point is from the nearest pipe's true grab point (mm)."""
+    v = r.get("err_nearest_mm", r.get("err_mm"))
+    return float("nan") if v is None else v
+
+
+def _refusal_right(r):
+    return r["truth"].get("expect") == "refusal"
+
+
 def _reason_short(s):
     if not s:
         return "?"
     m = re.search(r"\(([^)]*)\)", s)
+    if m and re.fullmatch(r"[-+0-9., ]*", m.group(1)):
+        s = s.split(":")[0]          # the parentheses hold coordinates ("more than one plausible pipe: (x, y) ...")
+        m = None
     s = m.group(1) if m else s
     return s.split(",")[0].strip()[:70]
 
@@ -200,10 +224,12 @@ def detection_tables(results):
     tot = dict(pairs=0, vis=0, found_vis=0, wrong=0, false=0, errs=[])
     for c in conds:
         rs = [r for r in results if r["condition"] == c]
-        vis = [r for r in rs if r["truth"]["pipe"] and r["truth"].get("view") == "visible"]
+        vis = [r for r in rs if r["truth"]["pipe"] and r["truth"].get("view") == "visible"
+               and not _refusal_right(r)]
         found_vis = [r for r in vis if r["found"]]
-        errs = [r["err_mm"] for r in rs if r["found"] and r["err_mm"] is not None]
-        wrong = [r for r in rs if r["found"] and r["truth"]["pipe"] and not (r["err_mm"] <= WRONG_MM)]
+        errs = [r["err_mm"] for r in rs if r["found"] and r["err_mm"] is not None and not _refusal_right(r)]
+        wrong = [r for r in rs if r["found"] and r["truth"]["pipe"] and not (r["err_mm"] <= WRONG_MM)
+                 and not _refusal_right(r)]
         false = [r for r in rs if r["found"] and not r["truth"]["pipe"]]
         nopipe = sum(1 for r in rs if not r["truth"]["pipe"])
         reasons = {}
@@ -224,6 +250,31 @@ def detection_tables(results):
     em = f"{np.mean(tot['errs']):.1f} / {np.max(tot['errs']):.1f}" if tot["errs"] else "-"
     out.append(f"| **all** | {tot['pairs']} | {tot['vis']} | {pct(tot['found_vis'], tot['vis'])} | {em} | "
                f"{tot['wrong']} | {tot['false']} | |")
+    ref = [r for r in results if _refusal_right(r)]
+    if ref:
+        out.append("")
+        out.append("Frames where the right answer is a refusal (not in the counts above): a grab point "
+                   "reported there is a must-hold failure.")
+        out.append("")
+        out.append("| condition | pairs | refused | grab points reported | off the nearest pipe's grab point (mm) | "
+                   "confidence | refusals (reasons) |")
+        out.append("|:---|---:|---:|---:|:---|:---|:---|")
+        for c in [c for c in conds if any(r["condition"] == c for r in ref)]:
+            rs = [r for r in ref if r["condition"] == c]
+            got = [r for r in rs if r["found"]]
+            reasons = {}
+            for r in rs:
+                if not r["found"] and not r.get("crash"):
+                    k = _reason_short(r["reason"])
+                    reasons[k] = reasons.get(k, 0) + 1
+            rtext = "; ".join(f"{n}x {k}" for k, n in sorted(reasons.items(), key=lambda kv: -kv[1]))
+            crashes = sum(1 for r in rs if r.get("crash"))
+            if crashes:
+                rtext = f"**{crashes} crashed**; " + rtext
+            offs = ", ".join(f"{_off(r):.1f}" for r in got) or "-"
+            confs = ", ".join(f"{r['confidence']:.2f}" if r.get("confidence") is not None else "?" for r in got) or "-"
+            out.append(f"| {c} | {len(rs)} | {len(rs) - len(got) - crashes} | {len(got)} | {offs} | {confs} | "
+                       f"{rtext or '-'} |")
     # by the contrast actually rendered, over every visible pipe of a camera not knocked
     out.append("")
     out.append("| contrast pipe to deck (DN, left image) | visible pipes | found % | mean / max grab error (mm) |")
@@ -231,7 +282,7 @@ def detection_tables(results):
     bins = [(0, 15), (15, 25), (25, 40), (40, 70), (70, 256)]
     for lo, hi in bins:
         rs = [r for r in results if r["truth"]["pipe"] and r["truth"].get("view") == "visible"
-              and "knock" not in r["truth"] and lo <= r["truth"].get("contrast_dn", -1) < hi]
+              and "knock" not in r["truth"] and lo <= r["truth"].get("contrast_dn", -1) < hi and not _refusal_right(r)]
         if not rs:
             continue
         errs = [r["err_mm"] for r in rs if r["found"]]
@@ -243,7 +294,7 @@ def detection_tables(results):
     out.append("|:---|---:|---:|---:|")
     for lo, hi in ((1.3, 1.7), (1.7, 2.0), (2.0, 2.2), (2.2, 2.4)):
         rs = [r for r in results if r["truth"]["pipe"] and r["truth"].get("view") == "visible"
-              and "knock" not in r["truth"] and lo <= math.hypot(*r["truth"]["grab"][:2]) < hi]
+              and "knock" not in r["truth"] and lo <= math.hypot(*r["truth"]["grab"][:2]) < hi and not _refusal_right(r)]
         if not rs:
             continue
         ws = sum(1 for r in rs if not r["found"] and "workspace" in (r["reason"] or ""))
@@ -549,7 +600,8 @@ def main():
         for f in failures:
             print(f"- {f}")
     else:
-        print("\nNo crash, no result further than 15 mm from the truth, no pipe on a frame without one.")
+        print("\nNo crash, no result further than 15 mm from the truth, no pipe on a frame without one, "
+              "no grab point where a refusal is right.")
     if tmp:
         tmp.cleanup()
     if a.check == "all" and failures:

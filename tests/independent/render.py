@@ -155,9 +155,13 @@ class Deck:
 
 
 class Scene:
+    """wet: (gloss, sky radiance, fade m) of a wet deck; haze: (beta per m, airlight, seed) of mist or steam."""
+
     def __init__(self, deck, light, cyls, gain=200.0, offset=4.0, noise_sigma=1.5,
-                 shot=0.02, blur_sigma=0.7, motion_px=0.0, vignette=0.2, seed=0):
+                 shot=0.02, blur_sigma=0.7, motion_px=0.0, vignette=0.2, seed=0, wet=None, haze=None):
         self.deck, self.light, self.cyls = deck, light, cyls
+        self.wet, self.haze = wet, haze
+        self.haze_noise = ValueNoise(haze[2]) if haze is not None else None
         self.gain, self.offset = gain, offset
         self.noise_sigma, self.shot = noise_sigma, shot
         self.blur_sigma, self.motion_px, self.vignette = blur_sigma, motion_px, vignette
@@ -244,8 +248,74 @@ def _deck_radiance(scene, C0, D0):
     L, E = scene.light.incident(X)
     E = E * scene.light.band_factor(X) * _pipe_shadow(X, scene.light, scene.cyls)
     rad = refl * (scene.light.ambient + E * np.clip(L[:, 2], 0, None))
+    if scene.wet is not None:
+        rad = _wet_deck(scene, X, D0, rad, np.isfinite(t))
     rad[~np.isfinite(t)] = 0.5 * scene.light.ambient
+    if scene.haze is not None:
+        rad = _hazed(scene, rad, t, X)
     return rad
+
+
+def _cyl_hit_from(C, D, cyl, zmin):
+    """As _cyl_hit, for rays with their own origins C (N,3)."""
+    a = cyl.a
+    w = C - cyl.P
+    wa = w @ a
+    Da = D @ a
+    wp = w - wa[:, None] * a
+    Dp = D - Da[:, None] * a
+    A = np.einsum("ij,ij->i", Dp, Dp)
+    B = 2.0 * np.einsum("ij,ij->i", Dp, wp)
+    Cc = np.einsum("ij,ij->i", wp, wp) - cyl.r * cyl.r
+    disc = B * B - 4 * A * Cc
+    t = np.full(D.shape[0], np.inf)
+    ok = (disc >= 0) & (A > 1e-12)
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    t0 = (-B - sq) / (2 * np.where(ok, A, 1.0))
+    s = wa + t0 * Da
+    ok &= (t0 > 1e-6) & (s >= cyl.s0) & (s <= cyl.s1) & (C[:, 2] + t0 * D[:, 2] >= zmin)
+    t[ok] = t0[ok]
+    return t
+
+
+def _wet_deck(scene, X, D0, rad, on_deck):
+    """A wet, glossy deck: the diffuse part darkened (water fills the surface) plus a mirror image.
+
+    Each deck point mirrors what its reflected ray meets: a cylinder (pipe, stands, hose)
+    or the bright sky. Standing water is not a flat mirror: the image of a point fades to
+    the sky's radiance with its height above the deck (exp(-h / fade)), so a pipe's
+    reflection is darkest where the pipe meets the deck and fades away from it. Dry
+    patches (a smooth noise over the deck) mirror nothing.
+    """
+    gloss, sky, fade = scene.wet
+    idx = np.nonzero(on_deck)[0]
+    Xd, Dr = X[idx], D0[idx].copy()
+    Dr[:, 2] = -Dr[:, 2]
+    Lr = np.full(idx.size, float(sky))
+    tbest = np.full(idx.size, np.inf)
+    for c in scene.cyls:
+        t = _cyl_hit_from(Xd, Dr, c, scene.deck.z0)
+        hit = t < tbest
+        if hit.any():
+            Xh = Xd[hit] + t[hit, None] * Dr[hit]
+            val = _shade_cyl(c, Xh, Dr[hit], scene.light, scene.cyls)
+            k = np.exp(-(Xh[:, 2] - scene.deck.z0) / fade)
+            Lr[hit] = sky + (val - sky) * k
+            tbest[hit] = t[hit]
+    n = scene.deck.noise(X[idx, 0] + 31.0, X[idx, 1] + 17.0, 0.5, 2)
+    g = gloss * np.clip((n - 0.25) * 4.0, 0, 1)
+    out = rad.copy()
+    out[idx] = (1 - g) * 0.7 * rad[idx] + g * Lr
+    return out
+
+
+def _hazed(scene, rad, t, X):
+    """Mist or steam between the camera and a surface point at distance t: Koschmieder's law,
+    L = L0 T + A (1 - T), T = exp(-beta t), beta varying over the floor (drifting wisps)."""
+    beta0, air, _ = scene.haze
+    dens = 0.6 + 0.8 * scene.haze_noise(X[:, 0], X[:, 1], 0.6, 2)
+    T = np.where(np.isfinite(t), np.exp(-beta0 * dens * np.where(np.isfinite(t), t, 0.0)), 0.0)
+    return rad * T + air * (1 - T)
 
 
 def _cyl_outline(cam, theta1, cyl, zmin):
@@ -320,6 +390,8 @@ def render(scene, cam, theta1, noise_seed):
             if hit.any():
                 X = C0 + t[hit, None] * Ds[hit]
                 val[hit] = _shade_cyl(c, X, Ds[hit], scene.light, scene.cyls)
+                if scene.haze is not None:
+                    val[hit] = _hazed(scene, val[hit], t[hit], X)
                 tbest[hit] = t[hit]
         covered = np.isfinite(tbest).reshape(nv * SSY, nu * SSX)
         val = val.reshape(nv * SSY, nu * SSX)

@@ -88,7 +88,7 @@ def _pipe(rng, rig, grab, diameter, albedo, finish, tilt_max_deg=2.0, pin_end=Fa
     if pin_end:
         s0 = -rng.uniform(0.1, 0.2)      # the pipe ends in the air, below the plane
     seed = int(rng.integers(1 << 30))
-    spec = {"plain": 0.25, "shiny": 0.9, "rust": 0.15, "mud": 0.1, "joint": 0.35}[finish]
+    spec = {"plain": 0.25, "shiny": 0.9, "rust": 0.15, "mud": 0.1, "joint": 0.35, "galvanised": 0.6}[finish]
     cyls = [render.Cyl(grab, a, diameter / 2, s0, 6.0, albedo, "pipe", seed, spec=spec,
                        rust=0.45 if finish == "rust" else 0.0, mud=0.35 if finish == "mud" else 0.0)]
     if finish == "joint":
@@ -186,6 +186,18 @@ PLAN = [
     ("B: clutter only (no pipe)", 2, "B", dict(light=("day", "night"), deck=("planks_y", "stained"),
                                                nopipe=True)),
     ("B: knocked right camera", 2, "B", dict(ratio=(0.45, 0.6), light="day", deck="plate", knock=True)),
+    # field conditions added later: appended so that every older pair keeps its index and seed
+    ("wet deck mirroring pipe and stands", 4, "A", dict(ratio=(0.45, 0.6), light=("overcast", "day"),
+                                                        deck=("plate", "planks_x"), wet=True)),
+    ("mist / steam", 4, "A", dict(ratio=(0.45, 0.6), light=("day", "overcast"), deck=("plate", "planks_x"),
+                                  haze=True)),
+    ("hose crossing in front at a slant", 4, "A", dict(ratio=(0.45, 0.6), light="day",
+                                                       deck=("plate", "planks_x"), hose=True)),
+    ("second pipe 0.3-0.5 m away (refusal right)", 4, "A", dict(ratio=(0.45, 0.6), light=("day", "overcast"),
+                                                                  deck="plate", second=True)),
+    ("bright galvanised pipe (refusal right)", 4, "A", dict(ratio=(1.35, 1.6), light="overcast",
+                                                           deck=("plate", "planks_x"), finish=("galvanised",),
+                                                           bright=True)),
 ]
 
 # the short set the ctest runs (one or two of every kind)
@@ -225,18 +237,43 @@ def make_pairs(quick=False):
                     grab = _edge_point(rng, R, theta1, h0, diameter, i)
                 else:
                     grab = _workspace_point(rng, theta1, h0)
-                pc, axis = _pipe(rng, R, grab, diameter, deck_alb * ratio, finish,
+                pipe_alb = min(deck_alb * ratio, 0.95) if st.get("bright") else deck_alb * ratio
+                pc, axis = _pipe(rng, R, grab, diameter, pipe_alb, finish,
                                  tilt_max_deg=st.get("tilt", 2.0), pin_end=st.get("pin_end", False))
                 cyls += pc
                 truth.update(pipe=True, grab=[float(v) for v in grab], axis=[float(v) for v in axis],
                              diameter_m=diameter, finish=finish)
                 stand_alb = deck_alb * ratio
+                if st.get("bright"):
+                    # a new, galvanised pipe lighter than the deck; the racked stands stay dark
+                    stand_alb = deck_alb * rng.uniform(0.45, 0.6)
+                    truth.update(expect="refusal", why="pipe lighter than the deck",
+                                 pipe_to_deck_albedo=pipe_alb / deck_alb)
+                if st.get("second"):
+                    grab2, pc2, axis2 = _second_pipe(rng, R, grab, theta1, h0, diameter, deck_alb * ratio)
+                    cyls += pc2
+                    truth.update(expect="refusal", why="two pipes of the same size in the workspace",
+                                 other_grabs=[[float(v) for v in grab2]], other_axes=[[float(v) for v in axis2]],
+                                 separation_m=float(np.linalg.norm((grab2 - grab)[:2])))
+                if st.get("hose"):
+                    hose, info = _hose(rng, R, grab, axis, theta1, deck_alb)
+                    cyls.append(hose)
+                    truth["occluder"] = info
             else:
                 stand_alb = deck_alb * rng.uniform(0.35, 0.6)
             cyls += _stands(rng, R, stand_alb, int(rng.integers(3, 7)), back=bool(st.get("nopipe")) or i % 2 == 1)
             kw = _scene_kw(rng, light_kind, st.get("exposure"))
             if st.get("motion"):
                 kw["motion_px"] = st["motion"]
+            if st.get("wet"):
+                # gloss, the sky's radiance as the water mirrors it, the reflection's fade height (m)
+                kw["wet"] = (rng.uniform(0.35, 0.55), rng.uniform(0.9, 1.2), rng.uniform(0.25, 0.6))
+                truth["wet"] = dict(gloss=kw["wet"][0], sky=kw["wet"][1], fade_m=kw["wet"][2])
+            if st.get("haze"):
+                # transmittance over 3 m of 0.3-0.55 on average, airlight about as bright as the lit deck
+                T3 = rng.uniform(0.3, 0.55)
+                kw["haze"] = (-math.log(T3) / 3.0, rng.uniform(0.5, 0.8), int(rng.integers(1 << 30)))
+                truth["haze"] = dict(transmittance_3m=T3, airlight=kw["haze"][1])
             scene = render.Scene(deck, light, cyls, seed=seed, **kw)
             right = R.right
             if st.get("knock"):
@@ -247,8 +284,45 @@ def make_pairs(quick=False):
             if truth["pipe"]:
                 truth["view"] = visibility(R, right, theta1, np.array(truth["grab"]), np.array(truth["axis"]),
                                            truth["diameter_m"] / 2)
+                if "other_grabs" in truth:
+                    truth["other_views"] = [visibility(R, right, theta1, np.array(g), np.array(a),
+                                                       truth["diameter_m"] / 2)
+                                            for g, a in zip(truth["other_grabs"], truth["other_axes"])]
             pairs.append(Pair(f"{rk}{ci:02d}_{i}", cond, R, scene, theta1, h0, truth, right))
     return pairs
+
+
+def _second_pipe(rng, R, grab, theta1, h0, diameter, albedo):
+    """A second pipe of the same size 0.3-0.5 m from the first, on the workspace's side of it."""
+    c, s = math.cos(theta1), math.sin(theta1)
+    q = np.array([c * grab[0] + s * grab[1], -s * grab[0] + c * grab[1]])     # in the theta1 = 0 frame
+    d = rng.uniform(0.3, 0.5)
+    dy = rng.uniform(-0.12, 0.12)
+    dx = math.sqrt(d * d - dy * dy) * (-1.0 if q[0] > 0 else 1.0)
+    q2 = q + [dx, dy]
+    grab2 = np.array([c * q2[0] - s * q2[1], s * q2[0] + c * q2[1], h0])
+    pc, axis2 = _pipe(rng, R, grab2, diameter, albedo * rng.uniform(0.95, 1.05), "plain")
+    return grab2, pc, axis2
+
+
+def _hose(rng, R, grab, axis, theta1, deck_alb):
+    """A dark hose (or sling) crossing in front of the pipe at a slant, 0.3-0.6 m nearer the cameras,
+    over the pipe's rows from the gripper plane to 0.35 m above it."""
+    s_q = rng.uniform(0.0, 0.35)
+    Q = grab + s_q * axis
+    cmid = rigmod.to_base(((R.left.C1 + R.right.C1) / 2)[None, :], theta1)[0]
+    v = (cmid - Q) / np.linalg.norm(cmid - Q)
+    e_r = np.cross(v, [0.0, 0.0, 1.0])
+    e_r /= np.linalg.norm(e_r)
+    e_u = np.cross(e_r, v)
+    phi = rng.uniform(25, 60) * (1 if rng.random() < 0.5 else -1)
+    a = math.cos(math.radians(phi)) * e_u + math.sin(math.radians(phi)) * e_r
+    d = rng.uniform(0.3, 0.6)
+    dia = rng.uniform(0.04, 0.06)
+    hose = render.Cyl(Q + d * v, a, dia / 2, -1.0, 1.0, deck_alb * rng.uniform(0.25, 0.5), "hose",
+                      int(rng.integers(1 << 30)), spec=0.3)
+    return hose, dict(kind="hose", diameter_m=dia, crosses_m_above_plane=float(s_q * axis[2]),
+                      slant_deg=float(phi), in_front_m=float(d))
 
 
 def _edge_point(rng, R, theta1, h0, diameter, i):
