@@ -169,24 +169,26 @@ class Scene:
 
 
 # ---------------------------------------------------------------- ray casting
-def _cyl_hit(C, D, cyl, zmin):
-    """Nearest hit parameter t along rays C + t D (D (N,3)) above the deck z0 = zmin; inf where missed."""
+def _cyl_hit(C, D, cyl, zmin, t_min=0.0):
+    """Nearest hit parameter t > t_min along rays C + t D (D (N,3); C one origin (3,) or one per ray (N,3))
+    above the deck z0 = zmin; inf where missed."""
+    C = np.broadcast_to(C, D.shape)
     a = cyl.a
     w = C - cyl.P
     wa = w @ a
     Da = D @ a
-    wp = w - wa * a
+    wp = w - wa[:, None] * a
     Dp = D - Da[:, None] * a
     A = np.einsum("ij,ij->i", Dp, Dp)
-    B = 2.0 * (Dp @ wp)
-    Cc = wp @ wp - cyl.r * cyl.r
+    B = 2.0 * np.einsum("ij,ij->i", Dp, wp)
+    Cc = np.einsum("ij,ij->i", wp, wp) - cyl.r * cyl.r
     disc = B * B - 4 * A * Cc
     t = np.full(D.shape[0], np.inf)
     ok = (disc >= 0) & (A > 1e-12)
     sq = np.sqrt(np.where(ok, disc, 0.0))
     t0 = (-B - sq) / (2 * np.where(ok, A, 1.0))
     s = wa + t0 * Da
-    ok &= (t0 > 0) & (s >= cyl.s0) & (s <= cyl.s1) & (C[2] + t0 * D[:, 2] >= zmin)
+    ok &= (t0 > t_min) & (s >= cyl.s0) & (s <= cyl.s1) & (C[:, 2] + t0 * D[:, 2] >= zmin)
     t[ok] = t0[ok]
     return t
 
@@ -256,28 +258,6 @@ def _deck_radiance(scene, C0, D0):
     return rad
 
 
-def _cyl_hit_from(C, D, cyl, zmin):
-    """As _cyl_hit, for rays with their own origins C (N,3)."""
-    a = cyl.a
-    w = C - cyl.P
-    wa = w @ a
-    Da = D @ a
-    wp = w - wa[:, None] * a
-    Dp = D - Da[:, None] * a
-    A = np.einsum("ij,ij->i", Dp, Dp)
-    B = 2.0 * np.einsum("ij,ij->i", Dp, wp)
-    Cc = np.einsum("ij,ij->i", wp, wp) - cyl.r * cyl.r
-    disc = B * B - 4 * A * Cc
-    t = np.full(D.shape[0], np.inf)
-    ok = (disc >= 0) & (A > 1e-12)
-    sq = np.sqrt(np.where(ok, disc, 0.0))
-    t0 = (-B - sq) / (2 * np.where(ok, A, 1.0))
-    s = wa + t0 * Da
-    ok &= (t0 > 1e-6) & (s >= cyl.s0) & (s <= cyl.s1) & (C[:, 2] + t0 * D[:, 2] >= zmin)
-    t[ok] = t0[ok]
-    return t
-
-
 def _wet_deck(scene, X, D0, rad, on_deck):
     """A wet, glossy deck: the diffuse part darkened (water fills the surface) plus a mirror image.
 
@@ -294,7 +274,7 @@ def _wet_deck(scene, X, D0, rad, on_deck):
     Lr = np.full(idx.size, float(sky))
     tbest = np.full(idx.size, np.inf)
     for c in scene.cyls:
-        t = _cyl_hit_from(Xd, Dr, c, scene.deck.z0)
+        t = _cyl_hit(Xd, Dr, c, scene.deck.z0, t_min=1e-6)
         hit = t < tbest
         if hit.any():
             Xh = Xd[hit] + t[hit, None] * Dr[hit]
