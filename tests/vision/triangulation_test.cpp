@@ -127,6 +127,60 @@ TEST(Triangulation, NanPixelsAreInvalidInput) {
   EXPECT_EQ(triangulate_sdlt(Mat54::Identity(), nan, nan).status, TriangulationStatus::invalid_input);
 }
 
+// The pipe locator's stereo points: a pixel of one image against a line of
+// the other through the true pixel, at slopes a band line has.
+TEST(LineTriangulator, APixelAgainstALineThroughItsMatchIsTheLinearTriangulation) {
+  const auto rig = make_rig();
+  const auto [Pl, Pr] = projection_matrices(dlt_of(rig));
+  const LineTriangulator lt(Pl, Pr);
+  ASSERT_TRUE(lt.ok());
+  SweepOptions o;
+  o.positions = 100;
+  const auto samples = sweep(rig, o);
+  std::size_t n = 0;
+  for (const auto& s : samples) {
+    for (double slope : {-0.4, 0.0, 0.15}) {
+      const Triangulation lin = triangulate_linear(Pl, Pr, s.left_px, s.right_px);
+      ASSERT_TRUE(lin.ok());
+      Vec3 p;
+      // The left pixel against the right image's line, and the other way round.
+      ASSERT_TRUE(lt.meet(CameraSide::left, s.left_px,
+                          lt.plane_of_line(CameraSide::right, s.right_px.x() - slope * s.right_px.y(), slope), p));
+      EXPECT_LT((p - lin.p1).norm(), 1e-9);
+      EXPECT_LT((p - torso_point(s)).norm(), 1e-6);
+      ASSERT_TRUE(lt.meet(CameraSide::right, s.right_px,
+                          lt.plane_of_line(CameraSide::left, s.left_px.x() - slope * s.left_px.y(), slope), p));
+      EXPECT_LT((p - lin.p1).norm(), 1e-9);
+      ++n;
+    }
+  }
+  EXPECT_EQ(n, 3 * samples.size());
+  EXPECT_GT(samples.size(), 99u);
+}
+
+TEST(LineTriangulator, RefusesARayAlongThePlaneAPointBehindACameraAndAnAffineCamera) {
+  const auto rig = make_rig();
+  const auto [Pl, Pr] = projection_matrices(dlt_of(rig));
+  const LineTriangulator lt(Pl, Pr);
+  Vec3 p;
+  // The left image's own line through the pixel: its plane holds the ray.
+  const Vec2 u(300.0, 200.0);
+  EXPECT_FALSE(lt.meet(CameraSide::left, u, lt.plane_of_line(CameraSide::left, u.x() - 0.1 * u.y(), 0.1), p));
+  // A plane across the view 1 m behind the left camera: the ray meets it
+  // backwards, where triangulate_linear says behind_camera.
+  const Vec3 c = rig.left.centre_torso();
+  const Vec3 ahead = rig.left.R.row(2).transpose();
+  const Vec3 behind = c - ahead;
+  const Eigen::Vector4d plane(ahead.x(), ahead.y(), ahead.z(), -ahead.dot(behind));
+  EXPECT_FALSE(lt.meet(CameraSide::left, u, plane, p));
+  EXPECT_FALSE(lt.meet(CameraSide::left, Vec2(std::nan(""), 1.0), lt.plane_of_line(CameraSide::right, 300.0, 0.0), p));
+  // An affine camera (third row 0 0 0 1) has no centre for a ray.
+  Mat34 affine = Pl;
+  affine.row(2) << 0.0, 0.0, 0.0, 1.0;
+  EXPECT_FALSE(LineTriangulator(affine, Pr).ok());
+  EXPECT_FALSE(LineTriangulator(affine, Pr).meet(CameraSide::left, u, plane, p));
+}
+
 TEST(EpipolarGeometry, TrueCorrespondencesSatisfyTheFundamentalMatrix) {
   RigOptions ro;
   ro.k1_left = 0.018;

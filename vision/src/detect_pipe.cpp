@@ -16,11 +16,20 @@ WidthTable::WidthTable(const ImageSize& image, int bin)
       cols((image.width + bin - 1) / bin),
       rows((image.height + bin - 1) / bin),
       min_px(static_cast<std::size_t>(cols) * rows, 1e9f),
-      max_px(static_cast<std::size_t>(cols) * rows, -1.0f) {}
+      max_px(static_cast<std::size_t>(cols) * rows, -1.0f) {
+  if (bin > 0 && (bin & (bin - 1)) == 0) bin_shift = __builtin_ctz(static_cast<unsigned>(bin));
+}
+
+int WidthTable::bin_of(int v) const {
+  // A shift for a power-of-two bin (the locator's 16 px): a division by a
+  // variable is the slowest step of the scan's width test. For v < 0 both
+  // give a bin at most 0, which the callers clamp to 0.
+  return bin_shift >= 0 && (1 << bin_shift) == bin_px ? v >> bin_shift : v / bin_px;
+}
 
 std::size_t WidthTable::index(double x, double y) const {
-  const int c = std::clamp(static_cast<int>(x) / bin_px, 0, cols - 1);
-  const int r = std::clamp(static_cast<int>(y) / bin_px, 0, rows - 1);
+  const int c = std::clamp(bin_of(static_cast<int>(x)), 0, cols - 1);
+  const int r = std::clamp(bin_of(static_cast<int>(y)), 0, rows - 1);
   return static_cast<std::size_t>(r) * cols + c;
 }
 
@@ -33,8 +42,8 @@ float WidthTable::overall_min() const {
 }
 
 float WidthTable::local_min(int x0, int x1, int y) const {
-  const int r = std::clamp(y / bin_px, 0, rows - 1);
-  const int c0 = std::clamp(x0 / bin_px, 0, cols - 1), c1 = std::clamp(x1 / bin_px, 0, cols - 1);
+  const int r = std::clamp(bin_of(y), 0, rows - 1);
+  const int c0 = std::clamp(bin_of(x0), 0, cols - 1), c1 = std::clamp(bin_of(x1), 0, cols - 1);
   float m = 1e9f;
   for (int c = c0; c <= c1; ++c) {
     const std::size_t i = static_cast<std::size_t>(r) * cols + c;
@@ -447,6 +456,12 @@ void scan_dark_bands(const cv::Mat& img, const WidthTable& widths, const BandSca
   const int reach = static_cast<int>(std::ceil(wmax / BandScan::kBlock)) + 1;
   local_thresholds(img, reach, cfg, out);
   const int step = std::max(1, cfg.row_step);
+  // Room for a few bands a row (a rack of stands gives four or five), so
+  // that a fresh scan does not grow its vectors a dozen times.
+  const auto rows = static_cast<std::size_t>((img.rows + step - 1) / step);
+  out.points.reserve(6 * rows);
+  out.edges.reserve(2 * rows);
+  if (defer_splits) out.deferred.reserve(6 * rows);
   static thread_local DarkMask dark;
   for (int y = 0; y < img.rows; y += step) {
     ++out.rows_scanned;

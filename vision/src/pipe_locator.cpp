@@ -299,6 +299,7 @@ PipeLocator::PipeLocator(const StereoModel& model, PipeLocatorConfig cfg)
   F_ = fundamental_matrix(model_);
   centre_left_ = camera_centre(P_left_);
   centre_right_ = camera_centre(P_right_);
+  if (model_.method == ModelMethod::dlt || model_.method == ModelMethod::refined) by_planes_ = LineTriangulator(P_left_, P_right_);
   for (int side = 0; side < 2; ++side) {
     const Eigen::FullPivLU<Eigen::Matrix3d> lu((side == 0 ? P_left_ : P_right_).leftCols<3>());
     ray_ok_[side] = lu.isInvertible();
@@ -677,9 +678,18 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   // for left points, -1 - index into scan_r.points for right points.
   std::vector<int> from_left;
   const double margin = 12.0;
+  // Each point of one image with the point of the other image's line on its
+  // epipolar line: by the plane of that line (LineTriangulator), or through
+  // the model's triangulation where it has none (affine, SDLT).
+  const bool by_planes = by_planes_.ok();
+  const Eigen::Vector4d plane_l = by_planes ? by_planes_.plane_of_line(CameraSide::left, ll.a, ll.b) : Eigen::Vector4d::Zero();
+  const Eigen::Vector4d plane_r = by_planes ? by_planes_.plane_of_line(CameraSide::right, lr.a, lr.b) : Eigen::Vector4d::Zero();
   auto add = [&](const Vec2& l, const Vec2& r, int left_index) {
     Vec3 p;
-    if (!triangulate_ideal(l, r, p)) return;
+    const bool met = !by_planes             ? triangulate_ideal(l, r, p)
+                     : left_index >= 0 ? by_planes_.meet(CameraSide::left, l, plane_r, p)
+                                       : by_planes_.meet(CameraSide::right, r, plane_l, p);
+    if (!met) return;
     pts.push_back(p);
     from_left.push_back(left_index);
   };

@@ -91,6 +91,44 @@ Triangulation triangulate_linear(const Mat34& Pl, const Mat34& Pr, const Vec2& l
   return t;
 }
 
+LineTriangulator::LineTriangulator(const Mat34& P_left, const Mat34& P_right) : P_{P_left, P_right} {
+  ok_ = true;
+  for (int s = 0; s < 2; ++s) {
+    const Eigen::Matrix3d M = P_[s].leftCols<3>();
+    const double det = M.determinant();
+    // A finite camera: M invertible (an affine one's last row is zero).
+    if (!(std::abs(det) > 1e-12 * std::pow(M.norm(), 3))) {
+      ok_ = false;
+      return;
+    }
+    ray_of_pixel_[s] = M.inverse();
+    centre_[s] = -ray_of_pixel_[s] * P_[s].col(3);
+    det_sign_[s] = det > 0.0 ? 1.0 : -1.0;
+  }
+}
+
+Eigen::Vector4d LineTriangulator::plane_of_line(CameraSide side, double a, double b) const {
+  return P_[side == CameraSide::left ? 0 : 1].transpose() * Eigen::Vector3d(1.0, -b, -a);
+}
+
+bool LineTriangulator::meet(CameraSide side, const Vec2& u, const Eigen::Vector4d& plane, Vec3& p1) const {
+  if (!ok_ || !u.allFinite()) return false;
+  const int s = side == CameraSide::left ? 0 : 1;
+  // X = C + t d with M d = (u, 1): P (X, 1) = t (u, 1), so t is this
+  // camera's projective depth w.
+  const Vec3 d = ray_of_pixel_[s] * Vec3(u.x(), u.y(), 1.0);
+  const Vec3 n = plane.head<3>();
+  const double den = n.dot(d);
+  if (!(std::abs(den) > 1e-12 * n.norm() * d.norm())) return false;
+  const double t = -(n.dot(centre_[s]) + plane(3)) / den;
+  p1 = centre_[s] + t * d;
+  if (!p1.allFinite()) return false;
+  // In front of both cameras, as in_front: w det(M) > 0.
+  const Mat34& Q = P_[1 - s];
+  const double w_other = Q.row(2).head<3>().dot(p1) + Q(2, 3);
+  return t * det_sign_[s] > 0.0 && w_other * det_sign_[1 - s] > 0.0;
+}
+
 Triangulation triangulate_affine(const Mat34& Pl, const Mat34& Pr, const Vec2& l, const Vec2& r) {
   if (!l.allFinite() || !r.allFinite()) return fail(TriangulationStatus::invalid_input);
   // Each row is an image coordinate in pixels, with no scale factor w to

@@ -27,6 +27,7 @@ namespace tdh::vision {
 // pipe can appear there. Built by the pipe locator from the model.
 struct WidthTable {
   int bin_px = 16;
+  int bin_shift = 4;  // log2(bin_px) when it is a power of two, else -1
   int cols = 0;
   int rows = 0;
   std::vector<float> min_px;
@@ -45,6 +46,9 @@ struct WidthTable {
   // no pipe can appear there).
   float local_min(int x0, int x1, int y) const;
   float overall_max() const;
+
+ private:
+  int bin_of(int v) const;
 };
 
 struct BandScanConfig {
@@ -178,7 +182,8 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
 inline double edge_coverage(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
   const double inv = 1.0 / (bg - dark);
   double covered = 0.0;
-  for (int x = x0; x <= x1; ++x) covered += std::clamp((bg - row[x]) * inv, 0.0, 1.0);
+  // min(max(.)) is std::clamp here, NaN included, without its branches.
+  for (int x = x0; x <= x1; ++x) covered += std::min(std::max((bg - row[x]) * inv, 0.0), 1.0);
   return covered;
 }
 inline double left_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark) {

@@ -16,6 +16,7 @@
 #include "tdh/vision/detect_pipe.hpp"
 #include "tdh/vision/geometry.hpp"
 #include "tdh/vision/stereo_model.hpp"
+#include "tdh/vision/triangulation.hpp"
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -288,6 +289,7 @@ class PipeLocator {
   // ray_ok_, P being a camera's).
   Eigen::Matrix3d ray_of_pixel_[2];
   bool ray_ok_[2] = {false, false};
+  LineTriangulator by_planes_;  // the stereo points of a band pair (dlt and refined models)
   // Per camera, the largest distance between an observed pixel and its ideal
   // one over the image and 100 px around it (+1 px): a cheap test on the
   // observed pixel that can only pass points the ideal one would.

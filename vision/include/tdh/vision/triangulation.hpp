@@ -49,6 +49,35 @@ Triangulation triangulate_refined(const PinholeCamera& left, const PinholeCamera
                                   const Vec2& left_observed_px, const Vec2& right_observed_px,
                                   int gauss_newton_iterations = 3);
 
+// Points of one image against a line of the other: the pipe locator's
+// stereo points (every band point of a band pair against the other image's
+// band line, some 300 a frame). The point is where the pixel's ray meets the
+// plane through the other camera's centre and its line. For a pixel and the
+// point of that line on its epipolar line the two rays meet there, so this
+// is triangulate_linear's point for the pair, at a tenth of its cost. For
+// finite cameras only (dlt, refined): ok() is false when a matrix has no
+// centre (affine); SDLT's per-camera matrices are not its triangulation.
+class LineTriangulator {
+ public:
+  LineTriangulator() = default;
+  LineTriangulator(const Mat34& P_left, const Mat34& P_right);
+  bool ok() const { return ok_; }
+  // The plane (homogeneous, in {1}) through camera `side`'s centre and its
+  // image line x = a + b y, in ideal pixels.
+  Eigen::Vector4d plane_of_line(CameraSide side, double a, double b) const;
+  // Where the ray of ideal pixel u of camera `side` meets `plane`: false when
+  // the ray runs along the plane (the rays nearly parallel) or the point is
+  // behind either camera (triangulate_linear's behind_camera).
+  bool meet(CameraSide side, const Vec2& u, const Eigen::Vector4d& plane, Vec3& p1) const;
+
+ private:
+  bool ok_ = false;
+  Mat34 P_[2];
+  Vec3 centre_[2];
+  Eigen::Matrix3d ray_of_pixel_[2];  // inverse of P's left 3x3: a pixel's ray direction
+  double det_sign_[2] = {1.0, 1.0};  // sign of its determinant: which way a camera looks
+};
+
 // Observed -> ideal pixels for one camera of a model: the correction of a
 // linear model (identity without one), the refined camera's own distortion.
 Vec2 undistort_observed(const StereoModel& model, CameraSide side, const Vec2& observed_px);
