@@ -131,6 +131,76 @@ TEST_F(PipeAccuracy, FiveHundredRandomPosesGrabWithinOneCentimetreOnAverageAndTh
   EXPECT_LT(worst, 0.03);
 }
 
+// A second pipe 0.30-0.45 m beside the first, both in the workspace and in
+// view, of the job's size (`second_diameter` 0.073) or another.
+struct TwoPipeFigures {
+  int pairs = 0, grabbed = 0, ambiguous = 0, off_both = 0;
+};
+
+TwoPipeFigures two_pipes(const World& world, const vision::PipeLocator& locator, double second_diameter) {
+  StereoRenderer r(world, {}, 23);
+  const std::vector<ClutterPipe> clutter = default_world_clutter();
+  const std::vector<WorkspacePose> poses = workspace_poses(world, 400, 4242);
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> apart(0.30, 0.45);
+  const auto& area = world.validation.areas.back();
+  TwoPipeFigures f;
+  for (std::size_t i = 0; i < poses.size() && f.pairs < 40; ++i) {
+    const Vec3 g = poses[i].pipe.grab_point_m;
+    const double dx = (g.x() > 0.0 ? -1.0 : 1.0) * apart(rng);
+    const Vec3 g2(g.x() + dx, g.y() + 0.1 * dx, 0.0);
+    if (g2.x() < area.x_m[0] || g2.x() > area.x_m[1] || g2.y() < area.y_m[0] || g2.y() > area.y_m[1]) continue;
+    const Vec3 g21 = vision::base_to_torso(poses[i].theta1_rad, g2);
+    const auto l = vision::project(world.rig.left, g21), rr = vision::project(world.rig.right, g21);
+    if (!l || !rr || !world.rig.image.contains(*l, 20.0) || !world.rig.image.contains(*rr, 20.0)) continue;
+    WorldState s;
+    s.true_joints.theta1_rad = poses[i].theta1_rad;
+    s.pipes.push_back(poses[i].pipe);
+    PipeState second = testing::hanging_pipe(g2.x(), g2.y(), 0.01, -0.01);
+    second.segment.diameter_m = second_diameter;
+    s.pipes.push_back(second);
+    s.racked = clutter;
+    const StereoPair img = r.render(s, 500 + i);
+    const vision::PipeResult res = locator.locate(img.left, img.right, s.true_joints.theta1_rad, 0.0);
+    ++f.pairs;
+    if (res.status == vision::PipeStatus::ambiguous) ++f.ambiguous;
+    if (!res.found()) continue;
+    ++f.grabbed;
+    const double e = std::min((res.grab_point_m - g).norm(), (res.grab_point_m - g2).norm());
+    if (e > 0.003) ++f.off_both;
+    std::printf("pose %zu: grab point (%.3f, %.3f), %.1f mm from a pipe; pipes at (%.3f, %.3f) and (%.3f, %.3f)\n", i,
+                res.grab_point_m.x(), res.grab_point_m.y(), e * 1e3, g.x(), g.y(), g2.x(), g2.y());
+  }
+  std::printf("second pipe of %.1f mm: %d pairs, %d named ambiguous, %d grabbed\n", second_diameter * 1e3, f.pairs,
+              f.ambiguous, f.grabbed);
+  return f;
+}
+
+TEST_F(PipeAccuracy, ASecondPipeInTheWorkspaceIsNamedAndNeverMadeIntoAGrabPointBetweenThem) {
+  // Two pipes in the workspace are no frame to grab from: the answer is
+  // "more than one plausible pipe" with both places. One reading of the
+  // runs may see both while the other (the split reading, which cuts a band
+  // at a stand behind it) sees one only: two pipes read whole stay two.
+  // Measured: of 40 pairs with a second pipe of the job's size, 33 named
+  // ambiguous (171 of 200 over more poses); the other 7 give one of the
+  // two pipes' grab points, never a point off both. There the second pipe,
+  // in one image, runs into a stand or out of the border, and no pairing of
+  // its bands measures one diameter: it is no pipe to the stereo checks (a
+  // known limit, docs/operations.md). (Two read whole standing changes
+  // none of these; it is what the independent set's pair A27_3 needed.)
+  // A second pipe of another size in the workspace is a rival too, weighed
+  // by its band lines' points (it never reaches the fine pass): 32 of 40
+  // named ambiguous, 4 before.
+  const TwoPipeFigures same = two_pipes(world, locator, 0.073);
+  ASSERT_EQ(same.pairs, 40);
+  EXPECT_GE(same.ambiguous, 33);
+  EXPECT_EQ(same.off_both, 0);
+  const TwoPipeFigures other = two_pipes(world, locator, 0.1143);
+  ASSERT_EQ(other.pairs, 40);
+  EXPECT_EQ(other.off_both, 0);
+  EXPECT_GE(other.ambiguous, 30);
+}
+
 // A pipe whose grab point is at the border of one image: there the band is
 // cut on most rows and only its inner edge shows, until the pipe comes fully
 // into view further down. Its other image's band, its width there and the
