@@ -1429,29 +1429,14 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   }
   std::sort(found.begin(), found.end(), [](const Candidate& a, const Candidate& b) { return a.inliers > b.inliers; });
   const Candidate& c = found.front();
-  // Rivals: every other pipe of the job's size, and every pipe of another
-  // size in the workspace that shares no band with the result (a second
-  // pipe partly hidden by a stand, or merged with it in one image, measures
-  // another diameter; it is still a second pipe where the gripper closes).
-  // Support: the 3-D inliers of the fine pass for the pipes of the job's
-  // size; a pipe of another size stops at the coarse pass, so it is weighed
-  // by its band lines' points against the result's (the fewer of the two).
-  auto line_support = [&](const Candidate& k) {
-    if (k.left_line < 0 || k.right_line < 0) return 0.0;
-    return static_cast<double>(std::min(lines[0][static_cast<std::size_t>(k.left_line)].inliers.size(),
-                                        lines[1][static_cast<std::size_t>(k.right_line)].inliers.size()));
-  };
-  std::vector<std::pair<const Candidate*, bool>> rivals;  // (candidate, weighed by its lines)
-  for (std::size_t i = 1; i < found.size(); ++i) rivals.emplace_back(&found[i], false);
-  for (const Candidate& o : sized) {
-    if (o.left_line >= 0 && o.right_line >= 0 && o.left_line != c.left_line && o.right_line != c.right_line &&
-        c.left_line >= 0 && c.right_line >= 0)
-      rivals.emplace_back(&o, true);
-  }
-  for (const auto& [o, by_lines] : rivals) {
-    const double support = by_lines ? line_support(*o) : static_cast<double>(o->inliers);
-    const double against = by_lines ? line_support(c) : static_cast<double>(c.inliers);
-    if ((o->axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m && support >= cfg_.rival_support * against) {
+  // A pipe of another size in the workspace is no rival: the workspace box
+  // is drawn with a margin, and a stand racked at its edge (or pulled into
+  // it by a knocked camera) would refuse every frame (the independent set's
+  // B23_0: an 88.9 mm stand 3 cm inside a box of +-0.75 m).
+  for (std::size_t i = 1; i < found.size(); ++i) {
+    const Candidate* o = &found[i];
+    if ((o->axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m &&
+        static_cast<double>(o->inliers) >= cfg_.rival_support * static_cast<double>(c.inliers)) {
       char buf[200];
       std::snprintf(buf, sizeof buf, "%s: (%.3f, %.3f) d %.3f n %ld and (%.3f, %.3f) d %.3f n %ld", to_string(PipeStatus::ambiguous),
                     c.axis_point0.x(), c.axis_point0.y(), c.diameter_m, c.inliers, o->axis_point0.x(), o->axis_point0.y(),

@@ -176,7 +176,7 @@ TwoPipeFigures two_pipes(const World& world, const vision::PipeLocator& locator,
   return f;
 }
 
-TEST_F(PipeAccuracy, ASecondPipeInTheWorkspaceIsNamedAndNeverMadeIntoAGrabPointBetweenThem) {
+TEST_F(PipeAccuracy, ASecondPipeOfTheJobsSizeIsNamedAndNoGrabPointEverLiesOffBoth) {
   // Two pipes in the workspace are no frame to grab from: the answer is
   // "more than one plausible pipe" with both places. One reading of the
   // runs may see both while the other (the split reading, which cuts a band
@@ -188,9 +188,8 @@ TEST_F(PipeAccuracy, ASecondPipeInTheWorkspaceIsNamedAndNeverMadeIntoAGrabPointB
   // its bands measures one diameter: it is no pipe to the stereo checks (a
   // known limit, docs/operations.md). (Two read whole standing changes
   // none of these; it is what the independent set's pair A27_3 needed.)
-  // A second pipe of another size in the workspace is a rival too, weighed
-  // by its band lines' points (it never reaches the fine pass): 32 of 40
-  // named ambiguous, 4 before.
+  // A second pipe of another size is no rival (PipeLocator::locate_scans):
+  // the result is still one of the two pipes, never a point off both.
   const TwoPipeFigures same = two_pipes(world, locator, 0.073);
   ASSERT_EQ(same.pairs, 40);
   EXPECT_GE(same.ambiguous, 33);
@@ -198,7 +197,7 @@ TEST_F(PipeAccuracy, ASecondPipeInTheWorkspaceIsNamedAndNeverMadeIntoAGrabPointB
   const TwoPipeFigures other = two_pipes(world, locator, 0.1143);
   ASSERT_EQ(other.pairs, 40);
   EXPECT_EQ(other.off_both, 0);
-  EXPECT_GE(other.ambiguous, 30);
+  EXPECT_GE(other.grabbed, 30) << "a pipe of another size beside the pipe no longer leaves it found";
 }
 
 // A pipe whose grab point is at the border of one image: there the band is
