@@ -1182,8 +1182,26 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     // does not count against the pipe: the floor lets dim bands pair, and
     // with it a pipe's band paired with a part of itself read apart (64-65 mm
     // of a 73 mm pipe) took 3 of the default world's 500 poses (issue 14).
+    // Nor does a pairing whose other band covers clearly fewer of the shared
+    // band's rows than the pipe's own does: the shared band paired with a
+    // stand that ends part way down it (the independent set's A25_1: a pipe
+    // read whole from top to bottom in both images, 0.1 mm off, and its left
+    // band paired with a stand's band over 60 % of its rows, 62 mm).
+    auto covered = [&](int side, int shared, int partner) {
+      const Line2& a = lines[side][static_cast<std::size_t>(shared)];
+      const Line2& b = lines[1 - side][static_cast<std::size_t>(partner)];
+      const double span = a.y_max - a.y_min;
+      return span > 0.0 ? std::max(0.0, std::min(a.y_max, b.y_max) - std::max(a.y_min, b.y_min)) / span : 0.0;
+    };
     for (const Candidate& o : sized) {
       const bool shares = (o.left_line == c.left_line) != (o.right_line == c.right_line);
+      if (shares && c.left_line >= 0 && c.right_line >= 0 && o.left_line >= 0 && o.right_line >= 0) {
+        const int side = o.left_line == c.left_line ? 0 : 1;
+        const int shared = side == 0 ? c.left_line : c.right_line;
+        const double own = covered(side, shared, side == 0 ? c.right_line : c.left_line);
+        const double theirs = covered(side, shared, side == 0 ? o.right_line : o.left_line);
+        if (theirs + cfg_.other_size_cover_gap < own) continue;
+      }
       if (shares && !o.dim_pair && (o.axis_point0 - c.axis_point0).norm() > cfg_.other_size_ambiguity_m) return true;
       // Parts of the two bands of a wider pipe of another size (their split
       // readings) pair into a pipe narrower than it: the same object.

@@ -200,6 +200,53 @@ TEST_F(PipeAccuracy, ASecondPipeOfTheJobsSizeIsNamedAndNoGrabPointEverLiesOffBot
   EXPECT_GE(other.grabbed, 30) << "a pipe of another size beside the pipe no longer leaves it found";
 }
 
+TEST_F(PipeAccuracy, AStandEndingPartWayDownThePipesBandInOneImageDoesNotExplainItAway) {
+  // The pipe's left band paired with a stand's right band makes an object
+  // of another size in the workspace when the stand's band is as wide as the
+  // pipe's: with the pipe at depth d, the pairing lies on the pipe's left
+  // ray at 62/73 d, 62 mm thick. Such a pairing that shares a band with the
+  // pipe used to refuse it (PipeLocatorConfig::other_size_ambiguity_m). A
+  // stand that ends part way down the pipe's rows covers fewer of them than
+  // the pipe's own right band: the pipe stands (issue 14, the independent
+  // set's A25_1). Built here: an 88.9 mm stand on the right camera's ray
+  // through that point, 88.9/62 times as far, its top at the plane.
+  const double theta1 = 0.0;
+  const Vec3 pipe0(0.05, 1.9, 0.0);
+  const Vec3 cl = vision::torso_to_base(theta1, world.rig.left.centre_torso());
+  const Vec3 cr = vision::torso_to_base(theta1, world.rig.right.centre_torso());
+  WorldState s;
+  s.true_joints.theta1_rad = theta1;
+  s.pipes.push_back(testing::hanging_pipe(pipe0.x(), pipe0.y(), 0.0, 0.0));
+  const double stand_d = 0.0889;
+  StereoRenderer r(world, {}, 5);
+  // Found within 3 mm of the pipe, for the stand's top at each height.
+  auto found_with = [&](const vision::PipeLocator& loc) {
+    int found = 0;
+    for (double top : {0.0, 0.3, 0.6}) {
+      // The pairing's point at the height of the stand's top, and the stand on the right ray through it.
+      const Vec3 x = cl + (62.0 / 73.0) * (Vec3(pipe0.x(), pipe0.y(), top) - cl);
+      const Vec3 on = cr + (stand_d / 0.062) * (x - cr);
+      ClutterPipe stand;
+      stand.segment.axis_dir = Vec3::UnitZ();
+      stand.segment.bottom_m = Vec3(on.x(), on.y(), -1.5);  // on the deck
+      stand.segment.length_m = on.z() + 1.5;
+      stand.segment.diameter_m = stand_d;
+      stand.segment.albedo = 0.12;
+      WorldState w = s;
+      w.racked = {stand};
+      const StereoPair img = r.render(w, 77);
+      const vision::PipeResult res = loc.locate(img.left, img.right, theta1, 0.0);
+      std::printf("stand at (%.3f, %.3f) up to %.2f m: %s %s\n", on.x(), on.y(), on.z(), to_string(res.status), res.reason.c_str());
+      if (res.found() && (res.grab_point_m - pipe0).norm() < 0.003) ++found;
+    }
+    return found;
+  };
+  EXPECT_EQ(found_with(locator), 3);
+  vision::PipeLocatorConfig old;
+  old.other_size_cover_gap = 2.0;  // never: the stand's pairing explains the pipe away
+  EXPECT_EQ(found_with(vision::PipeLocator(true_model(world), old)), 0) << "the stand no longer makes a 62 mm pairing";
+}
+
 // A pipe whose grab point is at the border of one image: there the band is
 // cut on most rows and only its inner edge shows, until the pipe comes fully
 // into view further down. Its other image's band, its width there and the

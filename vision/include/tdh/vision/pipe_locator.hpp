@@ -118,6 +118,10 @@ struct PipeLocatorConfig {
   // twice, and the result refused (a stand of the job's size beside the
   // other size's pipe made phantoms 37 and 175 mm off).
   double other_size_ambiguity_m = 0.02;
+  // ...unless that pairing's other band covers this much less of the shared
+  // band's rows than the pipe's own other band does (a stand that ends part
+  // way down the pipe's band).
+  double other_size_cover_gap = 0.25;
   // Below: reported as low_confidence, never as a grab point. Over 8,016
   // field poses (four pose seeds), none of the 77 results of 0.6-0.7 was
   // more than 15 mm off once bent lines are no bands (max_line_bend), and
