@@ -209,7 +209,8 @@ TEST_F(PipeAccuracy, AStandEndingPartWayDownThePipesBandInOneImageDoesNotExplain
   // stand that ends part way down the pipe's rows covers fewer of them than
   // the pipe's own right band: the pipe stands (issue 14, the independent
   // set's A25_1). Built here: an 88.9 mm stand on the right camera's ray
-  // through that point, 88.9/62 times as far, its top at the plane.
+  // through that point, 88.9/62 times as far, its top where the point is
+  // 0, 0.3 and 0.6 m above the gripper plane.
   const double theta1 = 0.0;
   const Vec3 pipe0(0.05, 1.9, 0.0);
   const Vec3 cl = vision::torso_to_base(theta1, world.rig.left.centre_torso());
