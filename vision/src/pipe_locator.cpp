@@ -672,27 +672,6 @@ bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, con
 bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>& ir, const BandScan& scan_l,
                            const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m,
                            int per_image, Candidate& out) const {
-  std::vector<Vec3> pts;
-  pts.reserve(ll.inliers.size() + lr.inliers.size());
-  // Where each point came from, for the width checks: index into scan_l.points
-  // for left points, -1 - index into scan_r.points for right points.
-  std::vector<int> from_left;
-  const double margin = 12.0;
-  // Each point of one image with the point of the other image's line on its
-  // epipolar line: by the plane of that line (LineTriangulator), or through
-  // the model's triangulation where it has none (affine, SDLT).
-  const bool by_planes = by_planes_.ok();
-  const Eigen::Vector4d plane_l = by_planes ? by_planes_.plane_of_line(CameraSide::left, ll.a, ll.b) : Eigen::Vector4d::Zero();
-  const Eigen::Vector4d plane_r = by_planes ? by_planes_.plane_of_line(CameraSide::right, lr.a, lr.b) : Eigen::Vector4d::Zero();
-  auto add = [&](const Vec2& l, const Vec2& r, int left_index) {
-    Vec3 p;
-    const bool met = !by_planes             ? triangulate_ideal(l, r, p)
-                     : left_index >= 0 ? by_planes_.meet(CameraSide::left, l, plane_r, p)
-                                       : by_planes_.meet(CameraSide::right, r, plane_l, p);
-    if (!met) return;
-    pts.push_back(p);
-    from_left.push_back(left_index);
-  };
   // Quick rejections first: the two bands equally dark, and the line pair's
   // middle point a point of the region.
   if (ll.darkness > 0.0f && lr.darkness > 0.0f) {
@@ -742,6 +721,28 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       return false;
     }
   }
+  std::vector<Vec3> pts;
+  pts.reserve(ll.inliers.size() + lr.inliers.size());
+  // Where each point came from, for the width checks: index into scan_l.points
+  // for left points, -1 - index into scan_r.points for right points.
+  std::vector<int> from_left;
+  const double margin = 12.0;  // rows past a line's ends where the other image's point may still lie
+  // The stereo points, after the quick rejections (most pairs end there):
+  // each point of one image with the point of the other image's line on its
+  // epipolar line, by the plane of that line (LineTriangulator), or through
+  // the model's triangulation where it has none (affine, SDLT).
+  const bool by_planes = by_planes_.ok();
+  const Eigen::Vector4d plane_l = by_planes ? by_planes_.plane_of_line(CameraSide::left, ll.a, ll.b) : Eigen::Vector4d::Zero();
+  const Eigen::Vector4d plane_r = by_planes ? by_planes_.plane_of_line(CameraSide::right, lr.a, lr.b) : Eigen::Vector4d::Zero();
+  auto add = [&](const Vec2& l, const Vec2& r, int left_index) {
+    Vec3 p;
+    const bool met = !by_planes             ? triangulate_ideal(l, r, p)
+                     : left_index >= 0 ? by_planes_.meet(CameraSide::left, l, plane_r, p)
+                                       : by_planes_.meet(CameraSide::right, r, plane_l, p);
+    if (!met) return;
+    pts.push_back(p);
+    from_left.push_back(left_index);
+  };
   // At most about per_image stereo points per image (128 for the final fit:
   // it gains little from more, and each costs a triangulation; about 20 for
   // the coarse pass that turns most wrong pairs away cheaply). The point

@@ -51,10 +51,11 @@ Triangulation triangulate_refined(const PinholeCamera& left, const PinholeCamera
 
 // Points of one image against a line of the other: the pipe locator's
 // stereo points (every band point of a band pair against the other image's
-// band line, some 300 a frame). The point is where the pixel's ray meets the
-// plane through the other camera's centre and its line. For a pixel and the
-// point of that line on its epipolar line the two rays meet there, so this
-// is triangulate_linear's point for the pair, at a tenth of its cost. For
+// band line, some 650 a default frame). The point is where the pixel's ray
+// meets the plane through the other camera's centre and its line. For a
+// pixel and the point of that line on its epipolar line the two rays meet
+// there, so this is triangulate_linear's point for the pair, without its
+// least-squares solve (a default pair 663 -> 587 us). For
 // finite cameras only (dlt, refined): ok() is false when a matrix has no
 // centre (affine); SDLT's per-camera matrices are not its triangulation.
 class LineTriangulator {
