@@ -97,6 +97,13 @@ if(TDH_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
   enable_testing()
+  # The end-to-end tests that hold RESOURCE_LOCK realtime_cpu run one after
+  # another: on the 2-core CI machine they are the critical path (about 600
+  # of the release run's 830 test-seconds). A fresh clone has no ctest timing
+  # history, so without a cost ctest starts them in declaration order, after
+  # hundreds of unit tests, and the chain ends late. With this cost they
+  # start first and the unit tests fill the other core.
+  set(TDH_REALTIME_TEST_COST 1000)
   add_subdirectory(tests)
 endif()
 # After enable_testing(): the corpus replays are ctest tests.

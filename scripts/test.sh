@@ -74,8 +74,11 @@ asan_status=0
 # thirteen instances stay: both tests on a twist and on a backlash, and the
 # survey without an arm error. The other eight (three more shapes, two
 # more seeds) run the same code on other data, for about 180 CPU-seconds
-# under the sanitizers.
+# under the sanitizers. The fast-sway loop is closed_loop_truth_test's
+# programs and code on a pipe swaying faster, for a real-time target that
+# the release run checks (70 s of the serial real-time chain here).
 asan_skip='^ArmErrors/EveryShape(Surveyed)?\.[A-Za-z]+/(twist_theta3_seed[0-9]+|quadratic_d2|reach|sag_retraction)'
+asan_skip+='|^closed_loop_fast_sway_test$'
 ASAN_OPTIONS="detect_leaks=1 log_path=$asan_reports/asan" \
   LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp print_suppressions=0" \
   UBSAN_OPTIONS="print_stacktrace=1 halt_on_error=1 log_path=$asan_reports/ubsan" \

@@ -52,7 +52,8 @@ function(tdh_vm_finalize)
     list(APPEND args --host-dir ${CMAKE_BINARY_DIR})
   endif()
   add_test(NAME vm_socketcan COMMAND ${TDH_SOURCE_DIR}/tests/vm/run_vm_tests.sh ${args})
-  set_tests_properties(vm_socketcan PROPERTIES LABELS vm TIMEOUT 480 RESOURCE_LOCK realtime_cpu)
+  set_tests_properties(vm_socketcan PROPERTIES LABELS vm TIMEOUT 480 RESOURCE_LOCK realtime_cpu
+                        COST ${TDH_REALTIME_TEST_COST})
 endfunction()
 # Deferred to the end of the top-level configure so that entries added by
 # directories processed after this one are in the manifest too.

@@ -15,7 +15,7 @@ add_test(NAME fieldbus_loop_rtu
   WORKING_DIRECTORY ${TDH_SOURCE_DIR})
 # Three real-time processes: not in parallel with the other closed loops or the VM.
 set_tests_properties(fieldbus_loop_rtu PROPERTIES LABELS integration TIMEOUT 150 RESOURCE_LOCK realtime_cpu
-  ENVIRONMENT "${env}")
+  COST ${TDH_REALTIME_TEST_COST} ENVIRONMENT "${env}")
 
 # Inside the VM (TCG, no KVM: every process runs ~10x slower) the loop is
 # reduced: 3 pipes (2 must be racked) at 2 frames/s instead of 30, the sway

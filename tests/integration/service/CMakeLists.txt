@@ -70,7 +70,7 @@ if(closed_loop_truth_test IN_LIST tests)
   add_test(NAME reference_typo_test COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/reference_test.py --typo 15493
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(reference_test reference_typo_test PROPERTIES LABELS integration TIMEOUT 240
-                       RESOURCE_LOCK realtime_cpu ENVIRONMENT "${env}")
+                       RESOURCE_LOCK realtime_cpu COST ${TDH_REALTIME_TEST_COST} ENVIRONMENT "${env}")
   list(APPEND tests reference_test reference_typo_test)
 endif()
 # A camera knocked mid-trip-out is flagged within 2 s and the robot stops (about 12 s).
@@ -125,7 +125,7 @@ foreach(name IN ITEMS web_api_test web_image_log_test web_page_test still_scene_
                       regs_check_camera_test regs_check_heartbeat_test closed_loop_gige_test camera_pair_test
                       pipe_size_test)
   if(name IN_LIST tests)
-    set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu)
+    set_tests_properties(${name} PROPERTIES RESOURCE_LOCK realtime_cpu COST ${TDH_REALTIME_TEST_COST})
   endif()
 endforeach()
 # Every test of the service end to end also carries the label "service":
