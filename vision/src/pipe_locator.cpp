@@ -1037,6 +1037,11 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
   PipeResult split = locate_scans(reading, imgs, theta1_rad, plane_height_m, single_edges, cfg_.min_split_line_density);
   if (split.status == PipeStatus::found || (split.status == PipeStatus::wrong_diameter && whole.status != PipeStatus::wrong_diameter))
     return split;
+  // A pipe the split reading saw but could not pin down says more than the
+  // whole reading's "no band pair": the technician sees that a pipe is
+  // there and how weak its axis is.
+  const bool whole_none = whole.status == PipeStatus::no_band || whole.status == PipeStatus::no_stereo_match;
+  if (split.status == PipeStatus::low_confidence && whole_none) return split;
   return whole;
 }
 

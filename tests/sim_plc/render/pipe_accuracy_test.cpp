@@ -404,6 +404,8 @@ TEST_F(PipeAccuracy, APipeOfAnotherSizeIsNamedAndNeverMadeIntoOneOfTheJobsSize) 
 struct FieldFigures {
   int found = 0, wrong = 0;
   int overexposed = 0, overexposed_found = 0;  // frames with an image judged overexposed, and pipes found there
+  int weak = 0;                                // refused as too weakly supported, the confidence in the reason
+  double weak_error_max = 0.0;                 // ...and how far off their axes' grab points were (m)
 };
 FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfig& cfg, int n) {
   const std::string file = std::string(TDH_SOURCE_DIR) + "/config/scenarios/field/" + name + ".yaml";
@@ -430,6 +432,10 @@ FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfi
     const bool over = vision::judge_exposure(vision::exposure_stats(img.left), {}) == vision::ExposureVerdict::overexposed ||
                       vision::judge_exposure(vision::exposure_stats(img.right), {}) == vision::ExposureVerdict::overexposed;
     f.overexposed += over ? 1 : 0;
+    if (res.status == vision::PipeStatus::low_confidence && res.reason.find("(confidence 0.") != std::string::npos) {
+      ++f.weak;
+      f.weak_error_max = std::max(f.weak_error_max, (res.grab_point_m - poses[i].pipe.grab_point_m).norm());
+    }
     if (!res.found()) continue;
     ++f.found;
     f.overexposed_found += over ? 1 : 0;
@@ -605,6 +611,23 @@ TEST_F(PipeAccuracy, AtNightAPipeWhoseTwoBandsDifferInDarknessAsDimBandsDoIsFoun
               with.found, with.wrong, without.found, without.wrong);
   EXPECT_EQ(with.wrong, 0);
   EXPECT_GE(with.found, without.found + 2);
+}
+
+TEST_F(PipeAccuracy, APipeSeenButNotPinnedDownIsReportedAsWeakNotAsNoBandPair) {
+  // In a storm a pipe cut by the right image's border is often read only
+  // by the split reading, and its axis there falls short of the confidence
+  // needed. The whole reading found no band pair, and its reason ("no
+  // stereo band pair is a pipe ...") was the one reported, so the PLC and
+  // the technician saw no pipe at all. The split reading's is reported now:
+  // "pipe axis too weakly supported (confidence 0.xx)", which says a pipe
+  // is there and how weak it is (issue 14). Here: poses 15 and 49 of the
+  // first 50 (before: none reported so); over four pose seeds 16 frames of
+  // six conditions, none found or lost.
+  const FieldFigures f = field_poses("storm", {}, 50);
+  std::printf("storm: %d of 50 found, %d refused as too weakly supported (their axes at most %.1f mm off)\n", f.found,
+              f.weak, f.weak_error_max * 1e3);
+  EXPECT_GE(f.weak, 2);
+  EXPECT_EQ(f.wrong, 0);
 }
 
 TEST_F(PipeAccuracy, AnOverexposedFrameIsStillSearchedForThePipe) {
