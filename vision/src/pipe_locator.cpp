@@ -1458,13 +1458,13 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   // it by a knocked camera) would refuse every frame (the independent set's
   // B23_0: an 88.9 mm stand 3 cm inside a box of +-0.75 m).
   for (std::size_t i = 1; i < found.size(); ++i) {
-    const Candidate* o = &found[i];
-    if ((o->axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m &&
-        static_cast<double>(o->inliers) >= cfg_.rival_support * static_cast<double>(c.inliers)) {
+    const Candidate& o = found[i];
+    if ((o.axis_point0 - c.axis_point0).norm() > cfg_.ambiguity_m &&
+        static_cast<double>(o.inliers) >= cfg_.rival_support * static_cast<double>(c.inliers)) {
       char buf[200];
       std::snprintf(buf, sizeof buf, "%s: (%.3f, %.3f) d %.3f n %ld and (%.3f, %.3f) d %.3f n %ld", to_string(PipeStatus::ambiguous),
-                    c.axis_point0.x(), c.axis_point0.y(), c.diameter_m, c.inliers, o->axis_point0.x(), o->axis_point0.y(),
-                    o->diameter_m, o->inliers);
+                    c.axis_point0.x(), c.axis_point0.y(), c.diameter_m, c.inliers, o.axis_point0.x(), o.axis_point0.y(),
+                    o.diameter_m, o.inliers);
       return with_quality(refuse(PipeStatus::ambiguous, buf));
     }
   }
