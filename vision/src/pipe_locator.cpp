@@ -1039,9 +1039,10 @@ PipeResult PipeLocator::locate_in(const cv::Mat& left_gray, const cv::Mat& right
     return split;
   // A pipe the split reading saw but could not pin down says more than the
   // whole reading's "no band pair": the technician sees that a pipe is
-  // there and how weak its axis is.
+  // there and how weak its axis is. Of two weak readings, the stronger.
   const bool whole_none = whole.status == PipeStatus::no_band || whole.status == PipeStatus::no_stereo_match;
-  if (split.status == PipeStatus::low_confidence && whole_none) return split;
+  const bool whole_weaker = whole.status == PipeStatus::low_confidence && split.confidence > whole.confidence;
+  if (split.status == PipeStatus::low_confidence && (whole_none || whole_weaker)) return split;
   return whole;
 }
 

@@ -406,6 +406,7 @@ struct FieldFigures {
   int overexposed = 0, overexposed_found = 0;  // frames with an image judged overexposed, and pipes found there
   int weak = 0;                                // refused as too weakly supported, the confidence in the reason
   double weak_error_max = 0.0;                 // ...and how far off their axes' grab points were (m)
+  double weak_confidence_min = 1.0;            // ...and the lowest confidence reported for one
 };
 FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfig& cfg, int n) {
   const std::string file = std::string(TDH_SOURCE_DIR) + "/config/scenarios/field/" + name + ".yaml";
@@ -435,6 +436,7 @@ FieldFigures field_poses(const std::string& name, const vision::PipeLocatorConfi
     if (res.status == vision::PipeStatus::low_confidence && res.reason.find("(confidence 0.") != std::string::npos) {
       ++f.weak;
       f.weak_error_max = std::max(f.weak_error_max, (res.grab_point_m - poses[i].pipe.grab_point_m).norm());
+      f.weak_confidence_min = std::min(f.weak_confidence_min, res.confidence);
     }
     if (!res.found()) continue;
     ++f.found;
@@ -628,6 +630,14 @@ TEST_F(PipeAccuracy, APipeSeenButNotPinnedDownIsReportedAsWeakNotAsNoBandPair) {
               f.weak, f.weak_error_max * 1e3);
   EXPECT_GE(f.weak, 2);
   EXPECT_EQ(f.wrong, 0);
+  // When both readings saw the pipe and neither pinned it down, the
+  // stronger one is reported: on a rainy night pose 15 read whole gave 0.26,
+  // split 0.39, and 0.26 was the figure reported.
+  const FieldFigures night = field_poses("rainy_night", {}, 20);
+  std::printf("rainy_night: %d of 20 refused as too weakly supported, the lowest confidence reported %.2f\n", night.weak,
+              night.weak_confidence_min);
+  EXPECT_GE(night.weak, 1);
+  EXPECT_GE(night.weak_confidence_min, 0.35);
 }
 
 TEST_F(PipeAccuracy, AnOverexposedFrameIsStillSearchedForThePipe) {
