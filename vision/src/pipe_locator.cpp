@@ -1503,7 +1503,10 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
   if (result.confidence < cfg_.min_confidence) {
     result.status = PipeStatus::low_confidence;
     char buf[96];
-    std::snprintf(buf, sizeof buf, "%s (confidence %.2f)", to_string(PipeStatus::low_confidence), result.confidence);
+    // Cut, not rounded, to two places: 0.597 against the 0.6 needed reads
+    // 0.59, never the threshold itself.
+    std::snprintf(buf, sizeof buf, "%s (confidence %.2f)", to_string(PipeStatus::low_confidence),
+                  std::floor(result.confidence * 100.0) / 100.0);
     result.reason = buf;
     return result;
   }

@@ -105,22 +105,23 @@ if(closed_loop_truth_test IN_LIST tests)
     list(APPEND tests regs_check_${fault}_test)
   endforeach()
 endif()
-# The web page, its API and a real browser against a running loop (ports 15476-15483),
-# and the still scene the page's cost is measured in (bench/service/web_load.py --program still).
+# The web page, its API and a real browser against a running loop (ports 15476-15487),
+# the still scene the page's cost is measured in (bench/service/web_load.py --program still),
+# and that scene's frames refused for a weak axis as the page and /metrics count them.
 if(closed_loop_truth_test IN_LIST tests AND TARGET tdh_web)
-  list(APPEND tests web_api_test web_image_log_test still_scene_test)
+  list(APPEND tests web_api_test web_image_log_test still_scene_test weak_frames_test)
   find_program(CHROMIUM chromium)
   if(CHROMIUM)
     list(APPEND tests web_page_test)
   endif()
-  foreach(name IN ITEMS web_api_test web_image_log_test web_page_test still_scene_test)
+  foreach(name IN ITEMS web_api_test web_image_log_test web_page_test still_scene_test weak_frames_test)
     if(name IN_LIST tests)
       add_test(NAME ${name} COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.py WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
       set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 150 ENVIRONMENT "${env}")
     endif()
   endforeach()
 endif()
-foreach(name IN ITEMS web_api_test web_image_log_test web_page_test still_scene_test closed_loop_truth_test closed_loop_fast_sway_test
+foreach(name IN ITEMS web_api_test web_image_log_test web_page_test still_scene_test weak_frames_test closed_loop_truth_test closed_loop_fast_sway_test
                       closed_loop_calibration_test fault_stop_camera_test fault_stop_heartbeat_test kill_during_install_test
                       regs_check_camera_test regs_check_heartbeat_test closed_loop_gige_test camera_pair_test
                       pipe_size_test)

@@ -17,7 +17,7 @@ MAP = os.path.join(ROOT, "config", "register_map.yaml")
 
 
 class Loop:
-    def __init__(self, port, web_port, token="", pipes=40, web=None, program="tripout", plc_args=()):
+    def __init__(self, port, web_port, token="", pipes=40, web=None, program="tripout", plc_args=(), detect=None):
         self.port, self.web_port = port, web_port
         self.work = tempfile.mkdtemp(prefix=f"tdh-web-{port}-")
         r = subprocess.run([TDH_CALIB, "synth", "--scenario", os.path.join(ROOT, "config", "scenarios", "default.yaml"),
@@ -35,7 +35,7 @@ class Loop:
         if "image_log" in web_cfg:
             web_cfg["image_log"].setdefault("dir", os.path.join(self.work, "images"))
         self.config = write_config(self.work, port, camera={"source": "shm", "shm": {"name": shm, "lost_after_s": 1.0}},
-                                   web=web_cfg)
+                                   web=web_cfg, **({"detect": detect} if detect else {}))
         self.service_log = os.path.join(self.work, "vision.log")
         self.service = start_service(self.config, self.service_log)
         self.plc = None

@@ -4,6 +4,7 @@
 #include "tdh/plc/names.hpp"
 #include "tdh/service/calibration_solver.hpp"
 #include "tdh/vision/calibration_session.hpp"
+#include "tdh/vision/pipe_locator.hpp"
 #include "tdh/vision/triangulation.hpp"
 
 #include <nlohmann/json.hpp>
@@ -153,7 +154,8 @@ void WebFeed::after_pass(const CycleOutput& out, const Cycle& cycle, const Stere
       }
       if (!findings->found) {
         ++counters_.no_pipe;
-        if (findings->why.rfind("low_confidence", 0) == 0) ++counters_.low_confidence;
+        // PipeObservation::why leads with the status' text.
+        if (findings->why.rfind(vision::to_string(vision::PipeStatus::low_confidence), 0) == 0) ++counters_.low_confidence;
       } else {
         counters_.confidence_sum += findings->quality;
         ++counters_.confidence_n;
