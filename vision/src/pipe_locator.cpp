@@ -646,10 +646,15 @@ void PipeLocator::edge_band_points(const Line2& line, const std::vector<EdgePoin
 }
 
 bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, const BandScan& scan_left,
-                                  const BandScan& scan_right, const LineFit& axis1) const {
+                                  const BandScan& scan_right, const LineFit& axis1, double level_share) const {
   // The fitted axis projected into both images every 2 cm along the pipe:
   // where it is in view, its centre and 3 px either side (inside any band of
-  // this pipe) must be darker than the scan threshold.
+  // this pipe) must be darker than the scan threshold, or at least
+  // axis_dark_to_own_level of the way from the deck to the pipe's own level
+  // (level_share of the deck, from the band of the image that shows it
+  // whole): a light pipe beside darker stands lies above a threshold set
+  // between the deck and the stands (a storm's pipe cut by the right
+  // border: 30 of 122 samples below the threshold, 0.51 of the deck).
   int in_view = 0, dark = 0;
   const int W = model_.image.width, H = model_.image.height;
   for (double t = -4.0; t <= 4.0; t += 0.02) {
@@ -663,7 +668,12 @@ bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, con
       const std::uint8_t* row = (side == 0 ? left : right).ptr<std::uint8_t>(y);
       const BandScan& sc = side == 0 ? scan_left : scan_right;
       ++in_view;
-      if (row[x] < sc.threshold_at(x, y) && row[x - 3] < sc.threshold_at(x - 3, y) && row[x + 3] < sc.threshold_at(x + 3, y)) ++dark;
+      auto dark_at = [&](int xx) {
+        const double k = cfg_.axis_dark_to_own_level;
+        const double own = k > 0.0 && level_share > 0.0 ? sc.background_at(xx, y) * (1.0 - k * (1.0 - level_share)) : 0.0;
+        return row[xx] < std::max<double>(sc.threshold_at(xx, y), own);
+      };
+      if (dark_at(x) && dark_at(x - 3) && dark_at(x + 3)) ++dark;
     }
   }
   return in_view >= 40 && dark >= 0.9 * in_view;
@@ -1121,7 +1131,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
     }
     if (!from_edges && li >= 0 && ri >= 0) pair_why[static_cast<std::size_t>(li)][static_cast<std::size_t>(ri)] = c.why;
     if (c.consistent && !from_edges) objects.push_back(c);
-    if (ok && from_edges && !dark_along_axis(*imgs[0], *imgs[1], scans[0], scans[1], c.axis1)) {
+    if (ok && from_edges && !dark_along_axis(*imgs[0], *imgs[1], scans[0], scans[1], c.axis1, std::max(ll.darkness, lr.darkness))) {
       ok = false;
       c.why = "the pixels along the axis are not pipe-dark in both images";
     }

@@ -640,6 +640,25 @@ TEST_F(PipeAccuracy, APipeSeenButNotPinnedDownIsReportedAsWeakNotAsNoBandPair) {
   EXPECT_GE(night.weak_confidence_min, 0.35);
 }
 
+TEST_F(PipeAccuracy, ALightPipeCutByTheBorderIsJudgedDarkAlongItsAxisByItsOwnLevel) {
+  // A pipe that one image shows whole and the other only by one edge (cut
+  // by its border) must be dark all along its axis in both images. In a
+  // storm such a pipe is light (0.51 of the deck) beside darker stands,
+  // above the scan's threshold on 92 of its 122 samples, and it was
+  // refused so. Half way from the deck to its own level counts as dark now
+  // (PipeLocatorConfig::axis_dark_to_own_level; issue 14). Over four pose
+  // seeds: storm +1, sunny_afternoon +2, at 1.4-2.1 mm, no result more
+  // than 15 mm off and no false pipe on 2,800 clutter frames. Here: pose 62
+  // of the first 63.
+  vision::PipeLocatorConfig off;
+  off.axis_dark_to_own_level = 0.0;
+  const FieldFigures with = field_poses("storm", {}, 63), without = field_poses("storm", off, 63);
+  std::printf("storm: %d found, %d more than 15 mm off; by the scan's threshold only %d found, %d more than 15 mm off\n",
+              with.found, with.wrong, without.found, without.wrong);
+  EXPECT_GE(with.found, without.found + 1);
+  EXPECT_EQ(with.wrong, 0);
+}
+
 TEST_F(PipeAccuracy, AnOverexposedFrameIsStillSearchedForThePipe) {
   // Noon sun on a light deck clips it white: more than 30 % of the samples
   // saturated, the `overexposed` verdict, which used to refuse the frame

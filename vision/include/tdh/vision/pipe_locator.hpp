@@ -71,6 +71,12 @@ struct PipeLocatorConfig {
   // and night scenes lost poses with it. Band pairs only: its single edges
   // (the weakest cue) made phantom pipes of stands beside the light. 1: off.
   double light_pass_drop_share = 0.15;
+  // A pipe built from one band and the other image's single edges must be
+  // dark along its whole axis in both images: below the scan's threshold,
+  // or at least this share of the way from the deck to the pipe's own level
+  // (its whole band's darkness). A light pipe beside darker stands lies above
+  // a threshold set between the deck and the stands. 0: the threshold only.
+  double axis_dark_to_own_level = 0.5;
   int max_lines_per_image = 5;
   int min_line_points = 25;          // band points on one centre line
   double line_inlier_px = 1.2;       // 2-D RANSAC inlier distance
@@ -270,7 +276,7 @@ class PipeLocator {
                         std::vector<double>& hidden_step,
                         const std::function<bool(const Vec2&)>* keep = nullptr) const;
   bool dark_along_axis(const cv::Mat& left, const cv::Mat& right, const BandScan& scan_left, const BandScan& scan_right,
-                       const LineFit& axis1) const;
+                       const LineFit& axis1, double level_share) const;
   bool evaluate(const std::vector<Vec2>& ideal_l, const std::vector<Vec2>& ideal_r, const BandScan& scan_l,
                 const BandScan& scan_r, const Line2& ll, const Line2& lr, double theta1_rad, double plane_height_m, int per_image,
                 Candidate& out) const;
