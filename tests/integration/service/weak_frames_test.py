@@ -9,7 +9,7 @@ import json
 import re
 
 from service_common import check, fail
-from web_common import Loop, get, get_json, wait_until
+from web_common import Loop, get, wait_until
 
 PORT, WEB = 15486, 15487
 SAMPLE = re.compile(r"^([a-z_]+)(\{[^}]*\})? (\S+)$")
