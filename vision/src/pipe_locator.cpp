@@ -655,6 +655,8 @@ bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, con
   // whole): a light pipe beside darker stands lies above a threshold set
   // between the deck and the stands (a storm's pipe cut by the right
   // border: 30 of 122 samples below the threshold, 0.51 of the deck).
+  const double k = cfg_.axis_dark_to_own_level;
+  const double own_share = k > 0.0 && level_share > 0.0 ? 1.0 - k * (1.0 - level_share) : 0.0;  // of the deck
   int in_view = 0, dark = 0;
   const int W = model_.image.width, H = model_.image.height;
   for (double t = -4.0; t <= 4.0; t += 0.02) {
@@ -669,9 +671,7 @@ bool PipeLocator::dark_along_axis(const cv::Mat& left, const cv::Mat& right, con
       const BandScan& sc = side == 0 ? scan_left : scan_right;
       ++in_view;
       auto dark_at = [&](int xx) {
-        const double k = cfg_.axis_dark_to_own_level;
-        const double own = k > 0.0 && level_share > 0.0 ? sc.background_at(xx, y) * (1.0 - k * (1.0 - level_share)) : 0.0;
-        return row[xx] < std::max<double>(sc.threshold_at(xx, y), own);
+        return row[xx] < std::max<double>(sc.threshold_at(xx, y), own_share * sc.background_at(xx, y));
       };
       if (dark_at(x) && dark_at(x - 3) && dark_at(x + 3)) ++dark;
     }

@@ -28,6 +28,7 @@ class VisionPipeLocator : public PipeLocator {
     if (r.status != vision::PipeStatus::bad_image) o.exposure = r.exposure;
     if (r.diameter_m > 0.0) o.measured_diameter_m = r.diameter_m;
     if (!r.found()) {
+      o.weak = r.status == vision::PipeStatus::low_confidence;
       o.why = std::string(vision::to_string(r.status)) + (r.reason.empty() ? "" : ": " + r.reason);
       return o;
     }

@@ -4,7 +4,6 @@
 #include "tdh/plc/names.hpp"
 #include "tdh/service/calibration_solver.hpp"
 #include "tdh/vision/calibration_session.hpp"
-#include "tdh/vision/pipe_locator.hpp"
 #include "tdh/vision/triangulation.hpp"
 
 #include <nlohmann/json.hpp>
@@ -59,6 +58,7 @@ FrameFindings findings_of(const FrameTask& task, const FrameInput& f) {
     i.located = true;
     i.found = f.pipe->found;
     i.why = f.pipe->why;
+    i.weak = f.pipe->weak;
     i.grab_m = f.pipe->grab_point_m;
     i.axis_dir = f.pipe->axis_dir;
     i.quality = f.pipe->quality;
@@ -154,8 +154,7 @@ void WebFeed::after_pass(const CycleOutput& out, const Cycle& cycle, const Stere
       }
       if (!findings->found) {
         ++counters_.no_pipe;
-        // PipeObservation::why leads with the status' text.
-        if (findings->why.rfind(vision::to_string(vision::PipeStatus::low_confidence), 0) == 0) ++counters_.low_confidence;
+        if (findings->weak) ++counters_.low_confidence;
       } else {
         counters_.confidence_sum += findings->quality;
         ++counters_.confidence_n;

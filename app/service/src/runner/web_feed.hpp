@@ -23,6 +23,7 @@ namespace tdh::service {
 struct FrameFindings {
   bool calibration = false, leds_ok = false;
   bool located = false, found = false;
+  bool weak = false;  // refused as too weakly supported (PipeObservation::weak)
   std::string why;
   vision::Vec3 grab_m = vision::Vec3::Zero(), axis_dir = vision::Vec3::UnitZ();
   double quality = 0.0;

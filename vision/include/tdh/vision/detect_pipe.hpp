@@ -122,16 +122,13 @@ struct BandScan {
   int block_cols = 0, block_rows = 0;
   std::vector<std::uint8_t> threshold_map;
   std::vector<std::uint8_t> background_map;  // the brightest block mean within reach
-  int threshold_at(double x, double y) const {
+  std::size_t block_at(double x, double y) const {
     const int c = std::clamp(static_cast<int>(x) / kBlock, 0, block_cols - 1);
     const int r = std::clamp(static_cast<int>(y) / kBlock, 0, block_rows - 1);
-    return threshold_map[static_cast<std::size_t>(r) * block_cols + c];
+    return static_cast<std::size_t>(r) * block_cols + c;
   }
-  int background_at(double x, double y) const {
-    const int c = std::clamp(static_cast<int>(x) / kBlock, 0, block_cols - 1);
-    const int r = std::clamp(static_cast<int>(y) / kBlock, 0, block_rows - 1);
-    return background_map[static_cast<std::size_t>(r) * block_cols + c];
-  }
+  int threshold_at(double x, double y) const { return threshold_map[block_at(x, y)]; }
+  int background_at(double x, double y) const { return background_map[block_at(x, y)]; }
   std::vector<BandPoint> points;  // every band of a plausible width, row by row (both readings)
   std::vector<EdgePoint> edges;   // the good edges of dark runs that are not bands
   int whole_points = 0, split_points = 0;  // points of runs read two ways (BandReading)

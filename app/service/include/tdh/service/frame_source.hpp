@@ -88,6 +88,7 @@ struct PipeObservation {
   // size (wrong_diameter), NaN when none was measured.
   double measured_diameter_m = NAN;
   std::string why;                    // when not found
+  bool weak = false;                  // not found: an axis too weakly supported (vision::PipeStatus::low_confidence)
   // For the operator's view only (the loop does not read them): the band
   // edges the detector measured in each image, when it fitted an axis
   // (also when it then refused it), and the stands it saw beside the
