@@ -9,6 +9,13 @@
 // images once (the memory-bandwidth floor, measured in the same run on the
 // same images), and x_floor, the detection time as a multiple of it (both in
 // this thread's CPU time, so that other load on the machine cancels out).
+//
+// The pipe figures cycle through kFrames pairs of one scene that differ as a
+// camera's consecutive frames do (sensor noise, and the scenario's exposure
+// drift, rain and the like): what the box meets on every new frame. One pair
+// detected over and over reads about 20 % faster, because the processor's
+// branch predictor learns that one image's runs and bands by heart
+// (BM_PipeDetectionOnePairRepeated shows it); that figure is not a target.
 #include "tdh/sim/pipes.hpp"
 #include "tdh/sim/stereo_renderer.hpp"
 #include "tdh/vision/detect_leds.hpp"
@@ -22,6 +29,7 @@
 #include <cstring>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -78,6 +86,29 @@ const sim::StereoPair& led_pair() {
 const sim::StereoPair& pipe_pair() {
   static const sim::StereoPair p = sim::StereoRenderer(world()).render(pipe_state(), 1);
   return p;
+}
+
+// Consecutive frames of one scene: frame ids 1 .. kFrames.
+constexpr int kFrames = 8;
+std::vector<sim::StereoPair> frames(const sim::StereoRenderer& r, const sim::WorldState& s) {
+  std::vector<sim::StereoPair> out;
+  for (int i = 1; i <= kFrames; ++i) out.push_back(r.render(s, static_cast<std::uint64_t>(i)));
+  return out;
+}
+const std::vector<sim::StereoPair>& pipe_frames() {
+  static const std::vector<sim::StereoPair> f = frames(sim::StereoRenderer(world()), pipe_state());
+  return f;
+}
+
+// How many of the frames give a pipe, and the first reason of one that does not.
+int found_in(const vision::PipeLocator& loc, const std::vector<sim::StereoPair>& f, std::string* why = nullptr) {
+  int n = 0;
+  for (const sim::StereoPair& p : f) {
+    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
+    n += r.found() ? 1 : 0;
+    if (!r.found() && why && why->empty()) *why = r.reason;
+  }
+  return n;
 }
 
 // Every byte of both images summed, 8 at a time: reading a pair once.
@@ -150,37 +181,59 @@ void BM_LedDetectionPerPair(benchmark::State& st) {
 }
 BENCHMARK(BM_LedDetectionPerPair)->Unit(benchmark::kMicrosecond);
 
+// One pass over the frames, one pair per iteration, in order.
+template <typename F>
+void run_frames(benchmark::State& st, const std::vector<sim::StereoPair>& f, F&& body) {
+  std::size_t k = 0;
+  run_against_floor(st, f.front(), [&] {
+    body(f[k]);
+    k = k + 1 == f.size() ? 0 : k + 1;
+  });
+}
+
 void BM_PipeDetectionAnd3dLinePerPair(benchmark::State& st) {
-  const sim::StereoPair& p = pipe_pair();
+  const std::vector<sim::StereoPair>& f = pipe_frames();
   const vision::PipeLocator loc(true_model());
-  {
-    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
-    if (!r.found()) {
-      st.SkipWithError(("pipe not found: " + r.reason).c_str());
-      return;
-    }
+  std::string why;
+  if (found_in(loc, f, &why) != kFrames) {
+    st.SkipWithError(("pipe not found: " + why).c_str());
+    return;
   }
-  run_against_floor(st, p, [&] {
+  run_frames(st, f, [&](const sim::StereoPair& p) {
     const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
     benchmark::DoNotOptimize(r.grab_point_m.data());
   });
 }
 BENCHMARK(BM_PipeDetectionAnd3dLinePerPair)->Unit(benchmark::kMicrosecond);
 
+// The same detection on the first of those frames only, over and over: the
+// branch predictor's best case, for comparison (not a target).
+void BM_PipeDetectionOnePairRepeated(benchmark::State& st) {
+  const sim::StereoPair& p = pipe_pair();
+  const vision::PipeLocator loc(true_model());
+  run_against_floor(st, p, [&] {
+    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
+    benchmark::DoNotOptimize(r.grab_point_m.data());
+  });
+}
+BENCHMARK(BM_PipeDetectionOnePairRepeated)->Unit(benchmark::kMicrosecond);
+
 // The band scan of one image alone (the default world's left image), with
 // band widths of 15-45 px anywhere: the first stage of every pipe detection,
 // and the one that reads every pixel.
 void BM_BandScanPerImage(benchmark::State& st) {
-  const sim::StereoPair& p = pipe_pair();
+  const std::vector<sim::StereoPair>& f = pipe_frames();
   vision::WidthTable widths(world().rig.image, 16);
   std::fill(widths.min_px.begin(), widths.min_px.end(), 15.0f);
   std::fill(widths.max_px.begin(), widths.max_px.end(), 45.0f);
   const vision::BandScanConfig cfg;
   vision::BandScan scan;
-  vision::scan_dark_bands(p.left, widths, cfg, scan);
+  vision::scan_dark_bands(f.front().left, widths, cfg, scan);
   st.counters["points"] = static_cast<double>(scan.points.size());
+  std::size_t k = 0;
   for (auto _ : st) {
-    vision::scan_dark_bands(p.left, widths, cfg, scan);
+    vision::scan_dark_bands(f[k].left, widths, cfg, scan);
+    k = k + 1 == f.size() ? 0 : k + 1;
     benchmark::DoNotOptimize(scan.points.data());
   }
 }
@@ -190,9 +243,10 @@ BENCHMARK(BM_BandScanPerImage)->Unit(benchmark::kMicrosecond);
 void BM_PipeDetectionNoPipePerPair(benchmark::State& st) {
   sim::WorldState s;
   s.racked = clutter();
-  const sim::StereoPair p = sim::StereoRenderer(world()).render(s, 1);
+  const std::vector<sim::StereoPair> f = frames(sim::StereoRenderer(world()), s);
   const vision::PipeLocator loc(true_model());
-  run_against_floor(st, p, [&] {
+  st.counters["found"] = found_in(loc, f);  // false pipes: 0 expected
+  run_frames(st, f, [&](const sim::StereoPair& p) {
     const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
     benchmark::DoNotOptimize(r.status);
   });
@@ -229,12 +283,12 @@ void BM_PipeDetectionField(benchmark::State& st, const std::string& file) {
   const sim::StereoRenderer r(w, sim::load_render_options(file), w.seed);
   sim::WorldState s = pipe_state();
   s.pipes.front().segment.diameter_m = sim::load_pipes(file).pipe.diameter_m;
-  const sim::StereoPair p = r.render(s, 3);
+  const std::vector<sim::StereoPair> f = frames(r, s);
   vision::PipeLocatorConfig cfg;
   cfg.pipe_diameter_m = s.pipes.front().segment.diameter_m;
   const vision::PipeLocator loc(true_model(), cfg);
-  st.counters["found"] = loc.locate(p.left, p.right, 0.0, 0.0).found() ? 1.0 : 0.0;
-  run_against_floor(st, p, [&] {
+  st.counters["found"] = found_in(loc, f);  // of kFrames
+  run_frames(st, f, [&](const sim::StereoPair& p) {
     const vision::PipeResult res = loc.locate(p.left, p.right, 0.0, 0.0);
     benchmark::DoNotOptimize(res.grab_point_m.data());
   });
@@ -250,21 +304,19 @@ void BM_PipeDetection1280x960(benchmark::State& st) {
     c->principal_px = 2.0 * c->principal_px + vision::Vec2(0.5, 0.5);
   }
   w.rig = sim::build_rig(w.rig_spec);
-  const sim::StereoPair p = sim::StereoRenderer(w).render(pipe_state(), 1);
+  const std::vector<sim::StereoPair> f = frames(sim::StereoRenderer(w), pipe_state());
   vision::StereoModel m;
   m.method = vision::ModelMethod::refined;
   m.image = w.rig.image;
   m.left = w.rig.left;
   m.right = w.rig.right;
   const vision::PipeLocator loc(m);
-  {
-    const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
-    if (!r.found()) {
-      st.SkipWithError(("pipe not found: " + r.reason).c_str());
-      return;
-    }
+  std::string why;
+  if (found_in(loc, f, &why) != kFrames) {
+    st.SkipWithError(("pipe not found: " + why).c_str());
+    return;
   }
-  run_against_floor(st, p, [&] {
+  run_frames(st, f, [&](const sim::StereoPair& p) {
     const vision::PipeResult r = loc.locate(p.left, p.right, 0.0, 0.0);
     benchmark::DoNotOptimize(r.grab_point_m.data());
   });
