@@ -21,6 +21,10 @@
 #include <cstdint>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace tdh::vision {
 
 // Expected band width, in px, per image region: min_px > max_px means no
@@ -184,8 +188,20 @@ bool split_dark_run(const std::uint8_t* row, int row_width, int y, int a, int b,
 inline double edge_coverage(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
   const double inv = 1.0 / (bg - dark);
   double covered = 0.0;
-  // min(max(.)) is std::clamp here, NaN included, without its branches.
+#if defined(__SSE2__)
+  // std::min(std::max(c, 0.0), 1.0), NaN kept, as MAXSD and MINSD: std::max
+  // compiles to a branch here, and whether a pixel beside the edge is
+  // brighter than the deck's level is a coin toss on every new frame (the
+  // scan's most mispredicted branch). MAXSD(0, c) is c unless 0 > c, and c
+  // when c is NaN; MINSD(1, c) likewise: the same values as the std:: pair.
+  const __m128d zero = _mm_setzero_pd(), one = _mm_set_sd(1.0);
+  for (int x = x0; x <= x1; ++x) {
+    const __m128d c = _mm_set_sd((bg - row[x]) * inv);
+    covered += _mm_cvtsd_f64(_mm_min_sd(one, _mm_max_sd(zero, c)));
+  }
+#else
   for (int x = x0; x <= x1; ++x) covered += std::min(std::max((bg - row[x]) * inv, 0.0), 1.0);
+#endif
   return covered;
 }
 inline double left_edge_subpixel(const std::uint8_t* row, int x0, int x1, double bg, double dark) {
