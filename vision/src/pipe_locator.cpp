@@ -1,6 +1,7 @@
 #include "tdh/vision/pipe_locator.hpp"
 
 #include "tdh/vision/geometry.hpp"
+#include "tdh/vision/select.hpp"
 #include "tdh/vision/triangulation.hpp"
 
 #include <Eigen/SVD>
@@ -212,8 +213,7 @@ double taper(const std::vector<double> (&ratios)[2], const std::vector<double> (
   for (int side = 0; side < 2; ++side) {
     std::vector<double> r = ratios[side];
     if (r.size() < 5) return NAN;
-    std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
-    const double med = r[r.size() / 2];
+    const double med = median_of(r);
     if (!(med > 0.0)) return NAN;
     for (std::size_t i = 0; i < ratios[side].size(); ++i) {
       pts.emplace_back(along[side][i], ratios[side][i] / med);
@@ -230,8 +230,7 @@ double taper(const std::vector<double> (&ratios)[2], const std::vector<double> (
       if (std::abs(ds) >= 0.05) slopes.push_back((pts[j].second - pts[i].second) / ds);
     }
   if (slopes.size() < 20) return NAN;
-  std::nth_element(slopes.begin(), slopes.begin() + static_cast<long>(slopes.size() / 2), slopes.end());
-  return slopes[slopes.size() / 2];
+  return median_of(slopes);
 }
 
 }  // namespace
@@ -267,8 +266,7 @@ double median_width(const BandScan& scan, const std::vector<int>& inliers) {
   w.reserve(inliers.size());
   for (int i : inliers) w.push_back(scan.points[static_cast<std::size_t>(i)].width_px);
   if (w.empty()) return 0.0;
-  std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
-  return static_cast<double>(w[w.size() / 2]);
+  return static_cast<double>(median_of(w));
 }
 
 // The band's two edges on the rows of a centre line's points: centre -+ half
@@ -589,12 +587,10 @@ void PipeLocator::set_darkness(const BandScan& scan, std::vector<Line2>& lines) 
       c.push_back(p.level_dn / std::max(1e-3f, p.darkness) - p.level_dn);
     }
     if (!v.empty()) {
-      std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-      line.darkness = v[v.size() / 2];
+      line.darkness = median_of(v);
     }
     if (!c.empty()) {
-      std::nth_element(c.begin(), c.begin() + static_cast<long>(c.size() / 2), c.end());
-      line.contrast_dn = c[c.size() / 2];
+      line.contrast_dn = median_of(c);
     }
   }
 }
@@ -860,8 +856,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       out.why = "too few width samples";
       return false;
     }
-    std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
-    const double ratio = r[r.size() / 2];
+    const double ratio = median_of(r);
     if (std::abs(ratio - 1.0) > (coarse ? 1.5 : 1.0) * cfg_.diameter_tolerance) size_ok = false;
     ratio_sum += ratio;
     side_ratio[side] = ratio;
@@ -884,8 +879,7 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
       std::vector<double> dev;
       dev.reserve(ratios[side].size());
       for (double q : ratios[side]) dev.push_back(std::abs(q - side_ratio[side]));
-      std::nth_element(dev.begin(), dev.begin() + static_cast<long>(dev.size() / 2), dev.end());
-      if (dev[dev.size() / 2] > cfg_.max_width_spread) {
+      if (median_of(dev) > cfg_.max_width_spread) {
         out.why = "the band's width is unsteady along the axis";
         return false;
       }
@@ -1381,8 +1375,7 @@ PipeResult PipeLocator::locate_scans(const BandScan (&scans)[2], const cv::Mat* 
           // Where the band shows whole, its width says how far the model's
           // prediction is off; the one-edge points are moved by half of it.
           if (scale.size() >= 5) {
-            std::nth_element(scale.begin(), scale.begin() + static_cast<long>(scale.size() / 2), scale.end());
-            const double k = scale[scale.size() / 2];
+            const double k = median_of(scale);
             const double scaled[2] = {gain[0] * k, gain[1] * k};
             (void)read_window(scaled);
           }
