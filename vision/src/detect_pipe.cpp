@@ -318,10 +318,14 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
     }
     // A full block of two sampled rows sums 16 pixels: a shift, not a
     // division, for all but the last block of a row and the last block row.
+    // (Raw pointers: a byte store may alias anything, and through the
+    // vectors the compiler would reload their data pointers after each.)
+    std::uint8_t* const mrow = means.data() + static_cast<std::size_t>(r) * bc;
+    const int* const srow = sums.data();
     for (int c = 0; c < bc; ++c) {
       const int n = (std::min(W, (c + 1) * B) - c * B) * nrows;
-      const int sum = sums[static_cast<std::size_t>(c)];
-      means[static_cast<std::size_t>(r) * bc + c] = static_cast<std::uint8_t>(n == 16 ? sum >> 4 : sum / std::max(1, n));
+      const int sum = srow[c];
+      mrow[c] = static_cast<std::uint8_t>(n == 16 ? sum >> 4 : sum / std::max(1, n));
     }
   }
   out.threshold_map.resize(means.size());
@@ -345,10 +349,12 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
   std::fill(pad_lo.begin(), pad_lo.end(), 255);
   for (int r = 0; r < br; ++r) {
     const std::uint8_t* m = means.data() + static_cast<std::size_t>(r) * bc;
+    std::uint8_t* const ph = pad_hi.data();
+    std::uint8_t* const pl = pad_lo.data();
     for (int c = 0; c < bc; ++c) {
       const std::size_t u = static_cast<std::size_t>(c + reach) * R + static_cast<std::size_t>(r);
-      pad_hi[u] = m[c];
-      pad_lo[u] = m[c];
+      ph[u] = m[c];
+      pl[u] = m[c];
     }
   }
   {
@@ -387,16 +393,24 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
     of_range[static_cast<std::size_t>(v)] = static_cast<int>(share * v);
     of_level[static_cast<std::size_t>(v)] = static_cast<int>(cfg.max_drop_share * v);
   }
+  // Raw pointers again, for the byte stores.
+  const int floor_dn = cfg.min_contrast_dn;
+  std::uint8_t* const tmap = out.threshold_map.data();
+  std::uint8_t* const bmap = out.background_map.data();
+  const std::uint8_t* const bh = bwd_hi.data();
+  const std::uint8_t* const fh = fwd_hi.data();
+  const std::uint8_t* const bl = bwd_lo.data();
+  const std::uint8_t* const fl = fwd_lo.data();
   for (int c = 0; c < bc; ++c) {
     // The window of block c is [c, c + win - 1] in the padded row.
     const std::size_t a = static_cast<std::size_t>(c) * R, b = static_cast<std::size_t>(c + win - 1) * R;
     for (std::size_t r = 0; r < R; ++r) {
-      const int hi = std::max(bwd_hi[a + r], fwd_hi[b + r]);
-      const int lo = std::min(bwd_lo[a + r], fwd_lo[b + r]);
-      const int drop = std::max(cfg.min_contrast_dn, std::min(of_range[static_cast<std::size_t>(hi - lo)], of_level[static_cast<std::size_t>(hi)]));
+      const int hi = std::max(bh[a + r], fh[b + r]);
+      const int lo = std::min(bl[a + r], fl[b + r]);
+      const int drop = std::max(floor_dn, std::min(of_range[static_cast<std::size_t>(hi - lo)], of_level[static_cast<std::size_t>(hi)]));
       const std::size_t i = r * static_cast<std::size_t>(bc) + static_cast<std::size_t>(c);
-      out.threshold_map[i] = static_cast<std::uint8_t>(std::max(0, hi - drop));
-      out.background_map[i] = static_cast<std::uint8_t>(hi);
+      tmap[i] = static_cast<std::uint8_t>(std::max(0, hi - drop));
+      bmap[i] = static_cast<std::uint8_t>(hi);
     }
   }
   // Four histograms summed after, as in exposure_stats: neighbouring blocks
