@@ -451,15 +451,22 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
   std::vector<float> fx, fy;  // the free points, contiguous for the inlier count
   std::vector<std::size_t> order;
   for (int k = 0; k < max_lines; ++k) {
-    free_idx.clear();
-    fx.clear();
-    fy.clear();
+    // The compactions here and below write every point and move on by the
+    // test's outcome, without a branch: which points of a frame are taken
+    // is new on every frame, and a branch on it mispredicts.
+    free_idx.resize(pts.size());
+    fx.resize(pts.size());
+    fy.resize(pts.size());
+    std::size_t nf = 0;
     for (std::size_t i = 0; i < pts.size(); ++i) {
-      if (used[i]) continue;
-      free_idx.push_back(static_cast<int>(i));
-      fx.push_back(static_cast<float>(pts[i].x()));
-      fy.push_back(static_cast<float>(pts[i].y()));
+      free_idx[nf] = static_cast<int>(i);
+      fx[nf] = static_cast<float>(pts[i].x());
+      fy[nf] = static_cast<float>(pts[i].y());
+      nf += used[i] ? 0 : 1;
     }
+    free_idx.resize(nf);
+    fx.resize(nf);
+    fy.resize(nf);
     const int n_free = static_cast<int>(free_idx.size());
     if (n_free < cfg_.min_line_points) return;
     int best_count = 0;
@@ -487,11 +494,14 @@ void PipeLocator::fit_lines(const std::vector<Vec2>& pts, std::vector<Line2>& li
     double a = best_a, b = best_b;
     for (int pass = 0; pass < 2; ++pass) {
       const double tol = cfg_.line_inlier_px * std::sqrt(1.0 + b * b);
-      inl.clear();
+      inl.resize(free_idx.size());
+      std::size_t n_in = 0;
       for (int i : free_idx) {
         const Vec2& s = pts[static_cast<std::size_t>(i)];
-        if (std::abs(s.x() - (a + b * s.y())) < tol) inl.push_back(i);
+        inl[n_in] = i;
+        n_in += std::abs(s.x() - (a + b * s.y())) < tol ? 1 : 0;
       }
+      inl.resize(n_in);
       if (!fit_x_of_y(pts, inl, a, b)) return;
     }
     Line2 line;
