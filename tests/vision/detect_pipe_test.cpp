@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 #include <vector>
 
 namespace tdh::vision {
@@ -347,6 +348,53 @@ TEST(DetectPipe, BandsInTheLastPartialChunkOfAnImageOfAnyWidthAreFound) {
       ASSERT_EQ(s.points.size(), 240u) << W << " " << start;
       EXPECT_NEAR(s.points[0].centre_px.x(), 0.5 * (l + r), 0.05) << W << " " << start;
       EXPECT_NEAR(s.points[239].width_px, r - l, 0.08) << W << " " << start;
+    }
+  }
+}
+
+// The block maps against their definition, on images whose sides are not
+// multiples of the 8-px block or the 16-px step: block means over every
+// fourth row (integer means), then per block row the brightest (background)
+// and darkest mean within reach, and the threshold the configured share of
+// the way down, at least the contrast floor below the background.
+TEST(DetectPipe, TheBlockMapsFollowTheirDefinitionOnImagesOfAnySize) {
+  std::mt19937 gen(7);
+  std::uniform_int_distribution<int> px(20, 230);
+  for (const auto& [w, h] : {std::pair{640, 480}, std::pair{637, 477}, std::pair{653, 485}}) {
+    cv::Mat img(h, w, CV_8UC1);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) img.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(px(gen));
+    for (double drop_share : {1.0, 0.15}) {
+      BandScanConfig cfg;
+      cfg.max_drop_share = drop_share;
+      WidthTable widths({w, h}, 16);
+      std::fill(widths.min_px.begin(), widths.min_px.end(), 20.0f);
+      std::fill(widths.max_px.begin(), widths.max_px.end(), 40.0f);
+      const BandScan s = scan_dark_bands(img, widths, cfg);
+      const int bc = (w + 7) / 8, br = (h + 7) / 8, reach = 6;  // ceil(40 / 8) + 1
+      ASSERT_EQ(s.block_cols, bc);
+      ASSERT_EQ(s.block_rows, br);
+      std::vector<int> mean(static_cast<std::size_t>(bc * br));
+      for (int r = 0; r < br; ++r)
+        for (int c = 0; c < bc; ++c) {
+          int sum = 0, n = 0;
+          for (int y = 8 * r; y < std::min(h, 8 * r + 8); y += 4)
+            for (int x = 8 * c; x < std::min(w, 8 * c + 8); ++x, ++n) sum += img.at<std::uint8_t>(y, x);
+          mean[static_cast<std::size_t>(r * bc + c)] = sum / n;
+        }
+      for (int r = 0; r < br; ++r)
+        for (int c = 0; c < bc; ++c) {
+          int hi = 0, lo = 255;
+          for (int k = std::max(0, c - reach); k <= std::min(bc - 1, c + reach); ++k) {
+            hi = std::max(hi, mean[static_cast<std::size_t>(r * bc + k)]);
+            lo = std::min(lo, mean[static_cast<std::size_t>(r * bc + k)]);
+          }
+          const int drop = std::max(cfg.min_contrast_dn, std::min(static_cast<int>(cfg.threshold_share * (hi - lo)),
+                                                                  static_cast<int>(drop_share * hi)));
+          const std::size_t i = static_cast<std::size_t>(r * bc + c);
+          ASSERT_EQ(s.background_map[i], hi) << w << "x" << h << " block " << c << "," << r;
+          ASSERT_EQ(s.threshold_map[i], std::max(0, hi - drop)) << w << "x" << h << " block " << c << "," << r;
+        }
     }
   }
 }

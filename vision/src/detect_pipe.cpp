@@ -299,6 +299,34 @@ void local_thresholds(const cv::Mat& img, int reach, const BandScanConfig& cfg, 
   sums.resize(static_cast<std::size_t>(bc));
   means.resize(static_cast<std::size_t>(bc) * br);
   for (int r = 0; r < br; ++r) {
+#if defined(__SSE2__)
+    if ((r + 1) * B <= H && B == 8) {
+      // A full block row: two sampled rows, y and y + 4. Their SADs added
+      // give each 8-pixel block's sum of 16 pixels directly, and the mean is
+      // that over 16; the last block of a row narrower than 8 px is summed
+      // on its own. The same integers as the general path below.
+      const std::uint8_t* row0 = img.ptr<std::uint8_t>(r * B);
+      const std::uint8_t* row1 = img.ptr<std::uint8_t>(r * B + 4);
+      std::uint8_t* const mrow = means.data() + static_cast<std::size_t>(r) * bc;
+      const __m128i zero = _mm_setzero_si128();
+      int x = 0;
+      for (; x + 16 <= W; x += 16) {
+        const __m128i s0 = _mm_sad_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row0 + x)), zero);
+        const __m128i s1 = _mm_sad_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row1 + x)), zero);
+        const __m128i sum = _mm_srli_epi64(_mm_add_epi64(s0, s1), 4);
+        mrow[x >> 3] = static_cast<std::uint8_t>(_mm_cvtsi128_si32(sum));
+        mrow[(x >> 3) + 1] = static_cast<std::uint8_t>(_mm_cvtsi128_si32(_mm_srli_si128(sum, 8)));
+      }
+      for (; x < W; x += B) {  // what is left of the row, block by block
+        const int e = std::min(W, x + B);
+        int sum = 0;
+        for (int k = x; k < e; ++k) sum += row0[k] + row1[k];
+        const int n = 2 * (e - x);
+        mrow[x >> 3] = static_cast<std::uint8_t>(n == 16 ? sum >> 4 : sum / n);
+      }
+      continue;
+    }
+#endif
     std::fill(sums.begin(), sums.end(), 0);
     int nrows = 0;
     for (int y = r * B; y < std::min(H, (r + 1) * B); y += 4, ++nrows) {
