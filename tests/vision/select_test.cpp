@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <random>
 #include <vector>
@@ -56,8 +57,9 @@ TEST(KthSmallest, MatchesNthElementOnLargeArraysOfDoublesAndFloats) {
 }
 
 TEST(KthSmallest, HandlesSortedReversedAndConstantInput) {
-  // The orders that make a naive pivot quadratic; the median of three and
-  // the equal-to-pivot group keep them linear, and the result exact.
+  // The orders that make a naive pivot quadratic (the median of three and
+  // the equal-to-pivot group are there for them): the result is exact
+  // whatever the order, and a single value or two are handled.
   const std::size_t n = 5001;
   std::vector<double> up(n), down(n), same(n, 0.73);
   for (std::size_t i = 0; i < n; ++i) {
