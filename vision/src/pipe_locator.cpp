@@ -796,6 +796,15 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   Vec3 best_p = Vec3::Zero(), best_d = Vec3::UnitY();
   const double tol2 = cfg_.inlier_3d_m * cfg_.inlier_3d_m;
   int needed = cfg_.ransac_iterations;
+  // The points' coordinates apart, for the inlier count: each component of
+  // the cross product and its squared norm as Eigen forms them ((c0^2 +
+  // c1^2) + c2^2), so that the count is the same, two points a step.
+  std::vector<double> qx(pts.size()), qy(pts.size()), qz(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    qx[i] = pts[i].x();
+    qy[i] = pts[i].y();
+    qz[i] = pts[i].z();
+  }
   for (int it = 0; it < needed; ++it) {
     const Vec3& a = pts[static_cast<std::size_t>(rng.below(n))];
     const Vec3& b = pts[static_cast<std::size_t>(rng.below(n))];
@@ -803,8 +812,11 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
     if (d.norm() < 0.2) continue;
     const Vec3 u = d.normalized();
     int count = 0;
-    for (const Vec3& p : pts) {
-      if ((p - a).cross(u).squaredNorm() < tol2) ++count;
+    const double ax = a.x(), ay = a.y(), az = a.z(), ux = u.x(), uy = u.y(), uz = u.z();
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      const double dx = qx[i] - ax, dy = qy[i] - ay, dz = qz[i] - az;
+      const double c0 = dy * uz - dz * uy, c1 = dz * ux - dx * uz, c2 = dx * uy - dy * ux;
+      count += (c0 * c0 + c1 * c1) + c2 * c2 < tol2 ? 1 : 0;
     }
     if (count > best) {
       best = count;
