@@ -45,10 +45,10 @@ float WidthTable::local_min(int x0, int x1, int y) const {
   const int r = std::clamp(bin_of(y), 0, rows - 1);
   const int c0 = std::clamp(bin_of(x0), 0, cols - 1), c1 = std::clamp(bin_of(x1), 0, cols - 1);
   float m = 1e9f;
-  for (int c = c0; c <= c1; ++c) {
-    const std::size_t i = static_cast<std::size_t>(r) * cols + c;
-    if (min_px[i] <= max_px[i]) m = std::min(m, min_px[i]);
-  }
+  // A select, not a branch: the scan asks this of most runs.
+  const float* lo = min_px.data() + static_cast<std::size_t>(r) * cols;
+  const float* hi = max_px.data() + static_cast<std::size_t>(r) * cols;
+  for (int c = c0; c <= c1; ++c) m = std::min(m, lo[c] <= hi[c] ? lo[c] : 1e9f);
   return m;
 }
 
