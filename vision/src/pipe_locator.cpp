@@ -796,8 +796,9 @@ bool PipeLocator::evaluate(const std::vector<Vec2>& il, const std::vector<Vec2>&
   Vec3 best_p = Vec3::Zero(), best_d = Vec3::UnitY();
   const double tol2 = cfg_.inlier_3d_m * cfg_.inlier_3d_m;
   int needed = cfg_.ransac_iterations;
-  // The inlier count over the points' coordinates apart, without a branch
-  // per point (which points are inliers is new on every frame): each
+  // The inlier count over the points' coordinates apart (the same loop over
+  // the Vec3s themselves made the default pair 4 % slower), without a
+  // branch per point (which points are inliers is new on every frame): each
   // component of the cross product and its squared norm formed as Eigen
   // forms them ((c0^2 + c1^2) + c2^2), so that the count is the same.
   std::vector<double> qx(pts.size()), qy(pts.size()), qz(pts.size());
