@@ -1,6 +1,7 @@
 #include "calib_common.hpp"
 
 #include "tdh/vision/refine.hpp"
+#include "tdh/vision/select.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -58,11 +59,8 @@ void residual_chunk(const vision::StereoModel& model, const std::vector<vision::
   }
 }
 
-double median_of(std::vector<double> v) {
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
+// A copy's median: the callers read their values in order afterwards.
+double median_of(std::vector<double> v) { return vision::median_of(v); }
 
 }  // namespace
 

@@ -1,6 +1,7 @@
 #include "tdh/vision/model_choice.hpp"
 
 #include "tdh/vision/evaluation.hpp"
+#include "tdh/vision/select.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -67,13 +68,6 @@ std::optional<Fitted> fit(CandidateKind k, std::span<const CalibrationSample> s,
   return f;
 }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
 // Points whose error is beyond the median plus 6 robust sigmas are failed
 // measurements (a wrong LED detection), not the model's error: the same
 // rule as the service's accuracy test.
@@ -83,9 +77,9 @@ double outlier_limit(const std::vector<double>& ed) {
     if (std::isfinite(x)) v.push_back(x);
   }
   if (v.size() < 20) return std::numeric_limits<double>::infinity();
-  const double med = median(v);
+  const double med = median_of(v);
   for (double& x : v) x = std::abs(x - med);
-  return med + 6.0 * 1.4826 * median(v);
+  return med + 6.0 * 1.4826 * median_of(v);
 }
 
 std::string mm(double m) {

@@ -1,5 +1,7 @@
 #include "tdh/vision/refine.hpp"
 
+#include "tdh/vision/select.hpp"
+
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 
@@ -43,13 +45,6 @@ PinholeCamera apply_step(const PinholeCamera& c, const Vec12& d, bool estimate_k
   return n;
 }
 
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
 // Cauchy loss rho(s) = c^2/2 log(1 + s/c^2) on the squared residual norm s,
 // and its IRLS weight rho'(s) = 1 / (1 + s/c^2).
 double cauchy_rho(double s, double c2) { return 0.5 * c2 * std::log1p(s / c2); }
@@ -87,7 +82,7 @@ double scale_from(const Residuals& r, double floor_px) {
   for (double s : r.norm2) {
     if (s >= 0.0) n.push_back(std::sqrt(s));
   }
-  return std::max(median_of(std::move(n)) / kRayleighMedian, floor_px);
+  return std::max((n.empty() ? 0.0 : median_of(n)) / kRayleighMedian, floor_px);
 }
 
 }  // namespace
